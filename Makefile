@@ -1,0 +1,35 @@
+# avr: the two commands a user needs are `make demo` and `make test`; both bootstrap.
+SHELL := /bin/bash
+VENV_PY := .venv/bin/python
+# DDS stays on this machine unless the caller asks otherwise.
+export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
+export ROS_DOMAIN_ID ?= 42
+export MPLBACKEND ?= Agg
+
+.PHONY: bootstrap demo test lint typecheck pytest bench clean
+
+bootstrap:
+	@bash tools/bootstrap.sh
+
+## make demo: the planner on the default scenario (cups), through the ament index like `ros2 run`.
+demo: bootstrap
+	@$(VENV_PY) tools/ros2_run.py avr_nodes planner $(ARGS)
+
+## make test: lint, type check, then the whole test suite.
+test: bootstrap lint typecheck pytest
+
+lint:
+	@.venv/bin/ruff check .
+
+typecheck:
+	@.venv/bin/mypy
+
+pytest:
+	@$(VENV_PY) -m pytest $(PYTEST_ARGS)
+
+## make bench: every benchmark script; writes bench.json.
+bench: bootstrap
+	@$(VENV_PY) tools/bench.py
+
+clean:
+	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -1,0 +1,135 @@
+"""Core types shared by every component: the pose space and the belief (particle set).
+
+Conventions (the whole core follows them; avr_interfaces converts at the ROS boundary):
+
+- Angles are in degrees inside the core. Messages carry radians (REP 103).
+- A pose is a vector ``[azimuth]`` (1-D, a circle) or ``[azimuth, elevation]`` (2-D, a
+  hemisphere band). Azimuth is periodic in ``[0, 360)``; elevation is bounded to
+  ``PoseSpace.elevation_range`` (default 10..80 degrees) and is not periodic.
+- A camera move (action) has the same layout: ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``.
+- Pose arrays have shape ``(M, D)``; classes are integer indices into ``class_names``.
+
+Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+AZIMUTH = 0
+ELEVATION = 1
+
+
+@dataclass(frozen=True)
+class PoseSpace:
+    """The continuous part of the state: a circle (dims=1) or a hemisphere band (dims=2)."""
+
+    dims: int = 1
+    elevation_range: tuple[float, float] = (10.0, 80.0)
+
+    def __post_init__(self) -> None:
+        if self.dims not in (1, 2):
+            raise ValueError(f"PoseSpace.dims must be 1 (azimuth) or 2 (azimuth, elevation), got {self.dims}")
+        lo, hi = self.elevation_range
+        if not (np.isfinite(lo) and np.isfinite(hi) and 0.0 <= lo < hi <= 90.0):
+            raise ValueError(f"PoseSpace.elevation_range must satisfy 0 <= lo < hi <= 90 degrees, got {self.elevation_range}")
+
+    def wrap(self, poses: np.ndarray) -> np.ndarray:
+        """Bring poses into the space: azimuth modulo 360, elevation reflected into its band.
+
+        Reflection (not clipping) keeps a Gaussian motion model unbiased near the band edges.
+        """
+        out = np.array(poses, dtype=np.float64, copy=True)
+        out[..., AZIMUTH] = np.mod(out[..., AZIMUTH], 360.0)
+        if self.dims == 2:
+            lo, hi = self.elevation_range
+            width = hi - lo
+            e = np.mod(out[..., ELEVATION] - lo, 2.0 * width)
+            out[..., ELEVATION] = lo + np.where(e > width, 2.0 * width - e, e)
+        return out
+
+    def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Signed pose difference a - b, azimuth in (-180, 180]."""
+        d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
+        d[..., AZIMUTH] = -np.mod(-d[..., AZIMUTH] + 180.0, 360.0) + 180.0
+        return d
+
+    def check_pose(self, pose: np.ndarray) -> np.ndarray:
+        """Validate one pose vector; raise ValueError saying what is wrong."""
+        p = np.asarray(pose, dtype=np.float64).reshape(-1)
+        if p.shape != (self.dims,):
+            raise ValueError(f"pose must have {self.dims} component(s) {self.axis_names}, got shape {np.shape(pose)}")
+        if not np.all(np.isfinite(p)):
+            raise ValueError(f"pose must be finite, got {p.tolist()}")
+        if self.dims == 2:
+            lo, hi = self.elevation_range
+            if not lo - 1e-9 <= p[ELEVATION] <= hi + 1e-9:
+                raise ValueError(f"elevation {p[ELEVATION]:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
+        return p
+
+    def check_action(self, action: np.ndarray) -> np.ndarray:
+        """Validate one move vector; raise ValueError saying what is wrong."""
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        if a.shape != (self.dims,):
+            raise ValueError(f"move must have {self.dims} component(s) {self.axis_names}, got shape {np.shape(action)}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"move must be finite, got {a.tolist()}")
+        return a
+
+    @property
+    def axis_names(self) -> tuple[str, ...]:
+        return ("azimuth", "elevation")[: self.dims]
+
+
+@dataclass
+class Belief:
+    """A weighted particle set over (class, pose): the RL state s_t of the paper (Eq. 18)."""
+
+    class_names: tuple[str, ...]
+    classes: np.ndarray  # (M,) int64 indices into class_names
+    poses: np.ndarray  # (M, D) float64 degrees
+    weights: np.ndarray  # (M,) float64, sum 1
+    space: PoseSpace = field(default_factory=PoseSpace)
+
+    def __post_init__(self) -> None:
+        self.class_names = tuple(self.class_names)
+        self.classes = np.asarray(self.classes, dtype=np.int64)
+        self.poses = np.asarray(self.poses, dtype=np.float64).reshape(len(self.classes), -1)
+        self.weights = np.asarray(self.weights, dtype=np.float64)
+
+    @property
+    def n_classes(self) -> int:
+        return len(self.class_names)
+
+    @property
+    def size(self) -> int:
+        return int(self.classes.shape[0])
+
+    def validate(self) -> Belief:
+        """Raise ValueError naming the defect; return self when the belief is well formed."""
+        m = self.size
+        if m == 0:
+            raise ValueError("belief has no particles")
+        if self.poses.shape != (m, self.space.dims):
+            raise ValueError(f"belief poses must have shape ({m}, {self.space.dims}), got {self.poses.shape}")
+        if self.weights.shape != (m,):
+            raise ValueError(f"belief weights must have shape ({m},), got {self.weights.shape}")
+        if self.classes.min() < 0 or self.classes.max() >= self.n_classes:
+            raise ValueError(f"belief class indices must lie in [0, {self.n_classes}), got "
+                             f"[{self.classes.min()}, {self.classes.max()}]")
+        if not (np.all(np.isfinite(self.weights)) and np.all(np.isfinite(self.poses))):
+            raise ValueError("belief weights and poses must be finite")
+        if np.any(self.weights < 0):
+            raise ValueError("belief weights must be non-negative")
+        total = float(self.weights.sum())
+        if not abs(total - 1.0) <= 1e-6:
+            raise ValueError(f"belief weights must sum to 1, got {total:.6g}")
+        return self
+
+    def class_probabilities(self) -> np.ndarray:
+        """Eq. 16: p(class) = sum of the weights of its particles. Shape (K,)."""
+        return np.bincount(self.classes, weights=self.weights, minlength=self.n_classes)
+
+    def copy(self) -> Belief:
+        return Belief(self.class_names, self.classes.copy(), self.poses.copy(), self.weights.copy(), self.space)

@@ -1,0 +1,29 @@
+"""ament_python package avr_nodes. Built with colcon; see the repository README."""
+import glob
+import os
+
+from setuptools import find_packages, setup
+
+PACKAGE = "avr_nodes"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test", "tests"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + PACKAGE]),
+        (os.path.join("share", PACKAGE), ["package.xml"]),
+        (os.path.join('share', PACKAGE, 'config'), sorted(glob.glob('config/*.yaml'))),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="avr maintainers",
+    maintainer_email="avr-maintainers@example.org",
+    description='Active viewpoint selection for object recognition (Deinzer et al.): the ROS-free recognition and planning core and the rclpy nodes that run it.',
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            'planner = avr_nodes.nodes.planner:main'
+        ],
+    },
+)

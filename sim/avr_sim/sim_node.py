@@ -1,0 +1,2 @@
+def main() -> None:
+    raise SystemExit("simulator: not built yet")

@@ -1,0 +1,83 @@
+"""Test harness.
+
+Before anything imports rclpy: DDS discovery is restricted to this machine and the run gets a
+ROS domain of its own, so parallel runs (and other users of the machine) never see each other.
+Every rclpy test gets a fresh ``rclpy.Context`` from the ``ros_context`` fixture and passes it to
+every node and executor; ``spin_until`` spins an executor until a condition holds or a timeout.
+"""
+from __future__ import annotations
+
+import os
+
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# A per-run domain in [1, 100] (the range whose DDS ports never collide), unless set for the run.
+os.environ.setdefault("AVR_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
+os.environ["ROS_DOMAIN_ID"] = os.environ["AVR_TEST_DOMAIN_ID"]
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import time  # noqa: E402
+from collections.abc import Callable, Iterator  # noqa: E402
+
+import pytest  # noqa: E402
+
+TEST_DOMAIN_ID = int(os.environ["ROS_DOMAIN_ID"])
+
+
+def other_domain_id() -> int:
+    """A domain different from the run's, for isolation tests."""
+    return 1 + (TEST_DOMAIN_ID % 100)
+
+
+def _context(domain_id: int):
+    rclpy = pytest.importorskip("rclpy")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=domain_id)
+    return ctx
+
+
+@pytest.fixture
+def ros_context() -> Iterator[object]:
+    """A fresh rclpy.Context on the run's domain, shut down after the test."""
+    import rclpy
+
+    ctx = _context(TEST_DOMAIN_ID)
+    try:
+        yield ctx
+    finally:
+        if ctx.ok():
+            rclpy.shutdown(context=ctx)
+
+
+@pytest.fixture
+def ros_context_factory() -> Iterator[Callable[[int], object]]:
+    """Make extra contexts (e.g. on another domain); all are shut down after the test."""
+    import rclpy
+
+    made: list[object] = []
+
+    def make(domain_id: int = TEST_DOMAIN_ID):
+        ctx = _context(domain_id)
+        made.append(ctx)
+        return ctx
+
+    try:
+        yield make
+    finally:
+        for ctx in made:
+            if ctx.ok():
+                rclpy.shutdown(context=ctx)
+
+
+def spin_until(executor, condition: Callable[[], bool], timeout: float = 10.0, step: float = 0.02) -> bool:
+    """Spin ``executor`` until ``condition()`` is true or ``timeout`` seconds pass; return the condition."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if condition():
+            return True
+        executor.spin_once(timeout_sec=step)
+    return bool(condition())
+
+
+@pytest.fixture
+def spin() -> Callable[..., bool]:
+    return spin_until
