@@ -1,0 +1,297 @@
+"""Continuous densities from particle sets (paper 4.3, Eq. 17).
+
+The belief is a weighted particle set over (class, pose). Its Parzen estimate places a Gaussian
+window on the pose of every particle and keeps the class discrete:
+
+    p(c, q) = sum_{i: c_i = c} w_i g(q - x_i),   g = N(0, diag(sigma^2))
+
+(Eq. 17 with weights; after resampling all w_i = 1/M and this is Eq. 17 literally). The density is
+with respect to (counting measure on the classes) x (Lebesgue measure on the pose in degrees^D), so
+it integrates to 1 over all classes and the pose space.
+
+- Azimuth is periodic: the window is wrapped (the nearest three images of the Gaussian are summed,
+  exact for any sigma up to ~120 degrees).
+- Elevation is bounded and not periodic: the window is reflected at the band edges (the same rule
+  as ``PoseSpace.wrap`` and the particle filter's motion model), so no mass leaks out of the band.
+
+The window width comes from the mean minimal distance of the samples (Ref. 5 of the paper):
+``parzen_bandwidth``. ``grid_density`` evaluates the same density as probability mass per cell of a
+regular ``PoseGrid`` (histogram + Gaussian smoothing), which is what the exact entropy reward and the
+fast extended-KL distance use.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial import cKDTree
+from scipy.special import logsumexp
+
+from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
+
+__all__ = ["MIN_BANDWIDTH_DEG", "ParzenDensity", "PoseGrid", "grid_density", "parzen_bandwidth"]
+
+#: Smallest window sigma in degrees: a collapsed belief (all particles on one pose) still gets a
+#: proper density instead of a delta.
+MIN_BANDWIDTH_DEG = 0.5
+#: Largest azimuth window sigma in degrees (beyond it the wrapped window is practically uniform).
+MAX_AZIMUTH_BANDWIDTH_DEG = 90.0
+
+_LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
+_CHUNK_ENTRIES = 1 << 21  # query x particle entries evaluated at once in ParzenDensity.logpdf
+
+
+def _wrapped_azimuth(az: np.ndarray) -> np.ndarray:
+    a = np.mod(np.asarray(az, dtype=np.float64), 360.0)
+    a[a >= 360.0] = 0.0  # np.mod(-1e-20, 360) == 360.0
+    return a
+
+
+def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np.ndarray:
+    """Parzen window sigma (degrees) per pose axis, shape (D,), by the mean minimal distance.
+
+    For every particle the distance (degrees, azimuth on the circle) to the nearest *distinct*
+    particle of the same class is found with a k-d tree (periodic box in azimuth); particles of
+    different classes are infinitely far apart, since the class is a discrete part of the state.
+    The mean over all particles of all classes that have a neighbour is the window sigma. Both
+    axes are measured in degrees, so the window is isotropic: the same sigma on every axis.
+    Duplicates (a freshly resampled set) are merged first, so they do not give distance 0.
+
+    The result is at least ``min_sigma`` (a collapsed belief, or one particle per class, gets
+    ``min_sigma``), at most ``MAX_AZIMUTH_BANDWIDTH_DEG`` in azimuth and the band width in elevation.
+    """
+    if not min_sigma > 0:
+        raise ValueError(f"min_sigma must be > 0 degrees, got {min_sigma}")
+    space = belief.space
+    d = space.dims
+    poses = np.asarray(belief.poses, dtype=np.float64).reshape(belief.size, d)
+    classes = np.asarray(belief.classes)
+    data = poses.copy()
+    data[:, AZIMUTH] = _wrapped_azimuth(data[:, AZIMUTH])
+    boxsize = [360.0]
+    if d == 2:
+        lo, hi = space.elevation_range
+        # Shift the band to [0, width]; a box of 3 widths never wraps a distance (non-periodic).
+        data[:, ELEVATION] = np.clip(data[:, ELEVATION], lo, hi) - lo
+        boxsize.append(3.0 * (hi - lo))
+    total = 0.0
+    count = 0
+    for k in np.unique(classes):
+        pts = np.unique(data[classes == k], axis=0)
+        if pts.shape[0] < 2:
+            continue
+        tree = cKDTree(pts, boxsize=boxsize)
+        dist, _ = tree.query(pts, k=2)
+        total += float(dist[:, 1].sum())
+        count += pts.shape[0]
+    sigma = total / count if count else min_sigma
+    out = np.full(d, max(sigma, min_sigma), dtype=np.float64)
+    out[AZIMUTH] = min(out[AZIMUTH], MAX_AZIMUTH_BANDWIDTH_DEG)
+    if d == 2:
+        lo, hi = space.elevation_range
+        out[ELEVATION] = min(out[ELEVATION], max(hi - lo, min_sigma))
+    return out
+
+
+def _check_bandwidth(bandwidth: np.ndarray | float | None, belief: Belief) -> np.ndarray:
+    d = belief.space.dims
+    if bandwidth is None:
+        return parzen_bandwidth(belief)
+    bw = np.asarray(bandwidth, dtype=np.float64).reshape(-1)
+    if bw.size == 1:
+        bw = np.full(d, float(bw[0]))
+    if bw.shape != (d,) or not np.all(np.isfinite(bw)) or np.any(bw <= 0):
+        raise ValueError(f"bandwidth must be a positive scalar or {d} positive sigmas in degrees "
+                         f"{belief.space.axis_names}, got {np.asarray(bandwidth).tolist()}")
+    return bw
+
+
+class ParzenDensity:
+    """The Parzen estimate (Eq. 17) of a belief: evaluate it anywhere, sample from it.
+
+    ``bandwidth`` is the window sigma in degrees (scalar or per axis); default ``parzen_bandwidth``.
+    """
+
+    def __init__(self, belief: Belief, bandwidth: np.ndarray | float | None = None) -> None:
+        belief.validate()
+        self.belief = belief
+        self.space: PoseSpace = belief.space
+        self.n_classes = belief.n_classes
+        self.bandwidth = _check_bandwidth(bandwidth, belief)
+        w = np.asarray(belief.weights, dtype=np.float64)
+        w = w / w.sum()
+        keep = w > 0
+        self._classes = belief.classes[keep]
+        self._poses = self.space.wrap(belief.poses[keep])
+        self._weights = w[keep]
+        with np.errstate(divide="ignore"):
+            self._log_weights = np.log(self._weights)
+        self._by_class = [np.flatnonzero(self._classes == k) for k in range(self.n_classes)]
+        self._log_norm = float(self.space.dims * _LOG_SQRT_2PI + np.log(self.bandwidth).sum())
+
+    def _log_kernel(self, q: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """log g(q - x) for queries q (n, D) and particles x (m, D): (n, m)."""
+        s = self.bandwidth
+        diff = q[:, None, AZIMUTH] - x[None, :, AZIMUTH]
+        diff = np.mod(diff + 180.0, 360.0) - 180.0  # nearest image, in [-180, 180)
+        z0 = diff / s[AZIMUTH]
+        zp = (diff + 360.0) / s[AZIMUTH]
+        zm = (diff - 360.0) / s[AZIMUTH]
+        out = np.logaddexp(np.logaddexp(-0.5 * z0 * z0, -0.5 * zp * zp), -0.5 * zm * zm)
+        if self.space.dims == 2:
+            lo, hi = self.space.elevation_range
+            e = x[None, :, ELEVATION]
+            qe = q[:, None, ELEVATION]
+            s1 = s[ELEVATION]
+            a = -0.5 * ((qe - e) / s1) ** 2
+            b = -0.5 * ((qe - (2.0 * lo - e)) / s1) ** 2  # mirror image below the band
+            c = -0.5 * ((qe - (2.0 * hi - e)) / s1) ** 2  # mirror image above the band
+            out = out + np.logaddexp(np.logaddexp(a, b), c)
+        return out - self._log_norm
+
+    def logpdf(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """log p(class, pose), shape (n,): classes (n,) ints, poses (n, D) degrees.
+
+        Poses outside the space are wrapped into it first (azimuth modulo 360, elevation
+        reflected). A point far from every particle of its class gives a very negative value,
+        and -inf only where the class has no particle at all.
+        """
+        classes = np.asarray(classes, dtype=np.int64).reshape(-1)
+        n = classes.shape[0]
+        poses = np.asarray(poses, dtype=np.float64)
+        if poses.size != n * self.space.dims:
+            raise ValueError(f"poses must have shape ({n}, {self.space.dims}) to match classes ({n},), got {poses.shape}")
+        q = self.space.wrap(poses.reshape(n, self.space.dims))
+        if n and (classes.min() < 0 or classes.max() >= self.n_classes):
+            raise ValueError(f"classes must lie in [0, {self.n_classes}), got [{classes.min()}, {classes.max()}]")
+        out = np.full(n, -np.inf)
+        for k in range(self.n_classes):
+            qi = np.flatnonzero(classes == k)
+            pi = self._by_class[k]
+            if qi.size == 0 or pi.size == 0:
+                continue
+            x = self._poses[pi]
+            lw = self._log_weights[pi]
+            step = max(1, _CHUNK_ENTRIES // pi.size)
+            for start in range(0, qi.size, step):
+                sel = qi[start:start + step]
+                out[sel] = logsumexp(self._log_kernel(q[sel], x) + lw[None, :], axis=1)
+        return out
+
+    def pdf(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        return np.exp(self.logpdf(classes, poses))
+
+    def sample(self, n: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Draw n points (classes (n,), poses (n, D)) from the density: a particle by weight plus
+        window noise, brought into the space by ``PoseSpace.wrap`` (wrapping/reflection matches the
+        window's images, so the samples follow ``logpdf`` exactly)."""
+        if int(n) < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        idx = rng.choice(self._weights.size, size=int(n), p=self._weights)
+        noise = rng.standard_normal((int(n), self.space.dims)) * self.bandwidth[None, :]
+        return self._classes[idx].copy(), self.space.wrap(self._poses[idx] + noise)
+
+
+class PoseGrid:
+    """A regular grid of cells over the pose space.
+
+    Azimuth: ``n_az = 360 / azimuth_step`` cells centred on ``0, step, 2 step, ...`` (cell i covers
+    ``[i step - step/2, i step + step/2)`` modulo 360). Elevation (2-D): ``n_el`` cells tiling the band
+    exactly, centred on ``lo + (j + 1/2) step``. ``shape`` is ``(n_az,)`` or ``(n_az, n_el)``. The
+    steps must divide 360 and the band width (within 1e-6) so the cells tile the space.
+    """
+
+    def __init__(self, space: PoseSpace, azimuth_step: float = 1.0, elevation_step: float | None = None) -> None:
+        self.space = space
+        self.azimuth_step = float(azimuth_step)
+        if not (np.isfinite(self.azimuth_step) and 0 < self.azimuth_step <= 360.0):
+            raise ValueError(f"azimuth_step must be in (0, 360] degrees, got {azimuth_step}")
+        n_az = 360.0 / self.azimuth_step
+        if abs(n_az - round(n_az)) > 1e-6:
+            raise ValueError(f"azimuth_step must divide 360 degrees, got {azimuth_step}")
+        self.n_az = int(round(n_az))
+        self.azimuths = np.arange(self.n_az, dtype=np.float64) * self.azimuth_step
+        if space.dims == 2:
+            lo, hi = space.elevation_range
+            width = hi - lo
+            step = self.azimuth_step if elevation_step is None else float(elevation_step)
+            if elevation_step is None:
+                step = width / max(1, int(round(width / step)))
+            if not (np.isfinite(step) and 0 < step <= width):
+                raise ValueError(f"elevation_step must be in (0, {width}] degrees, got {elevation_step}")
+            n_el = width / step
+            if abs(n_el - round(n_el)) > 1e-6:
+                raise ValueError(f"elevation_step must divide the elevation band width {width} degrees, got {step}")
+            self.elevation_step = float(step)
+            self.n_el = int(round(n_el))
+            self.elevations = lo + (np.arange(self.n_el, dtype=np.float64) + 0.5) * self.elevation_step
+        else:
+            self.elevation_step = 0.0
+            self.n_el = 0
+            self.elevations = np.zeros(0)
+
+    @property
+    def dims(self) -> int:
+        return self.space.dims
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        return (self.n_az,) if self.space.dims == 1 else (self.n_az, self.n_el)
+
+    @property
+    def size(self) -> int:
+        return int(np.prod(self.shape))
+
+    @property
+    def steps(self) -> np.ndarray:
+        """Cell size per axis in degrees, shape (D,)."""
+        return np.array([self.azimuth_step] if self.space.dims == 1 else [self.azimuth_step, self.elevation_step])
+
+    @property
+    def cell_volume(self) -> float:
+        """Cell size in degrees^D."""
+        return float(np.prod(self.steps))
+
+    def centres(self) -> np.ndarray:
+        """Cell centres, shape (*shape, D), in C order of ``shape``."""
+        if self.space.dims == 1:
+            return self.azimuths[:, None].copy()
+        az, el = np.meshgrid(self.azimuths, self.elevations, indexing="ij")
+        return np.stack([az, el], axis=-1)
+
+    def index(self, poses: np.ndarray) -> np.ndarray:
+        """Flat cell index (C order of ``shape``) of each pose (n, D), poses wrapped into the space first."""
+        p = self.space.wrap(np.asarray(poses, dtype=np.float64).reshape(-1, self.space.dims))
+        ia = np.floor(p[:, AZIMUTH] / self.azimuth_step + 0.5).astype(np.int64) % self.n_az
+        if self.space.dims == 1:
+            return ia
+        lo, _ = self.space.elevation_range
+        ie = np.clip(np.floor((p[:, ELEVATION] - lo) / self.elevation_step).astype(np.int64), 0, self.n_el - 1)
+        return ia * self.n_el + ie
+
+    def __repr__(self) -> str:
+        return f"PoseGrid(shape={self.shape}, steps={self.steps.tolist()})"
+
+
+def grid_density(belief: Belief, grid: PoseGrid, bandwidth: np.ndarray | float | None = None) -> np.ndarray:
+    """The Parzen density's probability mass per (class, cell): shape (K, *grid.shape), sums to 1.
+
+    The weighted particles are histogrammed into the cells and smoothed with the Gaussian window
+    (sigma in cells = bandwidth / step): wrapped in azimuth, reflected at the elevation band edges
+    (the same images as ``ParzenDensity``). The histogram moves each particle to its cell centre,
+    an error of at most half a cell. Divide by ``grid.cell_volume`` for a density value.
+    """
+    if grid.space != belief.space:
+        raise ValueError(f"grid space {grid.space} differs from the belief's space {belief.space}")
+    belief.validate()
+    bw = _check_bandwidth(bandwidth, belief)
+    k = belief.n_classes
+    flat = belief.classes * grid.size + grid.index(belief.poses)
+    w = np.asarray(belief.weights, dtype=np.float64)
+    mass = np.bincount(flat, weights=w, minlength=k * grid.size).reshape((k, *grid.shape))
+    steps = grid.steps
+    mass = gaussian_filter1d(mass, bw[AZIMUTH] / steps[AZIMUTH], axis=1, mode="wrap")
+    if grid.dims == 2:
+        mass = gaussian_filter1d(mass, bw[ELEVATION] / steps[ELEVATION], axis=2, mode="reflect")
+    np.maximum(mass, 0.0, out=mass)
+    total = mass.sum()
+    return mass / total
