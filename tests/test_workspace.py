@@ -88,3 +88,10 @@ def test_core_imports_without_rclpy():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr
     assert int(proc.stdout.strip()) >= 1
+
+
+def test_bootstrap_is_idempotent():
+    """After `make test` bootstrapped, bootstrapping again installs and builds nothing."""
+    proc = subprocess.run(["bash", str(ROOT / "tools" / "bootstrap.sh")], capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    assert "installing" not in proc.stdout and "colcon build" not in proc.stdout, proc.stdout
