@@ -1,0 +1,321 @@
+"""Feature extraction (paper 3.1, 3.2): PCA eigenspace (Eq. 1-2) and local wavelet features (Eq. 3-4).
+
+Both extractors share one interface, used by the object model and the likelihoods:
+
+- ``extract(image)``: the feature of one image (PCA: (N_c,); wavelet: (n_blocks, 2)), the form stored
+  in the model for every view; ``extract_many(images)`` stacks them.
+- ``observe(image)``: what is compared against the model for an observed image (PCA: the same
+  vector; wavelet: the features of every shifted copy of the image, (n_shifts, n_blocks, 2)).
+- ``distance(observed, model_features (L, ...)) -> (L,)``: Eq. 2 (Euclidean) or Eq. 4 (geometric
+  mean of per-block Euclidean distances, best fit over the shifts).
+- ``config()`` (JSON-able, for checksums), ``to_arrays()`` / ``from_arrays()`` for saving.
+
+Images are uint8 ``(H, W)`` or ``(H, W, 3)``; ``to_grey`` turns them into float64 intensities in [0, 1].
+"""
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+from typing import Any, Protocol
+
+import numpy as np
+import pywt
+
+__all__ = ["JOHNSTON_8TAP", "FeatureExtractor", "PCAFeatures", "WaveletFeatures", "extractor_from_config",
+           "johnston_wavelet", "shift_image", "to_grey"]
+
+#: Johnston 8-tap QMF low-pass filter (paper Ref. 32).
+JOHNSTON_8TAP = np.array([0.00938715, -0.07065183, 0.06942827, 0.48998080,
+                          0.48998080, 0.06942827, -0.07065183, 0.00938715])
+#: The 25 shifts of the paper's section 6.3: {-16, -8, 0, 8, 16}^2 pixels (dy, dx).
+PAPER_SHIFTS = tuple((dy, dx) for dy in (-16, -8, 0, 8, 16) for dx in (-16, -8, 0, 8, 16))
+_LUMA = np.array([0.299, 0.587, 0.114])
+
+
+def to_grey(image: np.ndarray) -> np.ndarray:
+    """float64 (H, W) intensities: uint8 scaled to [0, 1]; RGB by ITU-R 601 luma; floats kept as they are."""
+    a = np.asarray(image)
+    if a.ndim == 3 and a.shape[2] in (3, 4):
+        a = a[..., :3]
+        g = a.astype(np.float64) @ _LUMA
+    elif a.ndim == 2:
+        g = a.astype(np.float64)
+    else:
+        raise ValueError(f"image must have shape (H, W) or (H, W, 3), got {a.shape}")
+    if a.dtype == np.uint8:
+        g /= 255.0
+    return g
+
+
+def _grey_batch(images: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
+    arr = np.asarray(images)
+    if arr.ndim == 4:
+        g = arr[..., :3].astype(np.float64) @ _LUMA
+    elif arr.ndim == 3:
+        g = arr.astype(np.float64)
+    else:
+        raise ValueError(f"images must have shape (N, H, W) or (N, H, W, 3), got {arr.shape}")
+    if arr.dtype == np.uint8:
+        g /= 255.0
+    return g
+
+
+def shift_image(grey: np.ndarray, dy: int, dx: int) -> np.ndarray:
+    """The image content moved by (dy, dx) pixels; the uncovered border repeats the edge pixels."""
+    if dy == 0 and dx == 0:
+        return grey
+    h, w = grey.shape
+    py, px = abs(int(dy)), abs(int(dx))
+    padded = np.pad(grey, ((py, py), (px, px)), mode="edge")
+    return padded[py - dy:py - dy + h, px - dx:px - dx + w]
+
+
+class FeatureExtractor(Protocol):
+    kind: str
+
+    def extract(self, image: np.ndarray) -> np.ndarray: ...
+    def extract_many(self, images: np.ndarray) -> np.ndarray: ...
+    def observe(self, image: np.ndarray) -> np.ndarray: ...
+    def distance(self, observed: np.ndarray, model_features: np.ndarray) -> np.ndarray: ...
+    def config(self) -> dict[str, Any]: ...
+    def to_arrays(self) -> dict[str, np.ndarray]: ...
+
+
+class PCAFeatures:
+    """Eigenspace features, Eq. 1: ``c = Phi (f - mu_f)`` with the N_c leading eigenvectors of the
+    training images' covariance (one eigenspace from all model images of all classes)."""
+
+    kind = "pca"
+
+    def __init__(self, mean: np.ndarray | None = None, components: np.ndarray | None = None,
+                 eigenvalues: np.ndarray | None = None) -> None:
+        self.mean = mean  # (H, W)
+        self.components = components  # (N_c, H*W), orthonormal rows
+        self.eigenvalues = eigenvalues  # (N_c,)
+
+    @property
+    def fitted(self) -> bool:
+        return self.mean is not None and self.components is not None
+
+    @property
+    def n_components(self) -> int:
+        return 0 if self.components is None else int(self.components.shape[0])
+
+    @property
+    def image_shape(self) -> tuple[int, int]:
+        if self.mean is None:
+            raise RuntimeError("PCAFeatures is not fitted: call fit(images, n_components) first")
+        return (int(self.mean.shape[0]), int(self.mean.shape[1]))
+
+    def fit(self, images: np.ndarray | Sequence[np.ndarray], n_components: int) -> PCAFeatures:
+        """Fit the eigenspace to N training images (N, H, W) or (N, H, W, 3).
+
+        The N_c leading principal directions come from the eigen-decomposition of the smaller of the
+        Gram matrix (N x N) and the pixel covariance, which is equivalent to the economy SVD of the
+        mean-subtracted data matrix and fast for N = 1440 images of 64 x 64. Signs are fixed (the
+        largest-magnitude entry of each eigenvector is positive) so a fit is reproducible.
+        """
+        g = _grey_batch(images)
+        n, h, w = g.shape
+        nc = int(n_components)
+        if not 1 <= nc <= min(n - 1, h * w):
+            raise ValueError(f"n_components must be in [1, {min(n - 1, h * w)}] for {n} images of {h}x{w}, got "
+                             f"{n_components}")
+        x = g.reshape(n, h * w)
+        mean = x.mean(axis=0)
+        xc = x - mean
+        if n <= h * w:
+            gram = xc @ xc.T
+            evals, evecs = np.linalg.eigh(gram)
+            order = np.argsort(evals)[::-1][:nc]
+            evals, evecs = np.maximum(evals[order], 0.0), evecs[:, order]
+            comps = (xc.T @ evecs).T
+            norms = np.linalg.norm(comps, axis=1, keepdims=True)
+            comps = comps / np.where(norms > 0, norms, 1.0)
+        else:
+            cov = xc.T @ xc
+            evals, evecs = np.linalg.eigh(cov)
+            order = np.argsort(evals)[::-1][:nc]
+            evals, comps = np.maximum(evals[order], 0.0), evecs[:, order].T
+        pivot = np.argmax(np.abs(comps), axis=1)
+        signs = np.sign(comps[np.arange(nc), pivot])
+        comps *= np.where(signs == 0, 1.0, signs)[:, None]
+        self.mean = mean.reshape(h, w)
+        self.components = np.ascontiguousarray(comps)
+        self.eigenvalues = evals / max(n - 1, 1)
+        return self
+
+    def _check(self, grey: np.ndarray) -> None:
+        if not self.fitted:
+            raise RuntimeError("PCAFeatures is not fitted: call fit(images, n_components) first")
+        if grey.shape[-2:] != self.image_shape:
+            raise ValueError(f"image is {grey.shape[-2]}x{grey.shape[-1]} but the eigenspace was fitted to "
+                             f"{self.image_shape[0]}x{self.image_shape[1]} images")
+
+    def extract(self, image: np.ndarray) -> np.ndarray:
+        """Eq. 1 for one image: (N_c,)."""
+        g = to_grey(image)
+        self._check(g)
+        assert self.components is not None and self.mean is not None
+        return self.components @ (g - self.mean).reshape(-1)
+
+    def extract_many(self, images: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
+        g = _grey_batch(images)
+        self._check(g)
+        assert self.components is not None and self.mean is not None
+        return (g - self.mean).reshape(g.shape[0], -1) @ self.components.T
+
+    def reconstruct(self, features: np.ndarray) -> np.ndarray:
+        """The image (H, W) that features map back to (mean + Phi^T c)."""
+        assert self.components is not None and self.mean is not None
+        return self.mean + (np.asarray(features) @ self.components).reshape(self.image_shape)
+
+    observe = extract
+
+    @staticmethod
+    def distance(observed: np.ndarray, model_features: np.ndarray) -> np.ndarray:
+        """Eq. 2: Euclidean distance of the observed vector to each model vector (..., N_c) -> (...)."""
+        return np.linalg.norm(np.asarray(model_features) - np.asarray(observed), axis=-1)
+
+    def config(self) -> dict[str, Any]:
+        return {"type": self.kind, "n_components": self.n_components,
+                "image_shape": list(self.image_shape) if self.fitted else None}
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        if not self.fitted:
+            raise RuntimeError("PCAFeatures is not fitted: nothing to save")
+        assert self.components is not None and self.mean is not None and self.eigenvalues is not None
+        return {"pca_mean": self.mean, "pca_components": self.components, "pca_eigenvalues": self.eigenvalues}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], config: dict[str, Any] | None = None) -> PCAFeatures:
+        try:
+            return cls(np.asarray(arrays["pca_mean"], dtype=np.float64),
+                       np.asarray(arrays["pca_components"], dtype=np.float64),
+                       np.asarray(arrays["pca_eigenvalues"], dtype=np.float64))
+        except KeyError as exc:
+            raise ValueError(f"PCA arrays are missing {exc.args[0]!r}") from exc
+
+
+def johnston_wavelet() -> pywt.Wavelet:
+    """The Johnston 8-tap QMF as a pywt filter bank: low-pass h, high-pass g[n] = (-1)^n h[7-n]."""
+    h = JOHNSTON_8TAP
+    g = np.array([(-1) ** n * h[7 - n] for n in range(8)])
+    return pywt.Wavelet("johnston8", filter_bank=(h.tolist(), g.tolist(), h[::-1].tolist(), g[::-1].tolist()))
+
+
+class WaveletFeatures:
+    """Local wavelet features, Eq. 3: per ``block`` x ``block`` subimage a depth-log2(block) analysis
+    with the Johnston 8-tap QMF (periodization, 8 -> 4 -> 2 -> 1) gives the low-pass coefficient l and
+    three high-pass coefficients h0..h2 of the last level; the feature is
+    ``(ln|l|, ln(|h0| + |h1| + |h2|))`` with both arguments floored at ``epsilon``.
+
+    The analysis is separable and linear, so the last-level coefficients are ``a^T B a``, ``a^T B d``,
+    ``d^T B a`` and ``d^T B d`` for the cascaded low-/high-pass row vectors a, d (computed once with
+    pywt); all blocks of an image are done in one tensor contraction. Images are cropped to a whole
+    number of blocks (from the top-left corner). ``shifts`` (dy, dx) pixels are the translations of the
+    observed image tried in Eq. 4's best-fit search; (0, 0) alone means no search.
+    """
+
+    kind = "wavelet"
+
+    def __init__(self, shifts: Sequence[tuple[int, int]] = ((0, 0),), block: int = 8, epsilon: float = 1e-6) -> None:
+        self.block = int(block)
+        depth = np.log2(self.block)
+        if self.block < 2 or depth != int(depth):
+            raise ValueError(f"block must be a power of two >= 2 pixels, got {block}")
+        self.depth = int(depth)
+        self.shifts = tuple((int(dy), int(dx)) for dy, dx in shifts)
+        if not self.shifts:
+            raise ValueError("shifts must contain at least one (dy, dx), e.g. ((0, 0),)")
+        if not epsilon > 0:
+            raise ValueError(f"epsilon must be > 0, got {epsilon}")
+        self.epsilon = float(epsilon)
+        self.wavelet = johnston_wavelet()
+        eye = np.eye(self.block)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # pywt warns that the level exceeds the filter's "max level"
+            coeffs = pywt.wavedec(eye, self.wavelet, mode="periodization", level=self.depth, axis=-1)
+        self._a = coeffs[0][:, 0].copy()  # (block,) cascaded low-pass functional
+        self._d = coeffs[1][:, 0].copy()  # (block,) last-level high-pass functional
+
+    def _blocks(self, grey: np.ndarray) -> np.ndarray:
+        h, w = grey.shape[-2:]
+        b = self.block
+        nh, nw = h // b, w // b
+        if nh == 0 or nw == 0:
+            raise ValueError(f"image {h}x{w} is smaller than one {b}x{b} subimage")
+        g = grey[..., :nh * b, :nw * b]
+        g = g.reshape(*grey.shape[:-2], nh, b, nw, b)
+        return g
+
+    def coefficients(self, grey: np.ndarray) -> np.ndarray:
+        """Last-level (l, h0, h1, h2) per block, shape (..., n_blocks, 4), of grey images (..., H, W)."""
+        blk = self._blocks(grey)  # (..., nh, b, nw, b)
+        a, d = self._a, self._d
+        rows_a = np.einsum("...ibjc,b->...ijc", blk, a)
+        rows_d = np.einsum("...ibjc,b->...ijc", blk, d)
+        out = np.stack([rows_a @ a, rows_a @ d, rows_d @ a, rows_d @ d], axis=-1)  # (..., nh, nw, 4)
+        return out.reshape(*out.shape[:-3], -1, 4)
+
+    def _features_from_grey(self, grey: np.ndarray) -> np.ndarray:
+        c = self.coefficients(grey)
+        eps = self.epsilon
+        low = np.log(np.maximum(np.abs(c[..., 0]), eps))
+        high = np.log(np.maximum(np.abs(c[..., 1:]).sum(axis=-1), eps))
+        return np.stack([low, high], axis=-1)
+
+    def extract(self, image: np.ndarray) -> np.ndarray:
+        """Eq. 3 for every subimage of the unshifted image: (n_blocks, 2)."""
+        return self._features_from_grey(to_grey(image))
+
+    def extract_many(self, images: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
+        return self._features_from_grey(_grey_batch(images))
+
+    def observe(self, image: np.ndarray) -> np.ndarray:
+        """Features of every shifted copy of the image: (n_shifts, n_blocks, 2)."""
+        g = to_grey(image)
+        return self._features_from_grey(np.stack([shift_image(g, dy, dx) for dy, dx in self.shifts]))
+
+    @staticmethod
+    def block_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Eq. 4 without the search: geometric mean over blocks of the per-block Euclidean distance.
+        a, b broadcast to (..., n_blocks, 2); zero distances are floored at 1e-12 before the log."""
+        d = np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
+        return np.exp(np.mean(np.log(np.maximum(d, 1e-12)), axis=-1))
+
+    def distance(self, observed: np.ndarray, model_features: np.ndarray) -> np.ndarray:
+        """Eq. 4 with the best fit over shifts: observed (n_shifts, n_blocks, 2) or (n_blocks, 2),
+        model features (..., n_blocks, 2) -> (...)."""
+        obs = np.asarray(observed)
+        mf = np.asarray(model_features)
+        if obs.ndim == 2:
+            return self.block_distance(obs, mf)
+        lead = mf.shape[:-2]
+        flat = mf.reshape(-1, 1, *mf.shape[-2:])  # (L, 1, W, 2) against (S, W, 2)
+        d = self.block_distance(obs[None], flat).min(axis=1)
+        return d.reshape(lead)
+
+    def config(self) -> dict[str, Any]:
+        return {"type": self.kind, "block": self.block, "depth": self.depth, "epsilon": self.epsilon,
+                "shifts": [list(s) for s in self.shifts], "filter": "johnston8",
+                "lowpass": JOHNSTON_8TAP.tolist()}
+
+    def to_arrays(self) -> dict[str, np.ndarray]:
+        return {}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray], config: dict[str, Any] | None = None) -> WaveletFeatures:
+        cfg = config or {}
+        return cls(shifts=[tuple(s) for s in cfg.get("shifts", [[0, 0]])], block=int(cfg.get("block", 8)),
+                   epsilon=float(cfg.get("epsilon", 1e-6)))
+
+
+def extractor_from_config(config: dict[str, Any], arrays: dict[str, np.ndarray]) -> PCAFeatures | WaveletFeatures:
+    """Rebuild an extractor from its ``config()`` and ``to_arrays()``."""
+    kind = config.get("type")
+    if kind == "pca":
+        return PCAFeatures.from_arrays(arrays, config)
+    if kind == "wavelet":
+        return WaveletFeatures.from_arrays(arrays, config)
+    raise ValueError(f"unknown feature extractor type {kind!r}; known: 'pca', 'wavelet'")
