@@ -1,0 +1,138 @@
+"""Every topic of the avr graph: name, message type, QoS, publisher, subscribers and meaning.
+
+Names are namespace-relative (no leading slash) under ``avr/``: a node started in namespace ``/r1``
+uses ``/r1/avr/move``. Use the constants (``MOVE``, ``IMAGE``, ...) or :data:`TOPICS` instead of
+string literals; ``create_publisher(node, MOVE)`` / ``create_subscription(node, MOVE, cb)`` pick the
+type and QoS from this table.
+
+The stamp protocol: every message that belongs to a capture carries a ``std_msgs/Header`` whose
+stamp identifies that capture (the step). The planner chooses the stamp when it asks for a capture
+(the ``sim/reset`` request or a ``move``); the simulator answers with an image carrying the same
+stamp, and ``features``, ``belief``, ``termination``, ``pose_estimate`` and ``next_move`` repeat it.
+A node can so match the move before an image and the belief after it, and detect stale, duplicate or
+missing steps. JSON payloads (std_msgs/String) carry the header as ``{"header": {"stamp": {"sec",
+"nanosec"}, "frame_id"}}``; ``class_probabilities`` is the one exception (a latched summary of the
+latest belief; ``std_msgs/Float32MultiArray`` has no header).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import Image, JointState, PointCloud2
+from std_msgs.msg import Float32MultiArray, String
+
+from . import frames, qos
+
+PREFIX = "avr/"
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the graph contract."""
+
+    name: str
+    msg_type: Any
+    qos_name: str  # 'lockstep' or 'latched' (see avr_interfaces.qos)
+    publishers: tuple[str, ...]
+    subscribers: tuple[str, ...]
+    frame_id: str
+    meaning: str
+
+    @property
+    def type_name(self) -> str:
+        """The ROS interface name, e.g. ``sensor_msgs/msg/Image``."""
+        module = self.msg_type.__module__.split(".")[0]
+        return f"{module}/msg/{self.msg_type.__name__}"
+
+    @property
+    def qos(self) -> QoSProfile:
+        return qos.profile(self.qos_name)
+
+
+MOVE = Topic(
+    "avr/move", Vector3Stamped, "lockstep", ("planner",), ("simulator", "belief_fusion"), frames.OBJECT,
+    "The camera move commanded for the next capture, radians: x = d_azimuth, y = d_elevation (0 in a 1-D "
+    "pose space), z = 0. Its stamp is the stamp of the capture it produces.")
+IMAGE = Topic(
+    "avr/image", Image, "lockstep", ("simulator",), ("feature_extractor",), frames.CAMERA_OPTICAL,
+    "The camera image of one capture (mono8, rgb8 or bgr8), stamped with the reset request's or move's stamp.")
+CAMERA_POSE = Topic(
+    "avr/camera_pose", PoseStamped, "lockstep", ("simulator",), ("planner",), frames.OBJECT,
+    "Ground truth: the viewpoint actually reached for the capture (camera position on the view sphere "
+    "looking at the object origin, see avr_interfaces.frames), same stamp as the image.")
+JOINT_STATES = Topic(
+    "avr/joint_states", JointState, "lockstep", ("simulator",), (), frames.BASE,
+    "The arm's joint positions (radians) at the capture, same stamp as the image; for RViz and bags.")
+FEATURES = Topic(
+    "avr/features", Image, "lockstep", ("feature_extractor",), ("belief_fusion",), frames.CAMERA_OPTICAL,
+    "The feature vector of one image: 32FC1 (height 1 for a vector) or 32FC2 (wavelet blocks, two "
+    "channels), with the source image's header.")
+BELIEF = Topic(
+    "avr/belief", PointCloud2, "lockstep", ("belief_fusion",), ("viewpoint_policy", "termination", "planner"),
+    frames.OBJECT,
+    "The particle set after fusing the capture: float32 fields x, y, z (the viewpoint on a per-class shell, "
+    "radius 1 + 0.5 * class, for RViz/Foxglove), class, azimuth, elevation (2-D pose spaces only; radians) "
+    "and weight (sums to 1). Same stamp as the image.")
+CLASS_PROBABILITIES = Topic(
+    "avr/class_probabilities", Float32MultiArray, "latched", ("belief_fusion",), ("planner",), "",
+    "p(class) of the latest belief (Eq. 16): one dimension of size K whose label is 'class:' followed by "
+    "the comma-separated class names. Latched (transient local).")
+TERMINATION = Topic(
+    "avr/termination", String, "lockstep", ("termination",), ("planner",), frames.OBJECT,
+    "JSON verdict of the termination check for one belief: {header, done, reason ('certainty' | "
+    "'max_steps' | ''), class, class_index, certainty, t}. Same stamp as the belief.")
+POSE_ESTIMATE = Topic(
+    "avr/pose_estimate", PoseStamped, "lockstep", ("termination",), ("planner",), frames.OBJECT,
+    "The estimated viewpoint of the top class for one belief, encoded like camera_pose. Same stamp as the belief.")
+NEXT_MOVE = Topic(
+    "avr/next_move", Vector3Stamped, "lockstep", ("viewpoint_policy",), ("planner",), frames.OBJECT,
+    "The move the policy proposes after one belief (encoded like move), stamped with the belief's stamp.")
+DECISION = Topic(
+    "avr/decision", String, "latched", ("planner",), (), frames.OBJECT,
+    "JSON final decision of an episode: {header, episode, class, class_index, certainty, views, reason, "
+    "pose_deg, true_class, pose_error_deg}; the header is the last capture's. Latched.")
+EPISODE = Topic(
+    "avr/episode", String, "lockstep", ("planner",), ("belief_fusion", "viewpoint_policy", "termination"), "",
+    "JSON start of an episode: {header, episode, seed, mode}; the stamp is the first capture's. Nodes reset "
+    "their state (a fresh particle set, the step counter) and seed their generators from it.")
+SIM_RESET = Topic(
+    "avr/sim/reset", String, "lockstep", ("planner",), ("simulator",), "",
+    "JSON reset request {header, object, pose_deg, seed}: put the object of that class in front of the camera "
+    "at pose_deg (degrees); answered by an image with the request's stamp.")
+SIM_STATUS = Topic(
+    "avr/sim/status", String, "latched", ("simulator",), ("planner",), "",
+    "JSON simulator status {header, level ('info' | 'error'), message, ...}; an error names the request it "
+    "refused (stamp) and what to do.")
+ERRORS = Topic(
+    "avr/errors", String, "lockstep", ("feature_extractor", "belief_fusion", "viewpoint_policy", "termination"),
+    ("planner",), "",
+    "JSON processing error {header, node, message}: a node could not handle the message with that stamp; the "
+    "planner aborts the step at once instead of waiting for its timeout.")
+
+TOPICS: tuple[Topic, ...] = (
+    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
+    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS,
+)
+BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+
+
+def topic(name: str) -> Topic:
+    """Look a topic up by name (with or without the ``avr/`` prefix)."""
+    key = name if name.startswith(PREFIX) else PREFIX + name
+    try:
+        return BY_NAME[key]
+    except KeyError:
+        raise ValueError(f"unknown avr topic '{name}': known topics are {sorted(BY_NAME)}") from None
+
+
+def create_publisher(node: Any, t: Topic, **kwargs: Any) -> Any:
+    """``node.create_publisher`` with the topic's type, name and QoS."""
+    return node.create_publisher(t.msg_type, t.name, t.qos, **kwargs)
+
+
+def create_subscription(node: Any, t: Topic, callback: Any, **kwargs: Any) -> Any:
+    """``node.create_subscription`` with the topic's type, name and QoS."""
+    return node.create_subscription(t.msg_type, t.name, callback, t.qos, **kwargs)

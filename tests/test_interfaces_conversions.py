@@ -1,0 +1,324 @@
+"""avr_interfaces.conversions: round trips for every conversion and a clear ConversionError for bad input."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from sensor_msgs.msg import PointField
+from std_msgs.msg import String
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames
+from avr_interfaces.conversions import ConversionError
+
+STAMP = 1_234_567_890_123
+
+
+# ------------------------------------------------------------------------------------------ stamps
+def test_stamp_round_trip_and_header():
+    t = cv.ns_to_stamp(STAMP)
+    assert (t.sec, t.nanosec) == (1234, 567_890_123)
+    assert cv.stamp_to_ns(t) == STAMP
+    h = cv.make_header(STAMP, frames.OBJECT)
+    assert cv.stamp_to_ns(h) == STAMP and h.frame_id == frames.OBJECT
+    assert cv.stamp_to_ns(cv.header_from_dict(cv.header_to_dict(h))) == STAMP
+    with pytest.raises(ConversionError, match="header.stamp"):
+        cv.stamp_to_ns(-1)
+    with pytest.raises(ConversionError, match="header.stamp"):
+        cv.header_from_dict({"stamp": {"sec": 1, "nanosec": 2_000_000_000}})
+
+
+# ------------------------------------------------------------------------------------------ images
+@pytest.mark.parametrize("shape", [(5, 7), (4, 6, 3)])
+def test_image_round_trip(shape):
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 256, size=shape, dtype=np.uint8)
+    msg = cv.image_to_msg(img, STAMP)
+    assert msg.encoding == ("mono8" if len(shape) == 2 else "rgb8")
+    assert cv.stamp_to_ns(msg.header) == STAMP and msg.header.frame_id == frames.CAMERA_OPTICAL
+    back = cv.msg_to_image(msg)
+    assert back.dtype == np.uint8 and np.array_equal(back, img)
+
+
+def test_bgr8_is_reordered_both_ways():
+    img = np.zeros((2, 3, 3), dtype=np.uint8)
+    img[..., 0] = 200  # red
+    msg = cv.image_to_msg(img, encoding="bgr8")
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(2, 3, 3)
+    assert np.all(raw[..., 2] == 200) and np.all(raw[..., 0] == 0)
+    assert np.array_equal(cv.msg_to_image(msg), img)
+
+
+def test_image_row_padding_is_removed():
+    msg = cv.image_to_msg(np.arange(6, dtype=np.uint8).reshape(2, 3))
+    msg.step = 4
+    msg.data = bytes([0, 1, 2, 99, 3, 4, 5, 99])
+    assert cv.msg_to_image(msg).tolist() == [[0, 1, 2], [3, 4, 5]]
+
+
+def test_bad_images_name_the_field():
+    msg = cv.image_to_msg(np.zeros((4, 4), dtype=np.uint8))
+    msg.encoding = "16UC1"
+    with pytest.raises(ConversionError, match="encoding.*16UC1.*mono8") as e:
+        cv.msg_to_image(msg)
+    assert e.value.field == "encoding"
+    msg = cv.image_to_msg(np.zeros((4, 4), dtype=np.uint8))
+    msg.data = bytes(15)
+    with pytest.raises(ConversionError, match=r"data: length 15 != step \* height") as e:
+        cv.msg_to_image(msg)
+    msg = cv.image_to_msg(np.zeros((4, 4, 3), dtype=np.uint8))
+    msg.step = 4
+    with pytest.raises(ConversionError, match="step"):
+        cv.msg_to_image(msg)
+    with pytest.raises(ConversionError, match="uint8"):
+        cv.image_to_msg(np.zeros((4, 4), dtype=np.float32))
+    with pytest.raises(ConversionError, match="shape"):
+        cv.image_to_msg(np.zeros((4, 4, 4), dtype=np.uint8))
+    with pytest.raises(ConversionError, match="encoding"):
+        cv.image_to_msg(np.zeros((4, 4), dtype=np.uint8), encoding="rgb8")
+
+
+# ------------------------------------------------------------------------------------------ features
+@pytest.mark.parametrize("shape,enc", [((9,), "32FC1"), ((3, 4), "32FC1"), ((2, 3, 2), "32FC2")])
+def test_features_round_trip(shape, enc):
+    f = np.random.default_rng(1).normal(size=shape)
+    src = cv.image_to_msg(np.zeros((2, 2), dtype=np.uint8), STAMP)
+    msg = cv.features_to_msg(f, src.header)
+    assert msg.encoding == enc and msg.header == src.header
+    back = cv.msg_to_features(msg)
+    assert back.dtype == np.float32
+    np.testing.assert_array_equal(back.reshape(shape), f.astype(np.float32))
+
+
+def test_features_big_endian_and_bad_inputs():
+    f = np.array([[1.5, -2.0, 3.25]], dtype=np.float32)
+    msg = cv.features_to_msg(f)
+    msg.is_bigendian = 1
+    msg.data = f.astype(">f4").tobytes()
+    np.testing.assert_array_equal(cv.msg_to_features(msg), f)
+    with pytest.raises(ConversionError, match="features.*finite"):
+        cv.features_to_msg(np.array([1.0, np.nan]))
+    msg = cv.features_to_msg(f)
+    msg.data = np.array([1.0, np.inf, 0.0], dtype="<f4").tobytes()
+    with pytest.raises(ConversionError, match="data.*finite"):
+        cv.msg_to_features(msg)
+    msg.encoding = "mono8"
+    with pytest.raises(ConversionError, match="unsupported feature encoding 'mono8'"):
+        cv.msg_to_features(msg)
+    with pytest.raises(ConversionError, match="shape"):
+        cv.features_to_msg(np.zeros((2, 2, 3)))
+
+
+# ------------------------------------------------------------------------------------------ moves and poses
+def test_move_degrees_to_radians_and_back():
+    msg = cv.move_to_msg([90.0, -10.0], STAMP)
+    assert math.isclose(msg.vector.x, math.pi / 2) and math.isclose(msg.vector.y, math.radians(-10))
+    assert msg.vector.z == 0.0 and msg.header.frame_id == frames.OBJECT
+    np.testing.assert_allclose(cv.msg_to_move(msg, 2), [90.0, -10.0])
+    one = cv.move_to_msg([45.0])
+    assert one.vector.y == 0.0
+    np.testing.assert_allclose(cv.msg_to_move(one, 1), [45.0])
+    with pytest.raises(ConversionError, match="vector.y.*1-D"):
+        cv.msg_to_move(msg, 1)
+    msg.vector.x = float("nan")
+    with pytest.raises(ConversionError, match="vector.*finite"):
+        cv.msg_to_move(msg, 2)
+    with pytest.raises(ConversionError, match="move"):
+        cv.move_to_msg([1.0, 2.0, 3.0])
+
+
+@pytest.mark.parametrize("pose", [[30.0, 45.0], [200.0, 10.0], [359.0, 80.0]])
+def test_viewpoint_pose_round_trip_and_camera_looks_at_object(pose):
+    msg = cv.viewpoint_to_pose_msg(pose, STAMP, radius=0.4)
+    p = msg.pose.position
+    assert math.isclose(math.sqrt(p.x**2 + p.y**2 + p.z**2), 0.4)
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(msg, 2), pose, atol=1e-9)
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(msg, 1), pose[:1], atol=1e-9)
+    # The camera's x axis (rotated by the quaternion) points from the camera to the object origin.
+    o = msg.pose.orientation
+    x, y, z, w = o.x, o.y, o.z, o.w
+    forward = np.array([1 - 2 * (y * y + z * z), 2 * (x * y + w * z), 2 * (x * z - w * y)])
+    np.testing.assert_allclose(forward, -np.array([p.x, p.y, p.z]) / 0.4, atol=1e-9)
+
+
+def test_bad_pose_messages():
+    msg = cv.viewpoint_to_pose_msg([0.0, 90.0])
+    with pytest.raises(ConversionError, match="no azimuth"):
+        cv.pose_msg_to_viewpoint(msg, 2)
+    with pytest.raises(ConversionError, match="radius"):
+        cv.viewpoint_to_pose_msg([0.0, 10.0], radius=0.0)
+    msg = cv.viewpoint_to_pose_msg([0.0, 10.0])
+    msg.pose.position.x = float("inf")
+    with pytest.raises(ConversionError, match="pose.position"):
+        cv.pose_msg_to_viewpoint(msg, 2)
+
+
+# ------------------------------------------------------------------------------------------ belief
+def _belief(dims: int, m: int = 50, k: int = 3, seed: int = 2) -> cv.BeliefData:
+    rng = np.random.default_rng(seed)
+    poses = np.column_stack([rng.uniform(0, 360, m), rng.uniform(10, 80, m)])[:, :dims]
+    w = rng.uniform(0.1, 1.0, m)
+    return cv.BeliefData(tuple(f"c{i}" for i in range(k)), rng.integers(0, k, m), poses, w / w.sum())
+
+
+@pytest.mark.parametrize("dims", [1, 2])
+@pytest.mark.parametrize("precision,atol", [("float32", 1e-4), ("float64", 1e-9)])
+def test_belief_round_trip(dims, precision, atol):
+    b = _belief(dims)
+    msg = cv.belief_to_cloud(b, STAMP, precision=precision)
+    names = [f.name for f in msg.fields]
+    assert names[:4] == ["x", "y", "z", "class"] and ("elevation" in names) == (dims == 2)
+    assert msg.width == b.size and msg.height == 1 and msg.header.frame_id == frames.OBJECT
+    back = cv.cloud_to_belief(msg, b.class_names)
+    assert back.class_names == b.class_names and back.dims == dims
+    np.testing.assert_array_equal(back.classes, b.classes)
+    np.testing.assert_allclose(back.poses, b.poses, atol=atol)
+    np.testing.assert_allclose(back.weights, b.weights, atol=atol / 100)
+    assert abs(back.weights.sum() - 1.0) < 1e-12
+
+
+def test_belief_cloud_xyz_is_on_the_class_shell():
+    b = _belief(2, m=10)
+    rec = np.frombuffer(bytes(cv.belief_to_cloud(b).data), dtype=np.float32).reshape(10, -1)
+    radius = np.linalg.norm(rec[:, :3], axis=1)
+    np.testing.assert_allclose(radius, 1.0 + 0.5 * b.classes, rtol=1e-5)
+
+
+def test_core_belief_is_accepted():
+    from avr_nodes.core.types import Belief, PoseSpace
+
+    core = Belief(("a", "b"), np.array([0, 1, 1]), np.array([[10.0, 20.0], [30.0, 40.0], [50.0, 60.0]]),
+                  np.array([0.2, 0.3, 0.5]), PoseSpace(dims=2))
+    back = cv.cloud_to_belief(cv.belief_to_cloud(core, precision="float64"), core.class_names)
+    rebuilt = Belief(back.class_names, back.classes, back.poses, back.weights, core.space).validate()
+    np.testing.assert_allclose(rebuilt.class_probabilities(), core.class_probabilities())
+
+
+def test_bad_beliefs_name_the_field():
+    b = _belief(2, m=5)
+    with pytest.raises(ConversionError, match="weight.*sum to 1"):
+        cv.belief_to_cloud(cv.BeliefData(b.class_names, b.classes, b.poses, b.weights * 2))
+    with pytest.raises(ConversionError, match="class.*indices"):
+        cv.belief_to_cloud(cv.BeliefData(b.class_names[:1], b.classes + 1, b.poses, b.weights))
+    bad = b.poses.copy()
+    bad[0, 1] = np.nan
+    with pytest.raises(ConversionError, match="poses.*finite"):
+        cv.belief_to_cloud(cv.BeliefData(b.class_names, b.classes, bad, b.weights))
+    msg = cv.belief_to_cloud(b)
+    msg.fields = [f for f in msg.fields if f.name != "weight"]
+    with pytest.raises(ConversionError, match=r"fields: belief cloud lacks field\(s\) \['weight'\]"):
+        cv.cloud_to_belief(msg, b.class_names)
+    msg = cv.belief_to_cloud(b)
+    msg.fields[-1].datatype = PointField.UINT8
+    with pytest.raises(ConversionError, match="fields.weight"):
+        cv.cloud_to_belief(msg, b.class_names)
+    msg = cv.belief_to_cloud(b)
+    msg.data = bytes(msg.data)[:-4]
+    with pytest.raises(ConversionError, match="data: length"):
+        cv.cloud_to_belief(msg, b.class_names)
+    msg = cv.belief_to_cloud(b)
+    raw = np.frombuffer(bytes(msg.data), dtype=np.float32).copy().reshape(5, -1)
+    raw[2, -1] = np.nan
+    msg.data = raw.tobytes()
+    with pytest.raises(ConversionError, match="weight.*finite"):
+        cv.cloud_to_belief(msg, b.class_names)
+    msg = cv.belief_to_cloud(b)
+    with pytest.raises(ConversionError, match="class"):
+        cv.cloud_to_belief(msg, ("only_one",))
+
+
+# ------------------------------------------------------------------------------------------ class probabilities
+def test_class_probabilities_round_trip_and_errors():
+    msg = cv.class_probabilities_to_msg(["cup_a", "cup_b", "cup_c"], [0.7, 0.2, 0.1])
+    assert msg.layout.dim[0].label == "class:cup_a,cup_b,cup_c" and msg.layout.dim[0].size == 3
+    names, p = cv.msg_to_class_probabilities(msg)
+    assert names == ("cup_a", "cup_b", "cup_c")
+    np.testing.assert_allclose(p, [0.7, 0.2, 0.1], atol=1e-7)
+    with pytest.raises(ConversionError, match="class_names.*commas"):
+        cv.class_probabilities_to_msg(["a,b", "c"], [0.5, 0.5])
+    with pytest.raises(ConversionError, match="sum to 1"):
+        cv.class_probabilities_to_msg(["a", "b"], [0.5, 0.6])
+    with pytest.raises(ConversionError, match="one probability per class"):
+        cv.class_probabilities_to_msg(["a", "b"], [1.0])
+    msg.layout.dim[0].label = "classes"
+    with pytest.raises(ConversionError, match="layout.dim"):
+        cv.msg_to_class_probabilities(msg)
+    msg = cv.class_probabilities_to_msg(["a", "b"], [0.5, 0.5])
+    msg.data = [0.5, float("nan")]
+    with pytest.raises(ConversionError, match="data.*finite"):
+        cv.msg_to_class_probabilities(msg)
+
+
+# ------------------------------------------------------------------------------------------ joint states
+def test_joint_states_round_trip_and_errors():
+    msg = cv.joint_state_to_msg(["j1", "j2"], [0.1, -0.2], STAMP)
+    names, q = cv.msg_to_joint_state(msg)
+    assert names == ("j1", "j2") and q.tolist() == [0.1, -0.2] and msg.header.frame_id == frames.BASE
+    with pytest.raises(ConversionError, match="position"):
+        cv.joint_state_to_msg(["j1"], [0.1, 0.2])
+    with pytest.raises(ConversionError, match="name"):
+        cv.joint_state_to_msg(["j1", "j1"], [0.1, 0.2])
+
+
+# ------------------------------------------------------------------------------------------ JSON payloads
+def test_reset_request_round_trip_and_errors():
+    req = cv.ResetRequest("cup_b", np.array([120.0, 30.0]), 7, cv.make_header(STAMP))
+    back = cv.ResetRequest.from_msg(req.to_msg())
+    assert back.object == "cup_b" and back.pose_deg.tolist() == [120.0, 30.0] and back.seed == 7
+    assert cv.stamp_to_ns(back.header) == STAMP
+    minimal = cv.ResetRequest.from_msg(String(data='{"object": "cup_a", "pose_deg": [10]}'))
+    assert minimal.seed is None and minimal.pose_deg.tolist() == [10.0]
+    for payload, field in [("not json", "data"), ("[1]", "data"), ('{"pose_deg": [1]}', "object"),
+                           ('{"object": "a", "pose_deg": [1, 2, 3]}', "pose_deg"),
+                           ('{"object": "a", "pose_deg": ["x"]}', "pose_deg"),
+                           ('{"object": "a", "pose_deg": [1], "seed": -1}', "seed"),
+                           ('{"object": "a", "pose_deg": [1], "seed": 1.5}', "seed")]:
+        with pytest.raises(ConversionError) as e:
+            cv.ResetRequest.from_msg(String(data=payload))
+        assert e.value.field == field, payload
+    with pytest.raises(ConversionError, match="pose_deg"):
+        cv.ResetRequest("a", np.array([np.nan])).to_msg()
+
+
+def test_status_verdict_decision_episode_error_round_trips():
+    h = cv.make_header(STAMP, frames.OBJECT)
+    s = cv.Status.from_msg(cv.Status("error", "unknown object 'x': use cup_a", h, {"request": 3}).to_msg())
+    assert s.level == "error" and s.extra == {"request": 3} and cv.stamp_to_ns(s.header) == STAMP
+    v = cv.Verdict.from_msg(cv.Verdict(True, "certainty", "cup_a", 0, 0.93, 4, h).to_msg())
+    assert v.done and v.reason == "certainty" and v.certainty == 0.93 and v.t == 4
+    d = cv.Decision.from_msg(cv.Decision(2, "cup_a", 0, 0.95, 3, "max_steps", np.array([10.0]), "cup_a", 4.5,
+                                         h).to_msg())
+    assert d.views == 3 and d.pose_deg.tolist() == [10.0] and d.pose_error_deg == 4.5 and d.true_class == "cup_a"
+    e = cv.EpisodeStart.from_msg(cv.EpisodeStart(1, 42, "train", h).to_msg())
+    assert (e.episode, e.seed, e.mode) == (1, 42, "train")
+    n = cv.NodeError.from_msg(cv.NodeError("feature_extractor", "bad image", h).to_msg())
+    assert n.node == "feature_extractor" and cv.stamp_to_ns(n.header) == STAMP
+
+
+def test_json_payload_errors():
+    h = cv.make_header(STAMP)
+    with pytest.raises(ConversionError, match="level"):
+        cv.Status("warn", "x").to_msg()
+    with pytest.raises(ConversionError, match="reason"):
+        cv.Verdict(True, "", "a", 0, 0.5, 1, h).to_msg()
+    with pytest.raises(ConversionError, match="certainty"):
+        cv.Verdict(False, "", "a", 0, 1.5, 1, h).to_msg()
+    with pytest.raises(ConversionError, match="views"):
+        cv.Decision(0, "a", 0, 0.9, 0, "certainty").to_msg()
+    with pytest.raises(ConversionError, match="mode"):
+        cv.EpisodeStart(0, 1, "play").to_msg()
+    with pytest.raises(ConversionError) as e:
+        cv.Verdict.from_msg(String(data='{"done": "yes"}'))
+    assert e.value.field == "done"
+    with pytest.raises(ConversionError, match="certainty.*finite|NaN"):
+        cv.Decision.from_msg(String(data='{"episode": 0, "class": "a", "class_index": 0, "certainty": NaN, '
+                                         '"views": 1, "reason": "certainty", "header": {"stamp": {"sec": 0, '
+                                         '"nanosec": 0}}}'))
+
+
+def test_stamp_types():
+    assert cv.stamp_to_ns(Time(sec=2, nanosec=5)) == 2_000_000_005
+    with pytest.raises(ConversionError):
+        cv.stamp_to_ns("now")  # type: ignore[arg-type]
