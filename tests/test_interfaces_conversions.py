@@ -322,3 +322,18 @@ def test_stamp_types():
     assert cv.stamp_to_ns(Time(sec=2, nanosec=5)) == 2_000_000_005
     with pytest.raises(ConversionError):
         cv.stamp_to_ns("now")  # type: ignore[arg-type]
+
+
+def test_features_float64_is_exact_and_shape_is_checked():
+    f = np.random.default_rng(3).normal(size=(4, 3, 2))
+    msg = cv.features_to_msg(f, STAMP, precision="float64")
+    assert msg.encoding == "64FC2" and msg.step == 3 * 8 * 2
+    back = cv.msg_to_features(msg)
+    assert back.dtype == np.float64 and np.array_equal(back, f)
+    vec = cv.features_to_msg(np.arange(5.0), precision="float64")
+    assert vec.encoding == "64FC1"
+    assert cv.msg_to_features(vec, shape=(5,)).tolist() == [0.0, 1.0, 2.0, 3.0, 4.0]
+    with pytest.raises(ConversionError, match="expected feature shape"):
+        cv.msg_to_features(vec, shape=(6,))
+    with pytest.raises(ConversionError, match="precision"):
+        cv.features_to_msg(f, precision="float16")

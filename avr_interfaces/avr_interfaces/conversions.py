@@ -35,7 +35,7 @@ __all__ = [
 
 NS_PER_S = 1_000_000_000
 IMAGE_ENCODINGS = ("mono8", "rgb8", "bgr8")
-FEATURE_ENCODINGS = ("32FC1", "32FC2")
+FEATURE_ENCODINGS = ("32FC1", "32FC2", "64FC1", "64FC2")
 CLASS_LABEL_PREFIX = "class:"
 WEIGHT_SUM_TOLERANCE = 1e-4
 CLASS_SHELL_STEP = 0.5  # belief cloud: class k is drawn on the view sphere of radius 1 + 0.5 k
@@ -164,47 +164,64 @@ def msg_to_image(msg: Image) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------------- features
-def features_to_msg(features: np.ndarray, header: Header | Time | int | None = None) -> Image:
+def features_to_msg(features: np.ndarray, header: Header | Time | int | None = None,
+                    precision: str = "float32") -> Image:
     """A feature array as sensor_msgs/Image: ``(N,)`` -> 1 x N 32FC1, ``(H, W)`` -> 32FC1, ``(H, W, 2)`` -> 32FC2.
 
-    Pass the source image's header so the features carry its stamp and frame.
+    Pass the source image's header so the features carry its stamp and frame. ``precision='float64'``
+    sends 64FC1 / 64FC2 instead (exact core values; the in-graph nodes use it).
     """
+    if precision not in ("float32", "float64"):
+        raise ConversionError("precision", f"must be 'float32' or 'float64', got {precision!r}")
     a = np.asarray(features)
     if not np.issubdtype(a.dtype, np.number) or np.iscomplexobj(a):
         raise ConversionError("features", f"must be a real numeric array, got dtype {a.dtype}")
     if a.ndim == 1:
         a = a.reshape(1, -1)
     if a.ndim == 2:
-        enc, channels = "32FC1", 1
+        channels = 1
     elif a.ndim == 3 and a.shape[2] == 2:
-        enc, channels = "32FC2", 2
+        channels = 2
     else:
         raise ConversionError("features", f"must have shape (N,), (H, W) or (H, W, 2), got {np.shape(features)}")
     if a.size == 0:
         raise ConversionError("features", "must not be empty")
-    f32 = np.ascontiguousarray(a, dtype="<f4")
-    _finite(f32, "features")
+    bits = 32 if precision == "float32" else 64
+    values = np.ascontiguousarray(a, dtype=f"<f{bits // 8}")
+    _finite(values, "features")
     msg = Image()
     msg.header = _as_header(header, frames.CAMERA_OPTICAL)
-    msg.height, msg.width = int(f32.shape[0]), int(f32.shape[1])
-    msg.encoding = enc
+    msg.height, msg.width = int(values.shape[0]), int(values.shape[1])
+    msg.encoding = f"{bits}FC{channels}"
     msg.is_bigendian = 0
-    msg.step = int(f32.shape[1] * 4 * channels)
-    msg.data = f32.tobytes()
+    msg.step = int(values.shape[1] * (bits // 8) * channels)
+    msg.data = values.tobytes()
     return msg
 
 
-def msg_to_features(msg: Image) -> np.ndarray:
-    """A features image as float32 ``(H, W)`` (32FC1) or ``(H, W, 2)`` (32FC2); a 1 x N image stays (1, N)."""
+def msg_to_features(msg: Image, shape: Sequence[int] | None = None) -> np.ndarray:
+    """A features image as ``(H, W)`` (xxFC1) or ``(H, W, 2)`` (xxFC2), float32 or float64 as sent.
+
+    ``shape``: the expected feature shape (e.g. ``(N,)`` for a PCA vector); the values are reshaped to it
+    and a different count raises ConversionError.
+    """
     enc = str(msg.encoding)
     if enc not in FEATURE_ENCODINGS:
         raise ConversionError("encoding", f"unsupported feature encoding '{enc}': use one of {', '.join(FEATURE_ENCODINGS)}")
-    channels = 1 if enc == "32FC1" else 2
-    rows = _checked_rows(msg, 4 * channels)
-    dtype = ">f4" if msg.is_bigendian else "<f4"
-    values = np.ascontiguousarray(rows).view(dtype).astype(np.float32)
-    shape = (int(msg.height), int(msg.width)) + ((2,) if channels == 2 else ())
-    return _finite(values.reshape(shape), "data")
+    channels = 1 if enc.endswith("C1") else 2
+    size = 4 if enc.startswith("32") else 8
+    rows = _checked_rows(msg, size * channels)
+    dtype = (">" if msg.is_bigendian else "<") + f"f{size}"
+    values = np.ascontiguousarray(rows).view(dtype).astype(np.float32 if size == 4 else np.float64)
+    out = values.reshape((int(msg.height), int(msg.width)) + ((2,) if channels == 2 else ()))
+    _finite(out, "data")
+    if shape is not None:
+        want = tuple(int(s) for s in shape)
+        if int(np.prod(want)) != out.size:
+            raise ConversionError("data", f"{out.size} feature values (shape {out.shape}) do not fit the expected "
+                                          f"feature shape {want}: is the model the one the extractor uses?")
+        out = out.reshape(want)
+    return out
 
 
 # --------------------------------------------------------------------------------------------- moves, poses
