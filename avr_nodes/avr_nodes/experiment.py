@@ -1,0 +1,918 @@
+"""``experiment``: reproduce the paper's tables and figures (Deinzer et al., section 6).
+
+Runs the core episode runner directly (no ROS, no DDS) for every setting of a scenario, with the
+random and information-gain baselines beside the planned (``rl``) policy, in parallel on all cores,
+and writes into ``--out``:
+
+- ``summary.json``: per policy setting the rate at t (share of episodes whose most probable class
+  after t views is the true one; every episode runs T_max views), the mean number of views until the
+  class certainty first reaches the threshold with its 95 % confidence interval, the number of
+  undecided episodes, the configuration used and the run times (schema in ``docs/results/README.md``);
+- ``tables.md``: the paper-style tables (Table 1/2 for cups, Table 3/4 for figures, Fig. 11 numbers for
+  clutter);
+- PNG plots: rate against t per policy, mean views against N_R (Fig. 5), rate and pose errors per
+  step and background (Fig. 11).
+
+Reproducibility: every episode draws its randomness from
+``SeedSequence(seed, spawn_key=(class, episode))``, so the result does not depend on the number of
+workers or the order in which they finish, and every setting sees the same start poses (common
+random numbers: differences between rows are differences of the policies, not of the draws).
+
+The harness (settings, statistics, parallel execution, output) is independent of where episodes come
+from: an *episode source* (``EpisodeSource``) turns (setting, class, seed) into an ``EpisodeRecord``.
+``CoreEpisodeSource`` is the real one (scenario pipeline + core episode runner).
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import dataclasses
+import importlib
+import json
+import logging
+import math
+import multiprocessing as mp
+import os
+import platform
+import shlex
+import sys
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+__all__ = [
+    "FORMAT_VERSION",
+    "EpisodeRecord",
+    "EpisodeSource",
+    "Setting",
+    "default_settings",
+    "main",
+    "mean_ci95",
+    "rate_at_t",
+    "run_experiment",
+    "summarize",
+    "views_to_decision",
+    "write_outputs",
+]
+
+log = logging.getLogger("avr.experiment")
+
+FORMAT_VERSION = 1
+SCENARIOS = ("cups", "figures", "clutter")
+POLICIES = ("rl", "random", "info_gain")
+CUPS_THEORETICAL_MIN_VIEWS = 13.0 / 6.0  # paper 6.1.1: 5/6 * 2 + 1/6 * 3
+BACKGROUNDS = ("uniform", "mild", "heavy")
+
+# Paper grids (section 6).
+PAPER_GAMMAS = (0.0, 0.5, 1.0)
+PAPER_KERNEL_WIDTHS = (2.0, 5.0, 10.0, 20.0, 50.0)
+PAPER_EXTREME_KERNEL_WIDTHS = (0.02, 0.05, 500.0, 1000.0)
+PAPER_N_TRAIN_SWEEP = (1, 2, 5, 10, 20)
+PAPER_EPISODES_PER_CLASS = 250
+
+
+# ------------------------------------------------------------------------------------------------
+# Settings and episode records
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Setting:
+    """One row of a table: a policy and the parameters that differ from the scenario's defaults.
+
+    ``None`` means "the scenario's value". ``groups`` names the tables/figures the row belongs to
+    (it is not part of the identity: one run of a setting serves every table that shows it).
+    """
+
+    policy: str
+    gamma: float | None = None
+    kernel_width: float | None = None
+    n_train: int | None = None
+    n_components: int | None = None
+    reward: str | None = None
+    background: str | None = None
+    groups: tuple[str, ...] = field(default=(), compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.gamma is not None and not 0.0 <= self.gamma <= 1.0:
+            raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
+        if self.kernel_width is not None and not self.kernel_width > 0.0:
+            raise ValueError(f"kernel width D must be > 0, got {self.kernel_width}")
+        if self.n_train is not None and self.n_train < 1:
+            raise ValueError(f"N_R (training episodes per class) must be >= 1, got {self.n_train}")
+        if self.n_components is not None and self.n_components < 1:
+            raise ValueError(f"N_c (eigenvectors) must be >= 1, got {self.n_components}")
+        if self.background is not None and self.background not in BACKGROUNDS:
+            raise ValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
+
+    @property
+    def identity(self) -> tuple:
+        """What makes two settings the same run; baselines ignore the RL-only parameters."""
+        if self.policy == "rl":
+            return (self.policy, self.gamma, self.kernel_width, self.n_train, self.n_components, self.reward,
+                    self.background)
+        return (self.policy, None, None, None, self.n_components, None, self.background)
+
+    def params(self) -> dict[str, Any]:
+        """The parameters that matter for this policy (None entries dropped)."""
+        keys = ("gamma", "kernel_width", "n_train", "n_components", "reward", "background")
+        if self.policy != "rl":
+            keys = ("n_components", "background")
+        return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
+
+    @property
+    def name(self) -> str:
+        """``rl`` for the scenario's own setting; ``rl(gamma=0,D=10,...)`` when parameters are set."""
+        short = {"gamma": "gamma", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c",
+                 "reward": "reward", "background": "bg"}
+        parts = [f"{short[k]}={_fmt_num(v)}" for k, v in self.params().items()]
+        return self.policy + (f"({','.join(parts)})" if parts else "")
+
+    def with_groups(self, *groups: str) -> Setting:
+        return dataclasses.replace(self, groups=tuple(dict.fromkeys(self.groups + groups)))
+
+
+def _fmt_num(v: Any) -> str:
+    if isinstance(v, float):
+        return f"{v:g}"
+    return str(v)
+
+
+@dataclass
+class EpisodeRecord:
+    """What the statistics need from one evaluation episode.
+
+    ``probs[t-1]`` are the class probabilities (Eq. 16) after t fused views, shape (T, K); an
+    episode always has T = T_max rows. ``pose_error[t-1]`` is the absolute error (degrees, per axis;
+    azimuth wrapped to [0, 180]) of the pose estimate of the true class after t views, or None.
+    """
+
+    class_index: int
+    episode: int
+    probs: np.ndarray
+    pose_error: np.ndarray | None = None
+    seconds: float = 0.0
+    moves: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        self.probs = np.asarray(self.probs, dtype=np.float64)
+        if self.probs.ndim != 2:
+            raise ValueError(f"EpisodeRecord.probs must have shape (T, K), got {self.probs.shape}")
+        if self.pose_error is not None:
+            self.pose_error = np.asarray(self.pose_error, dtype=np.float64).reshape(self.probs.shape[0], -1)
+
+
+class EpisodeSource(Protocol):
+    """Where episodes come from. Built once per worker process from a picklable spec."""
+
+    class_names: tuple[str, ...]
+    t_max: int
+    threshold: float
+    pose_dims: int
+
+    def config(self) -> dict[str, Any]: ...
+
+    def prepare(self, setting: Setting) -> None: ...
+
+    def run(self, setting: Setting, class_index: int, episode: int, seed: np.random.SeedSequence) -> EpisodeRecord: ...
+
+
+# ------------------------------------------------------------------------------------------------
+# Statistics
+# ------------------------------------------------------------------------------------------------
+def rate_at_t(true_classes: np.ndarray, probs: np.ndarray) -> np.ndarray:
+    """Share of episodes whose most probable class after t views is the true one, t = 1..T.
+
+    ``true_classes`` (N,), ``probs`` (N, T, K). Ties go to the lowest class index (``argmax``).
+    """
+    probs = np.asarray(probs, dtype=np.float64)
+    y = np.asarray(true_classes, dtype=np.int64)
+    if probs.ndim != 3 or y.shape != (probs.shape[0],):
+        raise ValueError(f"rate_at_t needs probs (N, T, K) and true_classes (N,), got {probs.shape}, {y.shape}")
+    if probs.shape[0] == 0:
+        return np.full(probs.shape[1], np.nan)
+    return np.mean(np.argmax(probs, axis=2) == y[:, None], axis=0)
+
+
+def views_to_decision(probs: np.ndarray, threshold: float) -> np.ndarray:
+    """First t (1-based) with class certainty max_k p(k) >= threshold, per episode; 0 if never (undecided)."""
+    probs = np.asarray(probs, dtype=np.float64)
+    if probs.ndim != 3:
+        raise ValueError(f"views_to_decision needs probs (N, T, K), got {probs.shape}")
+    reached = probs.max(axis=2) >= threshold
+    first = np.argmax(reached, axis=1) + 1
+    return np.where(reached.any(axis=1), first, 0)
+
+
+def mean_ci95(values: Sequence[float] | np.ndarray) -> tuple[float, tuple[float, float] | None]:
+    """Mean and the 95 % confidence interval of the mean (Student t, n-1 degrees of freedom).
+
+    NaN mean for no values; no interval (None) for fewer than two values.
+    """
+    from scipy import stats
+
+    x = np.asarray(values, dtype=np.float64).reshape(-1)
+    if x.size == 0:
+        return float("nan"), None
+    m = float(x.mean())
+    if x.size < 2:
+        return m, None
+    half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
+    return m, (m - half, m + half)
+
+
+def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int) -> dict[str, Any]:
+    """The summary entry of one policy setting (see docs/results/README.md for the fields)."""
+    if not records:
+        raise ValueError("summarize needs at least one episode record")
+    t_max = {r.probs.shape[0] for r in records}
+    if len(t_max) != 1:
+        raise ValueError(f"every episode must have the same number of views (T_max), got {sorted(t_max)}")
+    probs = np.stack([r.probs for r in records])
+    if probs.shape[2] != n_classes:
+        raise ValueError(f"episode records have {probs.shape[2]} classes, the scenario has {n_classes}")
+    y = np.array([r.class_index for r in records])
+    views = views_to_decision(probs, threshold)
+    decided = views > 0
+    mean, ci = mean_ci95(views[decided])
+    final_pick = np.argmax(probs[np.arange(len(records)), np.maximum(views, 1) - 1], axis=1)
+    out: dict[str, Any] = {
+        "episodes": len(records),
+        "episodes_per_class": [int(np.sum(y == k)) for k in range(n_classes)],
+        "rate_at_t": _floats(rate_at_t(y, probs)),
+        "rate_at_t_per_class": [_floats(rate_at_t(y[y == k], probs[y == k])) if np.any(y == k) else None
+                                for k in range(n_classes)],
+        "mean_views": _float(mean),
+        "mean_views_ci95": [_float(ci[0]), _float(ci[1])] if ci is not None else None,
+        "max_views": int(views[decided].max()) if decided.any() else None,
+        "undecided": int(np.sum(~decided)),
+        "views_histogram": [int(np.sum(views == t)) for t in range(1, probs.shape[1] + 1)],
+        "rate_at_decision": _float(np.mean(final_pick[decided] == y[decided])) if decided.any() else None,
+        "episode_seconds_mean": _float(np.mean([r.seconds for r in records])),
+    }
+    errs = [r.pose_error for r in records]
+    if all(e is not None for e in errs):
+        e = np.stack(errs)  # (N, T, D)
+        axes = ("azimuth", "elevation")[: e.shape[2]]
+        out["pose_error_at_t"] = {a: _floats(np.nanmean(e[:, :, i], axis=0)) for i, a in enumerate(axes)}
+    return out
+
+
+def _float(v: Any) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def _floats(a: Iterable[Any]) -> list[float | None]:
+    return [_float(v) for v in a]
+
+
+# ------------------------------------------------------------------------------------------------
+# Setting grids per scenario (paper section 6)
+# ------------------------------------------------------------------------------------------------
+def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = POLICIES,
+                     gammas: Sequence[float] | None = None, kernel_widths: Sequence[float] | None = None,
+                     n_train: Sequence[int] | None = None, n_components: Sequence[int] | None = None,
+                     backgrounds: Sequence[str] | None = None) -> list[Setting]:
+    """The rows to run. Without ``full`` and without grids: the scenario's own rl setting and the
+    baselines (the quick default). ``full``: the paper's grids for the scenario. Explicit grids
+    (gammas, kernel widths, N_R, N_c) override the paper's."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
+    for p in policies:
+        if p not in POLICIES:
+            raise ValueError(f"--policies entries must be among {POLICIES}, got {p!r}")
+    out: list[Setting] = []
+    rl = "rl" in policies
+    baselines = [p for p in policies if p != "rl"]
+    sweep = full or any(g is not None for g in (gammas, kernel_widths, n_train, n_components))
+
+    if scenario == "cups":
+        if rl and sweep:
+            gs = tuple(gammas) if gammas is not None else PAPER_GAMMAS
+            ds = tuple(kernel_widths) if kernel_widths is not None else PAPER_KERNEL_WIDTHS
+            for g in gs:
+                for d in ds:
+                    out.append(Setting("rl", gamma=g, kernel_width=d).with_groups("table1"))
+            if full and kernel_widths is None:
+                for d in PAPER_EXTREME_KERNEL_WIDTHS:
+                    out.append(Setting("rl", gamma=0.0, kernel_width=d).with_groups("table2"))
+            if n_train is not None:
+                for nr in n_train:
+                    for g in gs:
+                        for d in ds:
+                            out.append(Setting("rl", gamma=g, kernel_width=d, n_train=int(nr)).with_groups("fig5"))
+        elif rl:
+            out.append(Setting("rl").with_groups("table1"))
+        out += [Setting(p).with_groups("table1", "table2") for p in baselines]
+    elif scenario == "figures":
+        ncs = tuple(n_components) if n_components is not None else ((5, 20) if full else (None,))
+        for nc in ncs:
+            nc_ = None if nc is None else int(nc)
+            if rl and sweep:
+                gs = tuple(gammas) if gammas is not None else PAPER_GAMMAS
+                ds = tuple(kernel_widths) if kernel_widths is not None else PAPER_KERNEL_WIDTHS
+                for g in gs:
+                    for d in ds:
+                        out.append(Setting("rl", gamma=g, kernel_width=d, n_components=nc_,
+                                           reward="class_certainty").with_groups("table3"))
+                if full:
+                    for d in (10.0, 20.0):
+                        out.append(Setting("rl", gamma=0.0, kernel_width=d, n_components=nc_,
+                                           reward="entropy").with_groups("table4"))
+            elif rl:
+                out.append(Setting("rl", n_components=nc_).with_groups("table3"))
+            out += [Setting(p, n_components=nc_).with_groups("table3", "table4") for p in baselines]
+    else:  # clutter
+        bgs = tuple(backgrounds) if backgrounds is not None else BACKGROUNDS
+        for bg in bgs:
+            if rl and sweep:
+                gs = tuple(gammas) if gammas is not None else (None,)
+                ds = tuple(kernel_widths) if kernel_widths is not None else (None,)
+                for g in gs:
+                    for d in ds:
+                        out.append(Setting("rl", gamma=g, kernel_width=d, background=bg).with_groups("fig11"))
+            elif rl:
+                out.append(Setting("rl", background=bg).with_groups("fig11"))
+            out += [Setting(p, background=bg).with_groups("fig11") for p in baselines]
+    return dedupe_settings(out)
+
+
+def dedupe_settings(settings: Iterable[Setting]) -> list[Setting]:
+    """One entry per identity, keeping the first order and merging the groups."""
+    by_id: dict[tuple, Setting] = {}
+    for s in settings:
+        if s.identity in by_id:
+            by_id[s.identity] = by_id[s.identity].with_groups(*s.groups)
+        else:
+            by_id[s.identity] = s
+    return list(by_id.values())
+
+
+# ------------------------------------------------------------------------------------------------
+# Parallel execution
+# ------------------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class SourceSpec:
+    """A picklable recipe for an episode source: ``"module:callable"`` and JSON-able keyword arguments."""
+
+    target: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def build(self) -> EpisodeSource:
+        module, _, attr = self.target.partition(":")
+        if not module or not attr:
+            raise ValueError(f"source target must be 'module:callable', got {self.target!r}")
+        fn = getattr(importlib.import_module(module), attr)
+        return fn(**self.kwargs)
+
+
+def episode_seed(seed: int, class_index: int, episode: int) -> np.random.SeedSequence:
+    """The randomness of one evaluation episode: independent of workers, order and setting."""
+    return np.random.SeedSequence(entropy=int(seed), spawn_key=(int(class_index), int(episode)))
+
+
+_WORKER: dict[str, Any] = {}
+
+
+def _worker_init(spec: SourceSpec, log_level: int) -> None:
+    logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
+    _limit_threads()
+    _WORKER["source"] = spec.build()
+
+
+def _limit_threads() -> None:
+    # One process per core: BLAS threads inside each would oversubscribe the cores.
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+    with contextlib.suppress(Exception):
+        from threadpoolctl import threadpool_limits  # type: ignore[import-not-found]
+
+        threadpool_limits(1)
+
+
+def _worker_run(task: tuple[int, Setting, int, int, int]) -> tuple[int, EpisodeRecord]:
+    index, setting, class_index, episode, seed = task
+    source: EpisodeSource = _WORKER["source"]
+    t0 = time.perf_counter()
+    rec = source.run(setting, class_index, episode, episode_seed(seed, class_index, episode))
+    rec.seconds = time.perf_counter() - t0
+    return index, rec
+
+
+def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Setting], episodes_per_class: int,
+                 seed: int, workers: int, progress: bool = True,
+                 start_method: str = "spawn") -> dict[Setting, list[EpisodeRecord]]:
+    """Run every (setting, class, episode) and return the records per setting, in a fixed order.
+
+    ``workers`` <= 1 runs in this process with ``source``; otherwise a pool of ``workers``
+    processes (``start_method`` 'spawn' or 'forkserver') each builds its own source from ``spec``.
+    """
+    from tqdm import tqdm
+
+    if episodes_per_class < 1:
+        raise ValueError(f"--episodes-per-class must be >= 1, got {episodes_per_class}")
+    k = len(source.class_names)
+    triples = [(s, c, e) for s in settings for c in range(k) for e in range(episodes_per_class)]
+    tasks = [(i, s, c, e, int(seed)) for i, (s, c, e) in enumerate(triples)]
+    results: list[EpisodeRecord | None] = [None] * len(tasks)
+    bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress, smoothing=0.05)
+    try:
+        if workers <= 1:
+            for task in tasks:
+                i, s, c, e, sd = task
+                t0 = time.perf_counter()
+                rec = source.run(s, c, e, episode_seed(sd, c, e))
+                rec.seconds = time.perf_counter() - t0
+                results[i] = rec
+                bar.update(1)
+        else:
+            if start_method not in ("spawn", "forkserver"):
+                raise ValueError(f"start_method must be 'spawn' or 'forkserver', got {start_method!r}")
+            ctx = mp.get_context(start_method)
+            # Chunks keep the scheduling overhead small; interleaving settings balances the load.
+            chunk = max(1, min(8, len(tasks) // (workers * 16)))
+            with ctx.Pool(workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel())) as pool:
+                for i, rec in pool.imap_unordered(_worker_run, tasks, chunksize=chunk):
+                    results[i] = rec
+                    bar.update(1)
+    finally:
+        bar.close()
+    out: dict[Setting, list[EpisodeRecord]] = {s: [] for s in settings}
+    for (_, s, _, _, _), rec in zip(tasks, results):
+        assert rec is not None
+        out[s].append(rec)
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# The experiment
+# ------------------------------------------------------------------------------------------------
+def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_class: int, seed: int,
+                   workers: int = 2, progress: bool = True, scenario: str = "",
+                   command: str | None = None) -> dict[str, Any]:
+    """Prepare (model, training) every setting, run the evaluation episodes, return the summary dict."""
+    from tqdm import tqdm
+
+    t_start = time.perf_counter()
+    settings = dedupe_settings(settings)
+    source = spec.build()
+    prepare_times: dict[str, float] = {}
+    for s in tqdm(settings, desc="prepare (model, training)", unit="setting", disable=not progress):
+        t0 = time.perf_counter()
+        source.prepare(s)
+        prepare_times[s.name] = time.perf_counter() - t0
+    t_prepared = time.perf_counter()
+    records = run_episodes(spec, source, settings, episodes_per_class, seed, workers, progress)
+    t_done = time.perf_counter()
+
+    policies: dict[str, Any] = {}
+    for s in settings:
+        entry = summarize(records[s], source.threshold, len(source.class_names))
+        entry["policy"] = s.policy
+        entry["setting"] = s.params()
+        entry["groups"] = list(s.groups)
+        entry["prepare_seconds"] = prepare_times[s.name]
+        entry["evaluate_cpu_seconds"] = float(sum(r.seconds for r in records[s]))
+        policies[s.name] = entry
+    # Clutter: the same policy setting on several backgrounds is also pooled under its name without
+    # the background (e.g. "rl", "random"), unless a setting of that name exists.
+    pooled: dict[str, list[Setting]] = {}
+    for s in settings:
+        if s.background is not None:
+            pooled.setdefault(dataclasses.replace(s, background=None).name, []).append(s)
+    for name, group in pooled.items():
+        if len(group) > 1 and name not in policies:
+            entry = summarize([r for s in group for r in records[s]], source.threshold, len(source.class_names))
+            params = dataclasses.replace(group[0], background=None).params()
+            entry.update(policy=group[0].policy, setting={**params, "background": "pooled"}, groups=["pooled"])
+            policies[name] = entry
+
+    summary: dict[str, Any] = {
+        "format_version": FORMAT_VERSION,
+        "scenario": scenario,
+        "seed": int(seed),
+        "episodes_per_class": int(episodes_per_class),
+        "paper_episodes_per_class": PAPER_EPISODES_PER_CLASS,
+        "class_names": list(source.class_names),
+        "t_max": int(source.t_max),
+        "certainty_threshold": float(source.threshold),
+        "config": source.config(),
+        "settings": [{"name": s.name, "policy": s.policy, **s.params(), "groups": list(s.groups)} for s in settings],
+        "policies": policies,
+        "run_time_seconds": {
+            "total": t_done - t_start,
+            "prepare": t_prepared - t_start,
+            "evaluate": t_done - t_prepared,
+        },
+        "workers": int(workers),
+        "machine": {"cpu_count": os.cpu_count(), "python": platform.python_version(),
+                    "platform": platform.platform()},
+        "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "command": command,
+    }
+    if scenario == "cups":
+        summary["theoretical_min_views"] = CUPS_THEORETICAL_MIN_VIEWS
+    return summary
+
+
+# ------------------------------------------------------------------------------------------------
+# Output: JSON, Markdown tables, plots
+# ------------------------------------------------------------------------------------------------
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100.0 * v:.1f}"
+
+
+def _views_cell(entry: dict[str, Any]) -> str:
+    m = entry.get("mean_views")
+    if m is None:
+        return "-"
+    ci = entry.get("mean_views_ci95")
+    return f"{m:.2f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+
+
+def _row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
+    names = {"random": "Unplanned (random)", "info_gain": "Information gain"}
+    if entry["policy"] in names:
+        label = names[entry["policy"]]
+        extra = {k: v for k, v in entry["setting"].items() if k not in drop}
+        return label + (" " + ", ".join(f"{k}={_fmt_num(v)}" for k, v in extra.items()) if extra else "")
+    short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "reward": "reward",
+             "background": "background"}
+    parts = [f"{short[k]}={_fmt_num(v)}" for k, v in entry["setting"].items() if k not in drop]
+    return "planned (rl)" + (" " + ", ".join(parts) if parts else " (scenario defaults)")
+
+
+def markdown_tables(summary: dict[str, Any]) -> str:
+    """Paper-style tables of a summary: rate [%] after t views, mean views with 95 % CI, undecided."""
+    t_max = summary["t_max"]
+    pols = summary["policies"]
+    lines = [f"# Results: scenario `{summary['scenario']}`", ""]
+    lines.append(f"Seed {summary['seed']}, {summary['episodes_per_class']} evaluation episodes per class and setting "
+                 f"(paper: {summary['paper_episodes_per_class']}), classes {', '.join(summary['class_names'])}, "
+                 f"T_max = {t_max}, certainty threshold {summary['certainty_threshold']}. "
+                 f"Run time {summary['run_time_seconds']['total']:.0f} s on {summary['workers']} worker(s) "
+                 f"(prepare {summary['run_time_seconds']['prepare']:.0f} s, "
+                 f"evaluate {summary['run_time_seconds']['evaluate']:.0f} s).")
+    if summary.get("command"):
+        lines += ["", f"Command: `{summary['command']}`"]
+    if "theoretical_min_views" in summary:
+        lines += ["", f"Theoretical minimum of the mean views (paper 6.1.1): {summary['theoretical_min_views']:.4f}."]
+    lines.append("")
+    titles = {
+        "table1": "Table 1: classification rate [%] after t views, mean views μ_VP to certainty >= threshold",
+        "table2": "Table 2: extreme kernel widths D (γ = 0)",
+        "fig5": "Fig. 5 data: mean views against N_R",
+        "table3": "Table 3: 2-D figures, class-certainty reward (Eq. 37)",
+        "table4": "Table 4: 2-D figures, entropy reward (Eq. 33)",
+        "fig11": "Fig. 11 data: clutter, rate [%] after t views per background",
+        "pooled": "Pooled over all backgrounds",
+    }
+    groups: dict[str, list[str]] = {}
+    for name, e in pols.items():
+        for g in e.get("groups", []):
+            groups.setdefault(g, []).append(name)
+    head = "| setting | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " | μ_VP [95 % CI] | undecided | n |"
+    sep = "|---|" + "---:|" * t_max + "---|---:|---:|"
+    for g in [g for g in titles if g in groups]:
+        names = groups[g]
+        # baselines first, like the paper's "Unplanned" row
+        names = sorted(names, key=lambda n: (pols[n]["policy"] == "rl", names.index(n)))
+        lines += [f"## {titles[g]}", "", head, sep]
+        for n in names:
+            e = pols[n]
+            cells = [_pct(v) for v in e["rate_at_t"]]
+            lines.append(f"| {_row_label(e)} | " + " | ".join(cells) + f" | {_views_cell(e)} | {e['undecided']} | "
+                         f"{e['episodes']} |")
+        lines.append("")
+        if g == "fig11":
+            lines += _pose_error_table(pols, names, t_max)
+    best = best_planned(summary)
+    if best is not None:
+        lines += ["## Best planned setting against the baselines", ""]
+        lines += [f"Best planned setting by rate at t=2 (ties: t=3, then fewer views): `{best}`.", ""]
+        lines += [head, sep]
+        for n in [best] + [n for n in pols if pols[n]["policy"] != "rl" and n in _comparable(pols, best)]:
+            e = pols[n]
+            lines.append(f"| {_row_label(e)} | " + " | ".join(_pct(v) for v in e["rate_at_t"]) +
+                         f" | {_views_cell(e)} | {e['undecided']} | {e['episodes']} |")
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) -> list[str]:
+    rows = [n for n in names if "pose_error_at_t" in pols[n]]
+    if not rows:
+        return []
+    out = ["Mean absolute pose error [degrees] of the true class's estimate after t views "
+           "(horizontal = azimuth / vertical = elevation):", "",
+           "| setting | axis | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " |",
+           "|---|---|" + "---:|" * t_max]
+    for n in rows:
+        for axis, vals in pols[n]["pose_error_at_t"].items():
+            out.append(f"| {_row_label(pols[n])} | {axis} | " +
+                       " | ".join("-" if v is None else f"{v:.1f}" for v in vals) + " |")
+    return out + [""]
+
+
+def _comparable(pols: dict[str, Any], name: str) -> list[str]:
+    """Baselines evaluated under the same conditions (N_c, background) as the setting ``name``."""
+    ref = pols[name]["setting"]
+    return [n for n, e in pols.items() if e["policy"] != "rl" and all(
+        e["setting"].get(k) == ref.get(k) for k in ("n_components", "background"))]
+
+
+def best_planned(summary: dict[str, Any]) -> str | None:
+    """The rl setting with the highest rate at t=2 (then t=3, then the fewest mean views)."""
+    cands = [n for n, e in summary["policies"].items() if e["policy"] == "rl" and "pooled" not in e.get("groups", [])]
+    if not cands:
+        return None
+
+    def key(n: str) -> tuple:
+        r = summary["policies"][n]["rate_at_t"]
+        mv = summary["policies"][n]["mean_views"]
+        return (-(r[1] or 0.0) if len(r) > 1 else 0.0, -(r[2] or 0.0) if len(r) > 2 else 0.0,
+                mv if mv is not None else math.inf)
+
+    return min(cands, key=key)
+
+
+def write_plots(summary: dict[str, Any], out: Path) -> list[Path]:
+    """PNG plots (matplotlib Agg): rate vs t per group, Fig. 5 (views vs N_R), Fig. 11 (clutter)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    pols = summary["policies"]
+    t = np.arange(1, summary["t_max"] + 1)
+    written: list[Path] = []
+    groups: dict[str, list[str]] = {}
+    for name, e in pols.items():
+        for g in e.get("groups", []):
+            groups.setdefault(g, []).append(name)
+    scen = summary["scenario"] or "experiment"
+    for g, names in groups.items():
+        if g in ("fig5", "pooled"):
+            continue
+        if g == "fig11":
+            written.append(_plot_fig11(summary, names, out, plt))
+            continue
+        fig, ax = plt.subplots(figsize=(7, 4.5))
+        rl_names = [n for n in names if pols[n]["policy"] == "rl"]
+        many = len(rl_names) > 6
+        for n in names:
+            e = pols[n]
+            style: dict[str, Any] = {"marker": "o", "lw": 2.0}
+            if e["policy"] == "random":
+                style.update(color="black", ls="--")
+            elif e["policy"] == "info_gain":
+                style.update(color="tab:red", ls=":")
+            elif many:
+                style.update(lw=0.8, marker=None, alpha=0.6)
+            label = _row_label(e) if not (many and e["policy"] == "rl") else None
+            ax.plot(t, 100.0 * np.array([np.nan if v is None else v for v in e["rate_at_t"]]), label=label, **style)
+        if many:
+            best = best_planned({**summary, "policies": {n: pols[n] for n in rl_names}})
+            if best:
+                ax.plot(t, 100.0 * np.array([np.nan if v is None else v for v in pols[best]["rate_at_t"]]),
+                        color="tab:blue", lw=2.5, marker="o", label=f"best planned: {_row_label(pols[best])}")
+            ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names)})")
+        ax.set_xlabel("views t")
+        ax.set_ylabel("classification rate [%]")
+        ax.set_title(f"{scen}: rate after t views ({g})")
+        ax.set_xticks(t)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="lower right")
+        fig.tight_layout()
+        path = out / f"{scen}_{g}_rate.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    if "fig5" in groups:
+        written.append(_plot_fig5(summary, groups["fig5"], out, plt))
+    return written
+
+
+def fig5_series(summary: dict[str, Any], names: Sequence[str]) -> dict[float, list[tuple[int, float]]]:
+    """Mean views averaged over D, per gamma, against N_R (the paper's Fig. 5)."""
+    pols = summary["policies"]
+    acc: dict[float, dict[int, list[float]]] = {}
+    for n in names:
+        e = pols[n]
+        s = e["setting"]
+        if e["policy"] != "rl" or "n_train" not in s or e["mean_views"] is None:
+            continue
+        acc.setdefault(float(s.get("gamma", float("nan"))), {}).setdefault(int(s["n_train"]), []).append(
+            e["mean_views"])
+    return {g: sorted((nr, float(np.mean(v))) for nr, v in d.items()) for g, d in sorted(acc.items())}
+
+
+def _plot_fig5(summary: dict[str, Any], names: Sequence[str], out: Path, plt: Any) -> Path:
+    fig, ax = plt.subplots(figsize=(6, 4))
+    series = fig5_series(summary, names)
+    for g, pts in series.items():
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f"γ = {g:g}")
+    if "theoretical_min_views" in summary:
+        ax.axhline(summary["theoretical_min_views"], color="black", lw=1, ls="--", label="theoretical minimum")
+    ax.set_xlabel("N_R (training episodes per class)")
+    ax.set_ylabel("mean views μ_VP (averaged over D)")
+    ax.set_title(f"{summary['scenario']}: Fig. 5, views against training")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / f"{summary['scenario']}_fig5_views_vs_nr.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _plot_fig11(summary: dict[str, Any], names: Sequence[str], out: Path, plt: Any) -> Path:
+    pols = summary["policies"]
+    t = np.arange(1, summary["t_max"] + 1)
+    bgs = [b for b in BACKGROUNDS if any(pols[n]["setting"].get("background") == b for n in names)]
+    fig, axes = plt.subplots(2, len(bgs), figsize=(4.2 * len(bgs), 6.5), squeeze=False, sharex=True)
+    colors = {"rl": "tab:blue", "random": "black", "info_gain": "tab:red"}
+    for j, bg in enumerate(bgs):
+        for n in names:
+            e = pols[n]
+            if e["setting"].get("background") != bg:
+                continue
+            c = colors[e["policy"]]
+            lab = {"rl": "planned", "random": "random", "info_gain": "info gain"}[e["policy"]]
+            axes[0, j].plot(t, 100.0 * np.array([np.nan if v is None else v for v in e["rate_at_t"]]),
+                            color=c, marker="o", label=lab)
+            pe = e.get("pose_error_at_t", {})
+            for axis, ls in (("azimuth", "-"), ("elevation", "--")):
+                if axis in pe:
+                    axes[1, j].plot(t, [np.nan if v is None else v for v in pe[axis]], color=c, ls=ls,
+                                    label=f"{lab}, {'horizontal' if axis == 'azimuth' else 'vertical'}")
+        axes[0, j].set_title(f"background: {bg}")
+        axes[0, j].set_ylabel("classification rate [%]")
+        axes[1, j].set_ylabel("pose error [deg]")
+        axes[1, j].set_xlabel("views t")
+        for a in axes[:, j]:
+            a.grid(alpha=0.3)
+            a.set_xticks(t)
+        axes[0, j].legend(fontsize=7)
+        axes[1, j].legend(fontsize=6)
+    fig.suptitle(f"{summary['scenario']}: Fig. 11, planned against random")
+    fig.tight_layout()
+    path = out / f"{summary['scenario']}_fig11.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(summary: dict[str, Any], out: Path, plots: bool = True) -> list[Path]:
+    """Write summary.json, tables.md and the plots into ``out`` (created); return the paths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "summary.json"
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(summary, indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+    tables = out / "tables.md"
+    tables.write_text(markdown_tables(summary))
+    written = [path, tables]
+    if plots:
+        written += write_plots(summary, out)
+    return written
+
+
+# ------------------------------------------------------------------------------------------------
+# The real episode source: scenario pipeline + core episode runner
+# ------------------------------------------------------------------------------------------------
+class CoreEpisodeSource:
+    """Episodes from the core: ``Scenario`` + ``Pipeline`` (model, experience, policies) and ``run_episode``.
+
+    Imports the core lazily so the harness (and its tests) work without it.
+    """
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None) -> None:
+        raise NotImplementedError("the core episode runner has not landed yet")  # replaced when it lands
+
+    class_names: tuple[str, ...] = ()
+    t_max: int = 0
+    threshold: float = 0.9
+    pose_dims: int = 1
+
+    def config(self) -> dict[str, Any]:
+        return {}
+
+    def prepare(self, setting: Setting) -> None:
+        return None
+
+    def run(self, setting: Setting, class_index: int, episode: int, seed: np.random.SeedSequence) -> EpisodeRecord:
+        raise NotImplementedError
+
+
+# ------------------------------------------------------------------------------------------------
+# CLI
+# ------------------------------------------------------------------------------------------------
+def _floats_arg(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",") if x.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from exc
+
+
+def _ints_arg(text: str) -> list[int]:
+    try:
+        return [int(x) for x in text.split(",") if x.strip()]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from exc
+
+
+def _names_arg(allowed: Sequence[str]) -> Callable[[str], list[str]]:
+    def parse(text: str) -> list[str]:
+        names = [x.strip() for x in text.split(",") if x.strip()]
+        bad = [n for n in names if n not in allowed]
+        if bad or not names:
+            raise argparse.ArgumentTypeError(f"expected comma-separated names among {', '.join(allowed)}, got {text!r}")
+        return names
+    return parse
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="experiment",
+        description="Reproduce the paper's tables and figures (planned rl beside random and info_gain); writes "
+                    "summary.json, tables.md and PNG plots into --out.")
+    p.add_argument("--scenario", choices=SCENARIOS, default="cups", help="scenario (avr_nodes/config/<name>.yaml)")
+    p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    p.add_argument("--episodes-per-class", type=int, default=None,
+                   help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
+                        "default: the scenario's quick budget, see docs/results/README.md)")
+    p.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    p.add_argument("--policies", type=_names_arg(POLICIES), default=list(POLICIES),
+                   help="comma-separated among rl,random,info_gain (default all)")
+    p.add_argument("--gammas", type=_floats_arg, default=None, help="rl: gamma grid, e.g. 0,0.5,1")
+    p.add_argument("--kernel-widths", type=_floats_arg, default=None, help="rl: kernel width D grid, e.g. 2,5,10")
+    p.add_argument("--n-train", type=_ints_arg, default=None,
+                   help="rl: N_R grid (training episodes per class); cups: gives Fig. 5")
+    p.add_argument("--n-components", type=_ints_arg, default=None, help="figures: N_c grid, e.g. 5,20")
+    p.add_argument("--backgrounds", type=_names_arg(BACKGROUNDS), default=None,
+                   help="clutter: backgrounds among uniform,mild,heavy (default all)")
+    p.add_argument("--full", action="store_true", help="the paper's full grid for the scenario")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
+                   help="worker processes (default min(2, cores)); results do not depend on it")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--source", default="avr_nodes.experiment:CoreEpisodeSource", help=argparse.SUPPRESS)
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+DEFAULT_EPISODES_PER_CLASS = {"cups": 250, "figures": 25, "clutter": 10}
+
+
+def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(f"experiment: --set expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = yaml.safe_load(value)
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    if args.workers < 1:
+        raise SystemExit(f"experiment: --workers must be >= 1, got {args.workers}")
+    epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[args.scenario]
+    if epc < 1:
+        raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
+    try:
+        settings = default_settings(args.scenario, full=args.full, policies=args.policies, gammas=args.gammas,
+                                    kernel_widths=args.kernel_widths, n_train=args.n_train,
+                                    n_components=args.n_components, backgrounds=args.backgrounds)
+    except ValueError as exc:
+        raise SystemExit(f"experiment: {exc}") from exc
+    kwargs: dict[str, Any] = {"scenario": args.scenario}
+    overrides = _parse_overrides(args.set)
+    if overrides:
+        kwargs["overrides"] = overrides
+    spec = SourceSpec(args.source, kwargs)
+    command = "experiment " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+    summary = run_experiment(spec, settings, epc, args.seed, workers=args.workers, progress=not args.no_progress,
+                             scenario=args.scenario, command=command)
+    paths = write_outputs(summary, args.out, plots=not args.no_plots)
+    print(markdown_tables(summary))
+    print("wrote " + ", ".join(str(p) for p in paths))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
