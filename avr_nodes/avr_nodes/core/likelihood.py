@@ -1,0 +1,184 @@
+"""Likelihoods p(features | class, pose) (paper 3.3), in log space and continuous in pose (Eq. 7).
+
+- ``GibbsLikelihood(model, mu)``, Eq. 5: ``p = exp(-d / mu) / mu`` on the feature distance d
+  (Euclidean for PCA, Eq. 2; geometric mean of block distances with the shift search for wavelets,
+  Eq. 4): an exponential density over d >= 0.
+- ``GaussianLikelihood(model)``, Eq. 6: ``N(c | mu_view, Sigma_view)`` with the statistics of the
+  model's noisy copies (full or diagonal covariance). With a shift search, the best shift counts.
+
+Both evaluate the observed features once at every model view (``log_likelihood_at_views``,
+shape (K, *view_shape)) and then interpolate per particle between the neighbouring model views:
+linear in azimuth (circular), bilinear in azimuth x elevation. The interpolation is of the log
+likelihood (a geometric interpolation of the densities), so nothing underflows; it passes through
+the model views exactly. Poses beyond the outermost model elevations use the nearest row.
+``expected_features(classes, poses)`` interpolates the model features in the same way (look-ahead).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .model import ObjectModel
+from .types import AZIMUTH, ELEVATION
+
+__all__ = ["GaussianLikelihood", "GibbsLikelihood", "ViewInterpolator"]
+
+_LOG_2PI = np.log(2.0 * np.pi)
+
+
+class ViewInterpolator:
+    """Interpolation weights from the model's view grid to arbitrary poses.
+
+    ``weights(poses)`` gives, per pose, the flat indices of its 2 (1-D) or 4 (2-D) neighbouring views
+    and their weights (summing to 1).
+    """
+
+    def __init__(self, model: ObjectModel) -> None:
+        self.dims = model.space.dims
+        self.az = model.azimuths
+        self.el = model.elevations
+        self.view_shape = model.view_shape
+        self._az_next = np.roll(self.az, -1)
+        gap = np.mod(self._az_next - self.az, 360.0)
+        self._az_gap = np.where(gap > 0, gap, 360.0)  # a single view: no interpolation partner
+
+    def _axis_az(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a = np.mod(a, 360.0)
+        i0 = np.searchsorted(self.az, a, side="right") - 1
+        i0 = np.where(i0 < 0, self.az.size - 1, i0)
+        t = np.mod(a - self.az[i0], 360.0) / self._az_gap[i0]
+        i1 = (i0 + 1) % self.az.size
+        return i0, i1, np.clip(t, 0.0, 1.0)
+
+    def _axis_el(self, e: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        assert self.el is not None
+        el = self.el
+        if el.size == 1:
+            z = np.zeros(e.shape, dtype=np.int64)
+            return z, z, np.zeros(e.shape)
+        ec = np.clip(e, el[0], el[-1])
+        j0 = np.clip(np.searchsorted(el, ec, side="right") - 1, 0, el.size - 2)
+        t = (ec - el[j0]) / (el[j0 + 1] - el[j0])
+        return j0, j0 + 1, np.clip(t, 0.0, 1.0)
+
+    def weights(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(index (M, n), weight (M, n)) with n = 2 (1-D) or 4 (2-D), flat view indices."""
+        p = np.asarray(poses, dtype=np.float64).reshape(-1, self.dims)
+        i0, i1, ta = self._axis_az(p[:, AZIMUTH])
+        if self.dims == 1:
+            return np.stack([i0, i1], axis=1), np.stack([1.0 - ta, ta], axis=1)
+        j0, j1, te = self._axis_el(p[:, ELEVATION])
+        n_el = self.view_shape[1]
+        idx = np.stack([i0 * n_el + j0, i1 * n_el + j0, i0 * n_el + j1, i1 * n_el + j1], axis=1)
+        w = np.stack([(1 - ta) * (1 - te), ta * (1 - te), (1 - ta) * te, ta * te], axis=1)
+        return idx, w
+
+
+class _ViewLikelihood:
+    def __init__(self, model: ObjectModel) -> None:
+        self.model = model
+        self.extractor = model.extractor
+        self.interpolator = ViewInterpolator(model)
+        self.n_classes = model.n_classes
+
+    def log_likelihood_at_views(self, features: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+    def observe(self, image: np.ndarray) -> np.ndarray:
+        """The observed features of an image, as ``log_likelihood`` takes them."""
+        return self.extractor.observe(image)
+
+    def interpolate(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """Interpolate per-view values (K, *view_shape) to particles: (M,)."""
+        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        flat = np.asarray(at_views).reshape(self.n_classes, -1)
+        idx, w = self.interpolator.weights(poses)
+        if idx.shape[0] != cls.shape[0]:
+            raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
+        vals = flat[cls[:, None], idx]
+        # weights of exactly 0 must not turn a -inf neighbour into NaN
+        safe = np.where(w > 0, vals, 0.0)
+        return np.sum(w * safe, axis=1)
+
+    def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """log p(features | class, pose) for M particles (classes (M,), poses (M, D)): (M,)."""
+        return self.interpolate(self.log_likelihood_at_views(features), classes, poses)
+
+    def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """The model features interpolated to (class, pose): (M, *feature_shape)."""
+        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        f = self.model.features.reshape(self.n_classes, self.model.n_views, -1)
+        idx, w = self.interpolator.weights(poses)
+        out = np.einsum("mn,mnf->mf", w, f[cls[:, None], idx])
+        return out.reshape(cls.shape[0], *self.model.feature_shape)
+
+
+class GibbsLikelihood(_ViewLikelihood):
+    """Eq. 5: ``log p = -log(mu) - d / mu`` with d the extractor's feature distance (mu > 0)."""
+
+    def __init__(self, model: ObjectModel, mu: float) -> None:
+        if not (np.isfinite(mu) and mu > 0):
+            raise ValueError(f"Gibbs parameter mu must be > 0 (a feature distance scale), got {mu}")
+        super().__init__(model)
+        self.mu = float(mu)
+
+    def log_density_of_distance(self, d: np.ndarray) -> np.ndarray:
+        """Eq. 5 as a function of the distance; integrates to 1 over d in [0, inf)."""
+        return -np.log(self.mu) - np.asarray(d, dtype=np.float64) / self.mu
+
+    def distances_at_views(self, features: np.ndarray) -> np.ndarray:
+        return self.extractor.distance(features, self.model.features)
+
+    def log_likelihood_at_views(self, features: np.ndarray) -> np.ndarray:
+        return self.log_density_of_distance(self.distances_at_views(features))
+
+
+class GaussianLikelihood(_ViewLikelihood):
+    """Eq. 6: a normal density per model view from the model's noisy-copy statistics."""
+
+    def __init__(self, model: ObjectModel) -> None:
+        if not model.has_statistics:
+            raise ValueError("GaussianLikelihood needs a model with view statistics: build it with n_noisy >= 2")
+        super().__init__(model)
+        assert model.stat_mean is not None and model.stat_cov is not None
+        self.mean = model.stat_mean.reshape(self.n_classes * model.n_views, -1)  # (V, F)
+        f = self.mean.shape[1]
+        self._whiten: np.ndarray | None
+        self._inv_std: np.ndarray | None
+        if model.covariance == "full":
+            cov = model.stat_cov.reshape(-1, f, f)
+            chol = np.linalg.cholesky(cov)
+            eye = np.broadcast_to(np.eye(f), cov.shape)
+            self._whiten = np.linalg.solve(chol, eye)  # L^-1, (V, F, F)
+            logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
+            self._inv_std = None
+        else:
+            var = model.stat_cov.reshape(-1, f)
+            self._whiten = None
+            self._inv_std = 1.0 / np.sqrt(var)
+            logdet = np.log(var).sum(axis=1)
+        self._log_norm = -0.5 * (f * _LOG_2PI + logdet)  # (V,)
+        self.feature_dim = f
+
+    def log_likelihood_at_views(self, features: np.ndarray) -> np.ndarray:
+        obs = np.asarray(features, dtype=np.float64)
+        if obs.size % self.feature_dim:
+            raise ValueError(f"features have {obs.size} values, the model has {self.feature_dim} per view")
+        obs = obs.reshape(-1, self.feature_dim)  # (S, F): several shifts -> best fit
+        best = None
+        for o in obs:
+            diff = o[None, :] - self.mean  # (V, F)
+            if self._whiten is not None:
+                z = np.einsum("vij,vj->vi", self._whiten, diff)
+            else:
+                z = diff * self._inv_std
+            ll = self._log_norm - 0.5 * np.einsum("vi,vi->v", z, z)
+            best = ll if best is None else np.maximum(best, ll)
+        assert best is not None
+        return best.reshape(self.n_classes, *self.model.view_shape)
+
+    def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """The Eq. 7 mean feature at (class, pose), interpolated: (M, F)."""
+        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        m = self.mean.reshape(self.n_classes, self.model.n_views, -1)
+        idx, w = self.interpolator.weights(poses)
+        return np.einsum("mn,mnf->mf", w, m[cls[:, None], idx])

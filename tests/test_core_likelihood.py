@@ -1,0 +1,168 @@
+"""Likelihoods (Eq. 5-7) on a synthetic object model, and the full recognition loop converging."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avr_nodes.core.features import WaveletFeatures
+from avr_nodes.core.fusion import ParticleFilter
+from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
+from avr_nodes.core.model import build_model
+from avr_nodes.core.types import PoseSpace
+
+NAMES = ("cup", "duck", "mug", "can")
+
+
+class SyntheticRenderer:
+    """Images whose content depends smoothly (and uniquely) on azimuth, elevation and class."""
+
+    def __init__(self, class_names, size=32, seed=0):
+        rng = np.random.default_rng(seed)
+        self.index = {n: i for i, n in enumerate(class_names)}
+        # smooth random patterns: low-frequency cosines, 5 per class
+        y, x = np.mgrid[0:size, 0:size] / size
+        pats = []
+        for _ in class_names:
+            ps = []
+            for _ in range(5):
+                fx, fy, ph = rng.uniform(0.5, 2.5), rng.uniform(0.5, 2.5), rng.uniform(0, 2 * np.pi)
+                ps.append(np.cos(2 * np.pi * (fx * x + fy * y) + ph))
+            pats.append(np.stack(ps))
+        self.patterns = np.stack(pats)
+
+    def __call__(self, name, pose):
+        p = self.patterns[self.index[name]]
+        pose = np.asarray(pose, dtype=float).reshape(-1)
+        t = np.deg2rad(pose[0])
+        img = 0.5 + 0.15 * (np.cos(t) * p[0] + np.sin(t) * p[1]) + 0.08 * (np.cos(2 * t) * p[2] + np.sin(2 * t) * p[3])
+        if pose.size == 2:
+            img = img + 0.1 * (pose[1] - 45.0) / 35.0 * p[4]
+        return np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
+
+
+RENDER = SyntheticRenderer(NAMES)
+
+
+@pytest.fixture(scope="module")
+def model_1d():
+    return build_model(RENDER, NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), n_components=10, n_noisy=12,
+                       noise_sigma=0.02, max_shift=0, rng=0, progress=False)
+
+
+@pytest.fixture(scope="module")
+def model_2d():
+    return build_model(RENDER, NAMES, PoseSpace(2), np.arange(0.0, 360.0, 15.0), [10.0, 30.0, 50.0, 70.0, 80.0],
+                       n_components=10, n_noisy=12, noise_sigma=0.02, max_shift=0, rng=0, progress=False)
+
+
+def test_gibbs_is_normalised_and_matches_eq5(model_1d):
+    lik = GibbsLikelihood(model_1d, mu=0.7)
+    d = np.linspace(0.0, 60 * 0.7, 200001)
+    assert np.trapezoid(np.exp(lik.log_density_of_distance(d)), d) == pytest.approx(1.0, abs=1e-6)
+    obs = lik.observe(RENDER("mug", [200.0]))
+    at = lik.log_likelihood_at_views(obs)
+    assert at.shape == (4, 36)
+    dist = np.linalg.norm(model_1d.features[2, 20] - obs)
+    assert at[2, 20] == pytest.approx(-np.log(0.7) - dist / 0.7)
+    assert np.unravel_index(np.argmax(at), at.shape) == (2, 20)
+    with pytest.raises(ValueError, match="mu"):
+        GibbsLikelihood(model_1d, 0.0)
+
+
+def test_gaussian_peaks_at_true_view_and_interpolates(model_1d):
+    lik = GaussianLikelihood(model_1d)
+    obs = lik.observe(RENDER("duck", [120.0]))
+    at = lik.log_likelihood_at_views(obs)
+    assert np.unravel_index(np.argmax(at), at.shape) == (1, 12)
+    ll = lik.log_likelihood(obs, [1, 1, 1, 1], [[120.0], [125.0], [122.5], [480.0]])
+    assert ll[0] == pytest.approx(at[1, 12])
+    assert ll[1] == pytest.approx(0.5 * (at[1, 12] + at[1, 13]))
+    assert ll[2] == pytest.approx(0.75 * at[1, 12] + 0.25 * at[1, 13])
+    assert ll[3] == pytest.approx(at[1, 12])  # 480 = 120 modulo 360
+    # circular: between the last view (350) and the first (0)
+    ll = lik.log_likelihood(obs, [0], [[355.0]])
+    assert ll[0] == pytest.approx(0.5 * (at[0, 35] + at[0, 0]))
+    # continuous in pose: the interpolated likelihood at a pose between views peaks near the true pose
+    obs2 = lik.observe(RENDER("duck", [125.0]))
+    grid = np.arange(100.0, 150.0, 0.5)[:, None]
+    vals = lik.log_likelihood(obs2, np.ones(len(grid), int), grid)
+    assert abs(grid[np.argmax(vals), 0] - 125.0) <= 5.0
+
+
+def test_bilinear_in_2d_and_expected_features(model_2d):
+    lik = GaussianLikelihood(model_2d)
+    obs = lik.observe(RENDER("can", [45.0, 30.0]))
+    at = lik.log_likelihood_at_views(obs)
+    assert at.shape == (4, 24, 5)
+    assert np.unravel_index(np.argmax(at), at.shape) == (3, 3, 1)
+    # (37.5, 40): a quarter of the way from azimuth 30 to 45 and half way from elevation 30 to 50
+    v = lik.log_likelihood(obs, [3], [[33.75, 40.0]])[0]
+    exp = (0.75 * 0.5 * at[3, 2, 1] + 0.25 * 0.5 * at[3, 3, 1] + 0.75 * 0.5 * at[3, 2, 2] + 0.25 * 0.5 * at[3, 3, 2])
+    assert v == pytest.approx(exp)
+    ef = lik.expected_features([3, 3], [[45.0, 30.0], [52.5, 30.0]])
+    assert ef[0] == pytest.approx(model_2d.stat_mean[3, 3, 1])
+    assert ef[1] == pytest.approx(0.5 * (model_2d.stat_mean[3, 3, 1] + model_2d.stat_mean[3, 4, 1]))
+    gib = GibbsLikelihood(model_2d, 1.0)
+    assert gib.expected_features([3], [[45.0, 30.0]])[0] == pytest.approx(model_2d.features[3, 3, 1])
+    # a feature predicted by the model is accepted back as an observation (look-ahead)
+    assert np.isfinite(lik.log_likelihood(ef[0], [3], [[45.0, 30.0]])).all()
+
+
+def test_interpolation_with_minus_inf_neighbour_gives_no_nan(model_1d):
+    lik = GibbsLikelihood(model_1d, 1.0)
+    at = np.zeros((4, 36))
+    at[0, 13] = -np.inf
+    vals = lik.interpolate(at, [0, 0, 0], [[120.0], [125.0], [130.0]])
+    assert vals[0] == 0.0 and vals[1] == -np.inf and vals[2] == -np.inf
+    assert not np.any(np.isnan(vals))
+
+
+def test_wavelet_gibbs_with_shift_search():
+    names = NAMES[:2]
+    wf = WaveletFeatures(shifts=[(dy, dx) for dy in (-8, 0, 8) for dx in (-8, 0, 8)])
+    m = build_model(RENDER, names, PoseSpace(1), np.arange(0.0, 360.0, 30.0), extractor=wf, progress=False)
+    lik = GibbsLikelihood(m, 0.5)
+    at = lik.log_likelihood_at_views(lik.observe(RENDER("duck", [90.0])))
+    assert at.shape == (2, 12)
+    assert np.unravel_index(np.argmax(at), at.shape) == (1, 3)
+
+
+def _run_episode(lik, space, true_class, start, moves, seed, n_particles):
+    rng = np.random.default_rng(seed + 100)
+    pf = ParticleFilter(NAMES, space, n_particles, 1.0, rng=seed)
+    pose = np.asarray(start, dtype=float)
+
+    def observe(p):
+        img = RENDER(NAMES[true_class], p).astype(float) + rng.normal(0, 3.0, (32, 32))
+        return lik.observe(np.clip(img, 0, 255).astype(np.uint8))
+
+    obs = observe(pose)
+    pf.step(None, lambda c, p: lik.log_likelihood(obs, c, p))
+    for mv in moves:
+        pose = space.wrap(pose + np.asarray(mv))
+        obs = observe(pose)
+        pf.step(mv, lambda c, p, o=obs: lik.log_likelihood(o, c, p))
+    return pf, pose
+
+
+@pytest.mark.parametrize("true_class,start", [(1, [47.0]), (3, [301.0])])
+def test_filter_on_synthetic_views_converges_to_class_and_pose(model_1d, true_class, start):
+    lik = GaussianLikelihood(model_1d)
+    space = PoseSpace(1)
+    pf, pose = _run_episode(lik, space, true_class, start, [[30.0], [-45.0], [60.0]], 7, 1440)
+    probs = pf.class_probabilities()
+    assert probs.sum() == pytest.approx(1.0)
+    assert np.argmax(probs) == true_class and probs[true_class] > 0.9
+    assert abs(space.difference(pf.pose_estimates()[true_class], pose)[0]) < 4.0
+    pf2, _ = _run_episode(lik, space, true_class, start, [[30.0], [-45.0], [60.0]], 7, 1440)
+    assert np.array_equal(pf.weights, pf2.weights) and np.array_equal(pf.poses, pf2.poses)
+
+
+def test_filter_2d_converges(model_2d):
+    lik = GibbsLikelihood(model_2d, 0.3)
+    space = PoseSpace(2)
+    pf, pose = _run_episode(lik, space, 2, [200.0, 35.0], [[40.0, 10.0], [-30.0, 15.0], [25.0, -20.0]], 3, 6720)
+    probs = pf.class_probabilities()
+    assert np.argmax(probs) == 2 and probs[2] > 0.9
+    err = space.difference(pf.pose_estimates()[2], pose)
+    assert np.all(np.abs(err) < 6.0)
