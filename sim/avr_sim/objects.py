@@ -1,0 +1,258 @@
+"""The paper's three object sets (section 6), built in a pybullet client. ROS-free.
+
+Every object stands on the table top (z = 0) centred on the turntable axis (x = y = 0), its front
+(azimuth 0) facing +x. Azimuth is measured counter-clockwise about +z from +x in the object frame, so
+a camera at azimuth 90 degrees sits on the object's +y side.
+
+- ``cups``: A1, A2, B1, B2 -- identical cups, a letter (A/B) centred at azimuth 90, a digit (1/2) at
+  270; each imprint is recognisable over about 150 degrees (``CUP_WINDOW_DEG``), so a random view shows
+  one with probability 300/360 = 5/6.
+- ``figures``: one toy figure built from primitives in four variants: ``bare``, ``quiver`` (on its
+  back), ``lamp`` (in its right hand), ``quiver_lamp``.
+- ``objects10``: ten pybullet_data meshes with distinct shapes and colours, scaled to ~11 cm.
+
+``OBJECT_SETS`` maps names to sets; ``object_set(name)`` returns one and says which names exist.
+"""
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pybullet as p
+import pybullet_data
+
+from . import assets
+
+BACKGROUNDS = ("uniform", "mild", "heavy")
+CUP_WINDOW_DEG = 150.0  # each imprint is recognisable over this azimuth window (paper 6.1)
+# An imprint counts as visible (recognisable) when at least this fraction of its frontal pixel count shows.
+CUP_VISIBLE_FRACTION = 0.10
+
+Part = tuple[dict, Sequence[float], Sequence[float]]  # (createVisualShape kwargs, position, euler rpy)
+
+
+def _compound(client: int, parts: Sequence[Part]) -> int:
+    """One multibody without mass or collision whose base and fixed links carry the parts' visuals."""
+    vis = []
+    for kwargs, _, _ in parts:
+        vid = p.createVisualShape(physicsClientId=client, **kwargs)
+        if vid < 0:
+            raise RuntimeError(f"pybullet could not create the visual shape {kwargs}")
+        vis.append(vid)
+    pos = [list(map(float, q)) for _, q, _ in parts]
+    orn = [p.getQuaternionFromEuler(list(map(float, e))) for _, _, e in parts]
+    n = len(parts) - 1
+    return p.createMultiBody(
+        baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis[0],
+        basePosition=[0, 0, 0], baseOrientation=[0, 0, 0, 1],
+        baseInertialFramePosition=[0, 0, 0],
+        linkMasses=[0.0] * n, linkCollisionShapeIndices=[-1] * n, linkVisualShapeIndices=vis[1:],
+        linkPositions=pos[1:], linkOrientations=orn[1:],
+        linkInertialFramePositions=[[0, 0, 0]] * n, linkInertialFrameOrientations=[[0, 0, 0, 1]] * n,
+        linkParentIndices=[0] * n, linkJointTypes=[p.JOINT_FIXED] * n, linkJointAxis=[[0, 0, 1]] * n,
+        physicsClientId=client,
+    ) if n > 0 else p.createMultiBody(
+        baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis[0],
+        basePosition=pos[0], baseOrientation=orn[0], physicsClientId=client)
+
+
+def _with_frame(parts: Sequence[Part]) -> list[Part]:
+    """Make the base part's pose a visual frame offset so the body origin stays at (0, 0, 0)."""
+    kwargs, pos, rpy = parts[0]
+    base = dict(kwargs, visualFramePosition=list(pos), visualFrameOrientation=p.getQuaternionFromEuler(list(rpy)))
+    return [(base, (0, 0, 0), (0, 0, 0)), *parts[1:]]
+
+
+@dataclass(frozen=True)
+class ObjectSet:
+    """A named set of objects (classes) and how to load each into a pybullet client."""
+
+    name: str
+    class_names: tuple[str, ...]
+    centre_height: float  # m above the table: the hemisphere centre / optical-axis target
+    default_radius: float  # m: camera distance from the hemisphere centre
+    description: str
+    _loader: Callable[[int, str, Path], int] = field(repr=False, compare=False)
+    extra_names: tuple[str, ...] = ()  # loadable diagnostics variants (e.g. the blank cup), not classes
+
+    def check_class(self, class_name: str) -> str:
+        if class_name not in self.class_names and class_name not in self.extra_names:
+            raise ValueError(f"object {class_name!r} is not in object set {self.name!r}; choose one of "
+                             f"{list(self.class_names)}")
+        return class_name
+
+    def class_index(self, class_name: str) -> int:
+        self.check_class(class_name)
+        return self.class_names.index(class_name)
+
+    def load(self, client: int, class_name: str, cache_dir: str | os.PathLike[str] | None = None) -> int:
+        """Create the object in ``client`` at the origin (yaw 0); return its body id."""
+        self.check_class(class_name)
+        return self._loader(client, class_name, assets.asset_dir(cache_dir))
+
+
+# ------------------------------------------------------------------------------------------------- cups
+def _load_cup(client: int, class_name: str, adir: Path) -> int:
+    letter, digit = ("", "") if class_name == "blank" else (class_name[0], class_name[1])
+    if class_name.startswith("only_"):  # diagnostics: one imprint alone
+        text = class_name[5:]
+        letter, digit = (text, "") if text.isalpha() else ("", text)
+    mesh = assets.cup_mesh_path(adir)
+    tex = assets.cup_texture_path(adir, letter, digit)
+    vid = p.createVisualShape(p.GEOM_MESH, fileName=str(mesh), meshScale=[1, 1, 1], rgbaColor=[1, 1, 1, 1],
+                              physicsClientId=client)
+    body = p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=vid, physicsClientId=client)
+    tid = p.loadTexture(str(tex), physicsClientId=client)
+    if tid < 0:
+        raise RuntimeError(f"pybullet could not load the cup texture {tex}")
+    p.changeVisualShape(body, -1, textureUniqueId=tid, rgbaColor=[1, 1, 1, 1], physicsClientId=client)
+    return body
+
+
+CUPS = ObjectSet(
+    name="cups", class_names=("A1", "A2", "B1", "B2"), centre_height=assets.CUP_HEIGHT / 2, default_radius=0.40,
+    description="identical cups, letter A/B at azimuth 90 deg, digit 1/2 at 270 deg (paper 6.1)",
+    _loader=_load_cup, extra_names=("blank", "only_A", "only_B", "only_1", "only_2"),
+)
+
+# ---------------------------------------------------------------------------------------------- figures
+_SKIN = [0.95, 0.78, 0.62, 1]
+_SHIRT = [0.2, 0.45, 0.8, 1]
+_TROUSERS = [0.25, 0.25, 0.3, 1]
+_BROWN = [0.5, 0.3, 0.12, 1]
+_HAIR = [0.3, 0.18, 0.08, 1]
+
+
+def _box(half, rgba) -> dict:
+    return {"shapeType": p.GEOM_BOX, "halfExtents": list(half), "rgbaColor": list(rgba)}
+
+
+def _cyl(radius, length, rgba) -> dict:
+    return {"shapeType": p.GEOM_CYLINDER, "radius": radius, "length": length, "rgbaColor": list(rgba)}
+
+
+def _sph(radius, rgba) -> dict:
+    return {"shapeType": p.GEOM_SPHERE, "radius": radius, "rgbaColor": list(rgba)}
+
+
+def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
+    """The toy figure (about 15 cm tall, facing +x): legs, body, arms, head, optional quiver/lamp."""
+    parts: list[Part] = [
+        (_box((0.016, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso (base)
+        (_cyl(0.011, 0.055, _TROUSERS), (0, 0.013, 0.0275), (0, 0, 0)),  # legs
+        (_cyl(0.011, 0.055, _TROUSERS), (0, -0.013, 0.0275), (0, 0, 0)),
+        (_box((0.02, 0.012, 0.004), [0.1, 0.1, 0.1, 1]), (0.006, 0.013, 0.004), (0, 0, 0)),  # shoes
+        (_box((0.02, 0.012, 0.004), [0.1, 0.1, 0.1, 1]), (0.006, -0.013, 0.004), (0, 0, 0)),
+        (_cyl(0.008, 0.05, _SHIRT), (0, 0.035, 0.082), (0, 0, 0)),  # arms
+        (_cyl(0.008, 0.05, _SHIRT), (0, -0.035, 0.082), (0, 0, 0)),
+        (_sph(0.008, _SKIN), (0, 0.035, 0.054), (0, 0, 0)),  # hands
+        (_sph(0.008, _SKIN), (0, -0.035, 0.054), (0, 0, 0)),
+        (_sph(0.021, _SKIN), (0, 0, 0.132), (0, 0, 0)),  # head
+        (_sph(0.0215, _HAIR), (-0.004, 0, 0.137), (0, 0, 0)),  # hair (back of the head)
+        (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, 0.008, 0.136), (0, 0, 0)),  # eyes
+        (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, -0.008, 0.136), (0, 0, 0)),
+    ]
+    if quiver:
+        parts += [
+            (_cyl(0.012, 0.075, _BROWN), (-0.03, 0.006, 0.095), (0.35, 0, 0)),
+            (_cyl(0.0025, 0.03, [0.85, 0.85, 0.8, 1]), (-0.03, -0.01, 0.138), (0.35, 0, 0)),  # arrow shafts
+            (_cyl(0.0025, 0.03, [0.85, 0.85, 0.8, 1]), (-0.03, -0.002, 0.14), (0.35, 0, 0)),
+            (_box((0.002, 0.006, 0.008), [0.9, 0.1, 0.1, 1]), (-0.03, -0.016, 0.153), (0.35, 0, 0)),  # fletching
+            (_box((0.002, 0.006, 0.008), [0.9, 0.1, 0.1, 1]), (-0.03, -0.008, 0.156), (0.35, 0, 0)),
+        ]
+    if lamp:
+        parts += [
+            (_cyl(0.0015, 0.02, [0.2, 0.2, 0.2, 1]), (0.004, -0.035, 0.038), (0, 0, 0)),  # handle
+            (_cyl(0.011, 0.026, [1.0, 0.85, 0.2, 1]), (0.004, -0.035, 0.02), (0, 0, 0)),  # lantern glass
+            (_cyl(0.013, 0.004, [0.2, 0.2, 0.2, 1]), (0.004, -0.035, 0.034), (0, 0, 0)),  # lid
+        ]
+    return _with_frame(parts)
+
+
+FIGURE_VARIANTS = {"bare": (False, False), "quiver": (True, False), "lamp": (False, True), "quiver_lamp": (True, True)}
+
+
+def _load_figure(client: int, class_name: str, adir: Path) -> int:
+    quiver, lamp = FIGURE_VARIANTS[class_name]
+    return _compound(client, figure_parts(quiver, lamp))
+
+
+FIGURES = ObjectSet(
+    name="figures", class_names=tuple(FIGURE_VARIANTS), centre_height=0.075, default_radius=0.40,
+    description="one toy figure: bare, with a quiver on its back, with a lamp in one hand, with both (paper 6.2)",
+    _loader=_load_figure,
+)
+
+
+# ------------------------------------------------------------------------------------------- objects10
+@dataclass(frozen=True)
+class MeshSpec:
+    file: str  # relative to pybullet_data
+    rpy: tuple[float, float, float]  # rotation making the mesh stand upright (z up), radians
+    size: float  # m: largest extent after scaling
+    rgba: tuple[float, float, float, float]
+
+
+OBJECTS10: dict[str, MeshSpec] = {
+    "duck": MeshSpec("duck.obj", (np.pi / 2, 0, 0), 0.11, (1, 1, 1, 1)),  # own texture
+    "teddy": MeshSpec("teddy2_VHACD_CHs.obj", (np.pi / 2, 0, 0), 0.11, (0.62, 0.4, 0.2, 1)),
+    "bunny": MeshSpec("bunny.obj", (np.pi / 2, 0, 0), 0.11, (0.92, 0.88, 0.84, 1)),
+    "mug": MeshSpec("objects/mug.obj", (0, 0, 0), 0.10, (0.2, 0.35, 0.9, 1)),
+    "lego": MeshSpec("lego/lego.obj", (np.pi / 2, 0, 0), 0.08, (0.9, 0.1, 0.1, 1)),
+    "jenga": MeshSpec("jenga/jenga.obj", (0, 0, 0), 0.11, (1, 1, 1, 1)),  # wood texture; scaled below
+    "soccerball": MeshSpec("soccerball.obj", (0, 0, 0), 0.09, (1, 1, 1, 1)),
+    "torus": MeshSpec("torus/torus_textured.obj", (0, 0, 0), 0.11, (0.1, 0.75, 0.25, 1)),
+    "shape_sorter": MeshSpec("toys/shape_sorter.obj", (0, 0, 0), 0.09, (0.6, 0.3, 0.85, 1)),
+    "blob": MeshSpec("random_urdfs/000/000.obj", (0, 0, 0), 0.11, (1.0, 0.55, 0.1, 1)),
+}
+# jenga's block is a unit cube in the OBJ: give it the block's proportions (non-uniform scale).
+_NONUNIFORM = {"jenga": (0.03, 0.018, 0.09)}  # standing upright
+
+
+def _obj_vertices(path: Path) -> np.ndarray:
+    rows = [line.split()[1:4] for line in path.read_text(errors="replace").splitlines() if line.startswith("v ")]
+    return np.asarray(rows, dtype=np.float64)
+
+
+def _load_mesh(client: int, class_name: str, adir: Path) -> int:
+    spec = OBJECTS10[class_name]
+    path = Path(pybullet_data.getDataPath()) / spec.file
+    if not path.exists():
+        raise FileNotFoundError(f"pybullet_data mesh {path} is missing; reinstall the pybullet package")
+    verts = _obj_vertices(path)
+    rot = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(spec.rpy))).reshape(3, 3)
+    if class_name in _NONUNIFORM:
+        ext = verts.max(0) - verts.min(0)
+        scale = np.asarray(_NONUNIFORM[class_name]) / ext
+    else:
+        w = verts @ rot.T
+        scale = np.full(3, spec.size / float(np.max(w.max(0) - w.min(0))))
+    w = (verts * scale) @ rot.T
+    lo, hi = w.min(0), w.max(0)
+    offset = [-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]]
+    vid = p.createVisualShape(p.GEOM_MESH, fileName=str(path), meshScale=scale.tolist(), rgbaColor=list(spec.rgba),
+                              visualFramePosition=offset, visualFrameOrientation=p.getQuaternionFromEuler(spec.rpy),
+                              physicsClientId=client)
+    if vid < 0:
+        raise RuntimeError(f"pybullet could not load the mesh {path}")
+    return p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=vid, physicsClientId=client)
+
+
+OBJECTS10_SET = ObjectSet(
+    name="objects10", class_names=tuple(OBJECTS10), centre_height=0.05, default_radius=0.40,
+    description="ten everyday objects (pybullet_data meshes) on uniform, mild or heavy clutter (paper 6.3)",
+    _loader=_load_mesh,
+)
+
+OBJECT_SETS: dict[str, ObjectSet] = {s.name: s for s in (CUPS, FIGURES, OBJECTS10_SET)}
+
+
+def object_set(name: str) -> ObjectSet:
+    """The object set called ``name`` (one of ``OBJECT_SETS``)."""
+    try:
+        return OBJECT_SETS[name]
+    except KeyError:
+        raise ValueError(f"unknown object set {name!r}; choose one of {sorted(OBJECT_SETS)}") from None

@@ -1,0 +1,132 @@
+"""Model views and object sets: determinism, the cache, validation, the cups' imprint windows."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+
+from avr_sim.objects import CUP_VISIBLE_FRACTION, CUP_WINDOW_DEG, OBJECT_SETS, object_set  # noqa: E402
+from avr_sim.views import ModelViewRenderer  # noqa: E402
+
+pytestmark = pytest.mark.sim
+
+
+@pytest.fixture
+def cache(tmp_path):
+    return tmp_path / "cache"
+
+
+def test_registry_names():
+    assert set(OBJECT_SETS) == {"cups", "figures", "objects10"}
+    assert object_set("cups").class_names == ("A1", "A2", "B1", "B2")
+    assert object_set("figures").class_names == ("bare", "quiver", "lamp", "quiver_lamp")
+    assert len(set(object_set("objects10").class_names)) == 10
+    with pytest.raises(ValueError, match="unknown object set 'nope'"):
+        object_set("nope")
+
+
+@pytest.mark.parametrize("name", sorted(OBJECT_SETS))
+def test_every_object_renders_something_distinct(name, cache):
+    with ModelViewRenderer(name, cache_dir=cache, encoding="rgb8") as r:
+        imgs = {c: r.render(c, [30.0, 30.0]) for c in r.class_names}
+        empty = r.render(r.class_names[0], [30.0, 30.0])  # same view again
+    for c, img in imgs.items():
+        assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+        assert img.std() > 5, f"{name}/{c} looks empty"
+    assert np.array_equal(empty, imgs[r.class_names[0]])
+    if name != "cups":  # the cups are identical away from their imprints
+        names = list(imgs)
+        for i in range(len(names)):
+            for j in range(i + 1, len(names)):
+                assert np.any(imgs[names[i]] != imgs[names[j]]), (names[i], names[j])
+
+
+def test_same_seed_same_bytes_with_noise_and_shift(cache):
+    kw = dict(image_noise_sigma=5.0, object_shift_px=16.0, background="heavy", cache_dir=cache)
+    poses = [[10.0, 20.0], [123.4, 55.5], [300.0, 80.0]]
+    with ModelViewRenderer("objects10", seed=3, **kw) as a, ModelViewRenderer("objects10", seed=3, **kw) as b:
+        ia = [a.render("duck", q).tobytes() for q in poses]
+        ib = [b.render("duck", q).tobytes() for q in poses]
+    assert ia == ib
+    with ModelViewRenderer("objects10", seed=4, **kw) as c:
+        ic = [c.render("duck", q).tobytes() for q in poses]
+    assert ic != ia
+
+
+def test_shift_moves_the_object(cache):
+    with ModelViewRenderer("cups", width=128, height=128, cache_dir=cache) as r:
+        base = r.render("A1", [90.0, 10.0])
+        shifted_r = r.stage.render_rgb(r.stage.world_viewpoint(90.0, 10.0, r.radius), r.stage.centre, (0, 0, 1),
+                                       128, 128, r.fov_deg, shift_px=(8.0, 0.0))[0]
+    import cv2
+
+    shifted = cv2.cvtColor(shifted_r, cv2.COLOR_RGB2GRAY)
+    dark_a = np.nonzero((base < 60).any(axis=0))[0]  # columns holding the letter's ink
+    dark_b = np.nonzero((shifted < 60).any(axis=0))[0]
+    assert abs((dark_b.mean() - dark_a.mean()) - 8.0) < 1.5
+
+
+def test_bad_requests_raise_clear_errors(cache):
+    with ModelViewRenderer("cups", cache_dir=cache) as r:
+        with pytest.raises(ValueError, match="outside the allowed band"):
+            r.render("A1", [0.0, 85.0])
+        with pytest.raises(ValueError, match="finite"):
+            r.render("A1", [np.nan, 30.0])
+        with pytest.raises(ValueError, match="azimuth"):
+            r.render("A1", [1.0, 2.0, 3.0])
+        with pytest.raises(ValueError, match="not in object set 'cups'"):
+            r.render("C3", [0.0])
+        assert r.render("A1", [0.0]).shape == (64, 64)  # still usable
+    with pytest.raises(RuntimeError, match="closed"):
+        r.render("A1", [0.0])
+    with pytest.raises(ValueError, match="encoding"):
+        ModelViewRenderer("cups", encoding="bgr8", cache_dir=cache)
+    with pytest.raises(ValueError, match="background"):
+        ModelViewRenderer("cups", background="wild", cache_dir=cache)
+
+
+def test_render_grid_is_cached_and_matches_render(cache):
+    poses = np.array([[0.0, 30.0], [45.5, 12.0], [200.0, 70.0]])
+    with ModelViewRenderer("figures", cache_dir=cache) as r:
+        grid = r.render_grid("lamp", poses)
+        path, _ = r.cache_path("lamp", poses)
+        assert path.exists()
+        single = np.stack([r.render("lamp", q) for q in poses])
+        np.testing.assert_array_equal(grid, single)
+        with np.load(path, allow_pickle=False) as data:
+            assert int(data["format_version"]) == 1
+        again = r.render_grid("lamp", poses)
+        np.testing.assert_array_equal(again, grid)
+        path.write_bytes(b"garbage")  # a damaged cache is re-rendered, not trusted
+        np.testing.assert_array_equal(r.render_grid("lamp", poses), grid)
+    with ModelViewRenderer("figures", cache_dir=cache, width=32, height=32) as r2:
+        assert r2.cache_path("lamp", poses)[0] != path
+        assert r2.render_grid("lamp", poses).shape == (3, 32, 32)
+
+
+def _ink(img: np.ndarray, blank: np.ndarray) -> int:
+    return int(np.count_nonzero(np.abs(img.astype(int) - blank.astype(int)) > 40))
+
+
+def test_cup_imprint_windows(cache):
+    """Letter pixels show over ~150 deg centred at 90, digit pixels over ~150 deg centred at 270."""
+    az = np.arange(0.0, 360.0, 2.5)
+    with ModelViewRenderer("cups", width=64, height=64, cache_dir=cache, fixed_elevation=20.0) as r:
+        blank = r.render_grid("blank", az[:, None])
+        letter = np.array([_ink(i, b) for i, b in zip(r.render_grid("only_A", az[:, None]), blank)])
+        digit = np.array([_ink(i, b) for i, b in zip(r.render_grid("only_1", az[:, None]), blank)])
+        a1 = r.render_grid("A1", az[:, None])
+    for counts, centre in ((letter, 90.0), (digit, 270.0)):
+        visible = counts >= CUP_VISIBLE_FRACTION * counts.max()
+        width = visible.sum() * 2.5
+        assert abs(width - CUP_WINDOW_DEG) <= 15.0, width
+        d = (az[visible] - centre + 180.0) % 360.0 - 180.0
+        assert abs(d.mean()) < 5.0 and abs(d).max() <= CUP_WINDOW_DEG / 2 + 10
+        assert counts[az == (centre + 180.0) % 360.0][0] == 0  # seen from the far side: nothing
+    # a random view shows an imprint with probability ~5/6
+    either = (letter >= CUP_VISIBLE_FRACTION * letter.max()) | (digit >= CUP_VISIBLE_FRACTION * digit.max())
+    assert abs(either.mean() - 5 / 6) < 0.05
+    # A1 differs from the blank cup exactly where some imprint shows
+    diff = np.array([_ink(i, b) for i, b in zip(a1, blank)])
+    assert np.all((diff > 0) == ((letter > 0) | (digit > 0)))
