@@ -591,6 +591,8 @@ def markdown_tables(summary: dict[str, Any]) -> str:
         lines.append("")
         if g == "fig11":
             lines += _pose_error_table(pols, names, t_max)
+        if g == "fig5":
+            lines += _fig5_table(summary, names)
     best = best_planned(summary)
     if best is not None:
         lines += ["## Best planned setting against the baselines", ""]
@@ -616,6 +618,19 @@ def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) ->
         for axis, vals in pols[n]["pose_error_at_t"].items():
             out.append(f"| {_row_label(pols[n])} | {axis} | " +
                        " | ".join("-" if v is None else f"{v:.1f}" for v in vals) + " |")
+    return out + [""]
+
+
+def _fig5_table(summary: dict[str, Any], names: Sequence[str]) -> list[str]:
+    series = fig5_series(summary, names)
+    if not series:
+        return []
+    nrs = sorted({nr for pts in series.values() for nr, _ in pts})
+    out = ["Mean views μ_VP averaged over D, against N_R (Fig. 5):", "",
+           "| γ | " + " | ".join(f"N_R={nr}" for nr in nrs) + " |", "|---|" + "---:|" * len(nrs)]
+    for g, pts in series.items():
+        d = dict(pts)
+        out.append(f"| {g:g} | " + " | ".join(f"{d[nr]:.2f}" if nr in d else "-" for nr in nrs) + " |")
     return out + [""]
 
 
