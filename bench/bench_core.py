@@ -1,0 +1,93 @@
+"""Benchmark of the recognition core (issue 3); not a test.
+
+Figures (median milliseconds):
+- belief_update_ms_m1440: one Condensation step, 1-D: resample + propagate (Eq. 15) + weight with the
+  Gaussian likelihood (Eq. 6, N_c = 10, evaluated at the 4 x 360 model views, interpolated per particle)
+  + normalise; M = 1440 particles. Goal <= 5.
+- belief_update_ms_m6720: the same in 2-D, model views 4 x 72 azimuths x 8 elevations, M = 6720. Goal <= 20.
+- pca_features_ms_64: Eq. 1 features (N_c = 10) of one 64x64 uint8 image.
+- wavelet_features_ms_128: Eq. 3 features of one 128x128 uint8 image, no shift search.
+"""
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+for sub in ("avr_interfaces", "avr_nodes", "sim"):
+    p = str(ROOT / sub)
+    if p not in sys.path:
+        sys.path.insert(0, p)
+
+import numpy as np  # noqa: E402
+
+from avr_nodes.core.features import PCAFeatures, WaveletFeatures  # noqa: E402
+from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
+from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
+from avr_nodes.core.model import ObjectModel  # noqa: E402
+from avr_nodes.core.types import PoseSpace  # noqa: E402
+
+CLASSES = ("c0", "c1", "c2", "c3")
+N_C = 10
+
+
+def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
+    for _ in range(warmup):
+        fn()
+    times = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t0)
+    return float(np.median(times) * 1000.0)
+
+
+def _synthetic_model(space: PoseSpace, azimuths: np.ndarray, elevations: np.ndarray | None,
+                     rng: np.random.Generator) -> ObjectModel:
+    view_shape = (azimuths.size,) if elevations is None else (azimuths.size, elevations.size)
+    k = len(CLASSES)
+    feats = rng.standard_normal((k, *view_shape, N_C))
+    a = rng.standard_normal((k, *view_shape, N_C, N_C)) * 0.1
+    cov = a @ np.swapaxes(a, -1, -2) + 0.05 * np.eye(N_C)
+    return ObjectModel(CLASSES, space, azimuths, elevations, feats, {"type": "pca", "n_components": N_C},
+                       {"pca_mean": np.zeros((4, 4)), "pca_components": np.zeros((N_C, 16)),
+                        "pca_eigenvalues": np.ones(N_C)},
+                       stat_mean=feats, stat_cov=cov, covariance="full")
+
+
+def _belief_update_ms(space: PoseSpace, m: int, elevations: np.ndarray | None, az_step: float,
+                      repeats: int) -> float:
+    rng = np.random.default_rng(0)
+    model = _synthetic_model(space, np.arange(0.0, 360.0, az_step), elevations, rng)
+    lik = GaussianLikelihood(model)
+    pf = ParticleFilter(CLASSES, space, m, 1.0, rng=1)
+    obs = model.stat_mean[1, 10 if elevations is None else (10, 3)] + 0.1 * rng.standard_normal(N_C)
+    action = np.array([10.0] if space.dims == 1 else [10.0, 0.0])
+
+    def step() -> None:
+        pf.predict(action)
+        pf.update(lik.log_likelihood(obs, pf.classes, pf.poses))
+        if pf.effective_sample_size() < 10:  # keep the benchmark in a steady state
+            pf.reset()
+
+    return _median_ms(step, repeats)
+
+
+def run() -> dict[str, float]:
+    rng = np.random.default_rng(0)
+    out: dict[str, float] = {}
+    out["belief_update_ms_m1440"] = _belief_update_ms(PoseSpace(1), 1440, None, 1.0, 200)
+    out["belief_update_ms_m6720"] = _belief_update_ms(PoseSpace(2), 6720, np.arange(10.0, 81.0, 10.0), 5.0, 100)
+    imgs = (rng.uniform(size=(200, 64, 64)) * 255).astype(np.uint8)
+    pca = PCAFeatures().fit(imgs, N_C)
+    img64 = imgs[5]
+    out["pca_features_ms_64"] = _median_ms(lambda: pca.extract(img64), 500)
+    wf = WaveletFeatures()
+    img128 = (rng.uniform(size=(128, 128)) * 255).astype(np.uint8)
+    out["wavelet_features_ms_128"] = _median_ms(lambda: wf.extract(img128), 500)
+    return out
+
+
+if __name__ == "__main__":
+    print(run())
