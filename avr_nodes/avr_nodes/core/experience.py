@@ -1,0 +1,171 @@
+"""Experience base of reinforcement-learning triples (paper 5.1): state s_t, action a_t, Q = R_t (Eq. 19).
+
+A state is the belief (particle set) at step t before the move a_t; Q is the return observed after it
+within the training episode. All states of one base have the same number of particles M.
+
+File format (``.npz``, ``allow_pickle=False``): ``format_version``, ``config`` (a JSON object: the
+model checksum, reward, gamma, ... -- whatever the trainer records), ``class_names``, ``dims``,
+``elevation_range``, ``classes`` (N, M) int16, ``poses`` (N, M, D) float32, ``weights`` (N, M)
+float32, ``actions`` (N, D), ``q`` (N,), ``episode`` (N,), ``step`` (N,). The gridded densities and
+the Monte Carlo samples of the distance backends are derived on load (:meth:`prepared`), not stored.
+"""
+from __future__ import annotations
+
+import json
+import logging
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .types import Belief, PoseSpace
+
+FORMAT_VERSION = 1
+
+log = logging.getLogger(__name__)
+
+
+def discounted_returns(rewards: np.ndarray, gamma: float) -> np.ndarray:
+    """Eq. 19 within one episode: ``R_t = sum_n gamma^n r_{t+n+1}``; ``rewards[t]`` is r_{t+1}.
+
+    Returns R_0 .. R_{T-1}, one per executed action.
+    """
+    if not 0.0 <= gamma <= 1.0:
+        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    r = np.asarray(rewards, dtype=np.float64).reshape(-1)
+    out = np.zeros_like(r)
+    acc = 0.0
+    for t in range(r.size - 1, -1, -1):
+        acc = r[t] + gamma * acc
+        out[t] = acc
+    return out
+
+
+@dataclass
+class ExperienceBase:
+    """The stored (state, action, Q) triples and the configuration they were trained with."""
+
+    class_names: tuple[str, ...]
+    space: PoseSpace
+    classes: np.ndarray  # (N, M) int
+    poses: np.ndarray  # (N, M, D)
+    weights: np.ndarray  # (N, M)
+    actions: np.ndarray  # (N, D)
+    q: np.ndarray  # (N,)
+    episode: np.ndarray  # (N,)
+    step: np.ndarray  # (N,)
+    config: dict[str, Any] = field(default_factory=dict)
+    _prepared: dict[tuple, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        self.class_names = tuple(self.class_names)
+        n = int(np.asarray(self.q).shape[0])
+        d = self.space.dims
+        self.classes = np.asarray(self.classes, dtype=np.int64).reshape(n, -1)
+        m = self.classes.shape[1] if n else 0
+        self.poses = np.asarray(self.poses, dtype=np.float64).reshape(n, m, d)
+        self.weights = np.asarray(self.weights, dtype=np.float64).reshape(n, m)
+        self.actions = np.asarray(self.actions, dtype=np.float64).reshape(n, d)
+        self.q = np.asarray(self.q, dtype=np.float64).reshape(n)
+        self.episode = np.asarray(self.episode, dtype=np.int64).reshape(n)
+        self.step = np.asarray(self.step, dtype=np.int64).reshape(n)
+        if not np.all(np.isfinite(self.q)):
+            raise ValueError("experience base Q values must be finite")
+
+    @classmethod
+    def from_triples(cls, beliefs: list[Belief], actions: np.ndarray, q: np.ndarray,
+                     episode: np.ndarray | None = None, step: np.ndarray | None = None,
+                     config: Mapping[str, Any] | None = None) -> ExperienceBase:
+        if not beliefs:
+            raise ValueError("an experience base needs at least one (state, action, Q) triple")
+        sizes = {b.size for b in beliefs}
+        if len(sizes) != 1:
+            raise ValueError(f"all stored states must have the same number of particles, got sizes {sorted(sizes)}")
+        first = beliefs[0]
+        n = len(beliefs)
+        return cls(first.class_names, first.space, np.stack([b.classes for b in beliefs]),
+                   np.stack([b.poses for b in beliefs]), np.stack([b.weights for b in beliefs]),
+                   np.asarray(actions), np.asarray(q),
+                   np.zeros(n, dtype=np.int64) if episode is None else np.asarray(episode),
+                   np.arange(n) if step is None else np.asarray(step), dict(config or {}))
+
+    @property
+    def size(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def n_particles(self) -> int:
+        return int(self.classes.shape[1])
+
+    def belief(self, i: int) -> Belief:
+        return Belief(self.class_names, self.classes[i], self.poses[i], self.weights[i], self.space)
+
+    def beliefs(self) -> list[Belief]:
+        return [self.belief(i) for i in range(self.size)]
+
+    def prepared(self, key: tuple, build: Callable[[ExperienceBase], Any]) -> Any:
+        """Cache of derived data (gridded densities and spectra, MC samples) keyed by backend settings."""
+        if key not in self._prepared:
+            self._prepared[key] = build(self)
+        return self._prepared[key]
+
+    # ---------------------------------------------------------------------------------------- files
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write the base as a versioned ``.npz`` (atomically: a temporary file, then rename)."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp.npz")
+        np.savez_compressed(
+            tmp,
+            format_version=np.array(FORMAT_VERSION),
+            config=np.array(json.dumps(self.config, sort_keys=True)),
+            class_names=np.array(self.class_names, dtype=str),
+            dims=np.array(self.space.dims),
+            elevation_range=np.array(self.space.elevation_range, dtype=np.float64),
+            classes=self.classes.astype(np.int16),
+            poses=self.poses.astype(np.float32),
+            weights=self.weights.astype(np.float32),
+            actions=self.actions,
+            q=self.q,
+            episode=self.episode,
+            step=self.step,
+        )
+        os.replace(tmp, path)
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, expected_config: Mapping[str, Any] | None = None) -> ExperienceBase:
+        """Read a base; refuse it (ValueError naming the file and the difference) when its format version
+        or any entry of ``expected_config`` differs from what it was built with."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"experience base file {path} does not exist (train one first)")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"{path} is not a readable experience base .npz: {exc}") from exc
+        version = int(data.get("format_version", -1))
+        if version != FORMAT_VERSION:
+            raise ValueError(f"{path}: experience base format_version {version} is not supported "
+                             f"(expected {FORMAT_VERSION}); retrain it")
+        config = json.loads(str(data["config"]))
+        if expected_config is not None:
+            want = json.loads(json.dumps(dict(expected_config), sort_keys=True))
+            diffs = [f"{k}: file has {config.get(k, '<missing>')!r}, expected {want[k]!r}"
+                     for k in sorted(want) if config.get(k, "<missing>") != want[k]]
+            if diffs:
+                raise ValueError(f"{path}: experience base does not match the requested configuration ("
+                                 + "; ".join(diffs) + "); retrain it or point to the matching file")
+        er = data["elevation_range"]
+        space = PoseSpace(int(data["dims"]), (float(er[0]), float(er[1])))
+        base = cls(tuple(str(s) for s in data["class_names"]), space, data["classes"], data["poses"],
+                   data["weights"], data["actions"], data["q"], data["episode"], data["step"], config)
+        # float32 storage: renormalise the weights of each state.
+        base.weights = base.weights / base.weights.sum(axis=1, keepdims=True)
+        log.info("loaded experience base %s: %d triples, %d particles per state", path, base.size, base.n_particles)
+        return base

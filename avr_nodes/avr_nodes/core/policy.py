@@ -1,0 +1,327 @@
+"""Viewpoint selection policies (paper 5.2, Eq. 21-23, 31) and two baselines, one interface.
+
+``Policy.select(belief, rng) -> action`` returns a move ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``
+in degrees; ``d_azimuth`` lies in (-180, 180].
+
+Action bounds (2-D): the move keeps the camera in the elevation band *for the belief's pose estimate*:
+``d_elevation`` is limited to ``[lo - e, hi - e]`` where ``e`` is the weighted mean elevation of the
+particles (the robot commands relative moves; the environment reflects any residual excursion back
+into the band).
+
+- :class:`KernelQPolicy` (Eq. 22-23, kernel Eq. 31 of width D). ``ekl="fast"``: Q-hat on the whole
+  action grid from the distance profiles of :class:`~avr_nodes.core.ekl.FastEKL` (one FFT pass over the
+  stored pairs), argmax, then Nelder-Mead (scipy.optimize.minimize) on the interpolated profiles.
+  ``ekl="faithful"``: Parzen + Monte Carlo distances; adaptive random search (global: uniform
+  candidates, then Gaussian candidates around the best with a halving spread) followed by
+  Nelder-Mead. The kernel-weighted mean is computed in log space. **Fallback**: when no stored pair is
+  near (the largest kernel weight over all candidate actions is below ``min_weight``), Q-hat is 0/0 in
+  the paper's formula; the policy then makes a uniform random move (the training distribution),
+  logs it at INFO level and counts it in ``n_fallbacks``.
+- :class:`RandomPolicy`: a uniform move within the bounds.
+- :class:`InformationGainPolicy`: one-step look-ahead; the move minimising the expected entropy of
+  the next class distribution (or of the whole particle distribution, ``target="belief"``), predicting
+  the next observation from the observation model's expected features at hypotheses drawn from the
+  current belief.
+"""
+from __future__ import annotations
+
+import logging
+import math
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from scipy.optimize import minimize
+
+from .ekl import FaithfulEKL, FastEKL, default_bandwidth
+from .experience import ExperienceBase
+from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
+
+log = logging.getLogger(__name__)
+
+POLICY_NAMES = ("rl", "random", "info_gain")
+
+
+@runtime_checkable
+class Policy(Protocol):
+    name: str
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray: ...
+
+
+def wrap_move(action: np.ndarray) -> np.ndarray:
+    """Azimuth component into (-180, 180]."""
+    a = np.array(action, dtype=np.float64, copy=True)
+    a[..., AZIMUTH] = -np.mod(-a[..., AZIMUTH] + 180.0, 360.0) + 180.0
+    return a
+
+
+def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of a move (see the module docstring for the elevation rule)."""
+    if belief.space.dims == 1:
+        return np.array([-180.0]), np.array([180.0])
+    lo, hi = belief.space.elevation_range
+    w = belief.weights / belief.weights.sum()
+    e = float(np.clip(np.dot(w, belief.poses[:, ELEVATION]), lo, hi))
+    return np.array([-180.0, lo - e]), np.array([180.0, hi - e])
+
+
+def _uniform_moves(belief: Belief, rng: np.random.Generator, n: int) -> np.ndarray:
+    lo, hi = action_bounds(belief)
+    return lo + (hi - lo) * rng.random((n, belief.space.dims))
+
+
+class RandomPolicy:
+    """Uniform random move (the training policy and the unplanned baseline)."""
+
+    name = "random"
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
+        return wrap_move(_uniform_moves(belief, rng, 1)[0])
+
+
+class KernelQPolicy:
+    """Eq. 22-23: maximise the kernel-weighted Q approximation over continuous moves."""
+
+    name = "rl"
+
+    def __init__(self, experience: ExperienceBase, kernel_width: float = 10.0, ekl: str = "fast",
+                 bandwidth: float | None = None, az_step: float | None = None, el_step: float = 5.0,
+                 n_mc: int = 64, floor_ratio: float = 1e-4, min_weight: float = 1e-12,
+                 search_rounds: int = 3, search_candidates: int = 16, nm_maxfev: int = 40,
+                 base_seed: int = 0) -> None:
+        if experience.size == 0:
+            raise ValueError("KernelQPolicy needs a non-empty experience base")
+        if not (np.isfinite(kernel_width) and kernel_width > 0):
+            raise ValueError(f"kernel_width (D of Eq. 31) must be > 0, got {kernel_width}")
+        if ekl not in ("fast", "faithful"):
+            raise ValueError(f"unknown EKL backend {ekl!r}; known: fast, faithful")
+        self.experience = experience
+        self.space: PoseSpace = experience.space
+        self.kernel_width = float(kernel_width)
+        self.ekl_name = ekl
+        self.bandwidth = float(bandwidth) if bandwidth is not None else default_bandwidth(
+            self.space, experience.n_particles, len(experience.class_names))
+        if az_step is None:
+            az_step = 1.0 if self.space.dims == 1 else 5.0
+        self.min_weight = float(min_weight)
+        self.search_rounds = int(search_rounds)
+        self.search_candidates = int(search_candidates)
+        self.nm_maxfev = int(nm_maxfev)
+        self.n_fallbacks = 0
+        self._fallback = RandomPolicy()
+        self._q = experience.q
+        self._a = experience.actions
+        self.backend: FastEKL | FaithfulEKL
+        if ekl == "fast":
+            self.backend = FastEKL(self.space, self.bandwidth, az_step=az_step, el_step=el_step,
+                                   floor_ratio=floor_ratio)
+            key = ("fast", self.bandwidth, az_step, el_step, floor_ratio)
+            backend = self.backend
+            self._base: Any = experience.prepared(
+                key, lambda e: backend.prepare_base([backend.prepare(b) for b in e.beliefs()]))
+        else:
+            self.backend = FaithfulEKL(self.space, self.bandwidth, n_mc=n_mc, floor_ratio=floor_ratio)
+            key = ("faithful", self.bandwidth, n_mc, floor_ratio, base_seed)
+            fb = self.backend
+
+            def build(e: ExperienceBase) -> Any:
+                rng = np.random.default_rng(base_seed)
+                bel = e.beliefs()
+                return fb.prepare_base([fb.prepare(b, rng) for b in bel], bel)
+
+            self._base = experience.prepared(key, build)
+
+    # ------------------------------------------------------------------------------ Q approximation
+
+    def _log_kernel(self, dist: np.ndarray) -> np.ndarray:
+        return -(dist / self.kernel_width) ** 2
+
+    def _q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 22 for distances (C, N): Q-hat (C,) and the largest kernel weight (C,)."""
+        lk = self._log_kernel(dist)
+        top = lk.max(axis=-1, keepdims=True)
+        w = np.exp(lk - top)
+        q = (w * self._q).sum(axis=-1) / w.sum(axis=-1)
+        return q, np.exp(top[..., 0])
+
+    def q_hat(self, belief: Belief, actions: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Q-hat(s, a) for candidate moves (C, D); the faithful backend draws its MC samples from ``rng``."""
+        actions = np.asarray(actions, dtype=np.float64).reshape(-1, self.space.dims)
+        dist = self._distances(self._prepare(belief, rng or np.random.default_rng(0)), actions)
+        return self._q_hat(dist)[0]
+
+    def _prepare(self, belief: Belief, rng: np.random.Generator) -> Any:
+        belief.validate()
+        if self.ekl_name == "fast":
+            assert isinstance(self.backend, FastEKL)
+            return self.backend.profiles(self.backend.prepare(belief), self._base)
+        assert isinstance(self.backend, FaithfulEKL)
+        return self.backend.prepare(belief, rng)
+
+    def _distances(self, prepared: Any, actions: np.ndarray, nearest: bool = False) -> np.ndarray:
+        """d(theta(s, a_c), theta(s_k, a_k)) = d(s, theta(s_k, a_k - a_c)) for actions (C, D): (C, N)."""
+        shifts = self._a[None, :, :] - actions[:, None, :]
+        if self.ekl_name == "fast":
+            assert isinstance(self.backend, FastEKL)
+            return self.backend.interpolate(prepared, shifts, nearest=nearest)
+        assert isinstance(self.backend, FaithfulEKL)
+        return self.backend.shifted_distances(prepared, self._base, shifts)
+
+    # ---------------------------------------------------------------------------------- selection
+
+    def _action_grid(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        assert isinstance(self.backend, FastEKL)
+        g = self.backend.grid
+        az = wrap_move(np.arange(g.n_az, dtype=np.float64)[:, None] * g.az_step)[:, 0]
+        if self.space.dims == 1:
+            return az[:, None]
+        el = np.arange(math.ceil(lo[1] / g.el_step), math.floor(hi[1] / g.el_step) + 1) * g.el_step
+        if el.size == 0:
+            el = np.array([0.5 * (lo[1] + hi[1])])
+        aa, ee = np.meshgrid(az, el, indexing="ij")
+        return np.column_stack([aa.ravel(), ee.ravel()])
+
+    def _refine(self, prepared: Any, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                scale: np.ndarray) -> tuple[np.ndarray, float]:
+        def objective(x: np.ndarray) -> float:
+            return -float(self._q_hat(self._distances(prepared, x[None, :]))[0][0])
+
+        simplex = [start]
+        for i in range(start.size):
+            v = start.copy()
+            v[i] = np.clip(v[i] + scale[i], lo[i], hi[i]) if start[i] + scale[i] <= hi[i] else start[i] - scale[i]
+            simplex.append(v)
+        res = minimize(objective, start, method="Nelder-Mead", bounds=list(zip(lo, hi)),
+                       options={"initial_simplex": np.array(simplex), "maxfev": self.nm_maxfev,
+                                "xatol": 0.05, "fatol": 1e-9})
+        return np.asarray(res.x, dtype=np.float64), -float(res.fun)
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
+        lo, hi = action_bounds(belief)
+        prepared = self._prepare(belief, rng)
+        if self.ekl_name == "fast":
+            assert isinstance(self.backend, FastEKL)
+            cand = self._action_grid(lo, hi)
+            # 2-D: the global grid search rounds the shifts to the grid (half a cell at most); the
+            # Nelder-Mead refinement interpolates.
+            q, wmax = self._q_hat(self._distances(prepared, cand, nearest=self.space.dims == 2))
+            scale = self.backend.grid.steps
+        else:
+            cand, q, wmax = self._random_search(prepared, lo, hi, rng)
+            scale = np.maximum((hi - lo) / 64.0, 0.5)
+        if float(wmax.max()) < self.min_weight:
+            self.n_fallbacks += 1
+            log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
+                     "falling back to a random move", float(wmax.max()), self.min_weight)
+            return self._fallback.select(belief, rng)
+        best = int(np.argmax(q))
+        x, qx = self._refine(prepared, cand[best].copy(), lo, hi, scale)
+        if qx < q[best]:
+            x = cand[best]
+        return wrap_move(x)
+
+    def _random_search(self, prepared: Any, lo: np.ndarray, hi: np.ndarray,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Adaptive random search: uniform candidates, then Gaussian around the best, spread halving."""
+        d = self.space.dims
+        spread = (hi - lo) / 4.0
+        all_c, all_q, all_w = [], [], []
+        best = 0.5 * (lo + hi)
+        for r in range(max(1, self.search_rounds)):
+            if r == 0:
+                c = lo + (hi - lo) * rng.random((self.search_candidates, d))
+            else:
+                c = best[None, :] + spread * rng.normal(size=(self.search_candidates, d))
+                c[:, AZIMUTH] = wrap_move(c)[:, AZIMUTH]
+                c = np.clip(c, lo, hi)
+                spread = spread / 2.0
+            q, w = self._q_hat(self._distances(prepared, c))
+            all_c.append(c)
+            all_q.append(q)
+            all_w.append(w)
+            cc, qq = np.concatenate(all_c), np.concatenate(all_q)
+            best = cc[int(np.argmax(qq))]
+        return np.concatenate(all_c), np.concatenate(all_q), np.concatenate(all_w)
+
+
+class InformationGainPolicy:
+    """One-step look-ahead: minimise the expected entropy of the next belief (classic baseline).
+
+    For each candidate move, ``n_hypotheses`` (class, pose) hypotheses drawn from the current belief
+    predict the next observation (``observation_model.expected_features`` at the moved pose); the
+    posterior of a resampled support of ``n_support`` particles given that observation
+    (``observation_model.log_likelihood``) gives an entropy; its mean over the hypotheses is the
+    expected entropy. ``target="class"``: entropy of the class probabilities (Eq. 16); ``"belief"``:
+    entropy of the particle weights. Ties go to the first candidate (deterministic).
+    """
+
+    name = "info_gain"
+
+    def __init__(self, observation_model: Any, n_azimuth: int = 12, n_elevation: int = 3,
+                 n_hypotheses: int = 16, n_support: int = 256, target: str = "class") -> None:
+        if target not in ("class", "belief"):
+            raise ValueError(f"target must be 'class' or 'belief', got {target!r}")
+        for nm, v in (("n_azimuth", n_azimuth), ("n_elevation", n_elevation), ("n_hypotheses", n_hypotheses),
+                      ("n_support", n_support)):
+            if int(v) < 1:
+                raise ValueError(f"{nm} must be >= 1, got {v}")
+        self.model = observation_model
+        self.n_azimuth = int(n_azimuth)
+        self.n_elevation = int(n_elevation)
+        self.n_hypotheses = int(n_hypotheses)
+        self.n_support = int(n_support)
+        self.target = target
+
+    def candidates(self, belief: Belief) -> np.ndarray:
+        az = -180.0 + 360.0 * (np.arange(self.n_azimuth) + 1) / self.n_azimuth
+        if belief.space.dims == 1:
+            return az[:, None]
+        lo, hi = action_bounds(belief)
+        el = np.linspace(lo[1], hi[1], self.n_elevation) if self.n_elevation > 1 else np.array([0.0])
+        aa, ee = np.meshgrid(az, el, indexing="ij")
+        return np.column_stack([aa.ravel(), ee.ravel()])
+
+    def expected_entropies(self, belief: Belief, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        belief.validate()
+        space = belief.space
+        w = belief.weights / belief.weights.sum()
+        sup = rng.choice(belief.size, size=self.n_support, p=w)
+        hyp = rng.choice(belief.size, size=self.n_hypotheses, p=w)
+        cands = self.candidates(belief)
+        k = belief.n_classes
+        out = np.empty(len(cands))
+        for c, a in enumerate(cands):
+            sup_poses = space.wrap(belief.poses[sup] + a)
+            hyp_poses = space.wrap(belief.poses[hyp] + a)
+            feats = np.asarray(self.model.expected_features(belief.classes[hyp], hyp_poses))
+            ent = 0.0
+            for h in range(self.n_hypotheses):
+                ll = np.asarray(self.model.log_likelihood(feats[h], belief.classes[sup], sup_poses), dtype=np.float64)
+                p = np.exp(ll - ll.max())
+                p /= p.sum()
+                if self.target == "class":
+                    p = np.bincount(belief.classes[sup], weights=p, minlength=k)
+                nz = p[p > 0]
+                ent += float(-(nz * np.log(nz)).sum())
+            out[c] = ent / self.n_hypotheses
+        return cands, out
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
+        cands, ent = self.expected_entropies(belief, rng)
+        return wrap_move(cands[int(np.argmin(ent))])
+
+
+def make_policy(name: str, experience: ExperienceBase | None = None, observation_model: Any = None,
+                **kwargs: Any) -> Policy:
+    """A policy by name: ``rl`` (needs ``experience``), ``random``, ``info_gain`` (needs ``observation_model``)."""
+    if name == "random":
+        return RandomPolicy()
+    if name == "rl":
+        if experience is None:
+            raise ValueError("policy 'rl' needs an experience base (train one first)")
+        return KernelQPolicy(experience, **kwargs)
+    if name == "info_gain":
+        if observation_model is None:
+            raise ValueError("policy 'info_gain' needs an observation model")
+        return InformationGainPolicy(observation_model, **kwargs)
+    raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICY_NAMES)}")
