@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from avr_nodes.core.density import MIN_BANDWIDTH_DEG, ParzenDensity, PoseGrid, grid_density, parzen_bandwidth
 from avr_nodes.core.types import Belief, PoseSpace
 
@@ -158,3 +159,27 @@ def test_grid_density_default_bandwidth_and_errors():
         ParzenDensity(b, bandwidth=-1.0)
     with pytest.raises(ValueError, match="space"):
         grid_density(b, PoseGrid(PoseSpace(2), 1.0))
+
+
+@pytest.mark.parametrize("dims", [1, 2])
+def test_truncated_sum_equals_dense_sum(dims):
+    rng = np.random.default_rng(11)
+    if dims == 1:
+        m = 500
+        b = Belief(NAMES, rng.integers(0, 4, m), rng.uniform(0, 360, (m, 1)), rng.dirichlet(np.ones(m)), PoseSpace(1))
+    else:
+        b = random_2d(rng, 3000)
+        b.poses[:200, 1] = rng.uniform(10, 12, 200)  # crowd the edges: reflected images matter
+        b.poses[200:400, 1] = rng.uniform(78, 80, 200)
+    dens = ParzenDensity(b)
+    c, p = dens.sample(3000, np.random.default_rng(2))
+    c = np.concatenate([c, [0]])
+    p = np.concatenate([p, p[:1]])
+    fast = dens.logpdf(c, p)
+    ref = dens._logpdf_dense(c, dens.space.wrap(p))
+    assert np.all(np.isfinite(fast))
+    assert fast == pytest.approx(ref, abs=1e-9)
+    # far from every particle of its class: the exact (finite) log value, not -inf
+    lone = ParzenDensity(Belief(("a",), [0], [[0.0] * dims if dims == 1 else [0.0, 10.0]], [1.0], b.space), 1.0)
+    far = lone.logpdf([0], [[180.0] if dims == 1 else [180.0, 80.0]])
+    assert np.isfinite(far[0]) and far[0] < -1e4

@@ -152,8 +152,10 @@ class ParzenDensity:
         """log p(class, pose), shape (n,): classes (n,) ints, poses (n, D) degrees.
 
         Poses outside the space are wrapped into it first (azimuth modulo 360, elevation
-        reflected). A point far from every particle of its class gives a very negative value,
-        and -inf only where the class has no particle at all.
+        reflected). Windows are summed over the particles within ``CUTOFF`` sigmas (k-d tree; the
+        rest contributes less than exp(-CUTOFF^2 / 2) relatively); a point with no particle that
+        near gets the exact (dense, log-space) sum, so it is very negative but finite, and -inf
+        only where its class has no particle at all.
         """
         classes = np.asarray(classes, dtype=np.int64).reshape(-1)
         n = classes.shape[0]
@@ -163,6 +165,63 @@ class ParzenDensity:
         q = self.space.wrap(poses.reshape(n, self.space.dims))
         if n and (classes.min() < 0 or classes.max() >= self.n_classes):
             raise ValueError(f"classes must lie in [0, {self.n_classes}), got [{classes.min()}, {classes.max()}]")
+        if n == 0:
+            return np.zeros(0)
+        if self.bandwidth[AZIMUTH] * self.CUTOFF >= 180.0:
+            return self._logpdf_dense(classes, q)
+        out = self._logpdf_sparse(classes, q)
+        missing = np.flatnonzero(~np.isfinite(out))
+        if missing.size:
+            out[missing] = self._logpdf_dense(classes[missing], q[missing])
+        return out
+
+    CUTOFF = 8.0
+
+    def _tree_coords(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        s = self.bandwidth
+        cols = [_wrapped_azimuth(poses[:, AZIMUTH]) / s[AZIMUTH]]
+        cols[0][cols[0] >= self._box[0]] = 0.0
+        if self.space.dims == 2:
+            lo, _ = self.space.elevation_range
+            cols.append((poses[:, ELEVATION] - lo) / s[ELEVATION] + self.CUTOFF + 1.0)
+        cols.append(classes * 4.0 * self.CUTOFF)
+        return np.column_stack(cols)
+
+    def _build_tree(self) -> None:
+        s = self.bandwidth
+        cls, pos, w = self._classes, self._poses, self._weights
+        box = [360.0 / s[AZIMUTH]]
+        if self.space.dims == 2:
+            lo, hi = self.space.elevation_range
+            reach = self.CUTOFF * s[ELEVATION]
+            e = pos[:, ELEVATION]
+            below = np.flatnonzero(e - lo < reach)
+            above = np.flatnonzero(hi - e < reach)
+            pb = pos[below].copy()
+            pb[:, ELEVATION] = 2.0 * lo - pb[:, ELEVATION]
+            pa = pos[above].copy()
+            pa[:, ELEVATION] = 2.0 * hi - pa[:, ELEVATION]
+            cls = np.concatenate([cls, cls[below], cls[above]])
+            pos = np.concatenate([pos, pb, pa])
+            w = np.concatenate([w, w[below], w[above]])
+            box.append(3.0 * ((hi - lo) / s[ELEVATION] + 2.0 * (self.CUTOFF + 1.0)))
+        box.append(3.0 * 4.0 * self.CUTOFF * self.n_classes)
+        self._box = box
+        self._tree = cKDTree(self._tree_coords(cls, pos), boxsize=box)
+        self._tree_weights = w
+
+    def _logpdf_sparse(self, classes: np.ndarray, q: np.ndarray) -> np.ndarray:
+        if not hasattr(self, "_tree"):
+            self._build_tree()
+        qtree = cKDTree(self._tree_coords(classes, q), boxsize=self._box)
+        pairs = self._tree.sparse_distance_matrix(qtree, self.CUTOFF, output_type="ndarray")
+        contrib = self._tree_weights[pairs["i"]] * np.exp(-0.5 * pairs["v"] ** 2)
+        total = np.bincount(pairs["j"], weights=contrib, minlength=classes.shape[0])
+        with np.errstate(divide="ignore"):
+            return np.log(total) - self._log_norm
+
+    def _logpdf_dense(self, classes: np.ndarray, q: np.ndarray) -> np.ndarray:
+        n = classes.shape[0]
         out = np.full(n, -np.inf)
         for k in range(self.n_classes):
             qi = np.flatnonzero(classes == k)
