@@ -135,3 +135,17 @@ def test_inputs_checksum_is_deterministic():
     assert model_checksum(a) == model_checksum(b)
     c = model_inputs(NAMES, PoseSpace(1), [0, 10], None, {"type": "pca", "n_components": 4})
     assert model_checksum(a) != model_checksum(c)
+
+
+def test_noisy_copies_shift_like_shift_image():
+    from avr_nodes.core.features import shift_image
+    from avr_nodes.core.model import _noisy_copies
+
+    rng = np.random.default_rng(4)
+    grey = rng.uniform(size=(12, 10))
+    copies = _noisy_copies(grey, 50, 0.0, 2, np.random.default_rng(9))
+    shifts = np.random.default_rng(9).integers(-2, 3, (50, 2))
+    for c, (dy, dx) in zip(copies, shifts):
+        assert np.array_equal(c, shift_image(grey, int(dy), int(dx)))
+    noisy = _noisy_copies(grey, 2000, 0.1, 0, np.random.default_rng(1))
+    assert (noisy - grey).std() == pytest.approx(0.1, rel=0.02)

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .features import PCAFeatures, WaveletFeatures, extractor_from_config, shift_image, to_grey
+from .features import PCAFeatures, WaveletFeatures, extractor_from_config, to_grey
 from .types import PoseSpace
 
 __all__ = ["FORMAT_VERSION", "ModelError", "ModelFileError", "ModelMismatchError", "ObjectModel", "build_model",
@@ -271,12 +271,18 @@ def _spec(extractor: PCAFeatures | WaveletFeatures, n_components: int) -> dict[s
 
 def _noisy_copies(grey: np.ndarray, n: int, noise_sigma: float, max_shift: int,
                   rng: np.random.Generator) -> np.ndarray:
-    out = np.empty((n, *grey.shape))
-    for i in range(n):
-        dy, dx = (rng.integers(-max_shift, max_shift + 1, 2) if max_shift > 0 else (0, 0))
-        out[i] = shift_image(grey, int(dy), int(dx))
+    """n copies of a grey image, each moved by uniform integer shifts in [-max_shift, max_shift]
+    (edge pixels repeated, as ``features.shift_image``) plus Gaussian noise of noise_sigma."""
+    h, w = grey.shape
+    if max_shift > 0:
+        d = rng.integers(-max_shift, max_shift + 1, (n, 2))
+        rows = np.clip(np.arange(h)[None, :] - d[:, :1], 0, h - 1)
+        cols = np.clip(np.arange(w)[None, :] - d[:, 1:], 0, w - 1)
+        out = grey[rows[:, :, None], cols[:, None, :]]
+    else:
+        out = np.repeat(grey[None], n, axis=0)
     if noise_sigma > 0:
-        out += rng.normal(0.0, noise_sigma, out.shape)
+        out = out + noise_sigma * rng.standard_normal(out.shape, dtype=np.float32)
     return out
 
 
