@@ -166,3 +166,17 @@ def test_filter_2d_converges(model_2d):
     assert np.argmax(probs) == 2 and probs[2] > 0.9
     err = space.difference(pf.pose_estimates()[2], pose)
     assert np.all(np.abs(err) < 6.0)
+
+
+def test_gaussian_variance_floor_and_temperature(model_1d):
+    obs = GaussianLikelihood(model_1d).observe(RENDER("duck", [120.0]))
+    plain = GaussianLikelihood(model_1d).log_likelihood_at_views(obs)
+    tempered = GaussianLikelihood(model_1d, temperature=2.0).log_likelihood_at_views(obs)
+    assert tempered == pytest.approx(plain / 2.0)
+    floored = GaussianLikelihood(model_1d, variance_floor=0.05).log_likelihood_at_views(obs)
+    assert np.unravel_index(np.argmax(floored), floored.shape) == (1, 12)  # same peak, flatter
+    assert np.ptp(floored) < 0.5 * np.ptp(plain)
+    with pytest.raises(ValueError, match="variance_floor"):
+        GaussianLikelihood(model_1d, variance_floor=-1.0)
+    with pytest.raises(ValueError, match="temperature"):
+        GaussianLikelihood(model_1d, temperature=0.0)

@@ -133,26 +133,40 @@ class GibbsLikelihood(_ViewLikelihood):
 
 
 class GaussianLikelihood(_ViewLikelihood):
-    """Eq. 6: a normal density per model view from the model's noisy-copy statistics."""
+    """Eq. 6: a normal density per model view from the model's noisy-copy statistics.
 
-    def __init__(self, model: ObjectModel) -> None:
+    Two optional guards against over-confidence (both off by default, which is Eq. 6 as it stands):
+    ``variance_floor`` adds ``variance_floor x`` (the mean variance of the model features across all
+    views) to every covariance diagonal, so pose/appearance differences the noisy copies did not cover
+    are not scored as impossibly unlikely; ``temperature`` T > 0 divides the log likelihood
+    (a tempered likelihood, p^(1/T)).
+    """
+
+    def __init__(self, model: ObjectModel, variance_floor: float = 0.0, temperature: float = 1.0) -> None:
         if not model.has_statistics:
             raise ValueError("GaussianLikelihood needs a model with view statistics: build it with n_noisy >= 2")
+        if not (np.isfinite(variance_floor) and variance_floor >= 0):
+            raise ValueError(f"variance_floor must be >= 0 (a fraction of the feature variance), got {variance_floor}")
+        if not (np.isfinite(temperature) and temperature > 0):
+            raise ValueError(f"temperature must be > 0, got {temperature}")
         super().__init__(model)
         assert model.stat_mean is not None and model.stat_cov is not None
+        self.variance_floor = float(variance_floor)
+        self.temperature = float(temperature)
         self.mean = model.stat_mean.reshape(self.n_classes * model.n_views, -1)  # (V, F)
         f = self.mean.shape[1]
+        floor = self.variance_floor * float(self.mean.var(axis=0).mean()) if self.variance_floor else 0.0
         self._whiten: np.ndarray | None
         self._inv_std: np.ndarray | None
         if model.covariance == "full":
-            cov = model.stat_cov.reshape(-1, f, f)
+            cov = model.stat_cov.reshape(-1, f, f) + floor * np.eye(f)
             chol = np.linalg.cholesky(cov)
             eye = np.broadcast_to(np.eye(f), cov.shape)
             self._whiten = np.linalg.solve(chol, eye)  # L^-1, (V, F, F)
             logdet = 2.0 * np.log(np.diagonal(chol, axis1=1, axis2=2)).sum(axis=1)
             self._inv_std = None
         else:
-            var = model.stat_cov.reshape(-1, f)
+            var = model.stat_cov.reshape(-1, f) + floor
             self._whiten = None
             self._inv_std = 1.0 / np.sqrt(var)
             logdet = np.log(var).sum(axis=1)
@@ -174,6 +188,8 @@ class GaussianLikelihood(_ViewLikelihood):
             ll = self._log_norm - 0.5 * np.einsum("vi,vi->v", z, z)
             best = ll if best is None else np.maximum(best, ll)
         assert best is not None
+        if self.temperature != 1.0:
+            best = best / self.temperature
         return best.reshape(self.n_classes, *self.model.view_shape)
 
     def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
