@@ -42,6 +42,9 @@ def test_bandwidth_ignores_duplicates_and_other_classes():
     assert parzen_bandwidth(b) == pytest.approx([2.0])
     b2 = Belief(("a", "b"), [0, 1], [[10.0], [10.5]], [0.5, 0.5], PoseSpace(1))
     assert parzen_bandwidth(b2) == pytest.approx([MIN_BANDWIDTH_DEG])
+    # particles of weight 0 are not part of the density
+    b3 = Belief(("a",), [0, 0, 0], [[10.0], [20.0], [10.5]], [0.5, 0.5, 0.0], PoseSpace(1))
+    assert parzen_bandwidth(b3) == pytest.approx([10.0])
 
 
 def test_bandwidth_floor_for_collapsed_belief():

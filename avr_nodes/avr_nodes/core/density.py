@@ -54,7 +54,8 @@ def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np
     different classes are infinitely far apart, since the class is a discrete part of the state.
     The mean over all particles of all classes that have a neighbour is the window sigma. Both
     axes are measured in degrees, so the window is isotropic: the same sigma on every axis.
-    Duplicates (a freshly resampled set) are merged first, so they do not give distance 0.
+    Duplicates (a freshly resampled set) are merged first, so they do not give distance 0;
+    particles of weight 0 do not count.
 
     The result is at least ``min_sigma`` (a collapsed belief, or one particle per class, gets
     ``min_sigma``), at most ``MAX_AZIMUTH_BANDWIDTH_DEG`` in azimuth and the band width in elevation.
@@ -63,8 +64,9 @@ def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np
         raise ValueError(f"min_sigma must be > 0 degrees, got {min_sigma}")
     space = belief.space
     d = space.dims
-    poses = np.asarray(belief.poses, dtype=np.float64).reshape(belief.size, d)
-    classes = np.asarray(belief.classes)
+    keep = np.asarray(belief.weights) > 0
+    poses = np.asarray(belief.poses, dtype=np.float64).reshape(belief.size, d)[keep]
+    classes = np.asarray(belief.classes)[keep]
     data = poses.copy()
     data[:, AZIMUTH] = _wrapped_azimuth(data[:, AZIMUTH])
     boxsize = [360.0]
