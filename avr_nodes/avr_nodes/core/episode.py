@@ -1,0 +1,214 @@
+"""The episode runner (paper 2.1, Fig. 1): one loop for training, evaluation, experiments and the nodes.
+
+``run_episode`` resets the environment to a class and a start pose, observes, fuses (particle filter),
+checks termination, asks the policy for a relative move, executes it (the environment adds the Gaussian
+motion noise), and repeats. No ROS.
+
+- The *observation model* turns an image into a per-particle log likelihood: any object with
+  ``observe(image) -> features`` and ``log_likelihood(features, classes, poses) -> (M,)`` -- the core's
+  ``GibbsLikelihood`` / ``GaussianLikelihood`` are such objects (they own the feature extractor).
+  The information-gain policy additionally uses ``expected_features(classes, poses)``.
+- The *environment* follows the Environment protocol of docs/architecture.md;
+  :class:`RenderEnvironment` implements it from any ``render(class_name, pose) -> image`` function
+  (a view database, the simulator's model-view renderer, a synthetic renderer in tests).
+
+Step records: ``t`` counts the views fused so far (1 after the first image; the Termination
+convention). Step ``t = 1`` has no move. ``reward`` (when a reward function is given) is r_t of the
+move that led to the view, computed on the fused belief with ``terminal`` = "class certainty reached"
+(the goal of Eq. 32; reaching T_max alone is not the goal).
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from .types import Belief, PoseSpace
+
+log = logging.getLogger(__name__)
+
+
+@runtime_checkable
+class Environment(Protocol):
+    space: PoseSpace
+    class_names: tuple[str, ...]
+
+    def reset(self, class_index: int, start_pose: np.ndarray) -> np.ndarray: ...
+
+    def move(self, action: np.ndarray) -> np.ndarray: ...
+
+    @property
+    def true_pose(self) -> np.ndarray: ...
+
+
+@runtime_checkable
+class ObservationModel(Protocol):
+    def observe(self, image: np.ndarray) -> np.ndarray: ...
+
+    def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray: ...
+
+
+class RenderEnvironment:
+    """The Environment protocol from a ``render(class_name, pose) -> image`` function.
+
+    ``move(a)`` executes ``a`` plus Gaussian noise ``N(0, motion_sigma)`` per axis (degrees) on the true
+    pose (azimuth wrapped, elevation reflected into the band). ``image_noise_sigma`` (intensity units of
+    a uint8 image, default 0) adds Gaussian pixel noise to every returned image. ``rng``: a Generator or
+    a seed.
+    """
+
+    def __init__(self, render_fn: Callable[[str, np.ndarray], np.ndarray], class_names: Sequence[str],
+                 space: PoseSpace, motion_sigma: float | Sequence[float] = 1.0,
+                 rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0) -> None:
+        self.render_fn = render_fn
+        self.class_names = tuple(class_names)
+        if not self.class_names:
+            raise ValueError("RenderEnvironment needs at least one class name")
+        self.space = space
+        sig = np.asarray(motion_sigma, dtype=np.float64).reshape(-1)
+        if sig.size == 1:
+            sig = np.full(space.dims, float(sig[0]))
+        if sig.shape != (space.dims,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
+            raise ValueError(f"motion_sigma must be a non-negative scalar or {space.dims} values (degrees), "
+                             f"got {np.asarray(motion_sigma).tolist()}")
+        self.motion_sigma = sig
+        if not (np.isfinite(image_noise_sigma) and image_noise_sigma >= 0):
+            raise ValueError(f"image_noise_sigma must be >= 0, got {image_noise_sigma}")
+        self.image_noise_sigma = float(image_noise_sigma)
+        self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self._class: int | None = None
+        self._pose: np.ndarray | None = None
+
+    def _image(self) -> np.ndarray:
+        assert self._class is not None and self._pose is not None
+        img = np.asarray(self.render_fn(self.class_names[self._class], self._pose.copy()))
+        if self.image_noise_sigma > 0:
+            noisy = img.astype(np.float64) + self.rng.normal(0.0, self.image_noise_sigma, size=img.shape)
+            img = np.clip(np.rint(noisy), 0, 255).astype(np.uint8) if img.dtype == np.uint8 else noisy
+        return img
+
+    def reset(self, class_index: int, start_pose: np.ndarray) -> np.ndarray:
+        if not 0 <= int(class_index) < len(self.class_names):
+            raise ValueError(f"class_index must be in [0, {len(self.class_names)}), got {class_index}")
+        self._class = int(class_index)
+        self._pose = self.space.wrap(self.space.check_pose(start_pose))
+        return self._image()
+
+    def move(self, action: np.ndarray) -> np.ndarray:
+        if self._pose is None:
+            raise RuntimeError("RenderEnvironment.move called before reset")
+        a = self.space.check_action(action)
+        noise = self.rng.normal(0.0, 1.0, size=a.shape) * self.motion_sigma
+        self._pose = self.space.wrap(self._pose + a + noise)
+        return self._image()
+
+    @property
+    def true_pose(self) -> np.ndarray:
+        if self._pose is None:
+            raise RuntimeError("RenderEnvironment.true_pose read before reset")
+        return self._pose.copy()
+
+
+@dataclass
+class StepRecord:
+    t: int  # views fused so far (1 = first image)
+    action: np.ndarray | None  # commanded move that led to this view (None for the first view)
+    true_pose: np.ndarray  # pose actually reached (ground truth)
+    class_probabilities: np.ndarray  # (K,)
+    top_class: int
+    certainty: float
+    pose_estimate: np.ndarray  # (D,) pose estimate of the top class
+    reward: float | None = None
+    informative: bool = True  # the filter's update flag
+    belief: Belief | None = None  # snapshot, when asked for
+
+
+@dataclass
+class EpisodeResult:
+    class_index: int
+    start_pose: np.ndarray
+    steps: list[StepRecord] = field(default_factory=list)
+    reason: str = ""  # "certainty", "t_max"
+
+    @property
+    def n_views(self) -> int:
+        return len(self.steps)
+
+    @property
+    def final(self) -> StepRecord:
+        return self.steps[-1]
+
+    @property
+    def correct(self) -> bool:
+        return self.final.top_class == self.class_index
+
+    @property
+    def actions(self) -> np.ndarray:
+        acts = [s.action for s in self.steps[1:] if s.action is not None]
+        d = self.start_pose.size
+        return np.array(acts, dtype=np.float64).reshape(-1, d)
+
+    @property
+    def rewards(self) -> np.ndarray:
+        return np.array([np.nan if s.reward is None else s.reward for s in self.steps[1:]], dtype=np.float64)
+
+
+def top_pose_estimate(belief: Belief, top: int) -> np.ndarray:
+    """Weighted circular mean azimuth (and mean elevation) of the particles of class ``top``."""
+    sel = belief.classes == top
+    w = belief.weights[sel]
+    p = belief.poses[sel]
+    if w.sum() <= 0:
+        return np.full(belief.space.dims, np.nan)
+    w = w / w.sum()
+    rad = np.deg2rad(p[:, 0])
+    az = np.rad2deg(np.arctan2(np.dot(w, np.sin(rad)), np.dot(w, np.cos(rad)))) % 360.0
+    if belief.space.dims == 1:
+        return np.array([az])
+    return np.array([az, float(np.dot(w, p[:, 1]))])
+
+
+def run_episode(env: Any, observation_model: Any, filter: Any, policy: Any, termination: Any,
+                class_index: int, start_pose: np.ndarray, rng: np.random.Generator,
+                run_to_t_max: bool = False, reward: Callable[..., float] | None = None,
+                keep_beliefs: bool = False) -> EpisodeResult:
+    """Run one episode; see the module docstring. ``filter`` is reset first.
+
+    ``run_to_t_max``: go on to ``termination.t_max`` views even when the class certainty is reached
+    (training). ``reward(belief, terminal, action)``: recorded per move. ``keep_beliefs``: keep a belief
+    snapshot per step (training needs them).
+    """
+    start = np.asarray(start_pose, dtype=np.float64).reshape(-1)
+    result = EpisodeResult(int(class_index), start.copy())
+    filter.reset()
+    image = env.reset(int(class_index), start)
+    t = 0
+    action: np.ndarray | None = None
+    while True:
+        features = observation_model.observe(image)
+
+        def loglik(classes: np.ndarray, poses: np.ndarray, _f: np.ndarray = features) -> np.ndarray:
+            return observation_model.log_likelihood(_f, classes, poses)
+
+        informative = filter.step(action, loglik)
+        t += 1
+        belief = filter.belief
+        decision = termination.check(belief, t)
+        r = None
+        if reward is not None and action is not None:
+            r = float(reward(belief, decision.reason == "certainty", action))
+        result.steps.append(StepRecord(
+            t=t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
+            true_pose=np.asarray(env.true_pose, dtype=np.float64).copy(),
+            class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
+            certainty=decision.certainty, pose_estimate=top_pose_estimate(belief, decision.top_class),
+            reward=r, informative=bool(informative), belief=belief if keep_beliefs else None))
+        if t >= termination.t_max or (decision.done and not run_to_t_max):
+            result.reason = decision.reason or "t_max"
+            break
+        action = np.asarray(policy.select(belief, rng), dtype=np.float64).reshape(-1)
+        image = env.move(action)
+    return result

@@ -1,0 +1,76 @@
+"""Reinforcement-learning training (paper 5.1): random episodes -> experience base of (s_t, a_t, R_t).
+
+``N_R`` episodes per class, each ``T_max`` views (``run_to_t_max``: the paper's 6.1 runs all steps; the
+pair counts 4 x 10 x 7 = 280 and 4 x 25 x 7 = 700 follow), random moves (``RandomPolicy``), the same
+episode runner as evaluation. After each move the chosen reward r_{t+1} is computed on the fused belief;
+the return ``R_t = sum_n gamma^n r_{t+n+1}`` (Eq. 19) runs to the end of the episode. The triple stores
+the belief *before* the move (s_t), the commanded move a_t and R_t.
+
+Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
+"""
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from .episode import run_episode
+from .experience import ExperienceBase, discounted_returns
+from .policy import RandomPolicy
+from .types import Belief, PoseSpace
+
+log = logging.getLogger(__name__)
+
+
+def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
+    az = rng.uniform(0.0, 360.0)
+    if space.dims == 1:
+        return np.array([az])
+    lo, hi = space.elevation_range
+    return np.array([az, rng.uniform(lo, hi)])
+
+
+def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any, termination: Any,
+                     n_episodes_per_class: int, gamma: float, rng: np.random.Generator,
+                     config: Mapping[str, Any] | None = None, run_to_t_max: bool = True,
+                     progress: bool = True) -> ExperienceBase:
+    """Run the training episodes and return the experience base (``config`` is stored with it)."""
+    if int(n_episodes_per_class) < 1:
+        raise ValueError(f"n_train_episodes (N_R) must be >= 1, got {n_episodes_per_class}")
+    if not 0.0 <= float(gamma) <= 1.0:
+        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    if termination.t_max < 2:
+        raise ValueError(f"t_max must be >= 2 for training (at least one move per episode), got {termination.t_max}")
+    policy = RandomPolicy()
+    k = len(env.class_names)
+    beliefs: list[Belief] = []
+    actions: list[np.ndarray] = []
+    returns: list[float] = []
+    episode_ids: list[int] = []
+    steps: list[int] = []
+    jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
+    bar = tqdm(jobs, desc="training episodes", unit="episode", disable=not progress)
+    for ep, (c, _) in enumerate(bar):
+        res = run_episode(env, observation_model, filter, policy, termination, c, random_start_pose(env.space, rng),
+                          rng, run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=True)
+        r = res.rewards
+        big_r = discounted_returns(r, float(gamma))
+        for t in range(len(res.steps) - 1):
+            state = res.steps[t].belief
+            act = res.steps[t + 1].action
+            assert state is not None and act is not None
+            beliefs.append(state)
+            actions.append(act)
+            returns.append(float(big_r[t]))
+            episode_ids.append(ep)
+            steps.append(t)
+    if not beliefs:
+        raise ValueError("training produced no (state, action, Q) triple: episodes ended before the first move")
+    base = ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
+                                      np.array(steps), config)
+    log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(jobs), base.size,
+             float(base.q.min()), float(base.q.max()))
+    return base

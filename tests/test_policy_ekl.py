@@ -1,0 +1,133 @@
+"""Extended KL distance (paper Eq. 24-30): properties of both backends and their agreement."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import spearmanr
+
+from avr_nodes.core.ekl import FaithfulEKL, FastEKL, default_bandwidth, make_ekl, theta
+from avr_nodes.core.types import Belief, PoseSpace
+
+CLASSES = ("a", "b", "c", "d")
+
+
+def cluster_belief(rng: np.random.Generator, space: PoseSpace, m: int = 720, el_band=(25.0, 65.0)) -> Belief:
+    n = int(rng.integers(1, 4))
+    cls = rng.integers(0, len(CLASSES), size=n)
+    mu = rng.uniform(0.0, 360.0, size=n)
+    sd = rng.uniform(3.0, 40.0, size=n)
+    pick = rng.integers(0, n, size=m)
+    az = np.mod(mu[pick] + sd[pick] * rng.normal(size=m), 360.0)
+    if space.dims == 1:
+        poses = az[:, None]
+    else:
+        el0 = rng.uniform(el_band[0] + 5, el_band[1] - 5, size=n)
+        poses = np.column_stack([az, np.clip(el0[pick] + 3.0 * rng.normal(size=m), *el_band)])
+    w = rng.random(m) + 0.5
+    return Belief(CLASSES, cls[pick], poses, w / w.sum(), space)
+
+
+@pytest.fixture(params=[1, 2], ids=["1d", "2d"])
+def setup(request):
+    space = PoseSpace(request.param)
+    bw = default_bandwidth(space, 720, 4) if space.dims == 1 else 4.0
+    fast = FastEKL(space, bw, az_step=1.0 if space.dims == 1 else 5.0, el_step=5.0, single_precision=False)
+    faithful = FaithfulEKL(space, bw, n_mc=128)
+    return space, fast, faithful
+
+
+def test_identical_states_have_zero_distance_and_others_positive(setup):
+    space, fast, faithful = setup
+    rng = np.random.default_rng(1)
+    a, b = cluster_belief(rng, space), cluster_belief(rng, space)
+    assert fast.distance(a, a) == pytest.approx(0.0, abs=1e-9)
+    pa = faithful.prepare(a, np.random.default_rng(5))
+    assert faithful.distance_prepared(pa, pa) == pytest.approx(0.0, abs=1e-12)
+    assert fast.distance(a, b) > 1.0
+    assert faithful.distance(a, b, np.random.default_rng(2)) > 1.0
+
+
+def test_distance_is_symmetric(setup):
+    space, fast, faithful = setup
+    rng = np.random.default_rng(2)
+    a, b = cluster_belief(rng, space), cluster_belief(rng, space)
+    assert fast.distance(a, b) == pytest.approx(fast.distance(b, a), rel=1e-9)
+    pa, pb = faithful.prepare(a, np.random.default_rng(3)), faithful.prepare(b, np.random.default_rng(4))
+    assert faithful.distance_prepared(pa, pb) == pytest.approx(faithful.distance_prepared(pb, pa), rel=1e-12)
+    # with independent Monte Carlo samples the estimate is symmetric up to its noise
+    d1 = faithful.distance(a, b, np.random.default_rng(7))
+    d2 = faithful.distance(b, a, np.random.default_rng(8))
+    assert d1 == pytest.approx(d2, rel=0.15)
+
+
+def test_fast_and_faithful_agree_in_rank(setup):
+    space, fast, faithful = setup
+    rng = np.random.default_rng(3)
+    states = [cluster_belief(rng, space) for _ in range(9)]
+    f, g = [], []
+    for i in range(len(states)):
+        for j in range(i + 1, len(states)):
+            f.append(fast.distance(states[i], states[j]))
+            g.append(faithful.distance(states[i], states[j], np.random.default_rng(100 * i + j)))
+    rho = spearmanr(f, g)[0]
+    assert rho >= 0.9, (rho, np.round(f, 2), np.round(g, 2))
+
+
+def test_shift_property_fast(setup):
+    space, fast, _ = setup
+    rng = np.random.default_rng(4)
+    # 2-D: states and shifts keep the smoothing window inside the band (grid_mass drops mass beyond it)
+    s, s2 = cluster_belief(rng, space, el_band=(35.0, 50.0)), cluster_belief(rng, space, el_band=(35.0, 50.0))
+    a = np.array([40.0] if space.dims == 1 else [40.0, 5.0])
+    a2 = np.array([-75.0] if space.dims == 1 else [-75.0, 10.0])
+    lhs = fast.distance(theta(s, a), theta(s2, a2))
+    rhs = fast.distance(s, theta(s2, a2 - a))
+    assert lhs == pytest.approx(rhs, rel=1e-9)
+    # and the profile over all grid shifts gives the same number without moving any particle
+    prof = fast.profiles(fast.prepare(s), fast.prepare_base([fast.prepare(s2)]))
+    assert fast.interpolate(prof, (a2 - a)[None, :])[0] == pytest.approx(rhs, rel=1e-9)
+    assert lhs != pytest.approx(fast.distance(s, s2), rel=1e-3)  # the shift matters
+
+
+def test_shift_property_faithful_continuous_shifts(setup):
+    space, _, faithful = setup
+    rng = np.random.default_rng(5)
+    s, s2 = cluster_belief(rng, space), cluster_belief(rng, space)
+    a = np.array([33.3] if space.dims == 1 else [33.3, 7.7])
+    a2 = np.array([-101.7] if space.dims == 1 else [-101.7, -3.1])
+    # theta(s, a)'s samples are s's samples moved by a when drawn with the same seed
+    lhs = faithful.distance_prepared(faithful.prepare(theta(s, a), np.random.default_rng(1)),
+                                     faithful.prepare(theta(s2, a2), np.random.default_rng(2)))
+    rhs = faithful.distance_prepared(faithful.prepare(s, np.random.default_rng(1)),
+                                     faithful.prepare(theta(s2, a2 - a), np.random.default_rng(2)))
+    assert lhs == pytest.approx(rhs, rel=1e-9)
+    # the batched shifted distances of the policy path give the same value
+    base_state = faithful.prepare(s2, np.random.default_rng(2))
+    base = faithful.prepare_base([base_state], [s2])
+    batched = faithful.shifted_distances(faithful.prepare(s, np.random.default_rng(1)), base, (a2 - a)[None, :])
+    moved = faithful.prepare(theta(s2, a2 - a), np.random.default_rng(2))
+    assert batched[0] == pytest.approx(faithful.distance_prepared(faithful.prepare(s, np.random.default_rng(1)), moved),
+                                       rel=1e-9)
+
+
+def test_fast_interpolation_between_grid_shifts_is_between_neighbours():
+    space = PoseSpace(1)
+    rng = np.random.default_rng(6)
+    fast = FastEKL(space, 2.0)
+    s, s2 = cluster_belief(rng, space), cluster_belief(rng, space)
+    prof = fast.profiles(fast.prepare(s), fast.prepare_base([fast.prepare(s2)]))
+    mid = fast.interpolate(prof, np.array([[10.5]]))[0]
+    assert min(prof[0, 10], prof[0, 11]) <= mid <= max(prof[0, 10], prof[0, 11])
+    assert fast.interpolate(prof, np.array([[-350.0]]))[0] == pytest.approx(prof[0, 10])
+
+
+def test_bad_parameters_are_named():
+    space = PoseSpace(1)
+    with pytest.raises(ValueError, match="bandwidth"):
+        FastEKL(space, 0.0)
+    with pytest.raises(ValueError, match="az_step"):
+        FastEKL(space, 1.0, az_step=7.0)
+    with pytest.raises(ValueError, match="n_mc"):
+        FaithfulEKL(space, 1.0, n_mc=0)
+    with pytest.raises(ValueError, match="fast, faithful"):
+        make_ekl("exact", space, 1.0)
