@@ -23,7 +23,11 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            'planner = avr_nodes.nodes.planner:main'
+            'planner = avr_nodes.nodes.planner:main',
+            'feature_extractor = avr_nodes.nodes.feature_extractor:main',
+            'belief_fusion = avr_nodes.nodes.belief_fusion:main',
+            'viewpoint_policy = avr_nodes.nodes.viewpoint_policy:main',
+            'termination = avr_nodes.nodes.termination:main',
         ],
     },
 )

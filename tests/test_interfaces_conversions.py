@@ -88,8 +88,8 @@ def test_features_round_trip(shape, enc):
     msg = cv.features_to_msg(f, src.header)
     assert msg.encoding == enc and msg.header == src.header
     back = cv.msg_to_features(msg)
-    assert back.dtype == np.float32
-    np.testing.assert_array_equal(back.reshape(shape), f.astype(np.float32))
+    assert back.dtype == np.float32 and back.shape == shape
+    np.testing.assert_array_equal(back, f.astype(np.float32))
 
 
 def test_features_big_endian_and_bad_inputs():
@@ -97,7 +97,7 @@ def test_features_big_endian_and_bad_inputs():
     msg = cv.features_to_msg(f)
     msg.is_bigendian = 1
     msg.data = f.astype(">f4").tobytes()
-    np.testing.assert_array_equal(cv.msg_to_features(msg), f)
+    np.testing.assert_array_equal(cv.msg_to_features(msg), f[0])
     with pytest.raises(ConversionError, match="features.*finite"):
         cv.features_to_msg(np.array([1.0, np.nan]))
     msg = cv.features_to_msg(f)
@@ -288,7 +288,7 @@ def test_status_verdict_decision_episode_error_round_trips():
     assert s.level == "error" and s.extra == {"request": 3} and cv.stamp_to_ns(s.header) == STAMP
     v = cv.Verdict.from_msg(cv.Verdict(True, "certainty", "cup_a", 0, 0.93, 4, h).to_msg())
     assert v.done and v.reason == "certainty" and v.certainty == 0.93 and v.t == 4
-    d = cv.Decision.from_msg(cv.Decision(2, "cup_a", 0, 0.95, 3, "max_steps", np.array([10.0]), "cup_a", 4.5,
+    d = cv.Decision.from_msg(cv.Decision(2, "cup_a", 0, 0.95, 3, "t_max", np.array([10.0]), "cup_a", 4.5,
                                          h).to_msg())
     assert d.views == 3 and d.pose_deg.tolist() == [10.0] and d.pose_error_deg == 4.5 and d.true_class == "cup_a"
     e = cv.EpisodeStart.from_msg(cv.EpisodeStart(1, 42, "train", h).to_msg())
@@ -337,3 +337,13 @@ def test_features_float64_is_exact_and_shape_is_checked():
         cv.msg_to_features(vec, shape=(6,))
     with pytest.raises(ConversionError, match="precision"):
         cv.features_to_msg(f, precision="float16")
+
+
+def test_stamp_of_any_graph_message():
+    h = cv.make_header(STAMP)
+    assert cv.stamp_of(cv.image_to_msg(np.zeros((2, 2), dtype=np.uint8), h)) == STAMP
+    assert cv.stamp_of(cv.Verdict(False, "", "a", 0, 0.5, 1, h).to_msg()) == STAMP
+    with pytest.raises(ConversionError, match="header"):
+        cv.stamp_of(String(data='{"x": 1}'))
+    with pytest.raises(ConversionError, match="header"):
+        cv.stamp_of(cv.class_probabilities_to_msg(["a"], [1.0]))

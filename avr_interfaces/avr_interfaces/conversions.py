@@ -26,7 +26,7 @@ from . import frames
 
 __all__ = [
     "ConversionError", "BeliefData", "ResetRequest", "Status", "Verdict", "Decision", "EpisodeStart", "NodeError",
-    "stamp_to_ns", "ns_to_stamp", "make_header", "header_to_dict", "header_from_dict",
+    "stamp_to_ns", "ns_to_stamp", "stamp_of", "make_header", "header_to_dict", "header_from_dict",
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",
     "viewpoint_to_pose_msg", "pose_msg_to_viewpoint", "belief_to_cloud", "cloud_to_belief",
     "class_probabilities_to_msg", "msg_to_class_probabilities", "joint_state_to_msg", "msg_to_joint_state",
@@ -88,6 +88,19 @@ def header_from_dict(d: Any, field: str = "header") -> Header:
     if not isinstance(frame_id, str):
         raise ConversionError(f"{field}.frame_id", f"must be a string, got {frame_id!r}")
     return Header(stamp=Time(sec=sec, nanosec=nanosec), frame_id=frame_id)
+
+
+def stamp_of(msg: Any) -> int:
+    """The capture stamp (ns) of any graph message: its ``header``, or the JSON ``header`` of a std_msgs/String."""
+    if isinstance(msg, String):
+        d = _load_json(msg, "message")
+        if "header" not in d:
+            raise ConversionError("header", "JSON message has no header")
+        return stamp_to_ns(header_from_dict(d["header"]))
+    header = getattr(msg, "header", None)
+    if not isinstance(header, Header):
+        raise ConversionError("header", f"{type(msg).__name__} carries no std_msgs/Header")
+    return stamp_to_ns(header)
 
 
 def _as_header(header: Header | Time | int | None, frame_id: str) -> Header:
@@ -200,7 +213,7 @@ def features_to_msg(features: np.ndarray, header: Header | Time | int | None = N
 
 
 def msg_to_features(msg: Image, shape: Sequence[int] | None = None) -> np.ndarray:
-    """A features image as ``(H, W)`` (xxFC1) or ``(H, W, 2)`` (xxFC2), float32 or float64 as sent.
+    """A features image as ``(N,)`` (1 x N xxFC1), ``(H, W)`` (xxFC1) or ``(H, W, 2)`` (xxFC2), float32/64 as sent.
 
     ``shape``: the expected feature shape (e.g. ``(N,)`` for a PCA vector); the values are reshaped to it
     and a different count raises ConversionError.
@@ -215,6 +228,8 @@ def msg_to_features(msg: Image, shape: Sequence[int] | None = None) -> np.ndarra
     values = np.ascontiguousarray(rows).view(dtype).astype(np.float32 if size == 4 else np.float64)
     out = values.reshape((int(msg.height), int(msg.width)) + ((2,) if channels == 2 else ()))
     _finite(out, "data")
+    if channels == 1 and out.shape[0] == 1 and shape is None:
+        out = out[0]  # a 1 x N single-channel features image is a vector
     if shape is not None:
         want = tuple(int(s) for s in shape)
         if int(np.prod(want)) != out.size:
@@ -645,23 +660,24 @@ class Verdict:
     """``termination``: the termination check of one belief."""
 
     done: bool
-    reason: str  # 'certainty', 'max_steps' or '' (not done)
+    reason: str  # 'certainty', 't_max' or '' (not done)
     class_name: str
     class_index: int
     certainty: float
-    t: int
+    t: int  # views fused so far (1 after the first image)
     header: Header = field(default_factory=Header)
 
-    REASONS = ("certainty", "max_steps", "")
+    REASONS = ("certainty", "t_max", "")
 
     def to_msg(self) -> String:
         if self.reason not in self.REASONS or (self.reason == "") == bool(self.done):
-            raise ConversionError("reason", f"must be 'certainty' or 'max_steps' when done and '' otherwise, got "
+            raise ConversionError("reason", f"must be 'certainty' or 't_max' when done and '' otherwise, got "
                                             f"done={self.done} reason={self.reason!r}")
         if not 0.0 <= float(self.certainty) <= 1.0 + WEIGHT_SUM_TOLERANCE:
             raise ConversionError("certainty", f"must lie in [0, 1], got {self.certainty}")
-        if int(self.t) < 0 or int(self.class_index) < 0:
-            raise ConversionError("t/class_index", f"must be non-negative, got t={self.t} class_index={self.class_index}")
+        if int(self.t) < 1 or int(self.class_index) < 0:
+            raise ConversionError("t/class_index", f"t (views fused) must be >= 1 and class_index >= 0, got t={self.t} "
+                                                   f"class_index={self.class_index}")
         return _dump({"header": header_to_dict(self.header), "done": bool(self.done), "reason": self.reason,
                       "class": self.class_name, "class_index": int(self.class_index),
                       "certainty": float(self.certainty), "t": int(self.t)})
@@ -693,8 +709,8 @@ class Decision:
     header: Header = field(default_factory=Header)
 
     def to_msg(self) -> String:
-        if self.reason not in ("certainty", "max_steps"):
-            raise ConversionError("reason", f"must be 'certainty' or 'max_steps', got {self.reason!r}")
+        if self.reason not in ("certainty", "t_max"):
+            raise ConversionError("reason", f"must be 'certainty' or 't_max', got {self.reason!r}")
         if int(self.views) < 1:
             raise ConversionError("views", f"must be >= 1, got {self.views}")
         pose = None if self.pose_deg is None else _finite(np.asarray(self.pose_deg, dtype=np.float64).reshape(-1), "pose_deg").tolist()

@@ -83,7 +83,7 @@ CLASS_PROBABILITIES = Topic(
 TERMINATION = Topic(
     "avr/termination", String, "lockstep", ("termination",), ("planner",), frames.OBJECT,
     "JSON verdict of the termination check for one belief: {header, done, reason ('certainty' | "
-    "'max_steps' | ''), class, class_index, certainty, t}. Same stamp as the belief.")
+    "'t_max' | ''), class, class_index, certainty, t (views fused so far, 1 after the first image)}. Same stamp as the belief.")
 POSE_ESTIMATE = Topic(
     "avr/pose_estimate", PoseStamped, "lockstep", ("termination",), ("planner",), frames.OBJECT,
     "The estimated viewpoint of the top class for one belief, encoded like camera_pose. Same stamp as the belief.")

@@ -1,3 +1,449 @@
-"""Placeholder until the planner lands (issue 6)."""
-def main() -> None:
-    raise SystemExit("planner: not built yet")
+"""``planner``: the coordinator of the active recognition loop, and the one command a user runs.
+
+Lock-step, per capture stamp: ``avr/episode`` + ``avr/sim/reset`` (first capture) or ``avr/move``
+-> ``avr/image`` -> ``avr/features`` -> ``avr/belief`` -> ``avr/termination`` -> (not done)
+``avr/next_move`` -> the next ``avr/move``. Each answer must arrive within ``step_timeout`` seconds,
+otherwise the episode stops with an error naming the topic that stayed silent; a message on
+``avr/errors`` (or an error on ``avr/sim/status``) for the step stops it at once.
+
+Modes: ``recognize`` (the viewpoint_policy node's policy: rl, random or info_gain) and ``train``
+(random moves; the collected episodes become the experience base, written through the pipeline).
+
+By default ``main()`` brings up the whole graph in this process (simulator, feature_extractor,
+belief_fusion, viewpoint_policy, termination and the planner, each its own Node on one
+MultiThreadedExecutor); ``--coordinator-only`` runs just the planner against nodes in other processes
+(same ROS_DOMAIN_ID). It prints a per-step table, the decision and the number of views, and writes a
+PNG per episode (belief over azimuth per class at each step, certainty curve).
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.node import Node
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames, topics
+
+from . import components
+from .common import Param, ParameterError, declare, ensure_local_discovery, scenario_param
+
+log = logging.getLogger(__name__)
+
+MODES = ("recognize", "train")
+POLICIES = ("rl", "random", "info_gain")
+#: the order in which a step's answers arrive; the first one missing is the one to blame
+STEP_CHAIN = (topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION)
+PRODUCER = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
+            topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
+            topics.NEXT_MOVE.name: "viewpoint_policy"}
+
+
+class StepError(RuntimeError):
+    """A step failed: a topic stayed silent past the timeout, or a node reported an error."""
+
+
+@dataclass
+class StepRecord:
+    t: int  # views fused so far
+    move: np.ndarray | None  # the commanded move before this view (degrees); None for the first view
+    top_class: str
+    certainty: float
+    probabilities: np.ndarray
+    belief: Any  # core Belief
+    pose_estimate: np.ndarray | None
+    true_pose: np.ndarray | None
+    pose_error: float | None
+    stamp: int
+
+
+@dataclass
+class EpisodeResult:
+    episode: int
+    seed: int
+    mode: str
+    true_class: str
+    start_pose: np.ndarray
+    steps: list[StepRecord] = field(default_factory=list)
+    decision: cv.Decision | None = None
+
+    @property
+    def moves(self) -> list[np.ndarray]:
+        return [s.move for s in self.steps if s.move is not None]
+
+    @property
+    def correct(self) -> bool:
+        return self.decision is not None and self.decision.class_name == self.true_class
+
+
+class PlannerNode(Node):
+    """The coordinator. ``run_episode`` blocks; spin the node on an executor in another thread."""
+
+    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
+        super().__init__("planner", **node_kwargs)
+        self.params = declare(self, [
+            scenario_param(),
+            Param("mode", "recognize", "recognize (use the policy) or train (random moves, write the experience "
+                  "base)", choices=MODES),
+            Param("episodes", 1, "number of episodes to run", lo=1, hi=100000),
+            Param("seed", 0, "seed of the first episode (episode i uses seed + i)", lo=0, hi=2**31 - 1),
+            Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
+            Param("startup_timeout", 30.0, "seconds to wait for the other nodes to appear", lo=0.1, hi=3600.0),
+        ])
+        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        self._cond = threading.Condition()
+        self._inbox: dict[int, dict[str, Any]] = {}
+        self._errors: dict[int, str] = {}
+        self._current: int | None = None
+        self._last_stamp = 0
+        self.pub_episode = topics.create_publisher(self, topics.EPISODE)
+        self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
+        self.pub_move = topics.create_publisher(self, topics.MOVE)
+        self.pub_decision = topics.create_publisher(self, topics.DECISION)
+        self.subs = [topics.create_subscription(self, t, self._store(t.name)) for t in (
+            topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION, topics.POSE_ESTIMATE,
+            topics.NEXT_MOVE, topics.CAMERA_POSE)]
+        self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
+        self.subs.append(topics.create_subscription(self, topics.SIM_STATUS, self._on_status))
+
+    # -- inbox --------------------------------------------------------------------------------
+    def _store(self, name: str) -> Any:
+        def callback(msg: Any) -> None:
+            try:
+                stamp = cv.stamp_of(msg)
+            except cv.ConversionError as err:
+                self.get_logger().error(f"message on {name} without a usable stamp ignored: {err}")
+                return
+            with self._cond:
+                box = self._inbox.get(stamp)
+                if box is None:
+                    self.get_logger().debug(f"stale or unknown stamp {stamp} on {name} ignored")
+                    return
+                if name in box:
+                    self.get_logger().warning(f"duplicate message on {name} for stamp {stamp} ignored")
+                    return
+                box[name] = msg
+                self._cond.notify_all()
+        return callback
+
+    def _on_error(self, msg: Any) -> None:
+        try:
+            err = cv.NodeError.from_msg(msg)
+        except cv.ConversionError as bad:
+            self.get_logger().error(f"unreadable message on {topics.ERRORS.name}: {bad}")
+            return
+        stamp = cv.stamp_to_ns(err.header)
+        with self._cond:
+            key = stamp if stamp in self._inbox else (self._current if stamp == 0 else None)
+            if key is not None:
+                self._errors[key] = f"{err.node}: {err.message}"
+                self._cond.notify_all()
+
+    def _on_status(self, msg: Any) -> None:
+        try:
+            status = cv.Status.from_msg(msg)
+        except cv.ConversionError as bad:
+            self.get_logger().error(f"unreadable message on {topics.SIM_STATUS.name}: {bad}")
+            return
+        if status.level != "error":
+            self.get_logger().info(f"simulator: {status.message}")
+            return
+        stamp = cv.stamp_to_ns(status.header)
+        with self._cond:
+            key = stamp if stamp in self._inbox else (self._current if stamp == 0 else None)
+            if key is not None:
+                self._errors[key] = f"simulator: {status.message}"
+                self._cond.notify_all()
+
+    def _new_stamp(self) -> int:
+        now = self.get_clock().now().nanoseconds
+        self._last_stamp = max(now, self._last_stamp + 1)
+        with self._cond:
+            self._inbox = {self._last_stamp: {}}
+            self._current = self._last_stamp
+        return self._last_stamp
+
+    def _wait(self, stamp: int, wanted: topics.Topic, chain: Sequence[topics.Topic], t: int) -> Any:
+        deadline = time.monotonic() + self.params["step_timeout"]
+        with self._cond:
+            while True:
+                box = self._inbox[stamp]
+                if stamp in self._errors:
+                    raise StepError(f"view {t} (stamp {stamp}): {self._errors[stamp]}")
+                if wanted.name in box:
+                    return box[wanted.name]
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    missing = next((c for c in chain if c.name not in box), wanted)
+                    got = ", ".join(sorted(box)) or "nothing"
+                    raise StepError(
+                        f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
+                        f"{self.params['step_timeout']:g} s (received for this step: {got}): is the "
+                        f"{PRODUCER.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
+                        f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)")
+                self._cond.wait(min(left, 0.5))
+
+    # -- start-up -----------------------------------------------------------------------------
+    def wait_for_graph(self, timeout: float | None = None) -> None:
+        """Wait until every node of the graph is matched; raise StepError naming the missing ones."""
+        timeout = self.params["startup_timeout"] if timeout is None else timeout
+        need = [(self.pub_reset, topics.SIM_RESET, 1, "simulator"),
+                (self.pub_move, topics.MOVE, 2, "simulator and belief_fusion"),
+                (self.pub_episode, topics.EPISODE, 3, "belief_fusion, viewpoint_policy and termination")]
+        subs = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
+                topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
+                topics.NEXT_MOVE.name: "viewpoint_policy"}
+        deadline = time.monotonic() + timeout
+        while True:
+            missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
+                       for p, t, n, who in need if p.get_subscription_count() < n]
+            missing += [f"nobody publishes '{name}' ({who})" for name, who in subs.items()
+                        if self.count_publishers(name) < 1]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise StepError("the graph is incomplete after {:g} s: {}. Start the missing nodes on the same "
+                                "ROS_DOMAIN_ID (now {}).".format(timeout, "; ".join(missing),
+                                                                 os.environ.get("ROS_DOMAIN_ID", "0")))
+            time.sleep(0.05)
+
+    # -- episodes -----------------------------------------------------------------------------
+    def run_episode(self, episode: int, seed: int, mode: str = "recognize") -> EpisodeResult:
+        """One episode, lock-step; raises StepError on a timeout or a node's error."""
+        if mode not in MODES:
+            raise ParameterError(f"planner: mode must be one of {MODES}, got {mode!r}")
+        parts = self.parts
+        cls, start = parts.episode_start(seed, episode)
+        start = np.asarray(start, dtype=np.float64)
+        result = EpisodeResult(episode, seed, mode, parts.class_names[cls], start)
+        stamp = self._new_stamp()
+        header = cv.make_header(stamp, frames.OBJECT)
+        self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header).to_msg())
+        # the episode start must be in every node's queue before the first capture's messages
+        if not self.pub_episode.wait_for_all_acked(Duration(seconds=self.params["step_timeout"])):
+            raise StepError(f"episode {episode}: the episode start on '{topics.EPISODE.name}' was not acknowledged "
+                            f"within {self.params['step_timeout']:g} s by belief_fusion, viewpoint_policy and "
+                            f"termination")
+        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, seed, header).to_msg())
+        move: np.ndarray | None = None
+        while True:
+            t = len(result.steps) + 1
+            verdict = cv.Verdict.from_msg(self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
+            result.steps.append(self._record(stamp, t, move, verdict))
+            if verdict.done:
+                break
+            move = cv.msg_to_move(self._wait(stamp, topics.NEXT_MOVE, (topics.NEXT_MOVE,), t), parts.space.dims)
+            stamp = self._new_stamp()
+            self.pub_move.publish(cv.move_to_msg(move, cv.make_header(stamp, frames.OBJECT)))
+        last = result.steps[-1]
+        result.decision = cv.Decision(episode, last.top_class, parts.class_names.index(last.top_class),
+                                      last.certainty, len(result.steps), verdict.reason, last.pose_estimate,
+                                      result.true_class, last.pose_error, cv.make_header(stamp, frames.OBJECT))
+        self.pub_decision.publish(result.decision.to_msg())
+        return result
+
+    def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict) -> StepRecord:
+        space = self.parts.space
+        with self._cond:
+            box = dict(self._inbox[stamp])
+        belief = self.parts.belief_from(cv.cloud_to_belief(box[topics.BELIEF.name], self.parts.class_names))
+        est = true = err = None
+        if topics.POSE_ESTIMATE.name in box:
+            est = cv.pose_msg_to_viewpoint(box[topics.POSE_ESTIMATE.name], space.dims)
+        if topics.CAMERA_POSE.name in box:
+            true = cv.pose_msg_to_viewpoint(box[topics.CAMERA_POSE.name], space.dims)
+        if est is not None and true is not None:
+            err = float(np.linalg.norm(space.difference(est, true)))
+        return StepRecord(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
+                          est, true, err, stamp)
+
+
+# --------------------------------------------------------------------------------------------- output
+def format_step(step: StepRecord, true_class: str) -> str:
+    move = "start" if step.move is None else "[" + ", ".join(f"{m:+7.1f}" for m in step.move) + "]"
+    err = "" if step.pose_error is None else f"{step.pose_error:6.1f}"
+    return f"{step.t:>3}  {move:>18}  {step.top_class:>12}  {step.certainty:9.3f}  {true_class:>12}  {err:>9}"
+
+
+TABLE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>9}  {'true class':>12}  {'pose err':>9}"
+
+
+def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) -> Path:
+    """PNG: per step the belief over azimuth for every class (weighted histogram), and the certainty curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    n = len(result.steps)
+    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5), squeeze=False)
+    bins = np.linspace(0.0, 360.0, 73)
+    for ax, step in zip(axes[:n, 0], result.steps):
+        b = step.belief
+        for k, name in enumerate(class_names):
+            sel = b.classes == k
+            hist, _ = np.histogram(b.poses[sel, 0], bins=bins, weights=b.weights[sel])
+            ax.plot(0.5 * (bins[1:] + bins[:-1]), hist, label=name, lw=1.2 if name == result.true_class else 0.8)
+        if step.true_pose is not None:
+            ax.axvline(step.true_pose[0], color="k", ls=":", lw=0.8)
+        ax.set_xlim(0, 360)
+        ax.set_ylabel(f"t={step.t}")
+    axes[0, 0].set_title(f"episode {result.episode}: belief over azimuth per class (true: {result.true_class})")
+    axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 6), loc="upper right")
+    axes[n - 1, 0].set_xlabel("azimuth (deg)")
+    ax = axes[n, 0]
+    ax.plot([s.t for s in result.steps], [s.certainty for s in result.steps], "o-")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("views")
+    ax.set_ylabel("certainty")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+# --------------------------------------------------------------------------------------------- bring-up
+def make_graph_nodes(parts: components.Components, context: Any, policy: str = "rl",
+                     with_simulator: bool = True, simulator_factory: Any = None) -> list[Node]:
+    """Every node of the graph except the planner, on ``context`` (the simulator first)."""
+    from rclpy.parameter import Parameter
+
+    from .belief_fusion import BeliefFusionNode
+    from .feature_extractor import FeatureExtractorNode
+    from .termination import TerminationNode
+    from .viewpoint_policy import ViewpointPolicyNode
+
+    nodes: list[Node] = []
+    if with_simulator:
+        if simulator_factory is None:
+            from avr_sim.sim_node import SimulatorNode  # type: ignore[attr-defined]
+
+            simulator_factory = SimulatorNode
+        nodes.append(simulator_factory(context=context))
+    nodes.append(FeatureExtractorNode(parts, context=context))
+    nodes.append(BeliefFusionNode(parts, context=context))
+    nodes.append(ViewpointPolicyNode(parts, context=context, parameter_overrides=[Parameter("policy", value=policy)]))
+    nodes.append(TerminationNode(parts, context=context))
+    return nodes
+
+
+def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None,
+        printer: Any = print) -> list[EpisodeResult]:
+    """Run ``episodes`` episodes, print the per-step table and decision, write PNGs into ``out``."""
+    results = []
+    planner.wait_for_graph()
+    for i in range(episodes):
+        res = planner.run_episode(i, seed + i, mode)
+        printer(f"\nepisode {i} (seed {seed + i}, {mode}): true class {res.true_class}, start pose "
+                f"{np.round(res.start_pose, 1).tolist()} deg")
+        printer(TABLE_HEADER)
+        for s in res.steps:
+            printer(format_step(s, res.true_class))
+        d = res.decision
+        assert d is not None
+        printer(f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
+                f" -- {'correct' if res.correct else 'WRONG, true ' + res.true_class}")
+        if out is not None:
+            png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names)
+            printer(f"plot: {png}")
+        results.append(res)
+    if episodes > 1:
+        rate = np.mean([r.correct for r in results])
+        views = np.mean([len(r.steps) for r in results])
+        printer(f"\nsummary: {episodes} episodes, recognition rate {rate:.3f}, mean views {views:.2f}")
+    return results
+
+
+def save_training(parts: components.Components, results: list[EpisodeResult]) -> Any:
+    """Turn train-mode episodes into the experience base (core) and write it where recognize runs load it."""
+    if parts.save_experience is None:
+        raise StepError("this scenario's components cannot store an experience base")
+    return parts.save_experience(results)
+
+
+def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
+    p = argparse.ArgumentParser(prog="planner", description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", default="cups", help="scenario name (cups, figures, clutter) or YAML path")
+    p.add_argument("--policy", choices=POLICIES, default="rl", help="viewpoint policy in recognize mode")
+    p.add_argument("--mode", choices=MODES, default="recognize")
+    p.add_argument("--episodes", type=int, default=1)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--params-file", type=Path, help="ROS parameter file applied to every node")
+    p.add_argument("--out", type=Path, default=Path("planner_out"), help="directory for the PNG plots")
+    p.add_argument("--no-plots", action="store_true", help="do not write PNGs")
+    p.add_argument("--step-timeout", type=float, default=None, help="seconds per answer (parameter step_timeout)")
+    p.add_argument("--coordinator-only", action="store_true",
+                   help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
+    ns, rest = p.parse_known_args(argv)
+    if ns.episodes < 1:
+        p.error(f"--episodes must be >= 1, got {ns.episodes}")
+    if ns.seed < 0:
+        p.error(f"--seed must be >= 0, got {ns.seed}")
+    return ns, rest
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ns, rest = _parse(argv)
+    ensure_local_discovery()
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    ros_args = list(rest)
+    if ns.params_file is not None:
+        if not ns.params_file.is_file():
+            raise SystemExit(f"planner: --params-file {ns.params_file} does not exist")
+        ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
+    print(f"planner: scenario '{ns.scenario}', mode {ns.mode}, policy {ns.policy}; loading the model and "
+          f"experience base (built and trained on first use, then cached)", flush=True)
+    parts = components.load(ns.scenario)
+    rclpy.init(args=["planner", *ros_args])
+    ctx = rclpy.get_default_context()
+    nodes: list[Node] = []
+    executor = MultiThreadedExecutor(context=ctx)
+    try:
+        overrides = [Parameter("scenario", value=ns.scenario), Parameter("mode", value=ns.mode),
+                     Parameter("episodes", value=ns.episodes), Parameter("seed", value=ns.seed)]
+        if ns.step_timeout is not None:
+            overrides.append(Parameter("step_timeout", value=float(ns.step_timeout)))
+        if not ns.coordinator_only:
+            nodes.extend(make_graph_nodes(parts, ctx, ns.policy))
+        planner = PlannerNode(parts, context=ctx, parameter_overrides=overrides)
+        nodes.append(planner)
+        for n in nodes:
+            executor.add_node(n)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        results = run(planner, planner.params["episodes"], planner.params["seed"], planner.params["mode"],
+                      None if ns.no_plots else ns.out)
+        if ns.mode == "train":
+            print(f"experience base written: {save_training(parts, results)}")
+        return 0
+    except (StepError, ParameterError) as err:
+        print(f"planner: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        executor.shutdown()
+        for n in nodes:
+            n.destroy_node()
+        if rclpy.ok(context=ctx):
+            rclpy.shutdown(context=ctx)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,101 @@
+"""``belief_fusion``: the particle filter (core ``fusion``) fed by features and moves.
+
+Subscribes ``avr/episode`` (a fresh particle set, seeded), ``avr/move`` and ``avr/features``; publishes
+``avr/belief`` and ``avr/class_probabilities`` with the features' stamp. The features of the episode's
+first capture are fused without a move; any later capture needs the move with the same stamp (features
+that arrive before their move wait for it).
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from rclpy.node import Node
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import topics
+
+from . import components
+from .common import ErrorReporter, StampBook, declare, precision_param, run_single, scenario_param
+
+
+class BeliefFusionNode(Node):
+    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
+        super().__init__("belief_fusion", **node_kwargs)
+        self.params = declare(self, [scenario_param(), precision_param()])
+        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        self.errors = ErrorReporter(self)
+        self.filter: Any = None
+        self.start_stamp: int | None = None
+        self.last_stamp = -1
+        self.moves: dict[int, np.ndarray] = {}
+        self.pending: dict[int, Any] = {}
+        self.seen = StampBook()
+        self.pub_belief = topics.create_publisher(self, topics.BELIEF)
+        self.pub_probs = topics.create_publisher(self, topics.CLASS_PROBABILITIES)
+        self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
+                     topics.create_subscription(self, topics.MOVE, self.on_move),
+                     topics.create_subscription(self, topics.FEATURES, self.on_features)]
+
+    def on_episode(self, msg: Any) -> None:
+        try:
+            ep = cv.EpisodeStart.from_msg(msg)
+        except cv.ConversionError as err:
+            self.errors.report(None, f"bad episode start: {err}")
+            return
+        self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])
+        self.start_stamp = cv.stamp_to_ns(ep.header)
+        self.last_stamp = self.start_stamp - 1
+        self.moves.clear()
+        self.seen.clear()
+        early, self.pending = self.pending, {}
+        for stamp in sorted(early):
+            if stamp >= self.start_stamp:
+                self.on_features(early[stamp])
+
+    def on_move(self, msg: Any) -> None:
+        stamp = cv.stamp_to_ns(msg.header)
+        try:
+            self.moves[stamp] = cv.msg_to_move(msg, self.parts.space.dims)
+        except cv.ConversionError as err:
+            self.errors.report(msg.header, f"bad move: {err}")
+            return
+        if stamp in self.pending:
+            self.on_features(self.pending.pop(stamp))
+
+    def on_features(self, msg: Any) -> None:
+        stamp = cv.stamp_to_ns(msg.header)
+        if self.start_stamp is None or stamp < self.start_stamp:
+            self.pending[stamp] = msg  # the episode start may still be on its way
+            return
+        if stamp != self.start_stamp and stamp not in self.moves:
+            self.pending[stamp] = msg  # wait for the move that produced this capture
+            return
+        if not self.seen.first_time(stamp):
+            self.get_logger().warning(f"duplicate features for stamp {stamp} ignored")
+            return
+        if stamp <= self.last_stamp:
+            self.get_logger().warning(f"stale features for stamp {stamp} (last fused {self.last_stamp}) ignored")
+            return
+        move = None if stamp == self.start_stamp else self.moves.pop(stamp)
+        try:
+            observed = cv.msg_to_features(msg)
+            lik = self.parts.likelihood
+            self.filter.step(move, lambda classes, poses: lik.log_likelihood(observed, classes, poses))
+            belief = self.filter.belief
+            cloud = cv.belief_to_cloud(belief, msg.header, precision=self.params["wire_precision"])
+            probs = cv.class_probabilities_to_msg(belief.class_names, belief.class_probabilities())
+        except ValueError as err:
+            self.errors.report(msg.header, f"cannot fuse the features: {err}")
+            return
+        self.last_stamp = stamp
+        self.pub_belief.publish(cloud)
+        self.pub_probs.publish(probs)
+
+
+def main(args: list[str] | None = None) -> None:
+    run_single(BeliefFusionNode, args)
+
+
+if __name__ == "__main__":
+    main()

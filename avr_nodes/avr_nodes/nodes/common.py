@@ -1,0 +1,172 @@
+"""What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping.
+
+Nothing here computes anything of the recognition: the nodes convert messages with ``avr_interfaces``
+and call ``avr_nodes.core``.
+"""
+from __future__ import annotations
+
+import logging
+import math
+import os
+from collections import OrderedDict
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import topics
+
+log = logging.getLogger(__name__)
+
+DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+
+
+def ensure_local_discovery() -> None:
+    """Keep DDS discovery on this machine unless the user chose a range (call before ``rclpy.init``)."""
+    os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
+
+
+class ParameterError(ValueError):
+    """A node parameter is missing, of the wrong type or outside its allowed range."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A node parameter: default, description and the allowed values (range or choices)."""
+
+    name: str
+    default: Any
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[Any, ...] | None = None
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.lo is not None or self.hi is not None:
+            lo = "-inf" if self.lo is None else self.lo
+            hi = "inf" if self.hi is None else self.hi
+            return f"in [{lo}, {hi}]"
+        return f"of type {type(self.default).__name__}"
+
+    def descriptor(self) -> Any:
+        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+
+        d = ParameterDescriptor(description=self.description, additional_constraints=f"must be {self.allowed()}")
+        if self.lo is not None and self.hi is not None and not isinstance(self.default, bool):
+            if isinstance(self.default, int):
+                d.integer_range = [IntegerRange(from_value=int(self.lo), to_value=int(self.hi), step=0)]
+            elif isinstance(self.default, float):
+                d.floating_point_range = [FloatingPointRange(from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
+        return d
+
+    def check(self, value: Any, node_name: str) -> Any:
+        where = f"{node_name}: parameter '{self.name}'"
+        expected = type(self.default)
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if expected is list:
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(f"{where} must be a list, got {value!r}")
+            value = list(value)
+        elif not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+            raise ParameterError(f"{where} must be {expected.__name__}, got {value!r} ({type(value).__name__})")
+        if self.choices is not None and value not in self.choices:
+            raise ParameterError(f"{where} = {value!r} is not allowed: use {self.allowed()}")
+        values = value if isinstance(value, list) else [value]
+        for v in values:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise ParameterError(f"{where} = {value!r} must be finite")
+                if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
+                    raise ParameterError(f"{where} = {value!r} is outside the allowed range: must be {self.allowed()}")
+        return value
+
+
+def declare(node: Any, params: Iterable[Param]) -> dict[str, Any]:
+    """Declare ``params`` on ``node`` (with descriptions and constraints), read and validate them.
+
+    Raises ParameterError naming the parameter and the allowed values.
+    """
+    from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
+    out: dict[str, Any] = {}
+    for p in params:
+        try:
+            node.declare_parameter(p.name, p.default, p.descriptor())
+        except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+            raise ParameterError(f"{node.get_name()}: parameter '{p.name}' is invalid ({err}); it must be "
+                                 f"{p.allowed()}") from None
+        value = node.get_parameter(p.name).value
+        if isinstance(value, tuple) or (value is not None and type(value).__name__ == "array"):
+            value = list(value)
+        out[p.name] = p.check(value, node.get_name())
+    return out
+
+
+class StampBook:
+    """Remembers the stamps already handled so a node can drop duplicates (bounded memory)."""
+
+    def __init__(self, size: int = 256) -> None:
+        self._seen: OrderedDict[int, None] = OrderedDict()
+        self.size = size
+
+    def first_time(self, stamp_ns: int) -> bool:
+        """True the first time a stamp is seen."""
+        if stamp_ns in self._seen:
+            return False
+        self._seen[stamp_ns] = None
+        while len(self._seen) > self.size:
+            self._seen.popitem(last=False)
+        return True
+
+    def clear(self) -> None:
+        self._seen.clear()
+
+
+class ErrorReporter:
+    """Publishes processing errors on ``avr/errors`` (and logs them), stamped with the message's stamp."""
+
+    def __init__(self, node: Any) -> None:
+        self.node = node
+        self.publisher = topics.create_publisher(node, topics.ERRORS)
+
+    def report(self, header: Any, message: str) -> None:
+        """Log and publish ``message`` for the message with ``header`` (None: not tied to a capture)."""
+        from std_msgs.msg import Header
+
+        self.node.get_logger().error(message)
+        self.publisher.publish(cv.NodeError(self.node.get_name(), message, header or Header()).to_msg())
+
+
+def scenario_param(default: str = "cups") -> Param:
+    return Param("scenario", default, "scenario name (cups, figures, clutter) or path to a scenario YAML file")
+
+
+def precision_param() -> Param:
+    return Param("wire_precision", "float64", "float precision of features and beliefs on the wire "
+                 "(float64 keeps the core's values exactly)", choices=("float32", "float64"))
+
+
+def run_single(node_factory: Any, args: Sequence[str] | None = None) -> None:
+    """``main()`` of a stand-alone node: local discovery default, init, spin until Ctrl-C, clean shutdown."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+
+    ensure_local_discovery()
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except ParameterError as err:
+        raise SystemExit(str(err)) from None
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()

@@ -1,0 +1,79 @@
+"""``viewpoint_policy``: belief -> the next camera move (core ``policy``).
+
+Subscribes ``avr/episode`` (seeds the generator; a ``train`` episode uses random moves) and
+``avr/belief``; publishes ``avr/next_move`` stamped with the belief's stamp.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.node import Node
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import topics
+
+from . import components
+from .common import ErrorReporter, Param, StampBook, declare, run_single, scenario_param
+
+POLICIES = ("rl", "random", "info_gain")
+
+
+class ViewpointPolicyNode(Node):
+    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
+        super().__init__("viewpoint_policy", **node_kwargs)
+        self.params = declare(self, [
+            scenario_param(),
+            Param("policy", "rl", "viewpoint selection in recognize episodes: rl (the learned kernel-Q policy), "
+                  "random, info_gain (one-step information gain)", choices=POLICIES),
+        ])
+        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        self.errors = ErrorReporter(self)
+        self.policies: dict[str, Any] = {}
+        self.policy_name = self.params["policy"]
+        self.policy(self.policy_name)  # fail at start-up (e.g. no experience base for rl), not mid-episode
+        self.rng: Any = None
+        self.start_stamp: int | None = None
+        self.seen = StampBook()
+        self.pub = topics.create_publisher(self, topics.NEXT_MOVE)
+        self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
+                     topics.create_subscription(self, topics.BELIEF, self.on_belief)]
+
+    def policy(self, name: str) -> Any:
+        if name not in self.policies:
+            self.policies[name] = self.parts.make_policy(name)
+        return self.policies[name]
+
+    def on_episode(self, msg: Any) -> None:
+        try:
+            ep = cv.EpisodeStart.from_msg(msg)
+        except cv.ConversionError as err:
+            self.errors.report(None, f"bad episode start: {err}")
+            return
+        self.rng = self.parts.episode_rngs(ep.seed)["policy"]
+        self.policy_name = "random" if ep.mode == "train" else self.params["policy"]
+        self.start_stamp = cv.stamp_to_ns(ep.header)
+        self.seen.clear()
+
+    def on_belief(self, msg: Any) -> None:
+        stamp = cv.stamp_to_ns(msg.header)
+        if self.start_stamp is None or stamp < self.start_stamp:
+            self.get_logger().warning(f"belief for stamp {stamp} before any episode start ignored")
+            return
+        if not self.seen.first_time(stamp):
+            return
+        try:
+            belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
+            move = self.policy(self.policy_name).select(belief, self.rng)
+            out = cv.move_to_msg(move, msg.header)
+        except ValueError as err:
+            self.errors.report(msg.header, f"cannot choose the next move: {err}")
+            return
+        self.pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> None:
+    run_single(ViewpointPolicyNode, args)
+
+
+if __name__ == "__main__":
+    main()

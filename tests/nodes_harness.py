@@ -1,0 +1,113 @@
+"""Shared by the tests/test_nodes_*.py files: a small synthetic scenario and a stand-in simulator node.
+
+Not a test file (no test_ prefix). The synthetic renderer draws class- and azimuth-dependent stripes, so
+a tiny PCA model is built in well under a second; the stand-in simulator executes the reset/move protocol
+of avr_interfaces exactly as the real one must (image + ground-truth camera pose with the request's
+stamp, Gaussian move noise seeded by the reset request).
+"""
+from __future__ import annotations
+
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numpy as np
+from rclpy.node import Node
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import topics
+from avr_nodes.core.fusion import ParticleFilter
+from avr_nodes.core.likelihood import GibbsLikelihood
+from avr_nodes.core.model import build_model
+from avr_nodes.core.policy import make_policy
+from avr_nodes.core.termination import Termination
+from avr_nodes.core.types import PoseSpace
+from avr_nodes.nodes.components import Components
+
+CLASSES = ("stripes_a", "stripes_b", "stripes_c")
+SPACE = PoseSpace(dims=1)
+MOVE_NOISE_DEG = 1.0
+
+
+def render(name: str, pose: np.ndarray) -> np.ndarray:
+    k = CLASSES.index(name)
+    az = np.radians(float(np.asarray(pose).reshape(-1)[0]))
+    y, x = np.mgrid[0:16, 0:16] / 16.0
+    img = 128 + 60 * np.sin(2 * np.pi * x * (k + 1) + az) + 40 * np.cos(2 * np.pi * y + 2 * az + k)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+_MODEL = None
+
+
+def synthetic_components(n_particles: int = 300, t_max: int = 5) -> Components:
+    global _MODEL
+    if _MODEL is None:
+        _MODEL = build_model(render, CLASSES, SPACE, np.arange(0.0, 360.0, 10.0), extractor="pca", n_components=6,
+                             progress=False)
+    model = _MODEL
+    lik = GibbsLikelihood(model, mu=0.3)
+
+    def episode_start(seed: int, episode: int) -> tuple[int, np.ndarray]:
+        rng = np.random.default_rng([seed, 7])
+        return int(rng.integers(len(CLASSES))), rng.uniform(0.0, 360.0, 1)
+
+    return Components(
+        class_names=CLASSES, space=SPACE, extractor=model.extractor, likelihood=lik,
+        make_filter=lambda rng: ParticleFilter(CLASSES, SPACE, n_particles, motion_sigma=2.0, rng=rng),
+        make_policy=lambda name: make_policy(name, observation_model=lik),
+        termination=Termination(0.9, t_max, len(CLASSES)), episode_start=episode_start,
+        episode_rngs=lambda seed: {"fusion": np.random.default_rng([seed, 1]), "policy": np.random.default_rng([seed, 2])},
+    )
+
+
+class FakeSimulator(Node):
+    """The simulator's side of the protocol over the synthetic renderer."""
+
+    def __init__(self, **kw):
+        super().__init__("simulator", **kw)
+        self.pose = np.zeros(1)
+        self.cls = CLASSES[0]
+        self.rng = np.random.default_rng(0)
+        self.pub_image = topics.create_publisher(self, topics.IMAGE)
+        self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
+        self.pub_status = topics.create_publisher(self, topics.SIM_STATUS)
+        self.subs = [topics.create_subscription(self, topics.SIM_RESET, self.on_reset),
+                     topics.create_subscription(self, topics.MOVE, self.on_move)]
+
+    def _answer(self, header):
+        self.pub_pose.publish(cv.viewpoint_to_pose_msg(self.pose, header))
+        self.pub_image.publish(cv.image_to_msg(render(self.cls, self.pose), header))
+
+    def on_reset(self, msg):
+        req = cv.ResetRequest.from_msg(msg)
+        if req.object not in CLASSES:
+            self.pub_status.publish(cv.Status("error", f"unknown object {req.object!r}", req.header).to_msg())
+            return
+        self.cls, self.pose = req.object, SPACE.wrap(req.pose_deg)
+        self.rng = np.random.default_rng(req.seed)
+        self._answer(req.header)
+
+    def on_move(self, msg):
+        a = cv.msg_to_move(msg, 1)
+        self.pose = SPACE.wrap(self.pose + a + self.rng.normal(0.0, MOVE_NOISE_DEG, 1))
+        self._answer(msg.header)
+
+
+@contextmanager
+def spinning(context, nodes) -> Iterator[object]:
+    """A MultiThreadedExecutor spinning ``nodes`` in a background thread."""
+    from rclpy.executors import MultiThreadedExecutor
+
+    ex = MultiThreadedExecutor(context=context)
+    for n in nodes:
+        ex.add_node(n)
+    th = threading.Thread(target=ex.spin, daemon=True)
+    th.start()
+    try:
+        yield ex
+    finally:
+        ex.shutdown()
+        th.join(timeout=5)
+        for n in nodes:
+            n.destroy_node()
