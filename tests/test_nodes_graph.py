@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import pytest
-from nodes_harness import FakeSimulator, spinning, synthetic_components
 from rclpy.parameter import Parameter
+from test_nodes_harness import FakeSimulator, spinning, synthetic_components
 
 from avr_nodes.nodes.planner import PlannerNode, StepError, make_graph_nodes, run
 

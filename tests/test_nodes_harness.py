@@ -1,6 +1,6 @@
 """Shared by the tests/test_nodes_*.py files: a small synthetic scenario and a stand-in simulator node.
 
-Not a test file (no test_ prefix). The synthetic renderer draws class- and azimuth-dependent stripes, so
+Holds no tests itself. The synthetic renderer draws class- and azimuth-dependent stripes, so
 a tiny PCA model is built in well under a second; the stand-in simulator executes the reset/move protocol
 of avr_interfaces exactly as the real one must (image + ground-truth camera pose with the request's
 stamp, Gaussian move noise seeded by the reset request).
