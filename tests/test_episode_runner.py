@@ -1,0 +1,109 @@
+"""The episode runner and the render-function environment (no ROS)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avr_nodes.core.episode import Environment, RenderEnvironment, run_episode
+from avr_nodes.core.fusion import ParticleFilter
+from avr_nodes.core.policy import RandomPolicy
+from avr_nodes.core.rewards import make_reward
+from avr_nodes.core.termination import Termination
+from avr_nodes.core.types import PoseSpace
+
+NAMES = ("p", "q")
+
+
+class PoseAndClassModel:
+    """Features (cos az, sin az, class mark * strength); strength 0 makes the class invisible."""
+
+    def __init__(self, strength: float) -> None:
+        self.strength = strength
+
+    def mean(self, classes, poses):
+        az = np.deg2rad(np.asarray(poses, dtype=np.float64).reshape(len(np.atleast_1d(classes)), -1)[:, 0])
+        mark = np.where(np.asarray(classes).reshape(-1) == 0, 1.0, -1.0) * self.strength
+        return np.column_stack([np.cos(az), np.sin(az), mark])
+
+    def render(self, name, pose):
+        return self.mean(np.array([NAMES.index(name)]), np.asarray(pose).reshape(1, -1))[0]
+
+    def observe(self, image):
+        return np.asarray(image, dtype=np.float64)
+
+    def log_likelihood(self, features, classes, poses):
+        d = self.mean(classes, poses) - features[None, :]
+        return -0.5 * np.sum(d * d, axis=1) / 0.2**2
+
+
+def test_render_environment_moves_with_noise_and_wraps():
+    calls = []
+
+    def render(name, pose):
+        calls.append((name, pose.copy()))
+        return np.full((4, 4), 100, dtype=np.uint8)
+
+    space = PoseSpace(2, (10.0, 80.0))
+    env = RenderEnvironment(render, ("a", "b"), space, motion_sigma=0.0, rng=0)
+    env.reset(1, np.array([350.0, 70.0]))
+    assert isinstance(env, Environment)
+    assert calls[-1][0] == "b"
+    env.move(np.array([20.0, 20.0]))
+    np.testing.assert_allclose(env.true_pose, [10.0, 70.0])  # azimuth wrapped, elevation reflected at 80
+    noisy = RenderEnvironment(render, ("a", "b"), space, motion_sigma=[2.0, 1.0], rng=3)
+    noisy.reset(0, np.array([100.0, 40.0]))
+    noisy.move(np.array([0.0, 0.0]))
+    assert not np.allclose(noisy.true_pose, [100.0, 40.0])
+    assert np.all(np.abs(noisy.true_pose - [100.0, 40.0]) < 10.0)
+    with pytest.raises(ValueError, match="class_index"):
+        env.reset(2, np.array([0.0, 40.0]))
+    with pytest.raises(ValueError, match="elevation"):
+        env.reset(0, np.array([0.0, 5.0]))
+    with pytest.raises(RuntimeError, match="before reset"):
+        RenderEnvironment(render, ("a",), space).move(np.array([1.0, 0.0]))
+
+
+def test_image_noise_is_seeded_and_stays_uint8():
+    def render(name, pose):
+        return np.full((8, 8), 128, dtype=np.uint8)
+
+    imgs = []
+    for _ in range(2):
+        env = RenderEnvironment(render, ("a",), PoseSpace(1), rng=7, image_noise_sigma=10.0)
+        imgs.append(env.reset(0, np.array([0.0])))
+    assert imgs[0].dtype == np.uint8 and imgs[0].std() > 3
+    np.testing.assert_array_equal(imgs[0], imgs[1])
+
+
+def _run(strength, run_to_t_max, reward=None, keep=False, t_max=4):
+    model = PoseAndClassModel(strength)
+    space = PoseSpace(1)
+    env = RenderEnvironment(model.render, NAMES, space, motion_sigma=1.0, rng=1)
+    pf = ParticleFilter(NAMES, space, 240, motion_sigma=1.0, rng=2)
+    return run_episode(env, model, pf, RandomPolicy(), Termination(0.9, t_max), 1, np.array([123.0]),
+                       np.random.default_rng(3), run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=keep)
+
+
+def test_episode_stops_at_certainty():
+    res = _run(strength=1.0, run_to_t_max=False)
+    assert res.n_views == 1 and res.reason == "certainty" and res.correct
+    first = res.steps[0]
+    assert first.t == 1 and first.action is None and first.top_class == 1 and first.certainty >= 0.9
+    np.testing.assert_allclose(first.true_pose, [123.0])
+    assert abs(((first.pose_estimate[0] - 123.0) + 180) % 360 - 180) < 10.0
+    assert first.belief is None
+
+
+def test_episode_runs_to_t_max_when_asked_or_when_uninformative():
+    full = _run(strength=1.0, run_to_t_max=True, reward=make_reward("class_certainty"), keep=True)
+    assert full.n_views == 4 and full.reason == "certainty"
+    assert [s.t for s in full.steps] == [1, 2, 3, 4]
+    assert full.actions.shape == (3, 1) and np.all(np.isfinite(full.rewards))
+    assert all(s.belief is not None for s in full.steps)
+    # the executed pose follows the commanded moves (plus 1-degree noise)
+    for prev, cur in zip(full.steps, full.steps[1:]):
+        moved = ((cur.true_pose[0] - prev.true_pose[0] - cur.action[0]) + 180) % 360 - 180
+        assert abs(moved) < 6.0
+    blind = _run(strength=0.0, run_to_t_max=False)
+    assert blind.n_views == 4 and blind.reason == "t_max"
+    assert blind.final.certainty < 0.9
