@@ -1,6 +1,7 @@
 """The node graph in one process (own context per test) on a synthetic scenario and a stand-in simulator."""
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from test_nodes_harness import FakeSimulator, spinning, synthetic_components
@@ -44,3 +45,33 @@ def test_a_missing_node_is_named_in_the_timeout(ros_context):
             planner.wait_for_graph(timeout=0.5)
         with pytest.raises(StepError, match=r"no message on 'avr/features'.*feature_extractor"):
             planner.run_episode(0, 1)
+
+
+@pytest.mark.parametrize("policy", ["random", "info_gain"])
+def test_graph_reproduces_the_core_episode_runner(ros_context, policy):
+    """Same seed: the graph commands the same moves and reaches the same decision as core run_episode."""
+    from test_nodes_harness import make_environment
+
+    from avr_nodes.core.episode import run_episode
+
+    parts = synthetic_components()
+    nodes = make_graph_nodes(parts, ros_context, policy, simulator_factory=FakeSimulator)
+    planner = _planner(parts, ros_context, step_timeout=10.0)
+    seeds = (11, 12)
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph()
+        graph = [planner.run_episode(i, s) for i, s in enumerate(seeds)]
+    for i, (seed, g) in enumerate(zip(seeds, graph)):
+        cls, start = parts.episode_start(seed, i)
+        rngs = parts.episode_rngs(seed)
+        core = run_episode(make_environment(seed), parts.likelihood, parts.make_filter(rngs["fusion"]),
+                           parts.make_policy(policy), parts.termination, cls, start, rngs["policy"])
+        assert g.true_class == parts.class_names[core.class_index]
+        assert len(g.steps) == core.n_views >= 2
+        np.testing.assert_allclose(np.array(g.moves).reshape(-1, 1), core.actions, atol=1e-9)
+        assert g.decision.class_name == parts.class_names[core.final.top_class]
+        assert g.decision.reason == core.reason
+        assert abs(g.decision.certainty - core.final.certainty) < 1e-9
+        for gs, cs in zip(g.steps, core.steps):
+            np.testing.assert_allclose(gs.true_pose, cs.true_pose, atol=1e-9)
+            np.testing.assert_allclose(gs.probabilities, cs.class_probabilities, atol=1e-9)

@@ -16,6 +16,7 @@ from rclpy.node import Node
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.episode import RenderEnvironment
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GibbsLikelihood
 from avr_nodes.core.model import build_model
@@ -46,7 +47,7 @@ def synthetic_components(n_particles: int = 300, t_max: int = 5) -> Components:
         _MODEL = build_model(render, CLASSES, SPACE, np.arange(0.0, 360.0, 10.0), extractor="pca", n_components=6,
                              progress=False)
     model = _MODEL
-    lik = GibbsLikelihood(model, mu=0.3)
+    lik = GibbsLikelihood(model, mu=1.5)
 
     def episode_start(seed: int, episode: int) -> tuple[int, np.ndarray]:
         rng = np.random.default_rng([seed, 7])
@@ -61,37 +62,39 @@ def synthetic_components(n_particles: int = 300, t_max: int = 5) -> Components:
     )
 
 
+def make_environment(seed: int | None = 0) -> RenderEnvironment:
+    return RenderEnvironment(render, CLASSES, SPACE, motion_sigma=MOVE_NOISE_DEG, rng=seed)
+
+
 class FakeSimulator(Node):
-    """The simulator's side of the protocol over the synthetic renderer."""
+    """The simulator's side of the protocol over a core Environment (the synthetic renderer).
+
+    A reset request's seed seeds the environment's move noise, as the real simulator does.
+    """
 
     def __init__(self, **kw):
         super().__init__("simulator", **kw)
-        self.pose = np.zeros(1)
-        self.cls = CLASSES[0]
-        self.rng = np.random.default_rng(0)
+        self.env = make_environment()
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_status = topics.create_publisher(self, topics.SIM_STATUS)
         self.subs = [topics.create_subscription(self, topics.SIM_RESET, self.on_reset),
                      topics.create_subscription(self, topics.MOVE, self.on_move)]
 
-    def _answer(self, header):
-        self.pub_pose.publish(cv.viewpoint_to_pose_msg(self.pose, header))
-        self.pub_image.publish(cv.image_to_msg(render(self.cls, self.pose), header))
+    def _answer(self, image, header):
+        self.pub_pose.publish(cv.viewpoint_to_pose_msg(self.env.true_pose, header))
+        self.pub_image.publish(cv.image_to_msg(image, header))
 
     def on_reset(self, msg):
         req = cv.ResetRequest.from_msg(msg)
         if req.object not in CLASSES:
             self.pub_status.publish(cv.Status("error", f"unknown object {req.object!r}", req.header).to_msg())
             return
-        self.cls, self.pose = req.object, SPACE.wrap(req.pose_deg)
-        self.rng = np.random.default_rng(req.seed)
-        self._answer(req.header)
+        self.env = make_environment(req.seed)
+        self._answer(self.env.reset(CLASSES.index(req.object), req.pose_deg), req.header)
 
     def on_move(self, msg):
-        a = cv.msg_to_move(msg, 1)
-        self.pose = SPACE.wrap(self.pose + a + self.rng.normal(0.0, MOVE_NOISE_DEG, 1))
-        self._answer(msg.header)
+        self._answer(self.env.move(cv.msg_to_move(msg, SPACE.dims)), msg.header)
 
 
 @contextmanager
