@@ -75,3 +75,53 @@ def test_graph_reproduces_the_core_episode_runner(ros_context, policy):
         for gs, cs in zip(g.steps, core.steps):
             np.testing.assert_allclose(gs.true_pose, cs.true_pose, atol=1e-9)
             np.testing.assert_allclose(gs.probabilities, cs.class_probabilities, atol=1e-9)
+
+
+def test_train_mode_writes_an_experience_base_that_recognize_mode_loads(ros_context_factory, tmp_path):
+    from avr_nodes.core.experience import ExperienceBase
+
+    path = tmp_path / "experience.npz"
+    parts = synthetic_components(t_max=4, experience_path=path)
+    ctx = ros_context_factory()
+    nodes = make_graph_nodes(parts, ctx, "random", simulator_factory=FakeSimulator)
+    planner = _planner(parts, ctx, step_timeout=10.0)
+    lines: list[str] = []
+    with spinning(ctx, [*nodes, planner]):
+        train = run(planner, 3, 0, "train", None, printer=lines.append)
+    assert all(len(r.steps) == 4 for r in train)  # training runs to T_max
+    assert any(str(path) in line for line in lines if line.startswith("experience base written"))
+    base = ExperienceBase.load(path)
+    assert base.size == 3 * 3 and np.all(np.isfinite(base.q))
+    np.testing.assert_allclose(base.actions, np.concatenate([np.array(r.moves) for r in train]))
+
+    # a fresh graph (new context) in recognize mode with the learned policy loads that file
+    ctx2 = ros_context_factory()
+    parts2 = synthetic_components(t_max=4, experience_path=path)
+    nodes2 = make_graph_nodes(parts2, ctx2, "rl", simulator_factory=FakeSimulator)
+    policy_node = next(n for n in nodes2 if n.get_name() == "viewpoint_policy")
+    assert type(policy_node.policy("rl")).__name__ == "KernelQPolicy"
+    assert policy_node.policy("rl").experience.size == base.size
+    planner2 = _planner(parts2, ctx2, step_timeout=20.0)
+    with spinning(ctx2, [*nodes2, planner2]):
+        res = run(planner2, 1, 5, "recognize", None, printer=lambda _: None)
+    assert res[0].decision is not None and res[0].decision.views >= 1
+
+
+def test_rl_without_experience_fails_at_start_up_naming_the_problem(ros_context, tmp_path):
+    from avr_nodes.nodes.viewpoint_policy import ViewpointPolicyNode
+
+    parts = synthetic_components(experience_path=tmp_path / "missing.npz")
+    with pytest.raises(ValueError, match="needs an experience base"):
+        ViewpointPolicyNode(parts, context=ros_context)
+
+
+def test_parameters_are_validated_with_the_allowed_range(ros_context):
+    from avr_nodes.nodes.common import ParameterError
+
+    parts = synthetic_components()
+    with pytest.raises(ParameterError, match=r"'step_timeout'.*must be in \[0.1, 3600.0\]"):
+        _planner(parts, ros_context, step_timeout=0.0)
+    with pytest.raises(ParameterError, match=r"'mode'.*'recognize', 'train'"):
+        _planner(parts, ros_context, mode="play")
+    with pytest.raises(ParameterError, match=r"'episodes' is invalid.*INTEGER.*must be in \[1, 100000\]"):
+        _planner(parts, ros_context, episodes="many")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 from rclpy.node import Node
@@ -17,10 +18,12 @@ from rclpy.node import Node
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.episode import RenderEnvironment
+from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GibbsLikelihood
 from avr_nodes.core.model import build_model
 from avr_nodes.core.policy import make_policy
+from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.types import PoseSpace
 from avr_nodes.nodes.components import Components
@@ -41,7 +44,8 @@ def render(name: str, pose: np.ndarray) -> np.ndarray:
 _MODEL = None
 
 
-def synthetic_components(n_particles: int = 300, t_max: int = 5) -> Components:
+def synthetic_components(n_particles: int = 300, t_max: int = 5, experience_path=None) -> Components:
+    """The synthetic scenario; with ``experience_path`` train mode writes there and policy 'rl' loads from it."""
     global _MODEL
     if _MODEL is None:
         _MODEL = build_model(render, CLASSES, SPACE, np.arange(0.0, 360.0, 10.0), extractor="pca", n_components=6,
@@ -53,10 +57,22 @@ def synthetic_components(n_particles: int = 300, t_max: int = 5) -> Components:
         rng = np.random.default_rng([seed, 7])
         return int(rng.integers(len(CLASSES))), rng.uniform(0.0, 360.0, 1)
 
+    def policy(name: str):
+        experience = None
+        if name == "rl":
+            if experience_path is None or not Path(experience_path).is_file():
+                raise ValueError(f"policy 'rl' needs an experience base: none at {experience_path} (train first)")
+            experience = ExperienceBase.load(experience_path)
+        return make_policy(name, experience=experience, observation_model=lik)
+
+    def save(base: ExperienceBase) -> Path:
+        return base.save(experience_path)
+
     return Components(
         class_names=CLASSES, space=SPACE, extractor=model.extractor, likelihood=lik,
         make_filter=lambda rng: ParticleFilter(CLASSES, SPACE, n_particles, motion_sigma=2.0, rng=rng),
-        make_policy=lambda name: make_policy(name, observation_model=lik),
+        make_policy=policy, reward=make_reward("class_certainty"), gamma=0.5,
+        save_experience=None if experience_path is None else save,
         termination=Termination(0.9, t_max, len(CLASSES)), episode_start=episode_start,
         episode_rngs=lambda seed: {"fusion": np.random.default_rng([seed, 1]), "policy": np.random.default_rng([seed, 2])},
     )

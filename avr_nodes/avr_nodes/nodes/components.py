@@ -31,7 +31,10 @@ class Components:
     termination: Any  # core.termination.Termination: .check(belief, t) -> TerminationDecision
     episode_start: Callable[[int, int], tuple[int, np.ndarray]]  # (seed, episode) -> (true class, start pose)
     episode_rngs: Callable[[int], dict[str, np.random.Generator]]  # seed -> generators per role
-    save_experience: Callable[[list[Any]], Any] | None = None  # train-mode episodes -> written experience path
+    reward: Any = None  # core.rewards.Reward (belief, terminal, action) -> r, for train mode
+    gamma: float = 0.5  # discount of the returns (Eq. 19), for train mode
+    save_experience: Callable[[Any], Any] | None = None  # ExperienceBase -> the path recognize runs load it from
+    experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
     settings: dict[str, Any] = field(default_factory=dict)
 

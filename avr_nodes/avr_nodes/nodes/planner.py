@@ -65,6 +65,7 @@ class StepRecord:
     true_pose: np.ndarray | None
     pose_error: float | None
     stamp: int
+    reward: float | None = None  # train mode: r of the move that led to this view
 
 
 @dataclass
@@ -236,11 +237,18 @@ class PlannerNode(Node):
                             f"termination")
         self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, seed, header).to_msg())
         move: np.ndarray | None = None
+        train = mode == "train"
+        if train and parts.reward is None:
+            raise StepError("train mode needs the scenario's reward function (components.reward)")
         while True:
             t = len(result.steps) + 1
             verdict = cv.Verdict.from_msg(self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
-            result.steps.append(self._record(stamp, t, move, verdict))
-            if verdict.done:
+            step = self._record(stamp, t, move, verdict)
+            if train and move is not None:
+                step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
+            result.steps.append(step)
+            # training runs every episode to T_max (the paper's 5.1 / core.training), recognition stops when done
+            if (verdict.done and not train) or t >= parts.termination.t_max:
                 break
             move = cv.msg_to_move(self._wait(stamp, topics.NEXT_MOVE, (topics.NEXT_MOVE,), t), parts.space.dims)
             stamp = self._new_stamp()
@@ -362,14 +370,36 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
         rate = np.mean([r.correct for r in results])
         views = np.mean([len(r.steps) for r in results])
         printer(f"\nsummary: {episodes} episodes, recognition rate {rate:.3f}, mean views {views:.2f}")
+    if mode == "train":
+        printer(f"experience base written: {save_training(planner.parts, results)}")
     return results
 
 
+def experience_from_results(results: Sequence[EpisodeResult], gamma: float, config: dict[str, Any]) -> Any:
+    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.experience)."""
+    from avr_nodes.core.experience import ExperienceBase, discounted_returns
+
+    beliefs, actions, returns, episode_ids, steps = [], [], [], [], []
+    for res in results:
+        rewards = np.array([s.reward for s in res.steps[1:]], dtype=np.float64)
+        big_r = discounted_returns(rewards, float(gamma))
+        for t in range(len(res.steps) - 1):
+            beliefs.append(res.steps[t].belief)
+            actions.append(res.steps[t + 1].move)
+            returns.append(float(big_r[t]))
+            episode_ids.append(res.episode)
+            steps.append(t)
+    if not beliefs:
+        raise StepError("the training episodes made no move: no (state, action, Q) triple to store")
+    return ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
+                                      np.array(steps), config)
+
+
 def save_training(parts: components.Components, results: list[EpisodeResult]) -> Any:
-    """Turn train-mode episodes into the experience base (core) and write it where recognize runs load it."""
+    """Turn train-mode episodes into the experience base and write it where recognize runs load it."""
     if parts.save_experience is None:
         raise StepError("this scenario's components cannot store an experience base")
-    return parts.save_experience(results)
+    return parts.save_experience(experience_from_results(results, parts.gamma, parts.experience_config))
 
 
 def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -427,10 +457,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             executor.add_node(n)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
-        results = run(planner, planner.params["episodes"], planner.params["seed"], planner.params["mode"],
-                      None if ns.no_plots else ns.out)
-        if ns.mode == "train":
-            print(f"experience base written: {save_training(parts, results)}")
+        run(planner, planner.params["episodes"], planner.params["seed"], planner.params["mode"],
+             None if ns.no_plots else ns.out)
         return 0
     except (StepError, ParameterError) as err:
         print(f"planner: {err}", file=sys.stderr)
