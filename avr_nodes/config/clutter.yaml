@@ -1,0 +1,45 @@
+# Scenario 6.3 of the paper: ten real-world objects, 2-D planning, local wavelet features with the
+# 25-shift search (offsets {-2..2} x step per axis; the paper's {-16,-8,0,8,16} px at 256 x 256),
+# Gibbs likelihood; trained on plain views, evaluated on a cluttered background with slight translation.
+/**:
+  ros__parameters:
+    object_set: objects10
+    dims: 2
+    image_width: 64
+    image_height: 64
+    fov_deg: 30.0
+    radius: 0.40
+    fixed_elevation_deg: 30.0
+    elevation_min_deg: 10.0
+    elevation_max_deg: 80.0
+    background: mild
+    object_shift_px: 8.0
+    # model: 80 views in azimuth x 21 in elevation per object (16800 entries)
+    model_azimuth_step_deg: 4.5
+    model_elevation_step_deg: 3.5
+    features: wavelet
+    n_components: 10
+    wavelet_shift_step_px: 2
+    likelihood: gibbs
+    gibbs_mu: 0.0
+    n_noisy: 0
+    model_noise_sigma: 0.02
+    model_max_shift_px: 1
+    image_noise_sigma: 0.0
+    # fusion: M = 1200 particles, sigma = 1 degree per axis
+    n_particles: 1200
+    motion_sigma_deg: 1.0
+    # learning: entropy reward, N_R = 50, T_max = 6, D = 10, gamma = 0
+    reward: entropy
+    action_cost: 0.0
+    gamma: 0.0
+    kernel_width_d: 10.0
+    ekl: fast
+    ekl_azimuth_step_deg: 5.0
+    ekl_elevation_step_deg: 5.0
+    parzen_bandwidth_deg: 0.0
+    n_train_episodes: 50
+    t_max: 6
+    certainty_threshold: 0.9
+    policy: rl
+    seed: 0

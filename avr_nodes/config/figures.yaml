@@ -1,0 +1,44 @@
+# Scenario 6.2 of the paper: four toy figures (with quiver, lamp, both, none), 2-D planning on the
+# hemisphere band, Gibbs likelihood, class-certainty reward (Eq. 37), noisy images.
+/**:
+  ros__parameters:
+    object_set: figures
+    dims: 2
+    image_width: 64
+    image_height: 64
+    fov_deg: 30.0
+    radius: 0.40
+    fixed_elevation_deg: 30.0
+    elevation_min_deg: 10.0
+    elevation_max_deg: 80.0
+    background: uniform
+    object_shift_px: 0.0
+    # model: every other view of the paper's 1.125-degree grid in azimuth (160 views); 2.5 degrees in elevation
+    model_azimuth_step_deg: 2.25
+    model_elevation_step_deg: 2.5
+    features: pca
+    n_components: 5
+    wavelet_shift_step_px: 0
+    likelihood: gibbs
+    gibbs_mu: 0.0
+    n_noisy: 0
+    model_noise_sigma: 0.02
+    model_max_shift_px: 1
+    image_noise_sigma: 12.0
+    # fusion: M = 6720 particles (1680 per class), sigma = 1 degree per axis
+    n_particles: 6720
+    motion_sigma_deg: 1.0
+    # learning: class certainty reward, N_R = 25, T_max = 8
+    reward: class_certainty
+    action_cost: 0.0
+    gamma: 0.0
+    kernel_width_d: 5.0
+    ekl: fast
+    ekl_azimuth_step_deg: 5.0
+    ekl_elevation_step_deg: 5.0
+    parzen_bandwidth_deg: 0.0
+    n_train_episodes: 25
+    t_max: 8
+    certainty_threshold: 0.9
+    policy: rl
+    seed: 0
