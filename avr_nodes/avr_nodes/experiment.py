@@ -37,6 +37,7 @@ import platform
 import shlex
 import sys
 import time
+import warnings
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -157,13 +158,17 @@ class EpisodeRecord:
     pose_error: np.ndarray | None = None
     seconds: float = 0.0
     moves: np.ndarray | None = None
+    pose_error_true_class: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.probs = np.asarray(self.probs, dtype=np.float64)
         if self.probs.ndim != 2:
             raise ValueError(f"EpisodeRecord.probs must have shape (T, K), got {self.probs.shape}")
+        t = self.probs.shape[0]
         if self.pose_error is not None:
-            self.pose_error = np.asarray(self.pose_error, dtype=np.float64).reshape(self.probs.shape[0], -1)
+            self.pose_error = np.asarray(self.pose_error, dtype=np.float64).reshape(t, -1)
+        if self.pose_error_true_class is not None:
+            self.pose_error_true_class = np.asarray(self.pose_error_true_class, dtype=np.float64).reshape(t, -1)
 
 
 class EpisodeSource(Protocol):
@@ -254,11 +259,14 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
         "rate_at_decision": _float(np.mean(final_pick[decided] == y[decided])) if decided.any() else None,
         "episode_seconds_mean": _float(np.mean([r.seconds for r in records])),
     }
-    errs = [r.pose_error for r in records]
-    if all(e is not None for e in errs):
-        e = np.stack(errs)  # (N, T, D)
-        axes = ("azimuth", "elevation")[: e.shape[2]]
-        out["pose_error_at_t"] = {a: _floats(np.nanmean(e[:, :, i], axis=0)) for i, a in enumerate(axes)}
+    for key, attr in (("pose_error_at_t", "pose_error"), ("pose_error_true_class_at_t", "pose_error_true_class")):
+        errs = [getattr(r, attr) for r in records]
+        if errs and all(e is not None for e in errs):
+            e = np.stack(errs)  # (N, T, D)
+            axes = ("azimuth", "elevation")[: e.shape[2]]
+            with np.errstate(all="ignore"), warnings.catch_warnings():
+                warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN steps give NaN -> null
+                out[key] = {a: _floats(np.nanmean(e[:, :, i], axis=0)) for i, a in enumerate(axes)}
     return out
 
 
@@ -800,30 +808,115 @@ def write_outputs(summary: dict[str, Any], out: Path, plots: bool = True) -> lis
 
 
 # ------------------------------------------------------------------------------------------------
-# The real episode source: scenario pipeline + core episode runner
+# Episode sources on the core episode runner
 # ------------------------------------------------------------------------------------------------
-class CoreEpisodeSource:
-    """Episodes from the core: ``Scenario`` + ``Pipeline`` (model, experience, policies) and ``run_episode``.
+@dataclass
+class EpisodeParts:
+    """What ``core.episode.run_episode`` needs for one setting (built once per worker and reused).
 
-    Imports the core lazily so the harness (and its tests) work without it.
+    ``env`` and ``filter`` are reseeded per episode through their ``rng`` attribute (both core classes
+    keep their Generator there); ``reseed`` lists further objects with an ``rng`` attribute to reseed
+    (e.g. a renderer that draws image noise).
     """
 
-    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None) -> None:
-        raise NotImplementedError("the core episode runner has not landed yet")  # replaced when it lands
+    env: Any
+    observation_model: Any
+    filter: Any
+    policy: Any
+    termination: Any
+    reseed: tuple[Any, ...] = ()
+
+
+def _pose_error(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    d = np.abs(np.asarray(est, dtype=np.float64).reshape(-1) - np.asarray(truth, dtype=np.float64).reshape(-1))
+    d[0] = np.minimum(np.mod(d[0], 360.0), 360.0 - np.mod(d[0], 360.0))
+    return d
+
+
+def record_from_result(result: Any, episode: int, t_max: int) -> EpisodeRecord:
+    """An ``EpisodeRecord`` from a ``core.episode.EpisodeResult`` run to T_max.
+
+    ``pose_error``: the error of the pose estimate the system reports (the most probable class's,
+    ``StepRecord.pose_estimate``) against the reached pose. ``pose_error_true_class``: that of the
+    true class's estimate (``core.fusion.pose_estimates``; needs belief snapshots; NaN once the true
+    class has no particles left).
+    """
+    from .core.fusion import pose_estimates
+
+    steps = list(result.steps)
+    if len(steps) != t_max:
+        raise RuntimeError(f"episode ran {len(steps)} views, expected T_max = {t_max} (run_to_t_max must be set)")
+    c = int(result.class_index)
+    probs = np.stack([np.asarray(st.class_probabilities, dtype=np.float64) for st in steps])
+    probs = probs / probs.sum(axis=1, keepdims=True)
+    err = np.stack([_pose_error(st.pose_estimate, st.true_pose) for st in steps])
+    err_true = None
+    if all(st.belief is not None for st in steps):
+        err_true = np.stack([_pose_error(pose_estimates(st.belief)[c], st.true_pose) for st in steps])
+    moves = np.array([np.asarray(st.action, dtype=np.float64) for st in steps[1:]]).reshape(len(steps) - 1, -1)
+    return EpisodeRecord(c, int(episode), probs, pose_error=err, moves=moves, pose_error_true_class=err_true)
+
+
+class CoreEpisodeSource:
+    """Episodes from ``core.episode.run_episode``; subclasses say how to build the parts of a setting.
+
+    Per episode the ``SeedSequence`` is split into four streams: start pose, environment (motion and
+    image noise), particle filter, policy.
+    """
 
     class_names: tuple[str, ...] = ()
     t_max: int = 0
     threshold: float = 0.9
     pose_dims: int = 1
+    space: Any = None
+
+    def __init__(self) -> None:
+        self._parts: dict[tuple, EpisodeParts] = {}
+
+    # -- for subclasses
+    def build_parts(self, setting: Setting) -> EpisodeParts:
+        raise NotImplementedError
 
     def config(self) -> dict[str, Any]:
         return {}
 
     def prepare(self, setting: Setting) -> None:
-        return None
+        self.parts(setting)
+
+    # -- the runner
+    def parts(self, setting: Setting) -> EpisodeParts:
+        key = setting.identity
+        if key not in self._parts:
+            self._parts[key] = self.build_parts(setting)
+        return self._parts[key]
+
+    def start_pose(self, rng: np.random.Generator) -> np.ndarray:
+        from .core.training import random_start_pose
+
+        return random_start_pose(self.space, rng)
 
     def run(self, setting: Setting, class_index: int, episode: int, seed: np.random.SeedSequence) -> EpisodeRecord:
-        raise NotImplementedError
+        from .core.episode import run_episode
+
+        parts = self.parts(setting)
+        s_start, s_env, s_filter, s_policy, *s_extra = seed.spawn(4 + len(parts.reseed))
+        start = self.start_pose(np.random.default_rng(s_start))
+        parts.env.rng = np.random.default_rng(s_env)
+        parts.filter.rng = np.random.default_rng(s_filter)
+        for obj, ss in zip(parts.reseed, s_extra):
+            obj.rng = np.random.default_rng(ss)
+        result = run_episode(parts.env, parts.observation_model, parts.filter, parts.policy, parts.termination,
+                             class_index, start, np.random.default_rng(s_policy), run_to_t_max=True,
+                             keep_beliefs=True)
+        return record_from_result(result, episode, self.t_max)
+
+
+class PipelineEpisodeSource(CoreEpisodeSource):
+    """The scenario pipeline (``core.scenario``): model, experience base, filter, policies, environment."""
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None) -> None:
+        super().__init__()
+        raise NotImplementedError("core.scenario (Scenario, Pipeline) has not landed yet")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -880,7 +973,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--source", default="avr_nodes.experiment:CoreEpisodeSource", help=argparse.SUPPRESS)
+    p.add_argument("--source", default="avr_nodes.experiment:PipelineEpisodeSource", help=argparse.SUPPRESS)
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
