@@ -64,7 +64,7 @@ def test_graph_reproduces_the_core_episode_runner(ros_context, policy):
     for i, (seed, g) in enumerate(zip(seeds, graph)):
         cls, start = parts.episode_start(seed, i)
         rngs = parts.episode_rngs(seed)
-        core = run_episode(make_environment(seed), parts.likelihood, parts.make_filter(rngs["fusion"]),
+        core = run_episode(make_environment(rngs["env_seed"]), parts.likelihood, parts.make_filter(rngs["fusion"]),
                            parts.make_policy(policy), parts.termination, cls, start, rngs["policy"])
         assert g.true_class == parts.class_names[core.class_index]
         assert len(g.steps) == core.n_views >= 2

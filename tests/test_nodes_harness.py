@@ -26,6 +26,7 @@ from avr_nodes.core.policy import make_policy
 from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.types import PoseSpace
+from avr_nodes.nodes import components
 from avr_nodes.nodes.components import Components
 
 CLASSES = ("stripes_a", "stripes_b", "stripes_c")
@@ -53,10 +54,6 @@ def synthetic_components(n_particles: int = 300, t_max: int = 5, experience_path
     model = _MODEL
     lik = GibbsLikelihood(model, mu=1.5)
 
-    def episode_start(seed: int, episode: int) -> tuple[int, np.ndarray]:
-        rng = np.random.default_rng([seed, 7])
-        return int(rng.integers(len(CLASSES))), rng.uniform(0.0, 360.0, 1)
-
     def policy(name: str):
         experience = None
         if name == "rl":
@@ -73,8 +70,9 @@ def synthetic_components(n_particles: int = 300, t_max: int = 5, experience_path
         make_filter=lambda rng: ParticleFilter(CLASSES, SPACE, n_particles, motion_sigma=2.0, rng=rng),
         make_policy=policy, reward=make_reward("class_certainty"), gamma=0.5,
         save_experience=None if experience_path is None else save,
-        termination=Termination(0.9, t_max, len(CLASSES)), episode_start=episode_start,
-        episode_rngs=lambda seed: {"fusion": np.random.default_rng([seed, 1]), "policy": np.random.default_rng([seed, 2])},
+        termination=Termination(0.9, t_max, len(CLASSES)),
+        episode_start=lambda seed, episode: components.episode_start(SPACE, len(CLASSES), seed),
+        episode_rngs=components.episode_streams,
     )
 
 

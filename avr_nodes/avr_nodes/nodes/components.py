@@ -45,17 +45,61 @@ class Components:
         return Belief(data.class_names, data.classes, data.poses, data.weights, self.space).validate()
 
 
-_CACHE: dict[str, Components] = {}
+def episode_streams(seed: int) -> dict[str, Any]:
+    """The random streams of one episode from its seed (the split of ``avr_nodes.experiment``'s core source:
+    start, environment, filter, policy). The environment's is an int: it travels in the reset request."""
+    s_start, s_env, s_filter, s_policy = np.random.SeedSequence(int(seed)).spawn(4)
+    return {"start": np.random.default_rng(s_start), "env_seed": int(s_env.generate_state(1, np.uint32)[0]),
+            "fusion": np.random.default_rng(s_filter), "policy": np.random.default_rng(s_policy)}
 
 
-def load(scenario: str) -> Components:
-    """Components for a scenario name or YAML path via the core pipeline (model and experience cached)."""
-    if scenario not in _CACHE:
+def episode_start(space: PoseSpace, n_classes: int, seed: int) -> tuple[int, np.ndarray]:
+    """True class (uniform) and start pose (core.training.random_start_pose) of the episode with ``seed``."""
+    from avr_nodes.core.training import random_start_pose
+
+    rng = episode_streams(seed)["start"]
+    cls = int(rng.integers(n_classes))
+    return cls, random_start_pose(space, rng)
+
+
+_CACHE: dict[tuple[str, str | None, str | None], Components] = {}
+
+
+def load(scenario: str, cache_dir: str | None = None, experience_file: str | None = None) -> Components:
+    """Components for a scenario name or YAML path via the core pipeline (model and experience cached on disk)."""
+    key = (scenario, cache_dir, experience_file)
+    if key not in _CACHE:
         from avr_nodes.core.scenario import Pipeline, Scenario
 
-        _CACHE[scenario] = from_pipeline(Pipeline(Scenario.load(scenario)))
-    return _CACHE[scenario]
+        _CACHE[key] = from_pipeline(Pipeline(Scenario.load(scenario), cache_dir=cache_dir,
+                                             experience_file=experience_file))
+    return _CACHE[key]
 
 
-def from_pipeline(pipeline: Any) -> Components:  # pragma: no cover - filled in when the pipeline lands
-    raise NotImplementedError("the scenario pipeline (avr_nodes.core.scenario) has not landed yet")
+def from_pipeline(pipe: Any) -> Components:
+    """Components of a ``core.scenario.Pipeline``: builds (or loads) the model now; the experience base is
+    trained (or loaded) when policy 'rl' is first asked for."""
+    s = pipe.scenario
+    obs = pipe.observation_model()
+    space = s.space
+    names = tuple(pipe.class_names)
+
+    def save_experience(base: Any) -> Any:
+        path = pipe.experience_path()
+        if path.exists():
+            log.warning("replacing the experience base %s with the one trained by the planner", path)
+        out = base.save(path)
+        pipe._experience = None  # the next 'rl' policy loads the new file
+        return out
+
+    return Components(
+        class_names=names, space=space, extractor=obs.extractor, likelihood=obs,
+        make_filter=lambda rng: pipe.make_filter(rng),
+        make_policy=lambda name: pipe.make_policy(name),
+        termination=pipe.termination(),
+        episode_start=lambda seed, episode: episode_start(space, len(names), seed),
+        episode_rngs=episode_streams,
+        reward=pipe.reward(), gamma=float(s.gamma), save_experience=save_experience,
+        experience_config=dict(pipe.experience_config(), trained_by="planner train mode (node graph)"),
+        view_radius=float(s.radius), settings={"scenario": s.name},
+    )

@@ -235,7 +235,8 @@ class PlannerNode(Node):
             raise StepError(f"episode {episode}: the episode start on '{topics.EPISODE.name}' was not acknowledged "
                             f"within {self.params['step_timeout']:g} s by belief_fusion, viewpoint_policy and "
                             f"termination")
-        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, seed, header).to_msg())
+        env_seed = int(parts.episode_rngs(seed).get("env_seed", seed))  # the simulator's noise stream
+        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header).to_msg())
         move: np.ndarray | None = None
         train = mode == "train"
         if train and parts.reward is None:
