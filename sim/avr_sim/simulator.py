@@ -1,0 +1,253 @@
+"""The simulator: the Environment protocol of docs/architecture.md on the full pybullet scene. ROS-free.
+
+``Simulator(object_set, ...)``: ``reset(class_index, start_pose) -> image``, ``move(action) -> image``,
+``true_pose``, ``joint_state()``, ``camera_pose()``, ``segmentation()``, ``close()``.
+
+A move is relative, in degrees: ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``. The commanded target
+``pose + action`` must keep the elevation in the band (else ValueError and nothing moves); the executed
+move is ``action + N(0, diag(motion_sigma_deg^2))`` (the paper's Eq. 15 motion model; seeded), the
+executed target is brought into the space (azimuth modulo 360, elevation reflected into the band), the
+turntable and the arm go there (IK within 1 cm / 1 degree, joint limits respected) and ``true_pose`` is
+the viewpoint actually reached (from the arm's forward kinematics and the turntable angle).
+"""
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+
+import numpy as np
+import pybullet as p
+from scipy.spatial.transform import Rotation
+
+from .ik import IKError
+from .objects import ObjectSet
+from .objects import object_set as _object_set
+from .scene import TURNTABLE_JOINT, Scene
+from .space import SimPoseSpace, check_vector
+from .stage import SHIFT_REFERENCE_PX, check_render_settings, finish_image
+
+log = logging.getLogger(__name__)
+
+RADIUS_RANGE = (0.25, 0.45)  # m: the arm reaches the whole band and stays out of view (see docs/simulation.md)
+
+
+class SimulatorError(RuntimeError):
+    """The simulation cannot go on (e.g. its pybullet client is gone)."""
+
+
+class Simulator:
+    """A Franka Panda carries the camera around an object on a turntable.
+
+    Parameters: ``object_set`` (name or ObjectSet), ``object`` (class name loaded first; default the first
+    class), ``seed`` (motion noise, image noise, object shifts), ``motion_sigma_deg`` (one value or one per
+    axis), ``image_noise_sigma`` (grey levels), ``width``/``height``, ``fov_deg``, ``radius`` (m), ``dims``
+    (1: pose [azimuth] at ``fixed_elevation``; 2: [azimuth, elevation]), ``fixed_elevation``, ``encoding``
+    (mono8|rgb8), ``background`` (uniform|mild|heavy), ``background_seed``, ``object_shift_px`` (max random
+    shift per axis, pixels at 256x256), ``elevation_range``, ``space`` (a PoseSpace to use; overrides dims and
+    elevation_range), ``cache_dir``.
+    """
+
+    def __init__(self, object_set: str | ObjectSet = "cups", object: str | None = None, seed: int = 0,
+                 motion_sigma_deg: float | Sequence[float] = 2.0, image_noise_sigma: float = 0.0, width: int = 64,
+                 height: int = 64, fov_deg: float = 30.0, radius: float | None = None, dims: int = 1,
+                 fixed_elevation: float = 30.0, encoding: str = "mono8", background: str = "uniform",
+                 background_seed: int = 0, object_shift_px: float = 0.0,
+                 elevation_range: Sequence[float] = (10.0, 80.0), space: object | None = None,
+                 cache_dir: str | os.PathLike[str] | None = None) -> None:
+        self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
+        check_render_settings(width, height, fov_deg, encoding, image_noise_sigma, background)
+        lo_hi = (float(elevation_range[0]), float(elevation_range[1]))
+        self.space = space if space is not None else SimPoseSpace(int(dims), lo_hi)
+        self.dims = int(self.space.dims)  # type: ignore[attr-defined]
+        self.elevation_range = tuple(float(x) for x in self.space.elevation_range)  # type: ignore[attr-defined]
+        self.class_names = self.object_set.class_names
+        self.width, self.height, self.fov_deg = int(width), int(height), float(fov_deg)
+        self.encoding, self.image_noise_sigma = encoding, float(image_noise_sigma)
+        self.radius = float(self.object_set.default_radius if radius is None else radius)
+        if not (np.isfinite(self.radius) and RADIUS_RANGE[0] <= self.radius <= RADIUS_RANGE[1]):
+            raise ValueError(f"radius must lie in [{RADIUS_RANGE[0]}, {RADIUS_RANGE[1]}] m (where the arm reaches the "
+                             f"whole band and stays out of the view), got {radius}")
+        lo, hi = self.elevation_range
+        if not (lo >= 10.0 - 1e-9 and hi <= 80.0 + 1e-9):
+            raise ValueError(f"elevation_range must lie inside [10, 80] degrees (the arm's band), got {self.elevation_range}")
+        self.fixed_elevation = float(fixed_elevation)
+        if not (np.isfinite(self.fixed_elevation) and lo <= self.fixed_elevation <= hi):
+            raise ValueError(f"fixed_elevation must lie in the band [{lo}, {hi}] deg, got {fixed_elevation}")
+        sig = np.broadcast_to(np.asarray(motion_sigma_deg, np.float64), (self.dims,)).copy() \
+            if np.ndim(motion_sigma_deg) == 0 or np.size(motion_sigma_deg) in (1, self.dims) else None
+        if sig is None or not (np.all(np.isfinite(sig)) and np.all(sig >= 0)):
+            raise ValueError(f"motion_sigma_deg must be one value or {self.dims} values >= 0 degrees, "
+                             f"got {motion_sigma_deg!r}")
+        self.motion_sigma_deg = sig
+        if not (np.isfinite(object_shift_px) and 0.0 <= object_shift_px <= 64.0):
+            raise ValueError(f"object_shift_px must lie in [0, 64] (pixels at 256x256), got {object_shift_px}")
+        self.object_shift_px = float(object_shift_px)
+        self.seed = int(seed)
+        self.rng = np.random.default_rng(self.seed)
+        self.client = p.connect(p.DIRECT)
+        if self.client < 0:
+            raise SimulatorError("pybullet could not start a DIRECT client")
+        try:
+            self.scene = Scene(self.client, self.object_set, self.radius, background, int(background_seed), cache_dir)
+            self.scene.stage.set_object(object if object is not None else self.class_names[0])
+        except BaseException:
+            p.disconnect(self.client)
+            raise
+        self.class_index = self.class_names.index(self.scene.stage.current) \
+            if self.scene.stage.current in self.class_names else 0
+        self._target = self._full_pose(np.array([0.0] + ([45.0] if self.dims == 2 else [])))
+        self._reached: np.ndarray | None = None
+        self._shift = (0.0, 0.0)
+        self.last_executed_action: np.ndarray | None = None
+
+    # ------------------------------------------------------------------ helpers
+    def _check_open(self) -> None:
+        if self.client < 0 or not p.isConnected(self.client):
+            raise SimulatorError("the simulator's pybullet client is disconnected (closed or crashed); "
+                                 "create a new Simulator")
+
+    def _full_pose(self, pose: np.ndarray) -> np.ndarray:
+        """(azimuth, elevation) from a pose of the simulator's dims."""
+        return np.array([pose[0], pose[1] if self.dims == 2 else self.fixed_elevation], np.float64)
+
+    def _check_in_band(self, elevation: float, what: str) -> None:
+        lo, hi = self.elevation_range
+        if not lo - 1e-9 <= elevation <= hi + 1e-9:
+            raise ValueError(f"{what}: elevation {elevation:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
+
+    def _go(self, full: np.ndarray, render: bool = True) -> np.ndarray:
+        try:
+            self.scene.reach(float(full[0]), float(full[1]))
+        except IKError as exc:  # should not happen inside the band; keep the simulator usable
+            raise ValueError(f"viewpoint azimuth {full[0]:.2f}, elevation {full[1]:.2f} deg is not reachable: {exc}") from exc
+        self._target = full
+        az, el, _ = self.scene.relative_viewpoint()
+        self._reached = np.array([az, el])
+        if self.object_shift_px > 0:
+            m = self.object_shift_px * self.width / SHIFT_REFERENCE_PX
+            sx, sy = self.rng.uniform(-m, m, 2)
+            self._shift = (float(sx), float(sy))
+        return self._image() if render else self.true_pose
+
+    def _image(self) -> np.ndarray:
+        rgb, _ = self.scene.render(self.width, self.height, self.fov_deg, self._shift)
+        return finish_image(rgb, self.encoding, self.image_noise_sigma, self.rng)
+
+    # ------------------------------------------------------------------ Environment protocol
+    def reset(self, class_index: int | str, start_pose: np.ndarray | Sequence[float], seed: int | None = None) -> np.ndarray:
+        """Put object ``class_index`` (index or name) on the turntable, move to ``start_pose``; first image.
+
+        ``seed`` (optional) restarts the simulator's random stream.
+        """
+        self._check_open()
+        if isinstance(class_index, str):
+            name = self.object_set.check_class(class_index)
+        else:
+            if isinstance(class_index, bool) or not isinstance(class_index, int | np.integer) \
+                    or not 0 <= int(class_index) < len(self.class_names):
+                raise ValueError(f"class_index must be an integer in [0, {len(self.class_names)}) for "
+                                 f"{list(self.class_names)}, got {class_index!r}")
+            name = self.class_names[int(class_index)]
+        pose = check_vector(start_pose, self.dims, "start_pose", self.space.axis_names)  # type: ignore[attr-defined]
+        full = self._full_pose(pose)
+        self._check_in_band(full[1], "start_pose")
+        if seed is not None:
+            if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+                raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+            self.rng = np.random.default_rng(int(seed))
+            self.seed = int(seed)
+        self.scene.stage.set_object(name)
+        self.class_index = self.class_names.index(name) if name in self.class_names else -1
+        full[0] = np.mod(full[0], 360.0)
+        self.last_executed_action = None
+        return self._go(full)
+
+    def move(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
+        """Execute the relative move ``action`` (degrees) plus Gaussian noise; return the new image."""
+        return self._move(action, render=True)
+
+    def move_without_image(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
+        """``move`` without rendering (the same random draws except the image noise); returns ``true_pose``."""
+        return self._move(action, render=False)
+
+    def _move(self, action: np.ndarray | Sequence[float], render: bool) -> np.ndarray:
+        self._check_open()
+        a = check_vector(action, self.dims, "move", self.space.axis_names)  # type: ignore[attr-defined]
+        current = self._target[: self.dims]
+        commanded = current + a
+        if self.dims == 2:
+            self._check_in_band(commanded[1], f"move {a.tolist()} from {np.round(current, 3).tolist()}")
+        executed = a + self.rng.normal(0.0, 1.0, self.dims) * self.motion_sigma_deg
+        target = np.asarray(self.space.wrap(current + executed), np.float64)  # type: ignore[attr-defined]
+        self.last_executed_action = executed
+        return self._go(self._full_pose(target), render)
+
+    @property
+    def true_pose(self) -> np.ndarray:
+        """The pose actually reached, degrees (``[azimuth]`` or ``[azimuth, elevation]``)."""
+        if self._reached is None:
+            raise RuntimeError("no pose yet: call reset() first")
+        return self._reached[: self.dims].copy()
+
+    @property
+    def target_pose(self) -> np.ndarray:
+        """The executed (noisy) target the arm was sent to, degrees."""
+        return self._target[: self.dims].copy()
+
+    # ------------------------------------------------------------------ extras
+    def image(self) -> np.ndarray:
+        """Render the current view again (new image noise)."""
+        self._check_open()
+        return self._image()
+
+    def joint_state(self) -> tuple[list[str], np.ndarray]:
+        """(names, positions): the Panda's seven joints and two fingers (rad, m) and the turntable (rad)."""
+        self._check_open()
+        return [*self.scene.joint_names, TURNTABLE_JOINT], self.scene.joint_positions()
+
+    def camera_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """World position (m) and orientation (quaternion x, y, z, w) of the camera optical frame
+        (z along the optical axis, x right, y down)."""
+        self._check_open()
+        pos, rot = self.scene.camera_pose_matrix()
+        return pos.copy(), Rotation.from_matrix(rot).as_quat()
+
+    def camera_pose_in_object_frame(self) -> tuple[np.ndarray, np.ndarray]:
+        """The camera optical frame in the object frame (origin at the hemisphere centre, turning with the object)."""
+        pos, quat = self.camera_pose()
+        inv = Rotation.from_euler("z", -self.scene.stage.yaw_deg, degrees=True)
+        rel = inv.apply(pos - self.scene.stage.centre)
+        return rel, (inv * Rotation.from_quat(quat)).as_quat()
+
+    def segmentation(self) -> np.ndarray:
+        """The body id per pixel (H, W) int32 of the current view (-1: nothing)."""
+        self._check_open()
+        _, mask = self.scene.render(self.width, self.height, self.fov_deg, self._shift, segmentation=True)
+        assert mask is not None
+        return np.where(mask >= 0, mask & ((1 << 24) - 1), -1).astype(np.int32)
+
+    @property
+    def arm_body_ids(self) -> tuple[int, int]:
+        """Body ids of the arm and the camera housing (for checking segmentation masks)."""
+        return self.scene.robot, self.scene.camera_body
+
+    def close(self) -> None:
+        if self.client >= 0:
+            try:
+                p.disconnect(self.client)
+            except p.error:
+                pass
+            self.client = -1
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
