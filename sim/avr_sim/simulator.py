@@ -54,7 +54,10 @@ class Simulator:
                  fixed_elevation: float = 30.0, encoding: str = "mono8", background: str = "uniform",
                  background_seed: int = 0, object_shift_px: float = 0.0,
                  elevation_range: Sequence[float] = (10.0, 80.0), space: object | None = None,
-                 cache_dir: str | os.PathLike[str] | None = None) -> None:
+                 cache_dir: str | os.PathLike[str] | None = None, motion_sigma: float | Sequence[float] | None = None,
+                 rng: int | np.random.Generator | None = None) -> None:
+        if motion_sigma is not None:  # alias used by avr_nodes' scenario pipeline
+            motion_sigma_deg = motion_sigma
         self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
         check_render_settings(width, height, fov_deg, encoding, image_noise_sigma, background)
         lo_hi = (float(elevation_range[0]), float(elevation_range[1]))
@@ -84,7 +87,12 @@ class Simulator:
             raise ValueError(f"object_shift_px must lie in [0, 64] (pixels at 256x256), got {object_shift_px}")
         self.object_shift_px = float(object_shift_px)
         self.seed = int(seed)
-        self.rng = np.random.default_rng(self.seed)
+        if isinstance(rng, np.random.Generator):
+            self.rng = rng
+        else:
+            if rng is not None:
+                self.seed = int(rng)
+            self.rng = np.random.default_rng(self.seed)
         self.client = p.connect(p.DIRECT)
         if self.client < 0:
             raise SimulatorError("pybullet could not start a DIRECT client")
