@@ -27,6 +27,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import dataclasses
+import functools
 import importlib
 import json
 import logging
@@ -580,10 +581,7 @@ def markdown_tables(summary: dict[str, Any]) -> str:
         "fig11": "Fig. 11 data: clutter, rate [%] after t views per background",
         "pooled": "Pooled over all backgrounds",
     }
-    groups: dict[str, list[str]] = {}
-    for name, e in pols.items():
-        for g in e.get("groups", []):
-            groups.setdefault(g, []).append(name)
+    groups = _groups(pols)
     head = "| setting | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " | μ_VP [95 % CI] | undecided | n |"
     sep = "|---|" + "---:|" * t_max + "---|---:|---:|"
     for g in [g for g in titles if g in groups]:
@@ -612,6 +610,16 @@ def markdown_tables(summary: dict[str, Any]) -> str:
                          f" | {_views_cell(e)} | {e['undecided']} | {e['episodes']} |")
         lines.append("")
     return "\n".join(lines) + "\n"
+
+
+def _groups(pols: dict[str, Any]) -> dict[str, list[str]]:
+    """Table/figure group -> policy names, in summary order; groups without a planned row are dropped
+    (the baselines belong to every table, but a table of baselines alone repeats another one)."""
+    groups: dict[str, list[str]] = {}
+    for name, e in pols.items():
+        for g in e.get("groups", []):
+            groups.setdefault(g, []).append(name)
+    return {g: names for g, names in groups.items() if any(pols[n]["policy"] == "rl" for n in names)}
 
 
 def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) -> list[str]:
@@ -674,10 +682,7 @@ def write_plots(summary: dict[str, Any], out: Path) -> list[Path]:
     pols = summary["policies"]
     t = np.arange(1, summary["t_max"] + 1)
     written: list[Path] = []
-    groups: dict[str, list[str]] = {}
-    for name, e in pols.items():
-        for g in e.get("groups", []):
-            groups.setdefault(g, []).append(name)
+    groups = _groups(pols)
     scen = summary["scenario"] or "experiment"
     for g, names in groups.items():
         if g in ("fig5", "pooled"):
@@ -911,12 +916,138 @@ class CoreEpisodeSource:
         return record_from_result(result, episode, self.t_max)
 
 
-class PipelineEpisodeSource(CoreEpisodeSource):
-    """The scenario pipeline (``core.scenario``): model, experience base, filter, policies, environment."""
+#: Setting fields -> scenario parameters (core.scenario.Scenario).
+SCENARIO_KEYS = {"gamma": "gamma", "kernel_width": "kernel_width_d", "n_train": "n_train_episodes",
+                 "n_components": "n_components", "reward": "reward", "background": "background"}
 
-    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None) -> None:
+
+class PipelineEpisodeSource(CoreEpisodeSource):
+    """The scenario pipeline (``core.scenario.Scenario`` / ``Pipeline``): each setting is the scenario with
+    its parameters replaced (``Scenario.replace``); model and experience bases come from the pipeline's
+    cache (built in the main process by ``prepare``). Renderers, models and observation models are shared
+    between the settings' pipelines when their settings agree. Evaluation uses the ``views`` environment
+    (model-view renderer with the scenario's motion noise, image noise, background and object shift).
+    """
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None, cache_dir: str | None = None) -> None:
+        from .core.scenario import Scenario
+
         super().__init__()
-        raise NotImplementedError("core.scenario (Scenario, Pipeline) has not landed yet")
+        base = Scenario.load(scenario)
+        self.overrides = dict(overrides or {})
+        try:
+            self.scenario = base.replace(**self.overrides) if self.overrides else base
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"--set: {exc}") from exc
+        self.cache_dir = cache_dir
+        self.space = self.scenario.space
+        self.t_max = int(self.scenario.t_max)
+        self.threshold = float(self.scenario.certainty_threshold)
+        self.pose_dims = int(self.scenario.dims)
+        self._pool: dict[str, dict[Any, Any]] = {"renderer": {}, "model": {}, "obs": {}}
+        self._pipelines: dict[tuple, Any] = {}
+        self.class_names = tuple(self._pipeline(Setting("random")).class_names)
+
+    def config(self) -> dict[str, Any]:
+        return {"scenario": self.scenario.name, "parameters": self.scenario.to_params(),
+                "overrides": self.overrides, "environment": "views",
+                "setting_to_parameter": dict(SCENARIO_KEYS)}
+
+    def scenario_for(self, setting: Setting) -> Any:
+        changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
+        return self.scenario.replace(**changes) if changes else self.scenario
+
+    def _pipeline(self, setting: Setting) -> Any:
+        sc = self.scenario_for(setting)
+        key = tuple(sorted(sc.to_params().items()))
+        if key not in self._pipelines:
+            self._pipelines[key] = _SharedPipeline(sc, self._pool, cache_dir=self.cache_dir, progress=False)
+        return self._pipelines[key]
+
+    def prepare(self, setting: Setting) -> None:
+        """Build (or load) the model and, for rl, the experience base, so the workers only load them."""
+        pipe = self._pipeline(setting)
+        pipe.observation_model()
+        if setting.policy == "rl":
+            pipe.experience()
+
+    def build_parts(self, setting: Setting) -> EpisodeParts:
+        pipe = self._pipeline(setting)
+        sc = pipe.scenario
+        env = pipe.make_environment("views", 0)
+        policy = pipe.make_policy(setting.policy, **({"kernel_width": sc.kernel_width_d}
+                                                     if setting.policy == "rl" else {}))
+        renderer = pipe.renderer(sc.background, sc.object_shift_px)
+        return EpisodeParts(env, pipe.observation_model(), pipe.make_filter(0), policy, pipe.termination(),
+                            reseed=(_RendererSeed(renderer),))
+
+
+class _RendererSeed:
+    """Reseeds a ``ModelViewRenderer``'s own Generator (object shifts, its image noise) per episode.
+
+    The renderer has no public reseed; its Generator is ``_rng``. (Requested: a public ``rng``.)
+    """
+
+    def __init__(self, renderer: Any) -> None:
+        self.renderer = renderer
+
+    @property
+    def rng(self) -> np.random.Generator:
+        return self.renderer._rng
+
+    @rng.setter
+    def rng(self, value: np.random.Generator) -> None:
+        if hasattr(self.renderer, "_rng"):
+            self.renderer._rng = value
+
+
+@functools.lru_cache(maxsize=1)
+def _shared_pipeline_class() -> type:
+    from .core.scenario import Pipeline
+
+    class SharedPipeline(Pipeline):
+        """A Pipeline whose renderers, models and observation models come from a pool shared by the
+        pipelines of one experiment (the settings differ in learning parameters, not in the views)."""
+
+        def __init__(self, scenario: Any, pool: dict[str, dict[Any, Any]], **kwargs: Any) -> None:
+            super().__init__(scenario, **kwargs)
+            self._pool = pool
+
+        def _render_key(self, background: str, object_shift_px: float) -> str:
+            s = self.scenario
+            keys = ("object_set", "image_width", "image_height", "fov_deg", "radius", "fixed_elevation_deg",
+                    "elevation_min_deg", "elevation_max_deg", "seed")
+            return json.dumps([{k: getattr(s, k) for k in keys}, background, float(object_shift_px)])
+
+        def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> Any:
+            key = self._render_key(background, object_shift_px)
+            pool = self._pool["renderer"]
+            if key not in pool:
+                pool[key] = super().renderer(background, object_shift_px)
+            return pool[key]
+
+        def model(self) -> Any:
+            key = json.dumps(self.model_settings(), sort_keys=True, default=str)
+            pool = self._pool["model"]
+            if key not in pool:
+                pool[key] = super().model()
+            self._model = pool[key]
+            return pool[key]
+
+        def observation_model(self) -> Any:
+            s = self.scenario
+            key = json.dumps([self.model_settings(), s.likelihood, s.gibbs_mu], sort_keys=True, default=str)
+            pool = self._pool["obs"]
+            if key not in pool:
+                pool[key] = super().observation_model()
+            self._obs = pool[key]
+            return pool[key]
+
+    return SharedPipeline
+
+
+def _SharedPipeline(scenario: Any, pool: dict[str, dict[Any, Any]], **kwargs: Any) -> Any:  # noqa: N802
+    return _shared_pipeline_class()(scenario, pool, **kwargs)
 
 
 # ------------------------------------------------------------------------------------------------
