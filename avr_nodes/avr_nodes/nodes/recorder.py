@@ -1,0 +1,290 @@
+"""The ``Recorder`` node: records topics of the avr graph into a rosbag2 (MCAP) bag.
+
+Use inside another process (the planner) or standalone::
+
+    recorder = Recorder(context=ctx, bag_path=default_bag_path("./runs", "cups"))
+    executor.add_node(recorder)
+    try:
+        ...  # run the loop
+    finally:
+        recorder.close()          # idempotent; also runs at interpreter exit and context shutdown
+
+    python -m avr_nodes.nodes.recorder --runs-dir ./runs --scenario cups   # like `ros2 bag record`
+
+It subscribes to every topic with ``raw=True``: the serialized CDR bytes go straight from rclpy into a
+:class:`avr_nodes.recording.BagWriter` (a queue drained by a writer thread), so the executor never waits
+for the disk. Each subscription uses the topic's reliability and durability from ``avr_interfaces.qos``
+(latched topics deliver their last value to the recorder) and a keep-all history (``depth=None``, the
+default), so a burst of messages waits in the DDS reader until the executor takes it instead of being
+overwritten (a keep-last depth of 10 lost half of a 2000-image burst here). Messages the recorder
+could not keep are counted: ``dropped`` (queue full, write error) and ``lost`` (reported lost by the
+middleware).
+
+Signals: rclpy turns SIGINT into ``KeyboardInterrupt``; SIGTERM kills the process unless a Python handler
+exists. Call :func:`install_signal_handlers` before ``rclpy.init`` so SIGTERM raises ``SystemExit`` (and
+wakes a blocked executor), and the ``finally: recorder.close()`` runs in both cases.
+"""
+from __future__ import annotations
+
+import argparse
+import atexit
+import logging
+import os
+import signal
+import sys
+import threading
+import time
+import weakref
+from collections.abc import Iterable, Sequence
+from functools import partial
+from pathlib import Path
+from typing import Any
+
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from avr_interfaces.topics import TOPICS, Topic
+
+from ..recording import (
+    DEFAULT_FLUSH_INTERVAL,
+    DEFAULT_MAX_QUEUE_BYTES,
+    DEFAULT_RUNS_DIR,
+    BagSummary,
+    BagWriter,
+    TopicSpec,
+    default_bag_path,
+)
+
+log = logging.getLogger(__name__)
+
+DEFAULT_DEPTH: int | None = None
+"""History of the recorder's subscriptions: None keeps all (the DDS reader holds every message until the
+executor takes it, so a burst is never overwritten); an int is a keep-last depth (at least the topic's)."""
+
+
+def recorder_qos(t: Topic, depth: int | None = DEFAULT_DEPTH) -> QoSProfile:
+    """The recorder's subscription profile for topic ``t``: the topic's reliability/durability, a deep history.
+
+    ``depth=None`` keeps all (the DDS reader never overwrites a message the executor has not taken).
+    """
+    q = t.qos
+    if depth is None:
+        return QoSProfile(history=HistoryPolicy.KEEP_ALL, depth=max(1, int(q.depth)),
+                          reliability=q.reliability, durability=q.durability)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(int(depth), int(q.depth)),
+                      reliability=q.reliability, durability=q.durability)
+
+
+def topic_spec(t: Topic, resolved_name: str) -> TopicSpec:
+    """The ROS-free description of topic ``t`` (fully qualified name, type, offered QoS) for the bag."""
+    q = t.qos
+    return TopicSpec(
+        name=resolved_name,
+        type_name=t.type_name,
+        reliability="best_effort" if q.reliability == ReliabilityPolicy.BEST_EFFORT else "reliable",
+        durability="transient_local" if q.durability == DurabilityPolicy.TRANSIENT_LOCAL else "volatile",
+        depth=int(q.depth),
+    )
+
+
+class Recorder(Node):
+    """An rclpy node recording ``topics`` (default: every topic of the avr graph) to ``bag_path``.
+
+    ``enabled=False`` makes a node that subscribes to nothing and writes no bag (recording turned off).
+    """
+
+    def __init__(self, *, context: Any = None, bag_path: str | Path | None = None,
+                 topics: Sequence[Topic] = TOPICS, namespace: str = "", node_name: str = "avr_recorder",
+                 enabled: bool = True, depth: int | None = DEFAULT_DEPTH, max_queue_bytes: int = DEFAULT_MAX_QUEUE_BYTES,
+                 flush_interval: float = DEFAULT_FLUSH_INTERVAL, custom_data: dict[str, str] | None = None,
+                 **node_kwargs: Any) -> None:
+        super().__init__(node_name, namespace=namespace or None, context=context, **node_kwargs)
+        if depth is not None and depth < 1:
+            raise ValueError(f"Recorder depth must be >= 1, got {depth}")
+        self.enabled = bool(enabled)
+        self.bag_path: Path | None = Path(bag_path) if bag_path is not None else None
+        self._lock = threading.Lock()
+        self._closed = False
+        self._lost = 0
+        self._summary: BagSummary | None = None
+        self._writer: BagWriter | None = None
+        self._subscriptions_by_topic: dict[str, Any] = {}
+        if not self.enabled:
+            self.get_logger().info("recording is off")
+            return
+        if self.bag_path is None:
+            raise ValueError("Recorder: bag_path is required when recording is on "
+                             "(use avr_nodes.recording.default_bag_path(runs_dir, scenario)) or pass enabled=False")
+        topics = list(topics)
+        if not topics:
+            raise ValueError("Recorder: give at least one topic to record")
+        resolved = [self.resolve_topic_name(t.name) for t in topics]
+        self._writer = BagWriter(self.bag_path, [topic_spec(t, r) for t, r in zip(topics, resolved)],
+                                 max_queue_bytes=max_queue_bytes, flush_interval=flush_interval,
+                                 custom_data=custom_data)
+        for t, name in zip(topics, resolved):
+            events = SubscriptionEventCallbacks(message_lost=partial(self._on_lost, name))
+            try:
+                sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
+                                               recorder_qos(t, depth), raw=True, event_callbacks=events)
+            except Exception:  # middleware without message-lost events
+                sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
+                                               recorder_qos(t, depth), raw=True)
+            self._subscriptions_by_topic[name] = sub
+        atexit.register(_close_at_exit, weakref.ref(self))
+        try:
+            self.context.on_shutdown(self._on_context_shutdown)
+        except Exception:  # an uninitialised context: close() still works
+            pass
+        self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
+
+    # -- callbacks ----------------------------------------------------------------------------------
+    def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
+        if self._closed or self._writer is None:
+            return
+        stamp = 0
+        if isinstance(info, dict):
+            stamp = int(info.get("received_timestamp") or 0)
+        self._writer.put(topic, stamp or time.time_ns(), data)
+
+    def _on_lost(self, topic: str, status: Any) -> None:
+        n = int(getattr(status, "total_count_change", 0) or 0)
+        if n:
+            with self._lock:
+                self._lost += n
+            self.get_logger().error(f"the middleware lost {n} message(s) on {topic} before the recorder took them")
+
+    def _on_context_shutdown(self) -> None:
+        self.close()
+
+    # -- state ----------------------------------------------------------------------------------------
+    @property
+    def topics(self) -> tuple[str, ...]:
+        """Fully qualified names of the recorded topics."""
+        return tuple(self._subscriptions_by_topic)
+
+    @property
+    def written(self) -> dict[str, int]:
+        """Messages written to the bag so far, per topic."""
+        return self._writer.written if self._writer is not None else {}
+
+    @property
+    def dropped(self) -> int:
+        """Messages received but not written (queue full, write error) plus those the middleware lost."""
+        with self._lock:
+            lost = self._lost
+        return lost + (self._writer.dropped if self._writer is not None else 0)
+
+    @property
+    def lost(self) -> int:
+        with self._lock:
+            return self._lost
+
+    @property
+    def error(self) -> str | None:
+        """The write error that stopped recording, if any."""
+        return self._writer.error if self._writer is not None else None
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # -- closing ------------------------------------------------------------------------------------
+    def close(self) -> BagSummary | None:
+        """Stop recording, write what is queued, close the bag (metadata.yaml). Idempotent; None when off."""
+        with self._lock:
+            if self._closed:
+                return self._summary
+            self._closed = True
+        if self._writer is None:
+            return None
+        summary = self._writer.close()
+        with self._lock:
+            summary.dropped += self._lost
+            self._summary = summary
+        logger = self.get_logger()
+        text = (f"bag {summary.path}: {summary.message_count} messages on "
+                f"{sum(1 for v in summary.written.values() if v)} topics, {summary.dropped} dropped")
+        if summary.error:
+            logger.error(f"{text}; {summary.error}")
+        elif summary.dropped:
+            logger.warning(text)
+        else:
+            logger.info(text)
+        return summary
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+
+def _close_at_exit(ref: weakref.ReferenceType[Recorder]) -> None:
+    recorder = ref()
+    if recorder is not None:
+        try:
+            recorder.close()
+        except Exception as exc:  # noqa: BLE001 - at exit: report, never raise
+            sys.stderr.write(f"recorder: closing the bag at exit failed: {exc}\n")
+
+
+def _raise_terminated(signum: int, _frame: Any) -> None:
+    raise SystemExit(128 + signum)
+
+
+def install_signal_handlers(signals: Iterable[int] = (signal.SIGTERM,)) -> None:
+    """Make SIGTERM raise ``SystemExit(143)`` so ``finally`` blocks (``recorder.close()``) run.
+
+    Call in the main thread before ``rclpy.init``: rclpy's own handler then wakes blocked executors and
+    chains to this one. SIGINT is left to rclpy (``KeyboardInterrupt``). Only replaces default dispositions.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        raise RuntimeError("install_signal_handlers must be called from the main thread")
+    for sig in signals:
+        if signal.getsignal(sig) in (signal.SIG_DFL, None):
+            signal.signal(sig, _raise_terminated)
+
+
+# ------------------------------------------------------------------------------------------- standalone
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Record every avr topic until Ctrl-C / SIGTERM (the equivalent of ``ros2 bag record`` for avr)."""
+    parser = argparse.ArgumentParser(prog="python -m avr_nodes.nodes.recorder", description=main.__doc__)
+    parser.add_argument("--runs-dir", default=str(DEFAULT_RUNS_DIR),
+                        help="directory for new bags (default ./runs); a bag is <UTC time>_<scenario>")
+    parser.add_argument("--scenario", default="run", help="scenario name in the bag's name (default run)")
+    parser.add_argument("--output", default=None, help="exact bag directory (overrides --runs-dir/--scenario)")
+    parser.add_argument("--namespace", default="", help="namespace of the avr graph (default: none)")
+    parser.add_argument("--depth", type=int, default=None, help="keep-last history depth (default: keep all)")
+    args = parser.parse_args(argv)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    install_signal_handlers()
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    bag = Path(args.output) if args.output else default_bag_path(args.runs_dir, args.scenario)
+    recorder = Recorder(context=context, bag_path=bag, namespace=args.namespace, depth=args.depth)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(recorder)
+    print(f"recording to {bag} (Ctrl-C to stop)", flush=True)
+    try:
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, SystemExit):
+        pass
+    finally:
+        summary = recorder.close()
+        executor.shutdown(timeout_sec=0)
+        recorder.destroy_node()
+        context.try_shutdown()
+    if summary is not None:
+        print(f"bag {summary.path}: {summary.message_count} messages, {summary.dropped} dropped", flush=True)
+        return 1 if summary.error else 0
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
