@@ -1,0 +1,223 @@
+"""Recognition quality of the Gaussian likelihood (Eq. 6) on the simulator's real cups renders.
+
+Builds cups models with ``avr_sim.views.ModelViewRenderer`` (64x64, PCA N_c=10) for several statistics
+settings ("old" = Eq. 6 from noisy copies with +-1 px shifts as the core had it, "new" = the current
+defaults of ``core.model.build_model`` / ``core.likelihood.GaussianLikelihood``) and runs the same seeded
+episodes for each: random moves and the oracle 'look at 90, then 270' moves (the letter, then the
+digit; the theoretical optimum). Prints, per setting and policy: the recognition rate after t = 1..8
+views, the mean number of views to certainty >= 0.9 (undecided apart), wrong-certain counts (certainty
+>= 0.9 reached on a wrong class first, and >= 0.99 on a wrong class at any step), and a one-view check
+on imprint-free views (max class probability; 0.25 = uniform) and on letter-only views (the two cups
+with that letter should share the mass).
+
+    python tools/quality/cups_quality.py [--episodes 24] [--views 360] [--settings old,new] [--json out.json]
+
+Model views are cached in ``--cache`` (default a folder under /tmp); the model build time is printed.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+for sub in ("avr_interfaces", "avr_nodes", "sim"):
+    sys.path.insert(0, str(ROOT / sub))
+
+from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
+from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
+from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
+from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.policy import RandomPolicy  # noqa: E402
+from avr_nodes.core.termination import Termination  # noqa: E402
+from avr_nodes.core.types import PoseSpace  # noqa: E402
+
+T_MAX = 8
+THRESHOLD = 0.9
+
+# name -> (build_model kwargs, GaussianLikelihood kwargs)
+SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
+    # Eq. 6 as the core built it before: n noisy copies (pixel noise 0.02, shifts of +-1 px), per view,
+    # explicitly without the pose jitter / pooling added since
+    "old": ({"n_noisy": 20, "noise_sigma": 0.02, "max_shift": 1, "pose_jitter": 0.0, "pooling": 0.0,
+             "common_perturbations": False}, {}),
+    # the current defaults of build_model / GaussianLikelihood
+    "new": ({"n_noisy": 20}, {}),
+    # single ingredients and alternatives, for the comparison
+    "common_only": ({"n_noisy": 20, "pose_jitter": 0.0, "pooling": 0.0}, {}),
+    "jitter_only": ({"n_noisy": 20, "pose_jitter": 0.5, "pooling": 0.0, "common_perturbations": False}, {}),
+    "pool_only": ({"n_noisy": 20, "pose_jitter": 0.0, "pooling": 0.2, "common_perturbations": False}, {}),
+    "shift2": ({"n_noisy": 20, "max_shift": 2, "pose_jitter": 0.0, "pooling": 0.0, "common_perturbations": False}, {}),
+    "floor": ({"n_noisy": 20, "pose_jitter": 0.0, "pooling": 0.0, "common_perturbations": False},
+              {"variance_floor": 0.05}),
+}
+
+
+def parse_setting(text: str) -> tuple[str, tuple[dict[str, Any], dict[str, Any]]]:
+    """``name:key=value;key=value`` (build_model keys, or ``lik.``-prefixed GaussianLikelihood keys)."""
+    name, _, rest = text.partition(":")
+    build_kw: dict[str, Any] = {"n_noisy": 20}
+    lik_kw: dict[str, Any] = {}
+    for item in filter(None, rest.split(";")):
+        key, _, value = item.partition("=")
+        val: Any = value == "true" if value in ("true", "false") else (
+            float(value) if any(ch in value for ch in ".e") else int(value))
+        if key.startswith("lik."):
+            lik_kw[key[4:]] = val
+        else:
+            build_kw[key] = val
+    return name, (build_kw, lik_kw)
+
+
+class OraclePolicy:
+    """Moves the camera to azimuth 90 (letter), then 270 (digit), then alternately (needs the true pose)."""
+
+    name = "oracle_90_270"
+
+    def __init__(self, env: RenderEnvironment) -> None:
+        self.env = env
+        self.k = 0
+
+    def reset(self) -> None:
+        self.k = 0
+
+    def select(self, belief: Any, rng: np.random.Generator) -> np.ndarray:
+        target = 90.0 if self.k % 2 == 0 else 270.0
+        self.k += 1
+        d = (target - float(self.env.true_pose[0]) + 180.0) % 360.0 - 180.0
+        return np.array([d])
+
+
+def build(renderer: Any, views: int, build_kw: dict[str, Any], seed: int) -> tuple[Any, float]:
+    az = np.arange(views) * (360.0 / views)
+    grids = {n: renderer.render_grid(n, az[:, None]) for n in renderer.class_names}
+    index = {round(float(a), 6): i for i, a in enumerate(az)}
+
+    def render(name: str, pose: np.ndarray) -> np.ndarray:
+        return grids[name][index[round(float(pose[0]), 6)]]
+
+    t0 = time.perf_counter()
+    model = build_model(render, renderer.class_names, PoseSpace(1), az, extractor="pca", n_components=10,
+                        rng=seed, progress=False, **build_kw)
+    return model, time.perf_counter() - t0
+
+
+def run_policy(lik: Any, renderer: Any, policy_name: str, episodes: int, seed: int) -> dict[str, Any]:
+    names = renderer.class_names
+    space = PoseSpace(1)
+    ss = np.random.SeedSequence(seed)
+    rates = np.zeros(T_MAX)
+    views: list[int] = []
+    undecided = wrong_first = wrong_99 = 0
+    for e, child in enumerate(ss.spawn(episodes)):
+        rng_env, rng_pf, rng_pol, rng_start = (np.random.default_rng(s) for s in child.spawn(4))
+        env = RenderEnvironment(renderer.render, names, space, motion_sigma=1.0, rng=rng_env)
+        pf = ParticleFilter(names, space, 1440, motion_sigma=1.0, rng=rng_pf)
+        policy: Any = RandomPolicy() if policy_name == "random" else OraclePolicy(env)
+        cls = e % len(names)
+        start = rng_start.uniform(0.0, 360.0, 1)
+        res = run_episode(env, lik, pf, policy, Termination(THRESHOLD, T_MAX, len(names)), cls, start, rng_pol,
+                          run_to_t_max=True)
+        first = None
+        for s in res.steps:
+            rates[s.t - 1] += s.top_class == cls
+            if first is None and s.certainty >= THRESHOLD:
+                first = s
+            if s.certainty >= 0.99 and s.top_class != cls:
+                wrong_99 += 1
+                break
+        if first is None:
+            undecided += 1
+        else:
+            views.append(first.t)
+            wrong_first += first.top_class != cls
+    return {"rate_at_t": (rates / episodes).round(3).tolist(),
+            "mean_views": float(np.mean(views)) if views else float("nan"), "undecided": undecided,
+            "wrong_first_certain": wrong_first, "wrong_certain_099_episodes": wrong_99, "episodes": episodes}
+
+
+def one_view_checks(lik: Any, renderer: Any, seed: int) -> dict[str, float]:
+    """Class posterior after one view (the exact Bayes posterior on a dense pose grid)."""
+    rng = np.random.default_rng(seed)
+    names = renderer.class_names
+    grid = np.arange(0.0, 360.0, 0.5)
+    cls = np.repeat(np.arange(len(names)), grid.size)
+    poses = np.tile(grid, len(names))[:, None]
+
+    def posterior(img: np.ndarray) -> np.ndarray:
+        ll = lik.log_likelihood(lik.observe(img), cls, poses).reshape(len(names), -1)
+        m = ll.max()
+        p = np.exp(ll - m).sum(axis=1)
+        return p / p.sum()
+
+    blank_max, letter_pair, letter_split = [], [], []
+    for _ in range(12):
+        c = int(rng.integers(len(names)))
+        # imprint-free views: within +-12 deg of 0 or 180 (the imprints are centred at 90 and 270)
+        az = float(rng.choice([0.0, 180.0]) + rng.uniform(-12.0, 12.0))
+        blank_max.append(float(posterior(renderer.render(names[c], [az])).max()))
+        az = float(90.0 + rng.uniform(-40.0, 40.0))  # the letter only
+        p = posterior(renderer.render(names[c], [az]))
+        same = [i for i, n in enumerate(names) if n[0] == names[c][0]]
+        letter_pair.append(float(p[same].sum()))
+        letter_split.append(float(abs(p[same[0]] - p[same[1]])))
+    return {"blank_view_max_prob_mean": float(np.mean(blank_max)), "blank_view_max_prob_max": float(np.max(blank_max)),
+            "letter_view_pair_mass_mean": float(np.mean(letter_pair)),
+            "letter_view_pair_split_mean": float(np.mean(letter_split))}
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=24, help="episodes per policy and setting (classes cycle)")
+    ap.add_argument("--views", type=int, default=360, help="model views per class (360 or 120)")
+    ap.add_argument("--settings", default="old,new", help=f"comma-separated, from {sorted(SETTINGS)}")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cache", default="/tmp/avr_quality_cache", help="model-view cache folder")
+    ap.add_argument("--json", default=None, help="also write the results here")
+    ap.add_argument("--custom", action="append", default=[],
+                    help="extra setting 'name:key=value;...' (build_model keys, lik.-prefixed likelihood keys)")
+    args = ap.parse_args(argv)
+    from avr_sim.views import ModelViewRenderer
+
+    out: dict[str, Any] = {"views": args.views, "episodes": args.episodes, "seed": args.seed, "settings": {}}
+    with ModelViewRenderer("cups", 64, 64, cache_dir=args.cache) as renderer:
+        t0 = time.perf_counter()
+        for n in renderer.class_names:
+            renderer.render_grid(n, (np.arange(args.views) * (360.0 / args.views))[:, None])
+        print(f"model views rendered or loaded in {time.perf_counter() - t0:.1f} s")
+        table = dict(SETTINGS)
+        order = [n for n in args.settings.split(",") if n]
+        for text in args.custom:
+            name, value = parse_setting(text)
+            table[name] = value
+            order.append(name)
+        for name in order:
+            if name not in table:
+                raise SystemExit(f"unknown setting {name!r}; choose from {sorted(table)} or pass --custom")
+            build_kw, lik_kw = table[name]
+            model, t_build = build(renderer, args.views, build_kw, args.seed)
+            lik = GaussianLikelihood(model, **lik_kw)
+            row: dict[str, Any] = {"build_s": round(t_build, 2), "build": build_kw, "likelihood": lik_kw}
+            row["one_view"] = one_view_checks(lik, renderer, args.seed)
+            for pol in ("random", "oracle"):
+                row[pol] = run_policy(lik, renderer, pol, args.episodes, args.seed)
+            out["settings"][name] = row
+            print(f"\n== {name}: build {t_build:.1f} s  {build_kw} {lik_kw}")
+            print("  one view:", {k: round(v, 3) for k, v in row["one_view"].items()})
+            for pol in ("random", "oracle"):
+                r = row[pol]
+                print(f"  {pol:7s} rate t=1..8 {r['rate_at_t']}  views {r['mean_views']:.2f}  undecided "
+                      f"{r['undecided']}  wrong-first-certain {r['wrong_first_certain']}  wrong>=0.99 "
+                      f"{r['wrong_certain_099_episodes']} / {r['episodes']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return out
+
+
+if __name__ == "__main__":
+    main()
