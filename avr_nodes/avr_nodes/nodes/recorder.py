@@ -203,7 +203,7 @@ class Recorder(Node):
         with self._lock:
             summary.dropped += self._lost
             self._summary = summary
-        logger = self.get_logger()
+        logger: Any = self.get_logger() if self.context.ok() else log  # rosout is gone after shutdown
         text = (f"bag {summary.path}: {summary.message_count} messages on "
                 f"{sum(1 for v in summary.written.values() if v)} topics, {summary.dropped} dropped")
         if summary.error:
