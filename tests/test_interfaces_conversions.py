@@ -347,3 +347,19 @@ def test_stamp_of_any_graph_message():
         cv.stamp_of(String(data='{"x": 1}'))
     with pytest.raises(ConversionError, match="header"):
         cv.stamp_of(cv.class_probabilities_to_msg(["a"], [1.0]))
+
+
+def test_float64_belief_is_bit_exact_and_checked():
+    b = _belief(2, m=200)
+    msg = cv.belief_to_cloud(b, precision="float64")
+    assert [f.name for f in msg.fields][-2:] == ["azimuth_deg", "elevation_deg"]
+    back = cv.cloud_to_belief(msg, b.class_names)
+    assert np.array_equal(back.poses, b.poses) and np.array_equal(back.weights, b.weights)
+    # a corrupted exact field that disagrees with the radians is refused
+    names = [f.name for f in msg.fields]
+    raw = np.frombuffer(bytes(msg.data), dtype=np.uint8).reshape(200, msg.point_step).copy()
+    off = msg.fields[names.index("azimuth_deg")].offset
+    raw[0, off:off + 8] = np.frombuffer(np.float64(b.poses[0, 0] + 5.0).tobytes(), dtype=np.uint8)
+    msg.data = raw.tobytes()
+    with pytest.raises(ConversionError, match="azimuth_deg"):
+        cv.cloud_to_belief(msg, b.class_names)

@@ -80,15 +80,16 @@ def make_environment(seed: int | None = 0) -> RenderEnvironment:
     return RenderEnvironment(render, CLASSES, SPACE, motion_sigma=MOVE_NOISE_DEG, rng=seed)
 
 
-class FakeSimulator(Node):
-    """The simulator's side of the protocol over a core Environment (the synthetic renderer).
+class EnvironmentSimulator(Node):
+    """The simulator's side of the protocol over any core Environment (``env.rng`` is its noise stream).
 
-    A reset request's seed seeds the environment's move noise, as the real simulator does.
+    A reset request's seed reseeds ``env.rng``, as the real simulator's reset does.
     """
 
-    def __init__(self, **kw):
+    def __init__(self, env, radius: float = 1.0, **kw):
         super().__init__("simulator", **kw)
-        self.env = make_environment()
+        self.env = env
+        self.radius = radius
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_status = topics.create_publisher(self, topics.SIM_STATUS)
@@ -96,19 +97,28 @@ class FakeSimulator(Node):
                      topics.create_subscription(self, topics.MOVE, self.on_move)]
 
     def _answer(self, image, header):
-        self.pub_pose.publish(cv.viewpoint_to_pose_msg(self.env.true_pose, header))
+        self.pub_pose.publish(cv.viewpoint_to_pose_msg(self.env.true_pose, header, radius=self.radius))
         self.pub_image.publish(cv.image_to_msg(image, header))
 
     def on_reset(self, msg):
         req = cv.ResetRequest.from_msg(msg)
-        if req.object not in CLASSES:
-            self.pub_status.publish(cv.Status("error", f"unknown object {req.object!r}", req.header).to_msg())
+        names = tuple(self.env.class_names)
+        if req.object not in names:
+            self.pub_status.publish(cv.Status("error", f"unknown object {req.object!r}: use one of {names}",
+                                              req.header).to_msg())
             return
-        self.env = make_environment(req.seed)
-        self._answer(self.env.reset(CLASSES.index(req.object), req.pose_deg), req.header)
+        self.env.rng = np.random.default_rng(req.seed)
+        self._answer(self.env.reset(names.index(req.object), req.pose_deg), req.header)
 
     def on_move(self, msg):
-        self._answer(self.env.move(cv.msg_to_move(msg, SPACE.dims)), msg.header)
+        self._answer(self.env.move(cv.msg_to_move(msg, self.env.space.dims)), msg.header)
+
+
+class FakeSimulator(EnvironmentSimulator):
+    """EnvironmentSimulator on the synthetic renderer."""
+
+    def __init__(self, **kw):
+        super().__init__(make_environment(), **kw)
 
 
 @contextmanager

@@ -336,6 +336,8 @@ class BeliefData:
 _PF = {np.dtype("<f4"): PointField.FLOAT32, np.dtype("<f8"): PointField.FLOAT64}
 _PF_DTYPE = {PointField.FLOAT32: "<f4", PointField.FLOAT64: "<f8"}
 _XYZ = ("x", "y", "z")
+_EXACT_FIELDS = ("azimuth_deg", "elevation_deg")
+EXACT_DEGREE_TOLERANCE_RAD = 1e-6
 
 
 def _belief_fields(dims: int) -> tuple[str, ...]:
@@ -347,6 +349,8 @@ def belief_to_cloud(belief: Any, header: Header | Time | int | None = None, prec
 
     Fields x, y, z (float32, for viewers: the viewpoint on the shell of radius 1 + 0.5 * class), class, azimuth,
     elevation (2-D only), weight (radians; ``precision`` 'float32' or 'float64'). ``width`` = particles, ``height`` 1.
+    With 'float64' also ``azimuth_deg`` (and ``elevation_deg``): the core's degrees bit for bit, which the decoder
+    prefers (a degrees -> radians -> degrees round trip changes about one value in ten by an ulp).
     """
     if precision not in ("float32", "float64"):
         raise ConversionError("precision", f"must be 'float32' or 'float64', got {precision!r}")
@@ -367,6 +371,8 @@ def belief_to_cloud(belief: Any, header: Header | Time | int | None = None, prec
     dims = poses.shape[1]
     vdt = np.dtype("<f4" if precision == "float32" else "<f8")
     fields = _belief_fields(dims)
+    if precision == "float64":
+        fields = (*fields, *_EXACT_FIELDS[:dims])
     dtypes = [np.dtype("<f4")] * 4 + [vdt] * (len(fields) - 4)
     rec = np.zeros(m, dtype=np.dtype({"names": list(fields), "formats": dtypes}))
     az = np.radians(poses[:, 0])
@@ -380,6 +386,10 @@ def belief_to_cloud(belief: Any, header: Header | Time | int | None = None, prec
     if dims == 2:
         rec["elevation"] = el
     rec["weight"] = weights
+    if precision == "float64":  # the core's degrees bit for bit (a radian round trip is not exact)
+        rec["azimuth_deg"] = poses[:, 0]
+        if dims == 2:
+            rec["elevation_deg"] = poses[:, 1]
     msg = PointCloud2()
     msg.header = _as_header(header, frames.OBJECT)
     msg.height, msg.width = 1, m
@@ -455,10 +465,28 @@ def cloud_to_belief(msg: PointCloud2, class_names: Sequence[str]) -> BeliefData:
     _finite(poses_rad, "azimuth/elevation")
     weights = rec["weight"].astype(np.float64)
     _finite(weights, "weight")
-    poses = np.degrees(poses_rad)
+    exact = [n for n in _EXACT_FIELDS[:dims] if n in by_name]
+    if exact:
+        if len(exact) != dims or any(by_name[n].datatype != PointField.FLOAT64 or by_name[n].count != 1 for n in exact):
+            raise ConversionError("fields", f"exact degree fields must be {list(_EXACT_FIELDS[:dims])}, one FLOAT64 "
+                                            f"value each, got {exact}")
+        dt_deg = np.dtype({"names": exact, "formats": ["<f8"] * dims,
+                           "offsets": [int(by_name[n].offset) for n in exact], "itemsize": point_step})
+        deg = np.frombuffer(data, dtype=dt_deg, count=m)
+        poses = np.stack([deg[n] for n in exact], axis=1).astype(np.float64)
+        _finite(poses, "azimuth_deg/elevation_deg")
+        off = np.abs(np.angle(np.exp(1j * (np.radians(poses) - poses_rad))))
+        if np.any(off > EXACT_DEGREE_TOLERANCE_RAD):
+            raise ConversionError("azimuth_deg", "the exact degree fields disagree with azimuth/elevation "
+                                                 f"(up to {float(off.max()):.3g} rad)")
+    else:
+        poses = np.degrees(poses_rad)
     poses[:, 0] = np.mod(poses[:, 0], 360.0)
     _check_belief_values(names, classes_f, poses, weights)
-    return BeliefData(names, classes_f.astype(np.int64), poses, weights / weights.sum())
+    total = float(weights.sum())
+    if abs(total - 1.0) > 1e-12:  # float32 storage: renormalise; exact float64 weights stay as they are
+        weights = weights / total
+    return BeliefData(names, classes_f.astype(np.int64), poses, weights)
 
 
 # --------------------------------------------------------------------------------------------- class probabilities
