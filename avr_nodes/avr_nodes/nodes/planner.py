@@ -323,9 +323,14 @@ def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) 
 
 
 # --------------------------------------------------------------------------------------------- bring-up
-def make_graph_nodes(parts: components.Components, context: Any, policy: str = "rl",
-                     with_simulator: bool = True, simulator_factory: Any = None) -> list[Node]:
-    """Every node of the graph except the planner, on ``context`` (the simulator first)."""
+def make_graph_nodes(parts: components.Components, context: Any, policy: str | None = "rl",
+                     with_simulator: bool = True, simulator_factory: Any = None,
+                     scenario: str | None = None) -> list[Node]:
+    """Every node of the graph except the planner, on ``context`` (the simulator first).
+
+    ``policy`` None leaves the viewpoint_policy node's parameter to the parameter file (default rl);
+    ``scenario`` sets every node's ``scenario`` parameter (they share ``parts``).
+    """
     from rclpy.parameter import Parameter
 
     from .belief_fusion import BeliefFusionNode
@@ -333,17 +338,25 @@ def make_graph_nodes(parts: components.Components, context: Any, policy: str = "
     from .termination import TerminationNode
     from .viewpoint_policy import ViewpointPolicyNode
 
+    common = [] if scenario is None else [Parameter("scenario", value=scenario)]
     nodes: list[Node] = []
-    if with_simulator:
-        if simulator_factory is None:
-            from avr_sim.sim_node import SimulatorNode  # type: ignore[attr-defined]
+    try:
+        if with_simulator:
+            if simulator_factory is None:
+                from avr_sim.sim_node import SimulatorNode  # type: ignore[attr-defined]
 
-            simulator_factory = SimulatorNode
-        nodes.append(simulator_factory(context=context))
-    nodes.append(FeatureExtractorNode(parts, context=context))
-    nodes.append(BeliefFusionNode(parts, context=context))
-    nodes.append(ViewpointPolicyNode(parts, context=context, parameter_overrides=[Parameter("policy", value=policy)]))
-    nodes.append(TerminationNode(parts, context=context))
+                nodes.append(SimulatorNode(context=context, parameter_overrides=list(common)))
+            else:
+                nodes.append(simulator_factory(context=context))
+        nodes.append(FeatureExtractorNode(parts, context=context, parameter_overrides=list(common)))
+        nodes.append(BeliefFusionNode(parts, context=context, parameter_overrides=list(common)))
+        chosen = [] if policy is None else [Parameter("policy", value=policy)]
+        nodes.append(ViewpointPolicyNode(parts, context=context, parameter_overrides=common + chosen))
+        nodes.append(TerminationNode(parts, context=context, parameter_overrides=list(common)))
+    except BaseException:
+        for n in nodes:
+            n.destroy_node()
+        raise
     return nodes
 
 
@@ -404,23 +417,38 @@ def save_training(parts: components.Components, results: list[EpisodeResult]) ->
 
 
 def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
-    p = argparse.ArgumentParser(prog="planner", description=__doc__.splitlines()[0])
-    p.add_argument("--scenario", default="cups", help="scenario name (cups, figures, clutter) or YAML path")
-    p.add_argument("--policy", choices=POLICIES, default="rl", help="viewpoint policy in recognize mode")
-    p.add_argument("--mode", choices=MODES, default="recognize")
-    p.add_argument("--episodes", type=int, default=1)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--params-file", type=Path, help="ROS parameter file applied to every node")
+    p = argparse.ArgumentParser(
+        prog="planner", description=__doc__.splitlines()[0],
+        epilog="Arguments after --ros-args go to rclpy (e.g. --ros-args -p step_timeout:=60.0). Options left out "
+               "come from --params-file (its /** section applies to every node), else the defaults.")
+    p.add_argument("--scenario", help="scenario name (cups, figures, clutter) or parameter-file path; default: "
+                   "the --params-file, else cups")
+    p.add_argument("--policy", choices=POLICIES, help="viewpoint policy in recognize mode (default rl)")
+    p.add_argument("--mode", choices=MODES, help="recognize (default) or train")
+    p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
+    p.add_argument("--seed", type=int, help="seed of the first episode (default 0)")
+    p.add_argument("--params-file", type=Path, help="ROS 2 parameter file for every node (a scenario file is one)")
     p.add_argument("--out", type=Path, default=Path("planner_out"), help="directory for the PNG plots")
     p.add_argument("--no-plots", action="store_true", help="do not write PNGs")
-    p.add_argument("--step-timeout", type=float, default=None, help="seconds per answer (parameter step_timeout)")
+    p.add_argument("--step-timeout", type=float, help="seconds to wait for each answer (parameter step_timeout)")
+    p.add_argument("--cache-dir", help="cache of models and experience bases (default $AVR_CACHE_DIR, else "
+                   "$XDG_CACHE_HOME/avr, else ~/.cache/avr)")
+    p.add_argument("--experience-file", help="experience base to load (recognize) or write (train) instead of the "
+                   "cached one")
     p.add_argument("--coordinator-only", action="store_true",
                    help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
     ns, rest = p.parse_known_args(argv)
-    if ns.episodes < 1:
+    if ns.episodes is not None and ns.episodes < 1:
         p.error(f"--episodes must be >= 1, got {ns.episodes}")
-    if ns.seed < 0:
+    if ns.seed is not None and ns.seed < 0:
         p.error(f"--seed must be >= 0, got {ns.seed}")
+    if ns.params_file is not None and not ns.params_file.is_file():
+        p.error(f"--params-file {ns.params_file} does not exist")
+    if ns.scenario is None:
+        ns.scenario = str(ns.params_file) if ns.params_file is not None else "cups"
+    unknown = [a for a in rest if a.startswith("--") and a != "--ros-args"]
+    if unknown and "--ros-args" not in rest[: rest.index(unknown[0])]:
+        p.error(f"unrecognized arguments: {' '.join(unknown)}")
     return ns, rest
 
 
@@ -435,33 +463,43 @@ def main(argv: Sequence[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     ros_args = list(rest)
     if ns.params_file is not None:
-        if not ns.params_file.is_file():
-            raise SystemExit(f"planner: --params-file {ns.params_file} does not exist")
         ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
-    print(f"planner: scenario '{ns.scenario}', mode {ns.mode}, policy {ns.policy}; loading the model and "
-          f"experience base (built and trained on first use, then cached)", flush=True)
-    parts = components.load(ns.scenario)
+    print(f"planner: scenario {ns.scenario}; loading the object model (built on first use, then cached; a "
+          f"recognize run with policy rl also trains the experience base on first use)", flush=True)
+    try:
+        parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
+    except (OSError, ValueError) as err:
+        print(f"planner: cannot load scenario {ns.scenario}: {err}", file=sys.stderr)
+        return 2
     rclpy.init(args=["planner", *ros_args])
     ctx = rclpy.get_default_context()
     nodes: list[Node] = []
     executor = MultiThreadedExecutor(context=ctx)
     try:
-        overrides = [Parameter("scenario", value=ns.scenario), Parameter("mode", value=ns.mode),
-                     Parameter("episodes", value=ns.episodes), Parameter("seed", value=ns.seed)]
+        overrides = [Parameter("scenario", value=ns.scenario)]
+        for name in ("mode", "episodes", "seed"):
+            if getattr(ns, name) is not None:
+                overrides.append(Parameter(name, value=getattr(ns, name)))
         if ns.step_timeout is not None:
             overrides.append(Parameter("step_timeout", value=float(ns.step_timeout)))
-        if not ns.coordinator_only:
-            nodes.extend(make_graph_nodes(parts, ctx, ns.policy))
         planner = PlannerNode(parts, context=ctx, parameter_overrides=overrides)
+        if not ns.coordinator_only:
+            nodes.extend(make_graph_nodes(parts, ctx, ns.policy, scenario=ns.scenario))
         nodes.append(planner)
         for n in nodes:
             executor.add_node(n)
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
-        run(planner, planner.params["episodes"], planner.params["seed"], planner.params["mode"],
-             None if ns.no_plots else ns.out)
+        p = planner.params
+        print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
+              + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
+              flush=True)
+        run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else ns.out)
         return 0
     except (StepError, ParameterError) as err:
+        print(f"planner: {err}", file=sys.stderr)
+        return 1
+    except ValueError as err:  # e.g. policy rl without an experience base, a scenario the nodes refuse
         print(f"planner: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
