@@ -58,6 +58,8 @@ from ..recording import (
 
 log = logging.getLogger(__name__)
 
+DEFAULT_SETTLE = 0.1
+"""Seconds without a new message after which ``close`` considers nothing more in flight."""
 DEFAULT_DEPTH: int | None = None
 """History of the recorder's subscriptions: None keeps all (the DDS reader holds every message until the
 executor takes it, so a burst is never overwritten); an int is a keep-last depth (at least the topic's)."""
@@ -105,7 +107,11 @@ class Recorder(Node):
         self.enabled = bool(enabled)
         self.bag_path: Path | None = Path(bag_path) if bag_path is not None else None
         self._lock = threading.Lock()
-        self._closed = False
+        self._close_lock = threading.Lock()
+        self._closed = False  # callbacks record nothing more
+        self._done = False  # the bag is closed
+        self._received = 0
+        self._context_down = False
         self._lost = 0
         self._summary: BagSummary | None = None
         self._writer: BagWriter | None = None
@@ -141,12 +147,47 @@ class Recorder(Node):
 
     # -- callbacks ----------------------------------------------------------------------------------
     def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
-        if self._closed or self._writer is None:
-            return
         stamp = 0
         if isinstance(info, dict):
             stamp = int(info.get("received_timestamp") or 0)
-        self._writer.put(topic, stamp or time.time_ns(), data)
+        with self._lock:
+            if self._closed or self._writer is None:
+                return  # arrived after the end of the recording
+            self._received += 1
+            self._writer.put(topic, stamp or time.time_ns(), data)
+
+    def _take_waiting(self) -> int:
+        """Take every message waiting in the subscriptions' DDS readers (whoever spins the executor)."""
+        n = 0
+        for name, sub in self._subscriptions_by_topic.items():
+            while True:
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, True)
+                except Exception:  # destroyed subscription or context: nothing more to take
+                    break
+                if got is None:
+                    break
+                self._on_message(name, got[0], got[1] if len(got) > 1 else None)
+                n += 1
+        return n
+
+    def _settle(self, settle: float, limit: float) -> None:
+        """Record what is in flight: take waiting messages until none arrived for ``settle`` seconds."""
+        if settle <= 0 or not self._context_ok():
+            return
+        start = last_change = time.monotonic()
+        with self._lock:
+            seen = self._received
+        while time.monotonic() - start < limit:
+            self._take_waiting()
+            with self._lock:
+                now_seen = self._received
+            if now_seen != seen:
+                seen, last_change = now_seen, time.monotonic()
+            elif time.monotonic() - last_change >= settle:
+                break
+            time.sleep(0.005)
 
     def _on_lost(self, topic: str, status: Any) -> None:
         n = int(getattr(status, "total_count_change", 0) or 0)
@@ -156,7 +197,12 @@ class Recorder(Node):
             self.get_logger().error(f"the middleware lost {n} message(s) on {topic} before the recorder took them")
 
     def _on_context_shutdown(self) -> None:
+        # runs inside Context.shutdown() holding the context's lock: never call context.ok() from here
+        self._context_down = True
         self.close()
+
+    def _context_ok(self) -> bool:
+        return not self._context_down and self.context.ok()
 
     # -- state ----------------------------------------------------------------------------------------
     @property
@@ -188,22 +234,37 @@ class Recorder(Node):
 
     @property
     def closed(self) -> bool:
-        return self._closed
+        return self._done
 
     # -- closing ------------------------------------------------------------------------------------
-    def close(self) -> BagSummary | None:
-        """Stop recording, write what is queued, close the bag (metadata.yaml). Idempotent; None when off."""
-        with self._lock:
-            if self._closed:
+    def close(self, settle: float = DEFAULT_SETTLE, settle_limit: float = 2.0) -> BagSummary | None:
+        """Stop recording, write what is queued, close the bag (metadata.yaml). Idempotent; None when off.
+
+        While the context is up, first records the messages still in flight (e.g. the decision published
+        just before): it takes waiting messages until none arrived for ``settle`` seconds (at most
+        ``settle_limit`` seconds). After a SIGINT (context shut down) it closes at once.
+        """
+        with self._close_lock:
+            if self._done:
                 return self._summary
-            self._closed = True
-        if self._writer is None:
-            return None
+            if self._writer is None:
+                with self._lock:
+                    self._closed = self._done = True
+                return None
+            self._settle(settle, settle_limit)
+            with self._lock:
+                self._closed = True
+            summary = self._finish()
+            self._done = True
+            return summary
+
+    def _finish(self) -> BagSummary:
+        assert self._writer is not None
         summary = self._writer.close()
         with self._lock:
             summary.dropped += self._lost
             self._summary = summary
-        logger: Any = self.get_logger() if self.context.ok() else log  # rosout is gone after shutdown
+        logger: Any = self.get_logger() if self._context_ok() else log  # rosout is gone after shutdown
         text = (f"bag {summary.path}: {summary.message_count} messages on "
                 f"{sum(1 for v in summary.written.values() if v)} topics, {summary.dropped} dropped")
         if summary.error:
@@ -266,7 +327,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     bag = Path(args.output) if args.output else default_bag_path(args.runs_dir, args.scenario)
-    recorder = Recorder(context=context, bag_path=bag, namespace=args.namespace, depth=args.depth)
+    recorder = Recorder(context=context, bag_path=bag, namespace=args.namespace, depth=args.depth,
+                        custom_data={"scenario": args.scenario})
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(recorder)
     print(f"recording to {bag} (Ctrl-C to stop)", flush=True)
