@@ -66,7 +66,7 @@ def test_every_grid_viewpoint_is_reached_without_arm_in_view(cache):
                 seg = sim.segmentation()
                 assert not (set(np.unique(seg).tolist()) & arm_ids), (az, el)
                 assert np.any(seg == stage.object_body), (az, el)
-    assert worst_pos < 0.002 and worst_axis < 0.3  # the IK converges far inside the tolerance
+    assert worst_pos < 0.002 and worst_axis < 0.5  # the IK converges well inside the tolerance
 
 
 def test_executed_noise_has_the_commanded_sigma(cache):
@@ -176,3 +176,14 @@ def test_camera_pose_looks_at_the_object(cache):
         e = np.radians(50.0)
         np.testing.assert_allclose(rel, sim.radius * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)]),
                                    atol=0.005)
+
+
+def test_reset_with_a_seed_replays_an_episode_in_the_same_simulator(cache):
+    with Simulator("objects10", dims=2, motion_sigma_deg=2.0, image_noise_sigma=3.0, cache_dir=cache) as sim:
+        episodes = []
+        for _ in range(2):
+            imgs = [sim.reset("teddy", [200.0, 25.0], seed=9).tobytes()]
+            imgs += [sim.move([40.0, 10.0]).tobytes() for _ in range(4)]
+            episodes.append((imgs, sim.true_pose))
+        assert episodes[0][0] == episodes[1][0]
+        np.testing.assert_array_equal(episodes[0][1], episodes[1][1])

@@ -91,6 +91,16 @@ class Scene:
         self.q: np.ndarray | None = None
         self.last_ik: IKResult | None = None
         self.go_home()
+        assert self.q is not None
+        self.home_q: np.ndarray = self.q.copy()
+
+    def rest(self) -> None:
+        """Back to the home configuration exactly (turntable 0, the arm at its home joint positions), so what
+        follows does not depend on the history (same seed, same images)."""
+        self.stage.set_yaw(0.0)
+        self.q = self.home_q.copy()
+        self.ik.set_joints(self.q)
+        self._place_camera_body()
 
     def _clear_of_table(self, q: np.ndarray) -> bool:
         """No arm link above the shoulder (link 2 on) within 5 mm of the table top."""

@@ -1,0 +1,156 @@
+"""The simulator node in-process on its own rclpy.Context: reset/move protocol, stamps, errors, parameters."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pybullet")
+rclpy = pytest.importorskip("rclpy")
+
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from avr_interfaces import conversions as cv  # noqa: E402
+from avr_interfaces import frames, topics  # noqa: E402
+from avr_sim.sim_node import ParameterError, SimulatorNode  # noqa: E402
+
+pytestmark = [pytest.mark.ros, pytest.mark.sim]
+
+
+class Client:
+    """The planner's side: publishes resets/moves and collects the simulator's answers by stamp."""
+
+    def __init__(self, ctx):
+        self.node = rclpy.create_node("sim_test_client", context=ctx)
+        self.pub_reset = topics.create_publisher(self.node, topics.SIM_RESET)
+        self.pub_move = topics.create_publisher(self.node, topics.MOVE)
+        self.images: dict[int, object] = {}
+        self.poses: dict[int, object] = {}
+        self.joints: dict[int, object] = {}
+        self.status: list[cv.Status] = []
+        self.subs = [
+            topics.create_subscription(self.node, topics.IMAGE, lambda m: self.images.__setitem__(cv.stamp_of(m), m)),
+            topics.create_subscription(self.node, topics.CAMERA_POSE,
+                                       lambda m: self.poses.__setitem__(cv.stamp_of(m), m)),
+            topics.create_subscription(self.node, topics.JOINT_STATES,
+                                       lambda m: self.joints.__setitem__(cv.stamp_of(m), m)),
+            topics.create_subscription(self.node, topics.SIM_STATUS,
+                                       lambda m: self.status.append(cv.Status.from_msg(m))),
+        ]
+
+    def errors(self):
+        return [s for s in self.status if s.level == "error"]
+
+
+@pytest.fixture
+def graph(ros_context, spin, tmp_path, monkeypatch):
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    made = []
+
+    def make(**params):
+        node = SimulatorNode(context=ros_context,
+                             parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+        client = Client(ros_context)
+        ex = SingleThreadedExecutor(context=ros_context)
+        ex.add_node(node)
+        ex.add_node(client.node)
+        made.append((ex, node, client))
+        assert spin(ex, lambda: node.count_subscribers(topics.IMAGE.name) > 0
+                    and client.node.count_subscribers(topics.SIM_RESET.name) > 0, timeout=10.0)
+        return ex, node, client
+
+    yield make
+    for ex, node, client in made:
+        ex.shutdown()
+        node.destroy_node()
+        client.node.destroy_node()
+
+
+def _reset(client, stamp, obj, pose, seed=None):
+    client.pub_reset.publish(cv.ResetRequest(obj, np.asarray(pose, float), seed,
+                                             cv.make_header(stamp, frames.OBJECT)).to_msg())
+
+
+def test_reset_and_moves_are_answered_with_their_stamps(graph, spin):
+    ex, node, client = graph(dims=2, object_set="cups", motion_sigma_deg=[0.0], encoding="rgb8", width=32, height=32)
+    _reset(client, 1000, "B2", [90.0, 30.0], seed=4)
+    assert spin(ex, lambda: 1000 in client.images and 1000 in client.poses and 1000 in client.joints)
+    img = cv.msg_to_image(client.images[1000])
+    assert img.shape == (32, 32, 3) and client.images[1000].encoding == "rgb8"
+    assert client.images[1000].header.frame_id == frames.CAMERA_OPTICAL
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(client.poses[1000], 2), [90.0, 30.0], atol=0.2)
+    names, q = cv.msg_to_joint_state(client.joints[1000])
+    assert names[0] == "panda_joint1" and q.shape == (10,)
+    client.pub_move.publish(cv.move_to_msg([20.0, 10.0], cv.make_header(2000, frames.OBJECT)))
+    assert spin(ex, lambda: 2000 in client.images and 2000 in client.poses)
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(client.poses[2000], 2), [110.0, 40.0], atol=0.2)
+    # the image equals the simulator's own render of that state
+    np.testing.assert_array_equal(cv.msg_to_image(client.images[2000]), node.sim.image())
+    assert not client.errors()
+
+
+def test_bad_requests_get_clear_errors_and_the_node_keeps_running(graph, spin):
+    ex, node, client = graph(dims=2, motion_sigma_deg=[0.0, 0.0], width=16, height=16)
+    _reset(client, 10, "A1", [0.0, 85.0])  # elevation out of band
+    assert spin(ex, lambda: len(client.errors()) >= 1)
+    assert "outside the allowed band" in client.errors()[-1].message
+    assert cv.stamp_to_ns(client.errors()[-1].header) == 10
+    _reset(client, 11, "Z9", [0.0, 30.0])  # unknown object
+    assert spin(ex, lambda: len(client.errors()) >= 2)
+    assert "unknown object 'Z9'" in client.errors()[-1].message and "A1" in client.errors()[-1].message
+    from std_msgs.msg import String
+
+    client.pub_reset.publish(String(data="{not json"))
+    assert spin(ex, lambda: len(client.errors()) >= 3)
+    assert "JSON" in client.errors()[-1].message
+    client.pub_reset.publish(String(data=json.dumps({"object": "A1", "pose_deg": [1.0, 2.0, 3.0]})))
+    assert spin(ex, lambda: len(client.errors()) >= 4)
+    assert "pose_deg" in client.errors()[-1].message
+    bad_move = cv.move_to_msg([0.0, 0.0], cv.make_header(12, frames.OBJECT))
+    bad_move.vector.x = float("nan")
+    client.pub_move.publish(bad_move)
+    assert spin(ex, lambda: len(client.errors()) >= 5)
+    assert "finite" in client.errors()[-1].message
+    client.pub_move.publish(cv.move_to_msg([0.0, 80.0], cv.make_header(13, frames.OBJECT)))  # leaves the band
+    assert spin(ex, lambda: len(client.errors()) >= 6)
+    assert "outside the allowed band" in client.errors()[-1].message
+    assert not client.images and node.requests_refused == 6
+    # still works, from the unchanged state
+    _reset(client, 20, "A2", [45.0, 20.0])
+    assert spin(ex, lambda: 20 in client.images)
+    client.pub_move.publish(cv.move_to_msg([5.0, 5.0], cv.make_header(21, frames.OBJECT)))
+    assert spin(ex, lambda: 21 in client.poses)
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(client.poses[21], 2), [50.0, 25.0], atol=0.2)
+
+
+def test_same_seed_same_image_bytes_over_the_wire(graph, spin):
+    ex, node, client = graph(dims=1, motion_sigma_deg=[3.0], image_noise_sigma=5.0, width=16, height=16)
+    answers = []
+    for base in (100, 200):
+        _reset(client, base, "A1", [10.0], seed=7)
+        client_stamp = base + 1
+        assert spin(ex, lambda b=base: b in client.images)
+        client.pub_move.publish(cv.move_to_msg([30.0], cv.make_header(client_stamp, frames.OBJECT)))
+        assert spin(ex, lambda s=client_stamp: s in client.images and s in client.poses)
+        answers.append((bytes(client.images[base].data), bytes(client.images[client_stamp].data),
+                        cv.pose_msg_to_viewpoint(client.poses[client_stamp], 1)))
+    assert answers[0][0] == answers[1][0] and answers[0][1] == answers[1][1]
+    np.testing.assert_array_equal(answers[0][2], answers[1][2])
+
+
+def test_parameters_are_declared_with_descriptions_and_checked(ros_context, tmp_path, monkeypatch):
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    node = SimulatorNode(context=ros_context)
+    try:
+        for name in ("object_set", "object", "seed", "motion_sigma_deg", "image_noise_sigma", "width", "encoding"):
+            d = node.describe_parameter(name)
+            assert d.description and d.read_only, name
+        assert node.sim.class_names == ("A1", "A2", "B1", "B2")
+    finally:
+        node.destroy_node()
+    with pytest.raises(ParameterError, match="object_set"):
+        SimulatorNode(context=ros_context, parameter_overrides=[Parameter("object_set", value="spoons")])
+    with pytest.raises(ParameterError, match="width"):
+        SimulatorNode(context=ros_context, parameter_overrides=[Parameter("width", value=4)])
