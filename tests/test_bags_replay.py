@@ -108,14 +108,15 @@ def test_replay_of_a_bad_bag_names_the_file_and_topic(tmp_path: Path, capsys) ->
     assert "does not exist" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not SAMPLE.is_dir(), reason="no sample bag in bags/ yet")
 def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context) -> None:
+    """bags/cups_sample (see bags/README.md): a real cups episode of the planner's graph on the simulator."""
     from avr_nodes.nodes import components
 
-    info = R.open_bag(SAMPLE)
-    parts = components.load(info.custom_data.get("scenario", "cups"))
+    info = R.open_bag(SAMPLE, ["/avr/image", "/avr/move", "/avr/belief", "/avr/termination", "/avr/decision"])
+    assert (SAMPLE / "cups_sample.mcap").stat().st_size < 5 * 2**20
+    parts = components.load(info.custom_data["scenario"])
     replayed = replay(SAMPLE, parts, ros_context, printer=lambda *_: None)
-    assert replayed
+    assert len(replayed) == 1 and len(replayed[0].steps) == info.topics["/avr/image"].message_count
     for rep in replayed:
         assert rep.recorded_decision is not None
         assert rep.decision_match and all(s.match for s in rep.steps), [s.why for s in rep.steps]

@@ -1,4 +1,4 @@
-"""``replay``: feed a recorded run back through the recognition nodes and check it reproduces the run.
+"""replay: feed a recorded run back through the recognition nodes and check it reproduces the run.
 
     replay BAG [--scenario cups] [--rate R] [--episode K]
 
