@@ -1,15 +1,18 @@
-"""The graph on the cups scenario (small model, tmp cache): the pybullet simulator as the environment,
-the scenario pipeline's model, likelihood, trained kernel-Q policy and termination in the nodes."""
+"""The graph on the cups scenario (small model, tmp cache): avr_sim's simulator node (pybullet arm) and the
+scenario pipeline's model, likelihood, trained kernel-Q policy and termination in the nodes, one process."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_nodes_harness import EnvironmentSimulator, spinning
+from test_nodes_harness import spinning
 
 from avr_nodes.nodes import components
 from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
 
 pytestmark = [pytest.mark.ros, pytest.mark.sim]
+
+#: seeds whose episodes the small test model gets right (it errs on some others: 5-degree views, 360 particles)
+CORRECT_SEEDS = (2, 4, 6)
 
 
 @pytest.fixture(scope="module")
@@ -20,49 +23,63 @@ def cups(tmp_path_factory):
     scenario = Scenario.load("cups").replace(model_azimuth_step_deg=5.0, n_particles=360, n_train_episodes=2,
                                              n_noisy=4)
     pipe = Pipeline(scenario, cache_dir=tmp_path_factory.mktemp("cache"), progress=False)
-    parts = components.from_pipeline(pipe)
-    env = pipe.make_environment("sim", seed=0)
-    yield pipe, parts, env
-    env.close()
+    yield pipe, components.from_pipeline(pipe)
     pipe.close()
 
 
-def _graph(parts, env, ctx, policy="rl"):
-    nodes = make_graph_nodes(parts, ctx, policy, simulator_factory=lambda **kw: EnvironmentSimulator(env, **kw))
-    return nodes, PlannerNode(parts, context=ctx)
+def _core_simulator(parts):
+    """A ROS-free Simulator with exactly the simulator node's settings."""
+    from avr_sim.simulator import Simulator
+
+    st = parts.simulator_settings
+    return Simulator(st["object_set"], seed=st["seed"], motion_sigma_deg=st["motion_sigma_deg"],
+                     image_noise_sigma=st["image_noise_sigma"], width=st["width"], height=st["height"],
+                     fov_deg=st["fov_deg"], radius=st["radius"], dims=st["dims"],
+                     fixed_elevation=st["fixed_elevation_deg"], background=st["background"],
+                     object_shift_px=st["object_shift_px"],
+                     elevation_range=(st["elevation_min_deg"], st["elevation_max_deg"]))
 
 
 def test_full_cups_episodes_reach_the_true_class(cups, ros_context):
-    """Fixed seeds (2, 4, 6); the small test model (5-degree views, 360 particles, N_R = 2) errs on some others."""
-    _, parts, env = cups
-    nodes, planner = _graph(parts, env, ros_context)
+    _, parts = cups
+    nodes = make_graph_nodes(parts, ros_context, "rl")
+    assert type(nodes[0]).__name__ == "SimulatorNode"
+    planner = PlannerNode(parts, context=ros_context)
     with spinning(ros_context, [*nodes, planner]):
         planner.wait_for_graph()
-        results = [planner.run_episode(i, seed) for i, seed in enumerate((2, 4, 6))]
+        results = [planner.run_episode(i, seed) for i, seed in enumerate(CORRECT_SEEDS)]
     for res in results:
         assert res.decision.class_name == res.true_class, res.decision
         assert res.decision.reason == "certainty" and res.decision.certainty >= 0.9
-        assert res.steps[-1].pose_error is not None
+        assert res.steps[-1].pose_error is not None  # ground truth from the simulator node
 
 
 def test_cups_graph_matches_the_core_episode_runner(cups, ros_context):
+    """Same seeds: the same moves, views and decision as core run_episode on a Simulator of the same settings."""
     from avr_nodes.core.episode import run_episode
 
-    _, parts, env = cups
-    nodes, planner = _graph(parts, env, ros_context)
+    _, parts = cups
+    nodes = make_graph_nodes(parts, ros_context, "rl")
+    planner = PlannerNode(parts, context=ros_context)
     seeds = (1, 5)
     with spinning(ros_context, [*nodes, planner]):
         planner.wait_for_graph()
         graph = [planner.run_episode(i, seed) for i, seed in enumerate(seeds)]
     policy = parts.make_policy("rl")
-    for i, (seed, g) in enumerate(zip(seeds, graph)):
-        cls, start = parts.episode_start(seed, i)
-        rngs = parts.episode_rngs(seed)
-        env.rng = np.random.default_rng(rngs["env_seed"])
-        core = run_episode(env, parts.likelihood, parts.make_filter(rngs["fusion"]), policy, parts.termination,
-                           cls, start, rngs["policy"])
-        assert len(g.steps) == core.n_views
-        np.testing.assert_allclose(np.array(g.moves).reshape(-1, 1), core.actions, atol=1e-6)
-        assert g.decision.class_name == parts.class_names[core.final.top_class]
-        assert g.decision.reason == core.reason
-        assert abs(g.decision.certainty - core.final.certainty) < 1e-9
+    env = _core_simulator(parts)
+    try:
+        for i, (seed, g) in enumerate(zip(seeds, graph)):
+            cls, start = parts.episode_start(seed, i)
+            rngs = parts.episode_rngs(seed)
+            env.rng = np.random.default_rng(rngs["env_seed"])
+            core = run_episode(env, parts.likelihood, parts.make_filter(rngs["fusion"]), policy, parts.termination,
+                               cls, start, rngs["policy"])
+            assert len(g.steps) == core.n_views
+            np.testing.assert_allclose(np.array(g.moves).reshape(-1, 1), core.actions, atol=1e-6)
+            np.testing.assert_allclose([s.true_pose[0] for s in g.steps], [s.true_pose[0] for s in core.steps],
+                                       atol=1e-6)
+            assert g.decision.class_name == parts.class_names[core.final.top_class]
+            assert g.decision.reason == core.reason
+            assert abs(g.decision.certainty - core.final.certainty) < 1e-9
+    finally:
+        env.close()

@@ -6,6 +6,7 @@ meet the core's construction API; the nodes themselves only call the objects' me
 """
 from __future__ import annotations
 
+import json
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -36,7 +37,15 @@ class Components:
     save_experience: Callable[[Any], Any] | None = None  # ExperienceBase -> the path recognize runs load it from
     experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
+    simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
     settings: dict[str, Any] = field(default_factory=dict)
+
+    def simulator_ros_args(self) -> list[str]:
+        """``--ros-args -p name:=value ...`` that start avr_sim's ``simulator`` for this scenario elsewhere."""
+        out = ["--ros-args"]
+        for k, v in self.simulator_settings.items():
+            out += ["-p", f"{k}:={json.dumps(v) if isinstance(v, (list, str)) else v}"]
+        return out
 
     def belief_from(self, data: Any) -> Belief:
         """A core Belief from avr_interfaces.conversions.BeliefData (validated)."""
@@ -76,6 +85,16 @@ def load(scenario: str, cache_dir: str | None = None, experience_file: str | Non
     return _CACHE[key]
 
 
+def simulator_settings(s: Any) -> dict[str, Any]:
+    """The simulator node's parameters that make it render the scenario ``s`` (a core.scenario.Scenario)."""
+    return {"object_set": s.object_set, "dims": int(s.dims), "width": int(s.image_width),
+            "height": int(s.image_height), "fov_deg": float(s.fov_deg), "radius": float(s.radius),
+            "fixed_elevation_deg": float(s.fixed_elevation_deg), "elevation_min_deg": float(s.elevation_min_deg),
+            "elevation_max_deg": float(s.elevation_max_deg), "background": s.background,
+            "object_shift_px": float(s.object_shift_px), "image_noise_sigma": float(s.image_noise_sigma),
+            "motion_sigma_deg": [float(s.motion_sigma_deg)], "seed": int(s.seed)}
+
+
 def from_pipeline(pipe: Any) -> Components:
     """Components of a ``core.scenario.Pipeline``: builds (or loads) the model now; the experience base is
     trained (or loaded) when policy 'rl' is first asked for."""
@@ -101,5 +120,5 @@ def from_pipeline(pipe: Any) -> Components:
         episode_rngs=episode_streams,
         reward=pipe.reward(), gamma=float(s.gamma), save_experience=save_experience,
         experience_config=dict(pipe.experience_config(), trained_by="planner train mode (node graph)"),
-        view_radius=float(s.radius), settings={"scenario": s.name},
+        view_radius=float(s.radius), simulator_settings=simulator_settings(s), settings={"scenario": s.name},
     )

@@ -345,7 +345,9 @@ def make_graph_nodes(parts: components.Components, context: Any, policy: str | N
             if simulator_factory is None:
                 from avr_sim.sim_node import SimulatorNode  # type: ignore[attr-defined]
 
-                nodes.append(SimulatorNode(context=context, parameter_overrides=list(common)))
+                # the scenario's settings win over a parameter file's (whose keys are the scenario's, not the node's)
+                sim_params = [Parameter(k, value=v) for k, v in parts.simulator_settings.items()]
+                nodes.append(SimulatorNode(context=context, parameter_overrides=sim_params))
             else:
                 nodes.append(simulator_factory(context=context))
         nodes.append(FeatureExtractorNode(parts, context=context, parameter_overrides=list(common)))
