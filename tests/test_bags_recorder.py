@@ -203,7 +203,7 @@ CHILD = textwrap.dedent("""
             n = sum(rec.written.values())
             if n >= reported + 20:
                 reported = n
-                print("written", n, flush=True)
+                print("written", n, rec.flushed, flush=True)
     finally:
         s = rec.close()
         print("closed", s.message_count, s.dropped, s.error, flush=True)
@@ -243,3 +243,98 @@ def test_signal_mid_run_leaves_a_complete_bag(tmp_path: Path, sig: int) -> None:
     # every message up to the last one written, in order, none missing
     assert len(stamps) == n_closed >= last
     assert stamps == list(range(len(stamps)))
+
+
+def test_a_killed_recording_is_recovered_up_to_the_last_flush(tmp_path: Path) -> None:
+    """SIGKILL leaves no metadata.yaml and no MCAP summary: recover_bag rescues every flushed message."""
+    script = tmp_path / "child.py"
+    script.write_text(CHILD.format(paths=[str(REPO / "avr_nodes"), str(REPO / "avr_interfaces")]))
+    bag = tmp_path / "killed"
+    env = dict(os.environ, ROS_DOMAIN_ID=str(other_domain_id()), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    proc = subprocess.Popen([sys.executable, str(script), str(bag), _ns()], stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, env=env)
+    flushed = 0
+    try:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            if line.startswith("written"):
+                flushed = int(line.split()[2])
+                if flushed >= 60:
+                    break
+        proc.kill()
+        proc.wait(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert flushed >= 60
+    with pytest.raises(R.BagError, match="metadata.yaml is missing.*recover_bag"):
+        R.open_bag(bag)
+    summary = R.recover_bag(bag)
+    assert summary.path == tmp_path / "killed_recovered" and summary.error is None
+    stamps = [deserialize_message(m.data, Image).header.stamp.sec for m in R.read_messages(summary.path)]
+    assert len(stamps) >= flushed
+    assert stamps == list(range(len(stamps)))
+    info = R.open_bag(summary.path)
+    assert {t.type_name for t in info.topics.values()} == {"sensor_msgs/msg/Image", "geometry_msgs/msg/Vector3Stamped"}
+
+
+def test_context_shutdown_closes_the_bag(ros_context_factory, tmp_path: Path) -> None:
+    ctx = ros_context_factory()
+    ns = _ns()
+    rec = Recorder(context=ctx, bag_path=tmp_path / "b", topics=[T.DECISION], namespace=ns)
+    node = rclpy.create_node("planner", namespace=ns, context=ctx)
+    pub = T.create_publisher(node, T.DECISION)
+    ex = SingleThreadedExecutor(context=ctx)
+    ex.add_node(rec)
+    _wait_matched(ex, [pub])
+    pub.publish(String(data='{"class": "A1"}'))
+    assert spin_until(ex, lambda: sum(rec.written.values()) == 1)
+    rclpy.shutdown(context=ctx)  # the recorder closes itself (on_shutdown), without deadlocking
+    assert rec.closed
+    assert R.message_counts(tmp_path / "b") == {f"{ns}/avr/decision": 1}
+
+
+def test_close_records_the_message_published_just_before(ros_context, tmp_path: Path) -> None:
+    """The planner publishes its decision and closes the recorder at once: the decision is in the bag."""
+    ns = _ns()
+    rec = Recorder(context=ros_context, bag_path=tmp_path / "b", topics=[T.DECISION, T.IMAGE], namespace=ns)
+    node = rclpy.create_node("planner", namespace=ns, context=ros_context)
+    pubs = [T.create_publisher(node, T.DECISION), T.create_publisher(node, T.IMAGE)]
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(rec)
+    _wait_matched(ex, pubs)
+    for i in range(5):
+        pubs[1].publish(_sample(T.IMAGE, i))
+    pubs[0].publish(String(data='{"class": "A1"}'))
+    summary = rec.close()  # nobody spins the executor: close takes what is waiting
+    assert summary.written == {f"{ns}/avr/decision": 1, f"{ns}/avr/image": 5}
+
+
+def test_a_write_error_stops_recording_and_keeps_the_bag(ros_context, tmp_path: Path) -> None:
+    ns = _ns()
+    bag = tmp_path / "b"
+    rec = Recorder(context=ros_context, bag_path=bag, topics=[T.IMAGE], namespace=ns)
+    writer = rec._writer._writer
+    real, calls = writer.write, [0]
+
+    def disk_full(conn, stamp, data):
+        calls[0] += 1
+        if calls[0] > 3:
+            raise OSError(28, "No space left on device")
+        real(conn, stamp, data)
+
+    writer.write = disk_full
+    node = rclpy.create_node("camera", namespace=ns, context=ros_context)
+    pub = T.create_publisher(node, T.IMAGE)
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(rec)
+    _wait_matched(ex, [pub])
+    for i in range(6):
+        pub.publish(_sample(T.IMAGE, i))
+    assert spin_until(ex, lambda: rec.error is not None and rec.dropped == 3)
+    assert "No space left on device" in rec.error and str(bag) in rec.error
+    summary = rec.close()
+    assert summary.written == {f"{ns}/avr/image": 3} and summary.dropped == 3
+    stamps = [deserialize_message(m.data, Image).header.stamp.sec for m in R.read_messages(bag)]
+    assert stamps == [100, 101, 102]

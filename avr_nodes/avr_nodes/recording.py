@@ -161,6 +161,7 @@ class BagWriter:
         self._accepting = True
         self._closed = False
         self._written: Counter[str] = Counter()
+        self._flushed = 0
         self._dropped = 0
         self._error: str | None = None
         self._summary: BagSummary | None = None
@@ -201,6 +202,12 @@ class BagWriter:
         """Messages written so far, per topic."""
         with self._lock:
             return dict(self._written)
+
+    @property
+    def flushed(self) -> int:
+        """Messages already in the file (a process that dies now leaves them for :func:`recover_bag`)."""
+        with self._lock:
+            return self._flushed
 
     @property
     def dropped(self) -> int:
@@ -269,6 +276,8 @@ class BagWriter:
         storage = getattr(self._writer, "storage", None)
         close_chunk = getattr(storage, "close_chunk", None)
         chunk = getattr(storage, "chunk", None)
+        with self._lock:
+            n = sum(self._written.values())
         try:
             if close_chunk is not None and chunk is not None and chunk.bio.tell():
                 close_chunk()
@@ -277,6 +286,9 @@ class BagWriter:
                 bio.flush()
         except Exception as exc:
             self._fail("(flush)", exc)
+            return
+        with self._lock:
+            self._flushed = n
 
     # -- closing --------------------------------------------------------------------------------------
     def close(self, timeout: float | None = 60.0) -> BagSummary:
@@ -367,7 +379,8 @@ def _open_reader(path: str | Path) -> Reader:
         raise BagError(f"bag {path} is a file: give the bag directory that holds metadata.yaml and {path.name}")
     if not (path / "metadata.yaml").is_file():
         raise BagError(f"bag {path}: metadata.yaml is missing ({_bag_files(path)}); the run was not closed "
-                       f"properly or this is not a rosbag2 bag directory")
+                       f"properly (avr_nodes.recording.recover_bag rescues the messages it flushed) or this is not "
+                       f"a rosbag2 bag directory")
     try:
         reader = Reader(path)
         reader.open()
@@ -455,3 +468,56 @@ def message_counts(path: str | Path) -> dict[str, int]:
     """Messages per topic actually stored in the bag (reads every message)."""
     counts: Counter[str] = Counter(m.topic for m in read_messages(path))
     return dict(counts)
+
+
+def recover_bag(path: str | Path, output: str | Path | None = None) -> BagSummary:
+    """Rescue an unclosed bag (process killed, no metadata.yaml or MCAP summary) into a new, closed bag.
+
+    Reads the MCAP file record by record (chunk checksums checked) up to the first incomplete or corrupt
+    record and writes every complete message to ``output`` (default ``<path>_recovered``) with the same
+    topics, types and QoS. The original is left untouched.
+    """
+    from mcap.records import Channel, Message, Schema
+    from mcap.stream_reader import StreamReader
+    from rosbags.rosbag2.metadata import parse_qos
+
+    src = Path(path)
+    files = sorted(src.glob("*.mcap")) if src.is_dir() else [src]
+    if not files or not files[0].is_file():
+        raise BagError(f"recover_bag: no .mcap file in {src}")
+    dst = Path(output) if output is not None else src.with_name(src.name + "_recovered")
+    schemas: dict[int, str] = {}
+    channels: dict[int, TopicSpec] = {}
+    messages: list[tuple[int, int, bytes]] = []
+    stopped = ""
+    with files[0].open("rb") as f:
+        try:
+            for rec in StreamReader(f, validate_crcs=True).records:
+                if isinstance(rec, Schema):
+                    schemas[rec.id] = rec.name
+                elif isinstance(rec, Channel):
+                    qos = parse_qos(rec.metadata.get("offered_qos_profiles", ""))
+                    q = qos[0] if qos else None
+                    channels[rec.id] = TopicSpec(
+                        rec.topic, schemas.get(rec.schema_id, ""),
+                        "best_effort" if q is not None and q.reliability == QosReliability.BEST_EFFORT else "reliable",
+                        "transient_local" if q is not None and q.durability == QosDurability.TRANSIENT_LOCAL
+                        else "volatile",
+                        int(q.depth) if q is not None and q.depth else 10)
+                elif isinstance(rec, Message):
+                    messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
+        except Exception as exc:  # the end of what was flushed: truncated or torn record
+            stopped = f"{type(exc).__name__}: {exc}"
+    if not channels:
+        raise BagError(f"recover_bag: {files[0]} holds no complete channel record ({stopped or 'empty'}); "
+                       f"nothing to recover")
+    size = sum(len(m[2]) for m in messages) + 1
+    with BagWriter(dst, list(channels.values()), custom_data={"recovered_from": str(files[0])},
+                   max_queue_bytes=size) as w:
+        for cid, stamp, data in messages:
+            if cid in channels:
+                w.put(channels[cid].name, stamp, data)
+    summary = w.close()
+    log.info("recovered %d messages from %s into %s (%s)", summary.message_count, files[0], dst,
+             stopped or "file complete")
+    return summary

@@ -216,6 +216,11 @@ class Recorder(Node):
         return self._writer.written if self._writer is not None else {}
 
     @property
+    def flushed(self) -> int:
+        """Messages already in the bag's file (what a killed process leaves for recording.recover_bag)."""
+        return self._writer.flushed if self._writer is not None else 0
+
+    @property
     def dropped(self) -> int:
         """Messages received but not written (queue full, write error) plus those the middleware lost."""
         with self._lock:
