@@ -193,3 +193,21 @@ def test_missing_or_empty_topic_names_bag_and_topic(tmp_path: Path) -> None:
     copy = tmp_path / "copy"
     shutil.copytree(bag, copy)
     assert R.message_counts(copy) == {"/avr/image": 1}
+
+
+def test_sample_bag_reads_with_rosbags_and_mcap() -> None:
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    sample = Path(__file__).resolve().parent.parent / "bags" / "cups_sample"
+    info = R.open_bag(sample, ["/avr/image", "/avr/belief", "/avr/decision"])
+    counts = {name: t.message_count for name, t in info.topics.items() if t.message_count}
+    assert R.message_counts(sample) == counts
+    got: dict[str, int] = {}
+    with open(sample / "cups_sample.mcap", "rb") as f:
+        for schema, channel, _msg, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            assert schema.name == info.topics[channel.topic].type_name
+            got[channel.topic] = got.get(channel.topic, 0) + 1
+            if channel.topic == "/avr/image":
+                assert (decoded.height, decoded.width, decoded.encoding) == (64, 64, "mono8")
+    assert got == counts
