@@ -178,8 +178,8 @@ class GridState:
 
 @dataclass
 class GridBase:
-    """Stored states prepared for the fast distance: their conjugate spectra laid out for one batched
-    matrix product, ``(F, 2K, N)`` with F the number of spectral cells."""
+    """Stored states prepared for the fast distance: their conjugate spectra, ``(2K, N, F)`` with F the
+    number of spectral cells (log spectra of the K classes, then mass spectra)."""
 
     matrix: np.ndarray
     neg_entropy: np.ndarray  # (N,)
@@ -234,7 +234,7 @@ class FastEKL:
         # cross(delta) = sum_k P_k conj(LQ_k) + LP_k conj(Q_k): pair (mass, log) of the query with (log, mass).
         stored = np.stack([np.concatenate([s.spec_log, s.spec_mass]) for s in states])  # (N, 2K, *spec)
         n, k2 = stored.shape[:2]
-        mat = np.conj(stored.reshape(n, k2, -1)).transpose(2, 1, 0)
+        mat = np.conj(stored.reshape(n, k2, -1)).transpose(1, 0, 2)
         return GridBase(np.ascontiguousarray(mat, dtype=self._cdtype), np.array([s.neg_entropy for s in states]))
 
     def profiles(self, state: GridState, base: GridBase) -> np.ndarray:
@@ -245,9 +245,13 @@ class FastEKL:
         """
         spec_shape = state.spec_mass.shape[1:]
         q = np.concatenate([state.spec_mass, state.spec_log]).reshape(2 * state.spec_mass.shape[0], -1)
-        q = np.ascontiguousarray(q.T[:, None, :], dtype=self._cdtype)  # (F, 1, 2K)
-        cross = np.matmul(q, base.matrix)[:, 0, :]  # (F, N)
-        cross = cross.T.reshape((base.size, *spec_shape))
+        q = q.astype(self._cdtype)  # (2K, F)
+        # sum over the 2K terms as plain multiply-adds over (F, N) planes: a batched BLAS product of
+        # tiny matrices is no faster unloaded and far slower on a busy machine (thread contention)
+        cross = q[0][None, :] * base.matrix[0]
+        for i in range(1, q.shape[0]):
+            cross += q[i][None, :] * base.matrix[i]
+        cross = cross.reshape((base.size, *spec_shape))
         corr = scipy.fft.irfftn(cross, s=self.grid.padded_shape, axes=self._axes())
         out = state.neg_entropy + base.neg_entropy.reshape((-1,) + (1,) * self.space.dims) - corr
         return np.maximum(out, 0.0)

@@ -169,17 +169,44 @@ class KernelQPolicy:
 
     # ---------------------------------------------------------------------------------- selection
 
-    def _action_grid(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    def _grid_q_hat(self, profiles: np.ndarray, lo: np.ndarray,
+                    hi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Q-hat on the whole action grid of the fast backend: (candidates (J, D), Q-hat (J,), max weight (J,)).
+
+        Moves on the grid shift every stored pair's profile by whole cells, so the look-up indices are
+        separable. 1-D: exact linear interpolation (the fractional part of a_k is the same for every grid
+        move); 2-D: the nearest grid shift (half a cell at most; the Nelder-Mead refinement interpolates).
+        """
         assert isinstance(self.backend, FastEKL)
         g = self.backend.grid
-        az = wrap_move(np.arange(g.n_az, dtype=np.float64)[:, None] * g.az_step)[:, 0]
+        n = profiles.shape[0]
+        ja = np.arange(g.n_az)
+        az_moves = wrap_move(ja[:, None] * g.az_step)[:, 0]
+        u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
         if self.space.dims == 1:
-            return az[:, None]
-        el = np.arange(math.ceil(lo[1] / g.el_step), math.floor(hi[1] / g.el_step) + 1) * g.el_step
-        if el.size == 0:
-            el = np.array([0.5 * (lo[1] + hi[1])])
-        aa, ee = np.meshgrid(az, el, indexing="ij")
-        return np.column_stack([aa.ravel(), ee.ravel()])
+            i0 = np.floor(u).astype(np.int64)
+            frac = (u - i0)[:, None]
+            exact = (1.0 - frac) * profiles + frac * np.roll(profiles, -1, axis=1)  # value at shift i + frac
+            idx = (i0[None, :] - ja[:, None]) % g.n_az + (np.arange(n) * g.n_az)[None, :]
+            dist = np.take(exact.reshape(-1), idx)
+            cand = az_moves[:, None]
+        else:
+            ne, ne2 = g.n_el, 2 * g.n_el
+            el_cells = np.arange(math.ceil(lo[1] / g.el_step - 1e-9), math.floor(hi[1] / g.el_step + 1e-9) + 1)
+            if el_cells.size == 0:
+                el_cells = np.array([0])
+            iu = np.rint(u).astype(np.int64)
+            iv = np.rint(self._a[:, ELEVATION] / g.el_step).astype(np.int64)
+            idx_a = ((iu[None, :] - ja[:, None]) % g.n_az) * ne2 + (np.arange(n) * g.n_az * ne2)[None, :]
+            idx_e = np.clip(iv[None, :] - el_cells[:, None], -ne, ne) % ne2
+            dist = np.take(profiles.reshape(-1), (idx_a[:, None, :] + idx_e[None, :, :]).reshape(-1, n))
+            aa, ee = np.meshgrid(az_moves, el_cells * g.el_step, indexing="ij")
+            cand = np.column_stack([aa.ravel(), ee.ravel()])
+        w = np.exp(-(dist / self.kernel_width) ** 2)
+        total = w.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            q = np.where(total > 0, (w @ self._q) / total, -np.inf)
+        return cand, q, w.max(axis=1)
 
     def _refine(self, prepared: Any, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 scale: np.ndarray) -> tuple[np.ndarray, float]:
@@ -201,10 +228,7 @@ class KernelQPolicy:
         prepared = self._prepare(belief, rng)
         if self.ekl_name == "fast":
             assert isinstance(self.backend, FastEKL)
-            cand = self._action_grid(lo, hi)
-            # 2-D: the global grid search rounds the shifts to the grid (half a cell at most); the
-            # Nelder-Mead refinement interpolates.
-            q, wmax = self._q_hat(self._distances(prepared, cand, nearest=self.space.dims == 2))
+            cand, q, wmax = self._grid_q_hat(prepared, lo, hi)
             scale = self.backend.grid.steps
         else:
             cand, q, wmax = self._random_search(prepared, lo, hi, rng)
