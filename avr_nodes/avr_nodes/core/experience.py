@@ -118,7 +118,7 @@ class ExperienceBase:
         """Write the base as a versioned ``.npz`` (atomically: a temporary file, then rename)."""
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp.npz")
+        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")  # unique per process: concurrent writers
         np.savez_compressed(
             tmp,
             format_version=np.array(FORMAT_VERSION),
@@ -134,7 +134,11 @@ class ExperienceBase:
             episode=self.episode,
             step=self.step,
         )
-        os.replace(tmp, path)
+        try:
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
         return path
 
     @classmethod
