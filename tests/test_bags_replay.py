@@ -108,7 +108,7 @@ def test_replay_of_a_bad_bag_names_the_file_and_topic(tmp_path: Path, capsys) ->
     assert "does not exist" in capsys.readouterr().err
 
 
-def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context) -> None:
+def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context, capsys) -> None:
     """bags/cups_sample (see bags/README.md): a real cups episode of the planner's graph on the simulator."""
     from avr_nodes.nodes import components
 
@@ -122,3 +122,34 @@ def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context) -> No
         assert rep.decision_match and all(s.match for s in rep.steps), [s.why for s in rep.steps]
         for s in rep.steps:
             np.testing.assert_allclose(s.probabilities, s.recorded_probabilities, atol=1e-6, rtol=0)
+    # the replay executable's main(): same table, exit status 0 when everything matches
+    assert main([str(SAMPLE)]) == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.rstrip().endswith(" yes")]
+    assert len(rows) == len(replayed[0].steps) and out.count(": match") == 1
+
+
+def test_a_node_error_during_replay_is_reported(ros_context, tmp_path: Path) -> None:
+    from rclpy.serialization import serialize_message
+    from sensor_msgs.msg import Image, PointCloud2
+
+    from avr_interfaces import conversions as cv
+    from avr_nodes.nodes.replay import ReplayError
+
+    stamp = 5_000_000_000
+    header = cv.make_header(stamp, "avr_object")
+    bad = Image(header=header, height=2, width=2, encoding="32FC1", step=8, data=bytes(16))  # not a camera image
+    msgs = {
+        "/avr/episode": cv.EpisodeStart(0, 1, "recognize", header).to_msg(),
+        "/avr/image": bad,
+        "/avr/belief": PointCloud2(header=header),
+        "/avr/termination": cv.Verdict(False, "", "stripes_a", 0, 0.4, 1, header).to_msg(),
+    }
+    types = {"/avr/episode": "std_msgs/msg/String", "/avr/image": "sensor_msgs/msg/Image",
+             "/avr/belief": "sensor_msgs/msg/PointCloud2", "/avr/termination": "std_msgs/msg/String"}
+    bag = tmp_path / "bad_image"
+    with R.BagWriter(bag, [R.TopicSpec(k, v) for k, v in types.items()]) as w:
+        for i, (topic, msg) in enumerate(msgs.items()):
+            w.put(topic, stamp + i, serialize_message(msg))
+    with pytest.raises(ReplayError, match="feature_extractor: cannot extract features"):
+        replay(bag, synthetic_components(), ros_context, printer=lambda *_: None, step_timeout=10.0)

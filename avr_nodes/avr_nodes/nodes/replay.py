@@ -204,6 +204,7 @@ class _Source(Node):
         self.cond = threading.Condition()
         self.inbox: dict[int, dict[str, Any]] = {}
         self.errors: dict[int, str] = {}
+        self.current = 0  # the stamp of the step being replayed (errors with stamp 0 belong to it)
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_move = topics.create_publisher(self, topics.MOVE)
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
@@ -213,16 +214,25 @@ class _Source(Node):
 
     def _store(self, name: str) -> Callable[[Any], None]:
         def callback(msg: Any) -> None:
-            stamp = cv.stamp_of(msg)
+            try:
+                stamp = cv.stamp_of(msg)
+            except cv.ConversionError as err:
+                self.get_logger().error(f"message on {name} without a usable stamp ignored: {err}")
+                return
             with self.cond:
                 self.inbox.setdefault(stamp, {})[name] = msg
                 self.cond.notify_all()
         return callback
 
     def _on_error(self, msg: Any) -> None:
-        err = cv.NodeError.from_msg(msg)
+        try:
+            err = cv.NodeError.from_msg(msg)
+        except cv.ConversionError as bad:
+            self.get_logger().error(f"unreadable message on {topics.ERRORS.name}: {bad}")
+            return
         with self.cond:
-            self.errors[cv.stamp_to_ns(err.header)] = f"{err.node}: {err.message}"
+            stamp = cv.stamp_to_ns(err.header) or self.current
+            self.errors[stamp] = f"{err.node}: {err.message}"
             self.cond.notify_all()
 
     def wait(self, stamp: int, names: Sequence[str], timeout: float) -> dict[str, Any]:
@@ -345,6 +355,8 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
             if wait > 0:
                 time.sleep(wait)
         move = cv.msg_to_move(step.move_msg, space.dims) if step.move_msg is not None else None
+        with source.cond:
+            source.current = step.stamp
         if step.move is not None:
             source.pub_move.publish(step.move)
         source.pub_image.publish(step.image)
@@ -414,7 +426,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(f"replay: bag {ns.bag} ({info.message_count} messages), scenario '{scenario}', "
           f"{'as fast as possible' if ns.rate is None else f'rate x{ns.rate:g}'}", flush=True)
-    parts = components.load(scenario)
+    try:
+        parts = components.load(scenario)
+    except (OSError, ValueError) as err:
+        print(f"replay: cannot load scenario {scenario!r} (give the run's scenario with --scenario): {err}",
+              file=sys.stderr)
+        return 2
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
