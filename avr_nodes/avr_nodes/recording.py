@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from functools import lru_cache
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
@@ -38,7 +38,7 @@ from rosbags.typesys import Stores, get_typestore
 
 log = logging.getLogger(__name__)
 
-BAG_VERSION = 9
+BAG_VERSION: Literal[9] = 9
 """rosbag2 metadata version written (the version of ROS 2 Jazzy's rosbag2)."""
 STORAGE_ID = "mcap"
 TYPESTORE = Stores.ROS2_JAZZY
