@@ -115,3 +115,19 @@ def test_pipeline_builds_caches_and_runs(tmp_path, caplog):
         Pipeline(scenario.replace(gamma=1.0), cache_dir=tmp_path, progress=False, experience_file=explicit).experience()
     assert explicit.read_bytes() == before
     first.close()
+
+
+@pytest.mark.sim
+def test_pipeline_runs_an_episode_in_the_arm_simulator(tmp_path):
+    pytest.importorskip("pybullet")
+    pytest.importorskip("avr_sim.simulator")
+    from avr_nodes.core.episode import Environment
+
+    pipe = Pipeline(Scenario.load("cups").replace(**TINY), cache_dir=tmp_path, progress=False)
+    env = pipe.make_environment("sim", seed=3)
+    res = run_episode(env, pipe.observation_model(), pipe.make_filter(1), pipe.make_policy("random"),
+                      pipe.termination(), 1, np.array([40.0]), np.random.default_rng(0))
+    assert isinstance(env, Environment) and env.space == pipe.scenario.space
+    assert 1 <= res.n_views <= 3
+    assert abs(((res.steps[0].true_pose[0] - 40.0) + 180) % 360 - 180) < 10.0
+    pipe.close()

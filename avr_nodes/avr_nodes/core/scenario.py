@@ -458,7 +458,7 @@ class Pipeline:
         if kind == "sim":
             from avr_sim.simulator import Simulator
 
-            offered = {"object_set": s.object_set, "width": s.image_width, "height": s.image_height,
+            offered = {"object_set": s.object_set, "dims": s.dims, "space": s.space, "width": s.image_width, "height": s.image_height,
                        "fov_deg": s.fov_deg, "radius": s.radius, "background": s.background,
                        "image_noise_sigma": s.image_noise_sigma, "fixed_elevation": s.fixed_elevation_deg,
                        "elevation_range": (s.elevation_min_deg, s.elevation_max_deg),
