@@ -92,6 +92,7 @@ def test_default_bag_path_is_utc_time_and_scenario(tmp_path: Path) -> None:
     p.mkdir()
     assert R.default_bag_path(tmp_path, "cups world", now=when) == tmp_path / "20261213T230507_123456Z_cups-world_2"
     assert R.default_bag_path("runs", "cups").parent == Path("runs")
+    assert R.default_bag_path(tmp_path, "/etc/avr/my cups.yaml", now=when).name == "20261213T230507_123456Z_my-cups"
     with pytest.raises(ValueError, match="scenario"):
         R.default_bag_path(tmp_path, " ")
 

@@ -71,13 +71,16 @@ def default_bag_path(runs_dir: str | Path = DEFAULT_RUNS_DIR, scenario: str = "r
                      now: datetime | None = None) -> Path:
     """``<runs_dir>/<YYYYmmddTHHMMSS_ffffffZ>_<scenario>``: one new bag directory per run.
 
-    The time is UTC; the scenario name is reduced to ``[A-Za-z0-9_.-]``. If the directory exists
+    The time is UTC; the scenario name (a scenario file: its stem) is reduced to ``[A-Za-z0-9_.-]``. If the directory exists
     already (two runs in the same microsecond), a counter is appended. The directory is not created.
     """
     if not str(scenario).strip():
         raise ValueError("default_bag_path: scenario must be a non-empty name, e.g. 'cups'")
     stamp = (now or datetime.now(UTC)).astimezone(UTC).strftime("%Y%m%dT%H%M%S_%fZ")
-    name = f"{stamp}_{_SAFE.sub('-', str(scenario).strip()).strip('-') or 'run'}"
+    label = str(scenario).strip()
+    if "/" in label or label.endswith((".yaml", ".yml")):  # a scenario file: its name without the suffix
+        label = Path(label).stem
+    name = f"{stamp}_{_SAFE.sub('-', label).strip('-') or 'run'}"
     path = Path(runs_dir) / name
     n = 2
     while path.exists():
