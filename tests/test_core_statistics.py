@@ -62,7 +62,7 @@ def _model(**kw):
 
 @pytest.fixture(scope="module")
 def new_model():
-    return _model()  # the defaults: pose_jitter 0.5, pooling 0.2
+    return _model()  # the defaults: common perturbations, pose_jitter 0.5, no pooling
 
 
 OLD = dict(pose_jitter=0.0, pooling=0.0, common_perturbations=False)  # the estimate of statistics_version 1
@@ -179,3 +179,37 @@ def test_statistics_settings_enter_the_checksum_and_are_checked():
     for bad in (dict(pose_jitter=-0.1), dict(pose_jitter=1.5), dict(pooling=2.0), dict(pooling=float("nan"))):
         with pytest.raises(ValueError, match="pose_jitter|pooling"):
             _model(**bad)
+
+
+def test_gibbs_mu_calibration_maximises_the_true_class_log_posterior():
+    from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu
+
+    m = build_model(CUPS, NAMES, PoseSpace(1), GRID, n_components=8, rng=0, progress=False)
+    rng = np.random.default_rng(2)
+    cls = np.arange(30) % len(NAMES)
+    poses = rng.uniform(0.0, 360.0, (30, 1))
+    imgs = [np.clip(CUPS(NAMES[c], p).astype(float) + rng.normal(0, 4, (SIZE, SIZE)), 0, 255).astype(np.uint8)
+            for c, p in zip(cls, poses, strict=True)]
+    mu = estimate_gibbs_mu(m, imgs, cls)
+
+    def score(mu_: float) -> float:
+        lik = GibbsLikelihood(m, mu_)
+        out = []
+        for img, c in zip(imgs, cls, strict=True):
+            ll = lik.log_likelihood_at_views(lik.observe(img))
+            per_class = np.log(np.exp(ll - ll.max()).sum(axis=1))
+            out.append(per_class[c] - np.log(np.exp(per_class - per_class.max()).sum()) - per_class.max())
+        return float(np.mean(out))
+
+    assert score(mu) >= max(score(mu / 3), score(3 * mu)) - 1e-9
+    # "ml": the mean (interpolated) distance at the true class and pose
+    lik = GibbsLikelihood(m, 1.0)
+    d = [-lik.log_likelihood(lik.observe(img), np.array([c]), p[None])[0] for img, c, p in zip(imgs, cls, poses,
+                                                                                                strict=True)]
+    assert estimate_gibbs_mu(m, imgs, cls, poses, method="ml") == pytest.approx(np.mean(d))
+    with pytest.raises(ValueError, match="poses"):
+        estimate_gibbs_mu(m, imgs, cls, method="ml")
+    with pytest.raises(ValueError, match="method"):
+        estimate_gibbs_mu(m, imgs, cls, method="mean")
+    with pytest.raises(ValueError, match="classes"):
+        estimate_gibbs_mu(m, imgs, cls + 5)

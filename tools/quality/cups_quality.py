@@ -3,8 +3,8 @@
 Builds cups models with ``avr_sim.views.ModelViewRenderer`` (64x64, PCA N_c=10) for several statistics
 settings ("old" = Eq. 6 from noisy copies with +-1 px shifts as the core had it, "new" = the current
 defaults of ``core.model.build_model`` / ``core.likelihood.GaussianLikelihood``) and runs the same seeded
-episodes for each: random moves and the oracle 'look at 90, then 270' moves (the letter, then the
-digit; the theoretical optimum). Prints, per setting and policy: the recognition rate after t = 1..8
+episodes for each: random moves and the oracle's optimal moves (look at the imprint not yet seen:
+letter at 90, digit at 270; 2.1667 mean views in theory). Prints, per setting and policy: the recognition rate after t = 1..8
 views, the mean number of views to certainty >= 0.9 (undecided apart), wrong-certain counts (certainty
 >= 0.9 reached on a wrong class first, and >= 0.99 on a wrong class at any step), and a one-view check
 on imprint-free views (max class probability; 0.25 = uniform) and on letter-only views (the two cups
@@ -46,10 +46,12 @@ SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
     # explicitly without the pose jitter / pooling added since
     "old": ({"n_noisy": 20, "noise_sigma": 0.02, "max_shift": 1, "pose_jitter": 0.0, "pooling": 0.0,
              "common_perturbations": False}, {}),
-    # the current defaults of build_model / GaussianLikelihood
+    # the current defaults of build_model / GaussianLikelihood (common perturbations, pose jitter 0.5, no pooling)
     "new": ({"n_noisy": 20}, {}),
     # single ingredients and alternatives, for the comparison
-    "common_only": ({"n_noisy": 20, "pose_jitter": 0.0, "pooling": 0.0}, {}),
+    "common_only": ({"n_noisy": 20, "pose_jitter": 0.0}, {}),
+    "new_pool02": ({"n_noisy": 20, "pooling": 0.02}, {}),
+    "new_pool05": ({"n_noisy": 20, "pooling": 0.05}, {}),
     "jitter_only": ({"n_noisy": 20, "pose_jitter": 0.5, "pooling": 0.0, "common_perturbations": False}, {}),
     "pool_only": ({"n_noisy": 20, "pose_jitter": 0.0, "pooling": 0.2, "common_perturbations": False}, {}),
     "shift2": ({"n_noisy": 20, "max_shift": 2, "pose_jitter": 0.0, "pooling": 0.0, "common_perturbations": False}, {}),
@@ -75,21 +77,27 @@ def parse_setting(text: str) -> tuple[str, tuple[dict[str, Any], dict[str, Any]]
 
 
 class OraclePolicy:
-    """Moves the camera to azimuth 90 (letter), then 270 (digit), then alternately (needs the true pose)."""
+    """The optimal moves (needs the true pose): look at the imprint not yet seen -- the letter (azimuth
+    90) and the digit (270); from a first view that shows neither, the letter first. Its mean views to
+    certainty is the theoretical minimum 2.1667 (paper 6.1) when one good view of each imprint suffices."""
 
-    name = "oracle_90_270"
+    name = "oracle_optimal"
 
     def __init__(self, env: RenderEnvironment) -> None:
         self.env = env
-        self.k = 0
-
-    def reset(self) -> None:
-        self.k = 0
+        self.targets: list[float] = []
 
     def select(self, belief: Any, rng: np.random.Generator) -> np.ndarray:
-        target = 90.0 if self.k % 2 == 0 else 270.0
-        self.k += 1
-        d = (target - float(self.env.true_pose[0]) + 180.0) % 360.0 - 180.0
+        az = float(self.env.true_pose[0])
+        if not self.targets:
+            def off(target: float) -> float:
+                return abs((az - target + 180.0) % 360.0 - 180.0)
+
+            window = 75.0  # half of the 150-degree imprint window
+            first = [270.0] if off(90.0) < window else [90.0] if off(270.0) < window else [90.0, 270.0]
+            self.targets = first + [90.0, 270.0] * 4
+        target = self.targets.pop(0)
+        d = (target - az + 180.0) % 360.0 - 180.0
         return np.array([d])
 
 
@@ -155,18 +163,23 @@ def one_view_checks(lik: Any, renderer: Any, seed: int) -> dict[str, float]:
         p = np.exp(ll - m).sum(axis=1)
         return p / p.sum()
 
-    blank_max, letter_pair, letter_split = [], [], []
-    for _ in range(12):
+    blank_max, blank_wrong, blank_true, letter_pair, letter_split = [], [], [], [], []
+    for _ in range(24):
         c = int(rng.integers(len(names)))
-        # imprint-free views: within +-12 deg of 0 or 180 (the imprints are centred at 90 and 270)
+        # imprint-free views: within +-12 deg of 0 or 180 (outside both 150-deg imprint windows)
         az = float(rng.choice([0.0, 180.0]) + rng.uniform(-12.0, 12.0))
-        blank_max.append(float(posterior(renderer.render(names[c], [az])).max()))
+        p = posterior(renderer.render(names[c], [az]))
+        blank_max.append(float(p.max()))
+        blank_true.append(float(p[c]))
+        blank_wrong.append(float(np.delete(p, c).max()))
         az = float(90.0 + rng.uniform(-40.0, 40.0))  # the letter only
         p = posterior(renderer.render(names[c], [az]))
         same = [i for i, n in enumerate(names) if n[0] == names[c][0]]
         letter_pair.append(float(p[same].sum()))
         letter_split.append(float(abs(p[same[0]] - p[same[1]])))
     return {"blank_view_max_prob_mean": float(np.mean(blank_max)), "blank_view_max_prob_max": float(np.max(blank_max)),
+            "blank_view_true_prob_mean": float(np.mean(blank_true)),
+            "blank_view_wrong_prob_max": float(np.max(blank_wrong)),
             "letter_view_pair_mass_mean": float(np.mean(letter_pair)),
             "letter_view_pair_split_mean": float(np.mean(letter_split))}
 

@@ -20,6 +20,7 @@ from typing import Any, Protocol
 
 import numpy as np
 import pywt
+import scipy.linalg
 
 __all__ = ["JOHNSTON_8TAP", "FeatureExtractor", "PCAFeatures", "WaveletFeatures", "extractor_from_config",
            "johnston_wavelet", "shift_image", "to_grey"]
@@ -81,6 +82,15 @@ class FeatureExtractor(Protocol):
     def to_arrays(self) -> dict[str, np.ndarray]: ...
 
 
+def _top_eigh(sym: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k largest eigenvalues (descending, clipped at 0) and their eigenvectors of a symmetric matrix
+    (only those are computed: much faster than the full decomposition for k << n)."""
+    n = sym.shape[0]
+    evals, evecs = scipy.linalg.eigh(sym, subset_by_index=[n - k, n - 1], driver="evr")
+    order = np.argsort(evals)[::-1]
+    return np.maximum(evals[order], 0.0), evecs[:, order]
+
+
 class PCAFeatures:
     """Eigenspace features, Eq. 1: ``c = Phi (f - mu_f)`` with the N_c leading eigenvectors of the
     training images' covariance (one eigenspace from all model images of all classes)."""
@@ -126,17 +136,14 @@ class PCAFeatures:
         xc = x - mean
         if n <= h * w:
             gram = xc @ xc.T
-            evals, evecs = np.linalg.eigh(gram)
-            order = np.argsort(evals)[::-1][:nc]
-            evals, evecs = np.maximum(evals[order], 0.0), evecs[:, order]
+            evals, evecs = _top_eigh(gram, nc)
             comps = (xc.T @ evecs).T
             norms = np.linalg.norm(comps, axis=1, keepdims=True)
             comps = comps / np.where(norms > 0, norms, 1.0)
         else:
             cov = xc.T @ xc
-            evals, evecs = np.linalg.eigh(cov)
-            order = np.argsort(evals)[::-1][:nc]
-            evals, comps = np.maximum(evals[order], 0.0), evecs[:, order].T
+            evals, evecs = _top_eigh(cov, nc)
+            comps = evecs.T
         pivot = np.argmax(np.abs(comps), axis=1)
         signs = np.sign(comps[np.arange(nc), pivot])
         comps *= np.where(signs == 0, 1.0, signs)[:, None]

@@ -12,15 +12,27 @@ linear in azimuth (circular), bilinear in azimuth x elevation. The interpolation
 likelihood (a geometric interpolation of the densities), so nothing underflows; it passes through
 the model views exactly. Poses beyond the outermost model elevations use the nearest row.
 ``expected_features(classes, poses)`` interpolates the model features in the same way (look-ahead).
+
+Calibration (measured on the simulator's cups renders with ``tools/quality/cups_quality.py``): the
+Gaussian's statistics must cover what a real observation differs by from its model view -- the pose
+off the grid, pixel shifts, noise -- and must not differ between classes where the classes look the
+same. ``core.model.build_model`` estimates them that way by default (common perturbations for every
+class, pose-jittered and shifted copies, optional pooling); see its docstring. For Eq. 5, the
+mu sets how sharp the likelihood is; ``estimate_gibbs_mu`` calibrates it on labelled off-grid views
+(the mu that maximises the true classes' mean one-view log posterior).
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
+from scipy.optimize import minimize_scalar
+from scipy.special import logsumexp
 
 from .model import ObjectModel
 from .types import AZIMUTH, ELEVATION
 
-__all__ = ["GaussianLikelihood", "GibbsLikelihood", "ViewInterpolator"]
+__all__ = ["GaussianLikelihood", "GibbsLikelihood", "ViewInterpolator", "estimate_gibbs_mu"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
 
@@ -198,3 +210,58 @@ class GaussianLikelihood(_ViewLikelihood):
         m = self.mean.reshape(self.n_classes, self.model.n_views, -1)
         idx, w = self.interpolator.weights(poses)
         return np.einsum("mn,mnf->mf", w, m[cls[:, None], idx])
+
+
+def estimate_gibbs_mu(model: ObjectModel, images: Sequence[np.ndarray] | np.ndarray, classes: Sequence[int] | np.ndarray,
+                      poses: np.ndarray | None = None, method: str = "calibrated",
+                      bounds: tuple[float, float] = (1e-4, 1e4)) -> float:
+    """mu of Eq. 5 from observations of known class (and, for ``method="ml"``, pose).
+
+    - ``"calibrated"`` (default): the mu whose one-view class posterior (uniform prior over the
+      classes and the model's view grid, the pose marginalised) gives the observations' true classes the
+      highest mean log probability -- the proper-scoring-rule (cross-entropy) calibration of the
+      likelihood's sharpness. A too small mu is certain of wrong classes on ambiguous views, a too large
+      one never becomes certain; this picks the balance the data show. ``poses`` are not needed.
+    - ``"ml"``: Eq. 5 read as the exponential density of the distance, whose maximum-likelihood scale
+      is the mean distance of each observation to the model at its true class and pose (interpolated,
+      Eq. 7). On the figures set this is far too flat to recognise anything (the class differences are
+      small against the noise distance): use it only as a reference.
+
+    Use views that are NOT model views (off-grid poses, with the scenario's image noise and shifts):
+    those are what the filter meets. ``bounds``: the search interval of mu.
+    """
+    cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+    if cls.size == 0 or len(images) != cls.size:
+        raise ValueError(f"estimate_gibbs_mu needs one image per class label; got {len(images)} images, "
+                         f"{cls.size} classes")
+    if np.any((cls < 0) | (cls >= model.n_classes)):
+        raise ValueError(f"classes must be in [0, {model.n_classes}), got {np.unique(cls).tolist()}")
+    lik = GibbsLikelihood(model, mu=1.0)
+    if method == "ml":
+        if poses is None:
+            raise ValueError('estimate_gibbs_mu(method="ml") needs the true poses of the observations')
+        ps = np.asarray(poses, dtype=np.float64).reshape(cls.size, -1)
+        # log p = -d at mu = 1: the interpolated distance
+        d = np.array([-lik.log_likelihood(lik.observe(img), cls[i:i + 1], ps[i:i + 1])[0]
+                      for i, img in enumerate(images)])
+        mu = float(np.mean(d))
+    elif method == "calibrated":
+        lo, hi = (float(b) for b in bounds)
+        if not (0 < lo < hi and np.isfinite(hi)):
+            raise ValueError(f"bounds must satisfy 0 < lo < hi < inf, got {bounds}")
+        dist = np.stack([lik.distances_at_views(lik.observe(img)).reshape(model.n_classes, -1) for img in images])
+        rows = np.arange(cls.size)
+
+        def loss(log_mu: float) -> float:
+            z = -dist / np.exp(log_mu)  # (N, K, V); -log(mu) cancels in the posterior
+            per_class = logsumexp(z, axis=2)  # the pose marginalised over the view grid
+            return float(-np.mean(per_class[rows, cls] - logsumexp(per_class, axis=1)))
+
+        res = minimize_scalar(loss, bounds=(np.log(lo), np.log(hi)), method="bounded", options={"xatol": 1e-3})
+        mu = float(np.exp(res.x))
+    else:
+        raise ValueError(f'method must be "calibrated" or "ml", got {method!r}')
+    if not (np.isfinite(mu) and mu > 0):
+        raise ValueError(f"the observations match the model exactly (mu estimate {mu}); mu cannot be estimated "
+                         "from them: use views off the model grid, with noise")
+    return mu

@@ -68,7 +68,7 @@ def _jsonable(x: Any) -> Any:
 def model_inputs(class_names: Sequence[str], space: PoseSpace, azimuths: Sequence[float] | np.ndarray,
                  elevations: Sequence[float] | np.ndarray | None, extractor_spec: dict[str, Any],
                  n_noisy: int = 0, noise_sigma: float = 0.0, max_shift: int = 0, seed: int | None = None,
-                 settings: dict[str, Any] | None = None, pose_jitter: float = 0.5, pooling: float = 0.2,
+                 settings: dict[str, Any] | None = None, pose_jitter: float = 0.5, pooling: float = 0.0,
                  covariance: str = "auto", regularisation: float = 1e-3,
                  common_perturbations: bool = True) -> dict[str, Any]:
     """Everything a model depends on, as a JSON-able dict (the input of ``model_checksum``).
@@ -313,11 +313,11 @@ def _noisy_copies(grey: np.ndarray, n: int, noise_sigma: float, max_shift: int,
 
 def _grid_neighbours(view_shape: tuple[int, ...]) -> tuple[np.ndarray, ...]:
     """Per flat view index: (az_prev, az_next, el_prev, el_next) flat indices of the neighbouring grid
-    views (azimuth circular; -1 where the elevation grid ends), and its (az index, el index)."""
+    views (azimuth circular; -1 where the elevation grid ends)."""
     n_az = view_shape[0]
     n_el = view_shape[1] if len(view_shape) == 2 else 1
-    i, j = np.meshgrid(np.arange(n_az), np.arange(n_el), indexing="ij")
-    i, j = i.ravel(), j.ravel()
+    ii, jj = np.meshgrid(np.arange(n_az), np.arange(n_el), indexing="ij")
+    i, j = ii.ravel(), jj.ravel()
     az_prev = ((i - 1) % n_az) * n_el + j
     az_next = ((i + 1) % n_az) * n_el + j
     el_prev = np.where(j > 0, i * n_el + j - 1, -1)
@@ -365,9 +365,11 @@ def _perturbed_copies(grey: np.ndarray, u_view: int, n: int, noise_sigma: float,
         base = np.repeat(grey[:, u_view][:, None], n, axis=1)
     if max_shift > 0:
         d = rng.integers(-max_shift, max_shift + 1, (n, 2))
-        rows = np.clip(np.arange(h)[None, :] - d[:, :1], 0, h - 1)
-        cols = np.clip(np.arange(w)[None, :] - d[:, 1:], 0, w - 1)
-        base = base[:, np.arange(n)[:, None, None], rows[:, :, None], cols[:, None, :]]
+        m = int(max_shift)
+        padded = np.pad(base, ((0, 0), (0, 0), (m, m), (m, m)), mode="edge")  # edge pixels repeated
+        base = np.empty_like(base)
+        for i, (dy, dx) in enumerate(d):
+            base[:, i] = padded[:, i, m - dy:m - dy + h, m - dx:m - dx + w]
     if noise_sigma > 0:
         base = base + noise_sigma * rng.standard_normal((n, h, w), dtype=np.float32)[None]
     return base
@@ -379,7 +381,7 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
                 n_noisy: int = 0, noise_sigma: float = 0.02, max_shift: int = 1,
                 rng: np.random.Generator | int | None = None, covariance: str = "auto",
                 regularisation: float = 1e-3, settings: dict[str, Any] | None = None,
-                progress: bool = True, pose_jitter: float = 0.5, pooling: float = 0.2,
+                progress: bool = True, pose_jitter: float = 0.5, pooling: float = 0.0,
                 common_perturbations: bool = True) -> ObjectModel:
     """Render every model view, extract its features and (``n_noisy > 0``) the Eq. 6 statistics.
 
@@ -396,15 +398,17 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
     cover the appearance change within half a grid step. ``pose_jitter`` (grid steps, default 0.5,
     0 = off) draws each copy from a pose off the grid point by U(-pose_jitter, pose_jitter) steps per
     axis, rendered approximately as the linear/bilinear blend with the neighbouring views (no extra
-    renders). ``pooling`` in [0, 1] (default 0.2) shrinks each view's covariance towards the pooled
-    within-view covariance of all views, ``(1 - pooling) S_view + pooling S_pooled``: a covariance from
-    n copies in F dims underestimates its small eigenvalues (overconfident directions), and views that
-    hardly change (an imprint-free cup) must not score pixel-level differences as decisive. These
+    renders). ``pooling`` in [0, 1] (default 0 = off) shrinks each view's covariance towards the pooled
+    within-view covariance of all views, ``(1 - pooling) S_view + pooling S_pooled``: a robustness margin
+    for observations that differ from the model renders more than the copies do (another renderer, a
+    cluttered scene); it makes views that hardly change (an imprint-free cup) more ambiguous, at the
+    cost of slower recognition (cups, measured: 0.05 -> random-move mean views 3.1 -> 3.8).
     ``common_perturbations`` (default True): view v of every class gets the same perturbations (jitter,
     shifts, noise draws), so classes that look the same from a pose get the same statistics there and
     an uninformative view leaves them equal, instead of being told apart by the sampling noise of their
-    covariance estimates. These settings enter the model's inputs and checksum; ``pose_jitter=0,
-    pooling=0, common_perturbations=False`` is the earlier estimate.
+    covariance estimates (the main cause of the wrong-certain cups episodes). These settings enter the
+    model's inputs and checksum; ``pose_jitter=0, pooling=0, common_perturbations=False`` is the earlier
+    estimate.
     """
     if not (np.isfinite(pose_jitter) and 0.0 <= pose_jitter <= 1.0):
         raise ValueError(f"pose_jitter must be in [0, 1] grid steps (0 = off, 0.5 = half a step), got {pose_jitter}")

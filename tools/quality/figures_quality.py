@@ -1,0 +1,132 @@
+"""Recognition quality of the Gibbs likelihood (Eq. 5) on the simulator's 2-D `figures` renders.
+
+Builds a hemisphere model (64x64, PCA with N_c components, grid ``--az-step`` x ``--el-step`` degrees
+over the elevation band), calibrates mu (``core.likelihood.estimate_gibbs_mu``) from views at
+random off-grid poses with image noise (disjoint from the model views), and runs the same seeded
+random-move episodes for mu in {mu_hat / 2, mu_hat, 2 mu_hat} (or ``--mu`` values). Prints the rate
+after t = 1..T_max, the mean views to certainty 0.9, undecided and wrong-certain counts.
+
+    python tools/quality/figures_quality.py [--nc 5,20] [--episodes 40] [--noise 5]
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[2]
+for sub in ("avr_interfaces", "avr_nodes", "sim"):
+    sys.path.insert(0, str(ROOT / sub))
+
+from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
+from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
+from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
+from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.policy import RandomPolicy  # noqa: E402
+from avr_nodes.core.termination import Termination  # noqa: E402
+from avr_nodes.core.types import PoseSpace  # noqa: E402
+
+THRESHOLD = 0.9
+
+
+def noisy(img: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
+    if sigma <= 0:
+        return img
+    return np.clip(np.rint(img + rng.normal(0.0, sigma, img.shape)), 0, 255).astype(np.uint8)
+
+
+def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_max: int, noise: float,
+        n_particles: int) -> dict[str, Any]:
+    names = renderer.class_names
+    rates = np.zeros(t_max)
+    views: list[int] = []
+    undecided = wrong_first = 0
+    for e, child in enumerate(np.random.SeedSequence(seed).spawn(episodes)):
+        r_env, r_pf, r_pol, r_start = (np.random.default_rng(s) for s in child.spawn(4))
+        env = RenderEnvironment(renderer.render, names, space, motion_sigma=1.0, rng=r_env, image_noise_sigma=noise)
+        pf = ParticleFilter(names, space, n_particles, motion_sigma=1.0, rng=r_pf)
+        cls = e % len(names)
+        lo, hi = space.elevation_range
+        start = np.array([r_start.uniform(0, 360), r_start.uniform(lo, hi)])
+        res = run_episode(env, lik, pf, RandomPolicy(), Termination(THRESHOLD, t_max, len(names)), cls, start, r_pol,
+                          run_to_t_max=True)
+        first = None
+        for s in res.steps:
+            rates[s.t - 1] += s.top_class == cls
+            if first is None and s.certainty >= THRESHOLD:
+                first = s
+        if first is None:
+            undecided += 1
+        else:
+            views.append(first.t)
+            wrong_first += first.top_class != cls
+    return {"rate_at_t": (rates / episodes).round(3).tolist(),
+            "mean_views": float(np.mean(views)) if views else float("nan"),
+            "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": episodes}
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--nc", default="5,20", help="comma-separated N_c values")
+    ap.add_argument("--episodes", type=int, default=40)
+    ap.add_argument("--az-step", type=float, default=5.0)
+    ap.add_argument("--el-step", type=float, default=10.0)
+    ap.add_argument("--noise", type=float, default=5.0, help="Gaussian image noise of the observations (grey levels)")
+    ap.add_argument("--mu", default="", help="comma-separated mu values instead of mu_hat x {0.5, 1, 2}")
+    ap.add_argument("--t-max", type=int, default=8)
+    ap.add_argument("--particles", type=int, default=6720)
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--cache", default="/tmp/avr_quality_cache")
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    from avr_sim.views import ModelViewRenderer
+
+    space = PoseSpace(2)
+    lo, hi = space.elevation_range
+    az = np.arange(0.0, 360.0, args.az_step)
+    el = np.arange(lo, hi + 1e-9, args.el_step)
+    a2, e2 = np.meshgrid(az, el, indexing="ij")
+    grid = np.column_stack([a2.ravel(), e2.ravel()])
+    out: dict[str, Any] = {"grid": [args.az_step, args.el_step], "noise": args.noise, "results": {}}
+    with ModelViewRenderer("figures", 64, 64, cache_dir=args.cache) as renderer:
+        t0 = time.perf_counter()
+        grids = {n: renderer.render_grid(n, grid) for n in renderer.class_names}
+        print(f"{grid.shape[0]} model views per class rendered or loaded in {time.perf_counter() - t0:.1f} s")
+        index = {(round(float(a), 6), round(float(e), 6)): i for i, (a, e) in enumerate(grid)}
+
+        def render(name: str, pose: np.ndarray) -> np.ndarray:
+            return grids[name][index[(round(float(pose[0]), 6), round(float(pose[1]), 6))]]
+
+        rng = np.random.default_rng(args.seed + 1000)
+        n_cal = 120
+        cal_cls = np.arange(n_cal) % len(renderer.class_names)
+        cal_poses = np.column_stack([rng.uniform(0, 360, n_cal), rng.uniform(lo, hi, n_cal)])
+        cal_imgs = [noisy(renderer.render(renderer.class_names[c], p), args.noise, rng)
+                    for c, p in zip(cal_cls, cal_poses, strict=True)]
+        for nc in (int(x) for x in args.nc.split(",")):
+            t0 = time.perf_counter()
+            model = build_model(render, renderer.class_names, space, az, el, extractor="pca", n_components=nc,
+                                rng=args.seed, progress=False)
+            t_build = time.perf_counter() - t0
+            mu_hat = estimate_gibbs_mu(model, cal_imgs, cal_cls)
+            mu_ml = estimate_gibbs_mu(model, cal_imgs, cal_cls, cal_poses, method="ml")
+            mus = [float(x) for x in args.mu.split(",")] if args.mu else [mu_hat / 2, mu_hat, 2 * mu_hat]
+            print(f"\n== N_c {nc}: build {t_build:.1f} s, calibrated mu_hat {mu_hat:.4g} (Eq. 5 ML: {mu_ml:.4g})")
+            for mu in mus:
+                r = run(GibbsLikelihood(model, mu), renderer, space, args.episodes, args.seed, args.t_max, args.noise,
+                        args.particles)
+                out["results"][f"nc{nc}_mu{mu:.4g}"] = dict(r, nc=nc, mu=mu, mu_hat=mu_hat, build_s=t_build)
+                print(f"  mu {mu:.4g}: rate t=1..{args.t_max} {r['rate_at_t']}  views {r['mean_views']:.2f}  "
+                      f"undecided {r['undecided']}  wrong-first-certain {r['wrong_first_certain']} / {r['episodes']}")
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return out
+
+
+if __name__ == "__main__":
+    main()
