@@ -36,7 +36,10 @@ ARM_JOINTS = tuple(range(7))
 FINGER_JOINTS = (9, 10)
 FINGER_OPENING = 0.04  # m per finger: the camera body fits between them
 CAMERA_IN_HAND = 0.12  # m along the hand z axis: the optical centre
-CAMERA_BODY_HALF = (0.028, 0.036, 0.022)  # m: the camera housing (behind the optical centre)
+CAMERA_BODY_HALF = (0.03, 0.03, 0.022)  # m: the camera housing (behind the optical centre)
+# The optical frame is the hand frame turned by this angle about the hand's z axis: with it the arm reaches the
+# band in comfortable postures (smallest joint-limit margin 0.045 rad on the sector; 0 deg gives 0.0).
+CAMERA_ROLL_IN_HAND_DEG = 270.0
 TURNTABLE_JOINT = "turntable_joint"
 
 
@@ -77,7 +80,8 @@ class Scene:
                             for j in (*ARM_JOINTS, *FINGER_JOINTS)]
         for j in FINGER_JOINTS:
             p.resetJointState(self.robot, j, FINGER_OPENING, physicsClientId=client)
-        self.ik = DLSIK(client, self.robot, HAND_LINK, ARM_JOINTS, [0.0, 0.0, CAMERA_IN_HAND], np.eye(3),
+        tool_rot = Rotation.from_euler("z", CAMERA_ROLL_IN_HAND_DEG, degrees=True).as_matrix()
+        self.ik = DLSIK(client, self.robot, HAND_LINK, ARM_JOINTS, [0.0, 0.0, CAMERA_IN_HAND], tool_rot,
                         seed=ik_seed, validate=self._clear_of_table)
         housing = p.createVisualShape(p.GEOM_BOX, halfExtents=list(CAMERA_BODY_HALF), rgbaColor=[0.12, 0.12, 0.14, 1],
                                       visualFramePosition=[0, 0, -CAMERA_BODY_HALF[2] - 0.006], physicsClientId=client)
@@ -93,12 +97,22 @@ class Scene:
         self.go_home()
         assert self.q is not None
         self.home_q: np.ndarray = self.q.copy()
+        # deterministic warm starts for resets: a chain of solutions down and up the sector-centre meridian
+        self._seed_elevations = np.arange(5.0, 86.0, 5.0)
+        seeds: dict[float, np.ndarray] = {}
+        for chain in (np.arange(45.0, 4.0, -5.0), np.arange(45.0, 86.0, 5.0)):
+            self.q = self.home_q.copy()
+            for el in chain:
+                seeds[float(el)] = self.reach_world(ARM_HOME_AZIMUTH_DEG, float(np.clip(el, 8.0, 82.0))).q.copy()
+        self._seed_q = np.stack([seeds[float(e)] for e in self._seed_elevations])
+        self.rest()
 
-    def rest(self) -> None:
-        """Back to the home configuration exactly (turntable 0, the arm at its home joint positions), so what
-        follows does not depend on the history (same seed, same images)."""
+    def rest(self, elevation_deg: float = 45.0) -> None:
+        """Back to a fixed configuration (turntable 0, the arm at the stored solution nearest ``elevation_deg``
+        on the sector centre), so what follows does not depend on the history (same seed, same images)."""
         self.stage.set_yaw(0.0)
-        self.q = self.home_q.copy()
+        i = int(np.argmin(np.abs(self._seed_elevations - elevation_deg)))
+        self.q = self._seed_q[i].copy()
         self.ik.set_joints(self.q)
         self._place_camera_body()
 

@@ -166,7 +166,7 @@ class Simulator:
             self.rng = np.random.default_rng(int(seed))
             self.seed = int(seed)
         self.scene.stage.set_object(name)
-        self.scene.rest()  # a reset's outcome must not depend on the previous episode
+        self.scene.rest(float(full[1]))  # a reset's outcome must not depend on the previous episode
         self.class_index = self.class_names.index(name) if name in self.class_names else -1
         full[0] = np.mod(full[0], 360.0)
         self.last_executed_action = None
