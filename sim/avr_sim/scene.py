@@ -98,13 +98,13 @@ class Scene:
         assert self.q is not None
         self.home_q: np.ndarray = self.q.copy()
         # deterministic warm starts for resets: a chain of solutions down and up the sector-centre meridian
-        self._seed_elevations = np.arange(5.0, 86.0, 5.0)
+        self._seed_elevations: np.ndarray = np.arange(5.0, 86.0, 5.0)
         seeds: dict[float, np.ndarray] = {}
         for chain in (np.arange(45.0, 4.0, -5.0), np.arange(45.0, 86.0, 5.0)):
             self.q = self.home_q.copy()
             for el in chain:
                 seeds[float(el)] = self.reach_world(ARM_HOME_AZIMUTH_DEG, float(np.clip(el, 8.0, 82.0))).q.copy()
-        self._seed_q = np.stack([seeds[float(e)] for e in self._seed_elevations])
+        self._seed_q: np.ndarray = np.stack([seeds[float(e)] for e in self._seed_elevations])
         self.rest()
 
     def rest(self, elevation_deg: float = 45.0) -> None:
