@@ -118,3 +118,22 @@ def test_wavelet_distance_and_shift_search():
     assert extractor_from_config(cfg, {}).shifts == PAPER_SHIFTS
     with pytest.raises(ValueError, match="power of two"):
         WaveletFeatures(block=6)
+
+
+def test_wavelet_distance_floor_neutralises_exactly_matching_blocks():
+    from avr_nodes.core.features import WaveletFeatures, extractor_from_config
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(16, 2))
+    b = a.copy()
+    b[:4] += 1.0  # 4 of 16 blocks differ by sqrt(2); the other 12 match exactly
+    # default floor 1e-12: the 12 exact matches drive the geometric mean to ~0
+    assert WaveletFeatures.block_distance(a, b) < 1e-8
+    wf = WaveletFeatures(distance_floor=0.05)
+    assert wf.distance(a, b[None])[0] == pytest.approx(np.exp((12 * np.log(0.05) + 4 * np.log(np.sqrt(2))) / 16))
+    assert wf.distance(a, a[None])[0] == pytest.approx(0.05)
+    again = extractor_from_config(wf.config(), wf.to_arrays())
+    assert again.distance_floor == 0.05
+    assert "distance_floor" not in WaveletFeatures().config()  # old configs and checksums unchanged
+    with pytest.raises(ValueError, match="distance_floor"):
+        WaveletFeatures(distance_floor=0.0)

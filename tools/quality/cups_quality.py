@@ -190,6 +190,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--views", type=int, default=360, help="model views per class (360 or 120)")
     ap.add_argument("--settings", default="old,new", help=f"comma-separated, from {sorted(SETTINGS)}")
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--elevation", type=float, default=20.0, help="camera elevation (config/cups.yaml: 20)")
+    ap.add_argument("--n-noisy", type=int, default=None, help="override n_noisy of every setting")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache", help="model-view cache folder")
     ap.add_argument("--json", default=None, help="also write the results here")
     ap.add_argument("--custom", action="append", default=[],
@@ -198,7 +200,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     from avr_sim.views import ModelViewRenderer
 
     out: dict[str, Any] = {"views": args.views, "episodes": args.episodes, "seed": args.seed, "settings": {}}
-    with ModelViewRenderer("cups", 64, 64, cache_dir=args.cache) as renderer:
+    out["elevation"] = args.elevation
+    with ModelViewRenderer("cups", 64, 64, cache_dir=args.cache, fixed_elevation=args.elevation) as renderer:
         t0 = time.perf_counter()
         for n in renderer.class_names:
             renderer.render_grid(n, (np.arange(args.views) * (360.0 / args.views))[:, None])
@@ -213,6 +216,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             if name not in table:
                 raise SystemExit(f"unknown setting {name!r}; choose from {sorted(table)} or pass --custom")
             build_kw, lik_kw = table[name]
+            if args.n_noisy is not None:
+                build_kw = dict(build_kw, n_noisy=args.n_noisy)
             model, t_build = build(renderer, args.views, build_kw, args.seed)
             lik = GaussianLikelihood(model, **lik_kw)
             row: dict[str, Any] = {"build_s": round(t_build, 2), "build": build_kw, "likelihood": lik_kw}

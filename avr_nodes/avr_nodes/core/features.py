@@ -226,8 +226,12 @@ class WaveletFeatures:
 
     kind = "wavelet"
 
-    def __init__(self, shifts: Sequence[tuple[int, int]] = ((0, 0),), block: int = 8, epsilon: float = 1e-6) -> None:
+    def __init__(self, shifts: Sequence[tuple[int, int]] = ((0, 0),), block: int = 8, epsilon: float = 1e-6,
+                 distance_floor: float = 1e-12) -> None:
         self.block = int(block)
+        if not (np.isfinite(distance_floor) and distance_floor > 0):
+            raise ValueError(f"distance_floor must be > 0 (the smallest per-block distance), got {distance_floor}")
+        self.distance_floor = float(distance_floor)
         depth = np.log2(self.block)
         if self.block < 2 or depth != int(depth):
             raise ValueError(f"block must be a power of two >= 2 pixels, got {block}")
@@ -285,11 +289,16 @@ class WaveletFeatures:
         return self._features_from_grey(np.stack([shift_image(g, dy, dx) for dy, dx in self.shifts]))
 
     @staticmethod
-    def block_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    def block_distance(a: np.ndarray, b: np.ndarray, floor: float = 1e-12) -> np.ndarray:
         """Eq. 4 without the search: geometric mean over blocks of the per-block Euclidean distance.
-        a, b broadcast to (..., n_blocks, 2); zero distances are floored at 1e-12 before the log."""
+        a, b broadcast to (..., n_blocks, 2); distances are floored at ``floor`` before the log.
+
+        The floor matters: blocks that match exactly (a uniform background, identical in model and view)
+        would otherwise give log(1e-12) and dominate the geometric mean, so the distance would count
+        matching background blocks instead of measuring the object. A floor at the distance image
+        noise causes (e.g. 0.05) makes such blocks neutral."""
         d = np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
-        return np.exp(np.mean(np.log(np.maximum(d, 1e-12)), axis=-1))
+        return np.exp(np.mean(np.log(np.maximum(d, floor)), axis=-1))
 
     def distance(self, observed: np.ndarray, model_features: np.ndarray) -> np.ndarray:
         """Eq. 4 with the best fit over shifts: observed (n_shifts, n_blocks, 2) or (n_blocks, 2),
@@ -297,16 +306,19 @@ class WaveletFeatures:
         obs = np.asarray(observed)
         mf = np.asarray(model_features)
         if obs.ndim == 2:
-            return self.block_distance(obs, mf)
+            return self.block_distance(obs, mf, self.distance_floor)
         lead = mf.shape[:-2]
         flat = mf.reshape(-1, 1, *mf.shape[-2:])  # (L, 1, W, 2) against (S, W, 2)
-        d = self.block_distance(obs[None], flat).min(axis=1)
+        d = self.block_distance(obs[None], flat, self.distance_floor).min(axis=1)
         return d.reshape(lead)
 
     def config(self) -> dict[str, Any]:
-        return {"type": self.kind, "block": self.block, "depth": self.depth, "epsilon": self.epsilon,
-                "shifts": [list(s) for s in self.shifts], "filter": "johnston8",
-                "lowpass": JOHNSTON_8TAP.tolist()}
+        out = {"type": self.kind, "block": self.block, "depth": self.depth, "epsilon": self.epsilon,
+               "shifts": [list(s) for s in self.shifts], "filter": "johnston8",
+               "lowpass": JOHNSTON_8TAP.tolist()}
+        if self.distance_floor != 1e-12:  # the default keeps the config (and model checksums) it always had
+            out["distance_floor"] = self.distance_floor
+        return out
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         return {}
@@ -315,7 +327,7 @@ class WaveletFeatures:
     def from_arrays(cls, arrays: dict[str, np.ndarray], config: dict[str, Any] | None = None) -> WaveletFeatures:
         cfg = config or {}
         return cls(shifts=[tuple(s) for s in cfg.get("shifts", [[0, 0]])], block=int(cfg.get("block", 8)),
-                   epsilon=float(cfg.get("epsilon", 1e-6)))
+                   epsilon=float(cfg.get("epsilon", 1e-6)), distance_floor=float(cfg.get("distance_floor", 1e-12)))
 
 
 def extractor_from_config(config: dict[str, Any], arrays: dict[str, np.ndarray]) -> PCAFeatures | WaveletFeatures:
