@@ -63,12 +63,12 @@ def episode_streams(seed: int) -> dict[str, Any]:
 
 
 def episode_start(space: PoseSpace, n_classes: int, seed: int) -> tuple[int, np.ndarray]:
-    """True class (uniform) and start pose (core.training.random_start_pose) of the episode with ``seed``."""
+    """True class and start pose of the episode with ``seed``: class ``seed % n_classes`` (the planner gives
+    episode i the seed ``seed + i``, so consecutive episodes cycle through the classes) and a start pose from
+    the seed's start stream (core.training.random_start_pose)."""
     from avr_nodes.core.training import random_start_pose
 
-    rng = episode_streams(seed)["start"]
-    cls = int(rng.integers(n_classes))
-    return cls, random_start_pose(space, rng)
+    return int(seed) % int(n_classes), random_start_pose(space, episode_streams(seed)["start"])
 
 
 _CACHE: dict[tuple[str, str | None, str | None], Components] = {}

@@ -462,6 +462,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ns, rest = _parse(argv)
     ensure_local_discovery()
+    if ns.cache_dir is not None:  # the simulator node (assets) reads the cache directory from the environment
+        os.environ["AVR_CACHE_DIR"] = str(ns.cache_dir)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     ros_args = list(rest)
     if ns.params_file is not None:
