@@ -171,3 +171,6 @@ def test_make_policy_names_and_errors(experience):
         make_policy("rl")
     with pytest.raises(ValueError, match="kernel_width"):
         KernelQPolicy(experience, kernel_width=0.0)
+    other = Belief(("X", "Y"), np.zeros(4, dtype=int), np.zeros((4, 1)), np.full(4, 0.25), SPACE)
+    with pytest.raises(ValueError, match="does not match the experience base"):
+        KernelQPolicy(experience, kernel_width=1.0).select(other, np.random.default_rng(0))

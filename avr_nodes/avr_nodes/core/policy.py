@@ -152,6 +152,9 @@ class KernelQPolicy:
 
     def _prepare(self, belief: Belief, rng: np.random.Generator) -> Any:
         belief.validate()
+        if tuple(belief.class_names) != tuple(self.experience.class_names) or belief.space != self.space:
+            raise ValueError(f"belief over classes {belief.class_names} in {belief.space} does not match the experience "
+                             f"base ({self.experience.class_names} in {self.space}); use the scenario's own base")
         if self.ekl_name == "fast":
             assert isinstance(self.backend, FastEKL)
             return self.backend.profiles(self.backend.prepare(belief), self._base)
