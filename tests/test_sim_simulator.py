@@ -69,6 +69,28 @@ def test_every_grid_viewpoint_is_reached_without_arm_in_view(cache):
     assert worst_pos < 0.002 and worst_axis < 0.5  # the IK converges well inside the tolerance
 
 
+def test_full_arm_meshes_stay_out_of_view_and_give_the_same_images(cache):
+    """The coarse arm (collision meshes, the default) and the full visual meshes: no arm pixel in the extreme
+    configurations (band edges, sector edges) and byte-identical camera images."""
+    kw = dict(dims=2, width=48, height=48, motion_sigma_deg=0.0, image_noise_sigma=0.0, cache_dir=cache)
+    with Simulator("figures", arm_meshes="full", **kw) as full, Simulator("figures", **kw) as coarse:
+        ids = set(full.arm_body_ids)
+        for world_az in (115.0, 135.0, 155.0):
+            for el in (10.0, 45.0, 80.0):
+                pose = [world_az - 135.0 + 40.0, el]  # the first reset puts the camera at the sector centre
+                a = full.reset(3, pose)
+                b = coarse.reset(3, pose)
+                assert a.tobytes() == b.tobytes(), pose
+                if world_az != 135.0:  # then move within the sector: arm only, no turntable
+                    a = full.move([world_az - 135.0, 0.0])
+                    b = coarse.move([world_az - 135.0, 0.0])
+                    assert full.scene.stage.yaw_deg == coarse.scene.stage.yaw_deg
+                    assert a.tobytes() == b.tobytes(), (world_az, el)
+                assert not (set(np.unique(full.segmentation()).tolist()) & ids), (world_az, el)
+    with pytest.raises(ValueError, match="arm_meshes"):
+        Simulator("cups", arm_meshes="wire", cache_dir=cache)
+
+
 def test_executed_noise_has_the_commanded_sigma(cache):
     sigma = np.array([2.0, 3.0])
     with Simulator("cups", dims=2, seed=5, motion_sigma_deg=sigma, width=16, height=16, cache_dir=cache) as sim:

@@ -48,7 +48,7 @@ def sheet(set_name: str, poses: list[list[float]], size: int, background: str = 
 
 
 def arm_pictures(out: Path) -> list[Path]:
-    with Simulator("cups", dims=2, width=256, height=256, encoding="rgb8") as sim:
+    with Simulator("cups", dims=2, width=256, height=256, encoding="rgb8", arm_meshes="full") as sim:
         sim.reset(0, [100.0, 35.0])
         stage = sim.scene.stage
         overview, _ = stage.render_rgb([1.0, -1.35, 1.05], [-0.25, 0.0, 0.3], [0, 0, 1], 640, 480, 42.0)

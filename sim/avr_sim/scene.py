@@ -15,6 +15,7 @@ azimuth.
 """
 from __future__ import annotations
 
+import hashlib
 import os
 from collections.abc import Sequence
 
@@ -23,6 +24,7 @@ import pybullet as p
 import pybullet_data
 from scipy.spatial.transform import Rotation
 
+from . import assets
 from .ik import DLSIK, IKError, IKResult
 from .objects import ObjectSet
 from .stage import Stage, relative_pose, spherical_offset
@@ -41,6 +43,27 @@ CAMERA_BODY_HALF = (0.03, 0.03, 0.022)  # m: the camera housing (behind the opti
 # band in comfortable postures (smallest joint-limit margin 0.045 rad on the sector; 0 deg gives 0.0).
 CAMERA_ROLL_IN_HAND_DEG = 270.0
 TURNTABLE_JOINT = "turntable_joint"
+ARM_MESHES = ("coarse", "full")
+
+
+def panda_urdf(arm_meshes: str, cache_dir: str | os.PathLike[str] | None) -> str:
+    """The Panda URDF: ``full`` = pybullet_data's (visual meshes ~100k triangles), ``coarse`` = the same robot
+    drawn with its collision meshes (~3.5k triangles; same kinematics). The arm never shows in the camera
+    image, so both give the same image bytes; ``coarse`` renders about 7x faster."""
+    folder = os.path.join(pybullet_data.getDataPath(), "franka_panda")
+    urdf = os.path.join(folder, "panda.urdf")
+    if not os.path.exists(urdf):
+        raise FileNotFoundError(f"{urdf} is missing; reinstall the pybullet package")
+    if arm_meshes == "full":
+        return urdf
+    if arm_meshes != "coarse":
+        raise ValueError(f"arm_meshes must be one of {ARM_MESHES}, got {arm_meshes!r}")
+    meshes = os.path.join(folder, "meshes")
+    with open(urdf, encoding="utf-8") as fh:
+        text = fh.read()
+    text = text.replace("package://meshes/visual/", meshes + "/collision/").replace("package://meshes/", meshes + "/")
+    digest = hashlib.sha256(text.encode()).hexdigest()[:12]
+    return str(assets.write_text(assets.asset_dir(cache_dir) / f"panda_coarse_{digest}.urdf", text))
 
 
 def look_at_rotation(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -65,15 +88,14 @@ class Scene:
     """Stage + arm in one pybullet client. ``reach(azimuth, elevation)`` moves turntable and arm there."""
 
     def __init__(self, client: int, object_set: ObjectSet, radius: float, background: str = "uniform",
-                 background_seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, ik_seed: int = 0) -> None:
+                 background_seed: int = 0, cache_dir: str | os.PathLike[str] | None = None, ik_seed: int = 0,
+                 arm_meshes: str = "coarse") -> None:
         self.client = client
         self.radius = float(radius)
         self.stage = Stage(client, object_set, background, background_seed, cache_dir, table_legs=True)
         b = np.radians(ARM_BASE_AZIMUTH_DEG)
         self.arm_base = np.array([ARM_BASE_DISTANCE * np.cos(b), ARM_BASE_DISTANCE * np.sin(b), 0.0])
-        urdf = os.path.join(pybullet_data.getDataPath(), "franka_panda", "panda.urdf")
-        if not os.path.exists(urdf):
-            raise FileNotFoundError(f"{urdf} is missing; reinstall the pybullet package")
+        urdf = panda_urdf(arm_meshes, cache_dir)
         self.robot = p.loadURDF(urdf, self.arm_base.tolist(), p.getQuaternionFromEuler([0, 0, b + np.pi]),
                                 useFixedBase=True, physicsClientId=client)
         self.joint_names = [p.getJointInfo(self.robot, j, physicsClientId=client)[1].decode()

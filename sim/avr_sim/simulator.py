@@ -55,7 +55,7 @@ class Simulator:
                  background_seed: int = 0, object_shift_px: float = 0.0,
                  elevation_range: Sequence[float] = (10.0, 80.0), space: object | None = None,
                  cache_dir: str | os.PathLike[str] | None = None, motion_sigma: float | Sequence[float] | None = None,
-                 rng: int | np.random.Generator | None = None) -> None:
+                 rng: int | np.random.Generator | None = None, arm_meshes: str = "coarse") -> None:
         if motion_sigma is not None:  # alias used by avr_nodes' scenario pipeline
             motion_sigma_deg = motion_sigma
         self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
@@ -97,7 +97,8 @@ class Simulator:
         if self.client < 0:
             raise SimulatorError("pybullet could not start a DIRECT client")
         try:
-            self.scene = Scene(self.client, self.object_set, self.radius, background, int(background_seed), cache_dir)
+            self.scene = Scene(self.client, self.object_set, self.radius, background, int(background_seed), cache_dir,
+                               arm_meshes=arm_meshes)
             self.scene.stage.set_object(object if object is not None else self.class_names[0])
         except BaseException:
             p.disconnect(self.client)
