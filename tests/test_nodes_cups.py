@@ -82,3 +82,40 @@ def test_cups_graph_matches_the_core_episode_runner(cups, ros_context):
             assert abs(g.decision.certainty - core.final.certainty) < 1e-9
     finally:
         env.close()
+
+
+def test_simulator_executable_in_another_process_completes_an_episode(cups, ros_context):
+    """avr_sim's installed ``simulator`` in its own process (found through the ament index like ``ros2 run``),
+    the rest of the graph here; localhost discovery on the run's ROS_DOMAIN_ID."""
+    import subprocess
+
+    from conftest import TEST_DOMAIN_ID
+
+    ros2_run = pytest.importorskip("ros2_run")
+    pipe, parts = cups
+    try:
+        env = ros2_run.workspace_env()
+    except FileNotFoundError as err:
+        pytest.skip(str(err))
+    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               AVR_CACHE_DIR=str(pipe.cache_dir))
+    exe = ros2_run.find_executable("avr_sim", "simulator", env)
+    sim = subprocess.Popen([str(exe), *parts.simulator_ros_args()], env=env, stdout=subprocess.DEVNULL,
+                           stderr=subprocess.PIPE, text=True)
+    try:
+        nodes = make_graph_nodes(parts, ros_context, "rl", with_simulator=False)
+        planner = PlannerNode(parts, context=ros_context)
+        with spinning(ros_context, [*nodes, planner]):
+            planner.wait_for_graph(timeout=60.0)
+            res = planner.run_episode(0, CORRECT_SEEDS[0])
+        assert res.decision is not None and res.decision.views == len(res.steps) >= 1
+        assert res.decision.class_name == res.true_class
+        assert all(s.true_pose is not None for s in res.steps)
+    finally:
+        sim.terminate()
+        try:
+            _, err = sim.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+            _, err = sim.communicate()
+    assert "Traceback" not in err, err
