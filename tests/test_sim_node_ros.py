@@ -154,3 +154,16 @@ def test_parameters_are_declared_with_descriptions_and_checked(ros_context, tmp_
         SimulatorNode(context=ros_context, parameter_overrides=[Parameter("object_set", value="spoons")])
     with pytest.raises(ParameterError, match="width"):
         SimulatorNode(context=ros_context, parameter_overrides=[Parameter("width", value=4)])
+
+
+def test_a_crashed_simulation_is_reported_and_restarted(graph, spin):
+    import pybullet as p
+
+    ex, node, client = graph(dims=1, width=16, height=16)
+    p.disconnect(node.sim.client)  # the physics server goes away under the node
+    client.pub_move.publish(cv.move_to_msg([10.0], cv.make_header(5, frames.OBJECT)))
+    assert spin(ex, lambda: len(client.errors()) >= 1)
+    assert "disconnected" in client.errors()[-1].message and "restarting" in client.errors()[-1].message
+    _reset(client, 6, "B1", [100.0])
+    assert spin(ex, lambda: 6 in client.images and 6 in client.poses)
+    np.testing.assert_allclose(cv.pose_msg_to_viewpoint(client.poses[6], 1), [100.0], atol=0.2)
