@@ -163,6 +163,8 @@ def run_single(node_factory: Any, args: Sequence[str] | None = None) -> None:
         rclpy.spin(node)
     except ParameterError as err:
         raise SystemExit(str(err)) from None
+    except (OSError, ValueError) as err:  # e.g. an unknown scenario, a model or experience file it refuses
+        raise SystemExit(f"{getattr(node_factory, '__name__', 'node')}: cannot start: {err}") from None
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
