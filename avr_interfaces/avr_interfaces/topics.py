@@ -69,13 +69,14 @@ JOINT_STATES = Topic(
 FEATURES = Topic(
     "avr/features", Image, "lockstep", ("feature_extractor",), ("belief_fusion",), frames.CAMERA_OPTICAL,
     "The feature vector of one image: 32FC1 (height 1 for a vector) or 32FC2 (wavelet blocks, two "
-    "channels), with the source image's header.")
+    "channels); 64FC1 / 64FC2 carry the exact values (the in-graph default); with the source image's header.")
 BELIEF = Topic(
     "avr/belief", PointCloud2, "lockstep", ("belief_fusion",), ("viewpoint_policy", "termination", "planner"),
     frames.OBJECT,
     "The particle set after fusing the capture: float32 fields x, y, z (the viewpoint on a per-class shell, "
     "radius 1 + 0.5 * class, for RViz/Foxglove), class, azimuth, elevation (2-D pose spaces only; radians) "
-    "and weight (sums to 1). Same stamp as the image.")
+    "and weight (sums to 1); float64 clouds add azimuth_deg (elevation_deg), the exact core degrees. Same stamp "
+    "as the image.")
 CLASS_PROBABILITIES = Topic(
     "avr/class_probabilities", Float32MultiArray, "latched", ("belief_fusion",), ("planner",), "",
     "p(class) of the latest belief (Eq. 16): one dimension of size K whose label is 'class:' followed by "
