@@ -130,3 +130,34 @@ def test_cup_imprint_windows(cache):
     # A1 differs from the blank cup exactly where some imprint shows
     diff = np.array([_ink(i, b) for i, b in zip(a1, blank)])
     assert np.all((diff > 0) == ((letter > 0) | (digit > 0)))
+
+
+def test_backgrounds_add_clutter_in_order(cache):
+    """Mild and heavy clutter change the pixels around the object; heavy more than mild."""
+    pose = [30.0, 25.0]
+    imgs = {}
+    for bg in ("uniform", "mild", "heavy"):
+        with ModelViewRenderer("objects10", background=bg, encoding="rgb8", cache_dir=cache) as r:
+            imgs[bg] = r.render("mug", pose).astype(float)
+    border = np.ones((64, 64), bool)
+    border[16:48, 16:48] = False  # around the object
+    spread = {bg: float(img[border].std(axis=0).mean()) for bg, img in imgs.items()}
+    assert spread["uniform"] < spread["mild"] < spread["heavy"], spread
+    with ModelViewRenderer("objects10", background="heavy", background_seed=1, encoding="rgb8", cache_dir=cache) as r:
+        other = r.render("mug", pose).astype(float)
+    assert np.mean(np.abs(other - imgs["heavy"])) > 5  # the layout depends on the background seed
+
+
+def test_random_object_shift_scales_with_resolution(cache):
+    """object_shift_px is given at 256x256: at 64x64 the object moves by at most a quarter of it, per axis."""
+    def cup_centre(img):
+        ys, xs = np.nonzero(img > 185)  # the white cup on the grey table (the table fills the view at el 30)
+        return np.array([xs.mean(), ys.mean()])
+
+    with ModelViewRenderer("cups", cache_dir=cache) as plain:
+        ref = cup_centre(plain.render("A1", [90.0, 30.0]))
+    with ModelViewRenderer("cups", object_shift_px=16.0, seed=5, cache_dir=cache) as r:
+        assert r.max_shift == 4.0
+        moves = np.array([cup_centre(r.render("A1", [90.0, 30.0])) - ref for _ in range(12)])
+    assert np.all(np.abs(moves) <= 4.0 + 0.75), moves
+    assert np.all(moves.std(axis=0) > 0.5), moves
