@@ -430,7 +430,8 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
     p.add_argument("--seed", type=int, help="seed of the first episode (default 0)")
     p.add_argument("--params-file", type=Path, help="ROS 2 parameter file for every node (a scenario file is one)")
-    p.add_argument("--out", type=Path, default=Path("planner_out"), help="directory for the PNG plots")
+    p.add_argument("--out", type=Path, default=Path("out") / "planner", help="directory for the PNG plots "
+                   "(default out/planner)")
     p.add_argument("--no-plots", action="store_true", help="do not write PNGs")
     p.add_argument("--step-timeout", type=float, help="seconds to wait for each answer (parameter step_timeout)")
     p.add_argument("--cache-dir", help="cache of models and experience bases (default $AVR_CACHE_DIR, else "
