@@ -131,3 +131,23 @@ def test_pipeline_runs_an_episode_in_the_arm_simulator(tmp_path):
     assert 1 <= res.n_views <= 3
     assert abs(((res.steps[0].true_pose[0] - 40.0) + 180) % 360 - 180) < 10.0
     pipe.close()
+
+
+@pytest.mark.sim
+def test_pipeline_2d_gibbs_with_estimated_mu(tmp_path, caplog):
+    pytest.importorskip("pybullet")
+    scenario = Scenario.load("figures").replace(
+        name="tiny2d", image_width=32, image_height=32, model_azimuth_step_deg=30.0, model_elevation_step_deg=17.5,
+        n_particles=400, n_train_episodes=1, t_max=3)
+    pipe = Pipeline(scenario, cache_dir=tmp_path, progress=False)
+    with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
+        mu = pipe.gibbs_mu()
+    assert mu > 0 and "Gibbs mu" in caplog.text
+    assert pipe.gibbs_mu() == mu  # estimated once, seeded
+    base = pipe.experience()
+    assert base.size == 4 * 2 and base.space.dims == 2 and np.all((base.q >= 0.25) & (base.q <= 1.0))
+    res = run_episode(pipe.make_environment("views", seed=1), pipe.observation_model(), pipe.make_filter(2),
+                      pipe.make_policy("rl"), pipe.termination(), 1, np.array([100.0, 40.0]), np.random.default_rng(0))
+    lo, hi = scenario.elevation_min_deg, scenario.elevation_max_deg
+    assert all(lo <= s.true_pose[1] <= hi for s in res.steps)
+    pipe.close()

@@ -96,7 +96,7 @@ class Scenario:
     n_components: int = 10
     wavelet_shift_step_px: int = 0  # wavelet shift search: offsets {-2..2} x step per axis (0: none)
     likelihood: str = "gaussian"
-    gibbs_mu: float = 0.0  # 0: the median feature distance between neighbouring model views
+    gibbs_mu: float = 0.0  # 0: estimated (maximum likelihood on observed views, see Pipeline.gibbs_mu)
     n_noisy: int = 10  # noisy copies per model view for the Eq. 6 statistics
     model_noise_sigma: float = 0.02  # noise of those copies (intensity in [0, 1])
     model_max_shift_px: int = 1
@@ -314,6 +314,7 @@ class Pipeline:
         self._model: Any = None
         self._obs: Any = None
         self._experience: ExperienceBase | None = None
+        self._gibbs_mu: float | None = None
 
     # ------------------------------------------------------------------------------ rendering
     def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> Any:
@@ -388,23 +389,36 @@ class Pipeline:
         self._model = model
         return model
 
-    def gibbs_mu(self) -> float:
-        """The Gibbs parameter: the scenario's, or the median distance between neighbouring model views."""
+    def gibbs_mu(self, n_samples: int = 80) -> float:
+        """The Gibbs parameter mu (Eq. 5): the scenario's, or (``gibbs_mu: 0``) its maximum-likelihood value
+        for the exponential distribution of Eq. 5, the mean distance between an observed view and the best
+        model view of its class, over ``n_samples`` views at random poses (training views: uniform
+        background, the scenario's image noise; seeded by the scenario seed)."""
         if self.scenario.gibbs_mu > 0:
             return float(self.scenario.gibbs_mu)
+        if self._gibbs_mu is not None:
+            return self._gibbs_mu
+        from .likelihood import GibbsLikelihood
+        from .training import random_start_pose
+
+        s = self.scenario
         model = self.model()
-        ext = model.extractor
-        f = np.asarray(model.features)
-        k, n_az = f.shape[0], f.shape[1]
-        nxt = np.roll(f, -1, axis=1)
-        fshape = model.feature_shape
-        a = f.reshape(-1, *fshape)
-        b = nxt.reshape(-1, *fshape)
-        idx = np.linspace(0, a.shape[0] - 1, min(a.shape[0], 400)).astype(int)
-        d = np.array([float(np.asarray(ext.distance(a[i], b[i][None]))[0]) for i in idx])
-        mu = float(np.median(d[d > 0])) if np.any(d > 0) else 1.0
-        log.info("Gibbs mu for scenario %s: %.4g (median distance between neighbouring model views, %d classes x %d)",
-                 self.scenario.name, mu, k, n_az)
+        probe = GibbsLikelihood(model, 1.0)
+        env = self.make_environment("views", np.random.default_rng([s.seed, 7]), training=True)
+        rng = np.random.default_rng([s.seed, 8])
+        k = model.n_classes
+        d = []
+        for i in range(int(n_samples)):
+            c = i % k
+            image = env.reset(c, random_start_pose(s.space, rng))
+            d.append(float(np.min(probe.distances_at_views(probe.observe(image))[c])))
+        mu = float(np.mean(d))
+        if not mu > 0:
+            raise ValueError(f"scenario {s.name}: observed views match the model exactly (mean distance {mu}); "
+                             "set gibbs_mu > 0 explicitly")
+        log.info("Gibbs mu for scenario %s: %.4g (mean distance of %d observed views to their best model view)",
+                 s.name, mu, n_samples)
+        self._gibbs_mu = mu
         return mu
 
     def observation_model(self) -> Any:
