@@ -21,6 +21,7 @@ rclpy = pytest.importorskip("rclpy")
 from geometry_msgs.msg import PoseStamped, Vector3Stamped  # noqa: E402
 from mcap.reader import make_reader  # noqa: E402
 from mcap_ros2.decoder import DecoderFactory  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import Image, JointState, PointCloud2, PointField  # noqa: E402
@@ -338,3 +339,37 @@ def test_a_write_error_stops_recording_and_keeps_the_bag(ros_context, tmp_path: 
     assert summary.written == {f"{ns}/avr/image": 3} and summary.dropped == 3
     stamps = [deserialize_message(m.data, Image).header.stamp.sec for m in R.read_messages(bag)]
     assert stamps == [100, 101, 102]
+
+
+def test_standalone_recorder_records_a_latched_decision(ros_context, tmp_path: Path) -> None:
+    """``python -m avr_nodes.nodes.recorder`` in another process gets the latched decision, closes on SIGINT."""
+    ns = _ns()
+    bag = tmp_path / "standalone"
+    node = rclpy.create_node("planner", namespace=ns, context=ros_context)
+    pub = T.create_publisher(node, T.DECISION)
+    pub.publish(String(data='{"class": "A2"}'))  # before the recorder exists: transient local keeps it
+    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               PYTHONPATH=os.pathsep.join([str(REPO / "avr_nodes"), str(REPO / "avr_interfaces")]))
+    proc = subprocess.Popen([sys.executable, "-m", "avr_nodes.nodes.recorder", "--output", str(bag),
+                             "--namespace", ns, "--scenario", "cups"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().startswith("recording to"), proc.stderr.read() if proc.stderr else ""
+        ex = SingleThreadedExecutor(context=ros_context)
+        ex.add_node(node)
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 1, timeout=20.0)
+        assert pub.wait_for_all_acked(Duration(seconds=10))  # the late joiner got the latched sample
+        spin_until(ex, lambda: False, timeout=1.0)  # and its executor (spin_once every 0.1 s) takes it
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 0, err
+    assert "1 messages, 0 dropped" in out, out + err
+    info = R.open_bag(bag, [f"{ns}/avr/decision"])
+    assert info.custom_data == {"scenario": "cups"} and len(info.topics) == len(T.TOPICS)
+    assert [m.decode().data for m in R.read_messages(bag)] == ['{"class": "A2"}']
+    node.destroy_node()

@@ -129,16 +129,20 @@ class Recorder(Node):
         self._writer = BagWriter(self.bag_path, [topic_spec(t, r) for t, r in zip(topics, resolved)],
                                  max_queue_bytes=max_queue_bytes, flush_interval=flush_interval,
                                  custom_data=custom_data)
-        for t, name in zip(topics, resolved):
-            events = SubscriptionEventCallbacks(message_lost=partial(self._on_lost, name))
-            try:
-                sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
-                                               recorder_qos(t, depth), raw=True, event_callbacks=events)
-            except Exception:  # middleware without message-lost events
-                sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
-                                               recorder_qos(t, depth), raw=True)
-            self._subscriptions_by_topic[name] = sub
         atexit.register(_close_at_exit, weakref.ref(self))
+        try:
+            for t, name in zip(topics, resolved):
+                events = SubscriptionEventCallbacks(message_lost=partial(self._on_lost, name))
+                try:
+                    sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
+                                                   recorder_qos(t, depth), raw=True, event_callbacks=events)
+                except Exception:  # middleware without message-lost events
+                    sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
+                                                   recorder_qos(t, depth), raw=True)
+                self._subscriptions_by_topic[name] = sub
+        except BaseException:  # e.g. Ctrl-C during start-up: leave a closed (empty) bag, not a broken one
+            self.close(settle=0)
+            raise
         try:
             self.context.on_shutdown(self._on_context_shutdown)
         except Exception:  # an uninitialised context: close() still works
@@ -173,7 +177,11 @@ class Recorder(Node):
         return n
 
     def _settle(self, settle: float, limit: float) -> None:
-        """Record what is in flight: take waiting messages until none arrived for ``settle`` seconds."""
+        """Record what is in flight: take waiting messages until none arrived for ``settle`` seconds.
+
+        Not after a shutdown (SIGINT): the signal may have interrupted a callback and lost the message in
+        hand; taking the later ones would leave a gap, while stopping keeps the bag a complete prefix.
+        """
         if settle <= 0 or not self._context_ok():
             return
         start = last_change = time.monotonic()
@@ -247,7 +255,8 @@ class Recorder(Node):
 
         While the context is up, first records the messages still in flight (e.g. the decision published
         just before): it takes waiting messages until none arrived for ``settle`` seconds (at most
-        ``settle_limit`` seconds). After a SIGINT (context shut down) it closes at once.
+        ``settle_limit`` seconds). After a SIGINT (context shut down) it closes at once: the bag holds every
+        message up to the last one the callbacks delivered.
         """
         with self._close_lock:
             if self._done:
@@ -332,20 +341,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     context = rclpy.Context()
     rclpy.init(context=context)
     bag = Path(args.output) if args.output else default_bag_path(args.runs_dir, args.scenario)
-    recorder = Recorder(context=context, bag_path=bag, namespace=args.namespace, depth=args.depth,
-                        custom_data={"scenario": args.scenario})
+    recorder: Recorder | None = None
     executor = SingleThreadedExecutor(context=context)
-    executor.add_node(recorder)
-    print(f"recording to {bag} (Ctrl-C to stop)", flush=True)
+    summary = None
     try:
+        recorder = Recorder(context=context, bag_path=bag, namespace=args.namespace, depth=args.depth,
+                            custom_data={"scenario": args.scenario})
+        executor.add_node(recorder)
+        print(f"recording to {bag} (Ctrl-C to stop)", flush=True)
         while context.ok():
             executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, SystemExit):
         pass
     finally:
-        summary = recorder.close()
+        if recorder is not None:
+            summary = recorder.close()
         executor.shutdown(timeout_sec=0)
-        recorder.destroy_node()
+        if recorder is not None:
+            recorder.destroy_node()
         context.try_shutdown()
     if summary is not None:
         print(f"bag {summary.path}: {summary.message_count} messages, {summary.dropped} dropped", flush=True)
