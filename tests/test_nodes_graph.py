@@ -125,3 +125,36 @@ def test_parameters_are_validated_with_the_allowed_range(ros_context):
         _planner(parts, ros_context, mode="play")
     with pytest.raises(ParameterError, match=r"'episodes' is invalid.*INTEGER.*must be in \[1, 100000\]"):
         _planner(parts, ros_context, episodes="many")
+
+
+def test_a_node_error_stops_the_step_at_once_with_its_message(ros_context):
+    """An image the model cannot use: feature_extractor reports on avr/errors and the planner stops with it."""
+    from test_nodes_harness import CLASSES, SPACE, EnvironmentSimulator
+
+    from avr_nodes.core.episode import RenderEnvironment
+
+    parts = synthetic_components()
+    wrong_size = RenderEnvironment(lambda name, pose: np.zeros((9, 9), dtype=np.uint8), CLASSES, SPACE)
+    nodes = make_graph_nodes(parts, ros_context, "random",
+                             simulator_factory=lambda **kw: EnvironmentSimulator(wrong_size, **kw))
+    planner = _planner(parts, ros_context, step_timeout=60.0)
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph()
+        with pytest.raises(StepError, match=r"view 1 .*feature_extractor: cannot extract features"):
+            planner.run_episode(0, 0)
+
+
+def test_a_refused_reset_stops_the_episode_with_the_simulator_message(ros_context):
+    from test_nodes_harness import SPACE, EnvironmentSimulator, render
+
+    from avr_nodes.core.episode import RenderEnvironment
+
+    parts = synthetic_components()
+    other_objects = RenderEnvironment(render, ("x", "y", "z"), SPACE)
+    nodes = make_graph_nodes(parts, ros_context, "random",
+                             simulator_factory=lambda **kw: EnvironmentSimulator(other_objects, **kw))
+    planner = _planner(parts, ros_context, step_timeout=60.0)
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph()
+        with pytest.raises(StepError, match=r"simulator: unknown object 'stripes_a'"):
+            planner.run_episode(0, 0)
