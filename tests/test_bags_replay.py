@@ -49,6 +49,12 @@ def test_replay_reproduces_a_recorded_run(ros_context_factory, tmp_path: Path) -
     bag = tmp_path / "run"
     parts, results, summary, ns = _record_run(ros_context_factory(), bag)
     assert summary.dropped == 0 and summary.error is None
+    views, n = sum(len(r.steps) for r in results), len(results)
+    per_view = ("image", "camera_pose", "features", "belief", "class_probabilities", "termination", "pose_estimate",
+                "next_move")
+    expected = {**{f"{ns}/avr/{t}": views for t in per_view}, f"{ns}/avr/move": views - n,
+                f"{ns}/avr/episode": n, f"{ns}/avr/sim/reset": n, f"{ns}/avr/decision": n}
+    assert {k: v for k, v in summary.written.items() if k in expected} == expected  # every message of the loop
     episodes, names = load_recording(bag)
     assert [len(e.steps) for e in episodes] == [len(r.steps) for r in results]
     assert [e.decision.class_name for e in episodes] == [r.decision.class_name for r in results]
