@@ -125,7 +125,9 @@ def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context, capsy
     assert len(replayed) == 1 and len(replayed[0].steps) == info.topics["/avr/image"].message_count
     for rep in replayed:
         assert rep.recorded_decision is not None
-        assert rep.decision_match and all(s.match for s in rep.steps), [s.why for s in rep.steps]
+        assert rep.decision_match and all(s.match for s in rep.steps), (
+            f"{[s.why for s in rep.steps]}: if the cups model or the recognition code changed on purpose, re-record "
+            f"bags/cups_sample as bags/README.md says")
         for s in rep.steps:
             np.testing.assert_allclose(s.probabilities, s.recorded_probabilities, atol=1e-6, rtol=0)
     # the replay executable's main(): same table, exit status 0 when everything matches
