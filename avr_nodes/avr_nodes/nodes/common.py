@@ -156,7 +156,7 @@ def run_single(node_factory: Any, args: Sequence[str] | None = None) -> None:
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    rclpy.init(args=args)
+    rclpy.init(args=None if args is None else list(args))
     node = None
     try:
         node = node_factory()

@@ -31,7 +31,7 @@ class Components:
     make_policy: Callable[[str], Any]  # policy name -> Policy (.select(belief, rng))
     termination: Any  # core.termination.Termination: .check(belief, t) -> TerminationDecision
     episode_start: Callable[[int, int], tuple[int, np.ndarray]]  # (seed, episode) -> (true class, start pose)
-    episode_rngs: Callable[[int], dict[str, np.random.Generator]]  # seed -> generators per role
+    episode_rngs: Callable[[int], dict[str, Any]]  # seed -> generators per role (and the int "env_seed")
     reward: Any = None  # core.rewards.Reward (belief, terminal, action) -> r, for train mode
     gamma: float = 0.5  # discount of the returns (Eq. 19), for train mode
     save_experience: Callable[[Any], Any] | None = None  # ExperienceBase -> the path recognize runs load it from
