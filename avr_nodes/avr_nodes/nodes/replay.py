@@ -11,7 +11,7 @@ the termination verdict (done, reason, top class, certainty) is the same; the ep
 compared with the recorded one. By default as fast as possible; ``--rate 1`` paces the steps at the
 recorded rate, ``--rate 2`` twice as fast.
 
-The nodes run in a private namespace (``/avr_replay_<pid>``), so a live graph on the same ROS domain is
+The nodes run in a private namespace (``/avr_replay_<pid>_<random>``), so a live graph on the same ROS domain is
 not disturbed. Exit status: 0 every step and decision match, 1 a mismatch, 2 the bag or the arguments
 are unusable (the message names the file and the topic).
 """
@@ -23,6 +23,7 @@ import os
 import sys
 import threading
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -300,7 +301,7 @@ def replay(bag: str | Path, parts: components.Components, context: Any, *, rate:
         if unknown:
             raise ValueError(f"replay: episode(s) {unknown} not in bag {bag} (it has {known})")
         recorded = [e for e in recorded if e.start.episode in set(episodes)]
-    ns = graph_namespace or f"/avr_replay_{os.getpid()}"
+    ns = graph_namespace or f"/avr_replay_{os.getpid()}_{uuid.uuid4().hex[:6]}"
     nodes: list[Node] = [FeatureExtractorNode(parts, context=context, namespace=ns),
                          BeliefFusionNode(parts, context=context, namespace=ns),
                          TerminationNode(parts, context=context, namespace=ns)]
