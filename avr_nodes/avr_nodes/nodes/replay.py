@@ -371,7 +371,9 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
         err = float(np.linalg.norm(space.difference(est, true))) if true is not None else None
         steps.append(ReplayedStep(i + 1, step.stamp, move, probs, rec_p, verdict, step.verdict, est, true, err, ok,
                                   why))
-        row = step_record(i + 1, move, verdict.class_name, verdict.certainty, probs, None, est, true, err, step.stamp)
+        row = step_record(t=i + 1, move=move, top_class=verdict.class_name, certainty=verdict.certainty,
+                          probabilities=probs, belief=None, pose_estimate=est, true_pose=true, pose_error=err,
+                          stamp=step.stamp)
         printer(f"{format_step(row, true_class)}  {'yes' if ok else 'NO: ' + why}")
     assert verdict is not None
     d = rec.decision
