@@ -248,13 +248,16 @@ class FastEKL:
         q = q.astype(self._cdtype)  # (2K, F)
         # sum over the 2K terms as plain multiply-adds over (F, N) planes: a batched BLAS product of
         # tiny matrices is no faster unloaded and far slower on a busy machine (thread contention)
-        cross = q[0][None, :] * base.matrix[0]
+        cross = np.multiply(q[0][None, :], base.matrix[0])
+        tmp = np.empty_like(cross)
         for i in range(1, q.shape[0]):
-            cross += q[i][None, :] * base.matrix[i]
+            np.multiply(q[i][None, :], base.matrix[i], out=tmp)
+            cross += tmp
         cross = cross.reshape((base.size, *spec_shape))
         corr = scipy.fft.irfftn(cross, s=self.grid.padded_shape, axes=self._axes())
-        out = state.neg_entropy + base.neg_entropy.reshape((-1,) + (1,) * self.space.dims) - corr
-        return np.maximum(out, 0.0)
+        offset = (state.neg_entropy + base.neg_entropy).astype(corr.dtype)
+        np.subtract(offset.reshape((-1,) + (1,) * self.space.dims), corr, out=corr)
+        return np.maximum(corr, 0.0, out=corr)
 
     def interpolate(self, profiles: np.ndarray, shifts: np.ndarray, nearest: bool = False) -> np.ndarray:
         """Distances at continuous shifts by linear interpolation of the integer-shift profiles.
@@ -280,20 +283,16 @@ class FastEKL:
         v = np.clip(shifts[..., ELEVATION] / self.grid.el_step, -self.grid.n_el, self.grid.n_el)
         if nearest:
             return np.take(flat, rows + (np.rint(u).astype(np.int64) % na) * ne2 + np.rint(v).astype(np.int64) % ne2)
-        i0 = np.floor(u).astype(np.int64)
-        fa = u - i0
-        i0 %= na
-        i1 = (i0 + 1) % na
-        j0 = np.floor(v).astype(np.int64)
-        fe = v - j0
+        fu, fv = np.floor(u), np.floor(v)
+        fa, fe = u - fu, v - fv
+        i0 = fu.astype(np.int64) % na
+        j0 = fv.astype(np.int64) % ne2
+        a0 = rows + i0 * ne2
+        a1 = rows + ((i0 + 1) % na) * ne2
         j1 = (j0 + 1) % ne2
-        j0 %= ne2
-
-        def at(i: np.ndarray, j: np.ndarray) -> np.ndarray:
-            return np.take(flat, rows + i * ne2 + j)
-
-        return ((1 - fa) * (1 - fe) * at(i0, j0) + fa * (1 - fe) * at(i1, j0)
-                + (1 - fa) * fe * at(i0, j1) + fa * fe * at(i1, j1))
+        vals = np.take(flat, np.stack([a0 + j0, a1 + j0, a0 + j1, a1 + j1]))
+        ga, ge = 1.0 - fa, 1.0 - fe
+        return (ga * ge) * vals[0] + (fa * ge) * vals[1] + (ga * fe) * vals[2] + (fa * fe) * vals[3]
 
     def distance(self, a: Belief, b: Belief, rng: np.random.Generator | None = None) -> float:
         """Eq. 29 between two beliefs (no shift)."""

@@ -223,7 +223,7 @@ class KernelQPolicy:
             simplex.append(v)
         res = minimize(objective, start, method="Nelder-Mead", bounds=list(zip(lo, hi)),
                        options={"initial_simplex": np.array(simplex), "maxfev": self.nm_maxfev,
-                                "xatol": 0.05, "fatol": 1e-9})
+                                "xatol": 0.1, "fatol": 1e-7})
         return np.asarray(res.x, dtype=np.float64), -float(res.fun)
 
     def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
