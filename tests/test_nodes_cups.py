@@ -119,3 +119,28 @@ def test_simulator_executable_in_another_process_completes_an_episode(cups, ros_
             sim.kill()
             _, err = sim.communicate()
     assert "Traceback" not in err, err
+
+
+def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_context, tmp_path):
+    """``planner --coordinator-only`` (installed executable, own process) drives the nodes hosted here."""
+    import subprocess
+
+    from conftest import TEST_DOMAIN_ID
+
+    ros2_run = pytest.importorskip("ros2_run")
+    pipe, parts = cups
+    try:
+        env = ros2_run.workspace_env()
+    except FileNotFoundError as err:
+        pytest.skip(str(err))
+    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    scenario_file = pipe.scenario.save(tmp_path / "cups.yaml")  # same name and settings: the cached model
+    exe = ros2_run.find_executable("avr_nodes", "planner", env)
+    nodes = make_graph_nodes(parts, ros_context, "rl")
+    with spinning(ros_context, nodes):
+        out = subprocess.run([str(exe), "--coordinator-only", "--scenario", str(scenario_file), "--cache-dir",
+                              str(pipe.cache_dir), "--seed", str(CORRECT_SEEDS[0]), "--out", str(tmp_path / "png")],
+                             env=env, capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert "decision: A1" in out.stdout and "correct" in out.stdout, out.stdout
+    assert (tmp_path / "png" / "episode_000.png").is_file()
