@@ -373,3 +373,29 @@ def test_standalone_recorder_records_a_latched_decision(ros_context, tmp_path: P
     assert info.custom_data == {"scenario": "cups"} and len(info.topics) == len(T.TOPICS)
     assert [m.decode().data for m in R.read_messages(bag)] == ['{"class": "A2"}']
     node.destroy_node()
+
+
+def test_run_recorder_names_the_bag_and_waits_for_publishers(ros_context, tmp_path: Path) -> None:
+    import argparse
+
+    from avr_nodes.nodes.recorder import add_recording_arguments, run_recorder
+
+    parser = argparse.ArgumentParser()
+    add_recording_arguments(parser)
+    args = parser.parse_args(["--runs-dir", str(tmp_path / "runs")])
+    assert not args.no_record and parser.parse_args(["--no-record"]).no_record
+    ns = _ns()
+    rec = run_recorder(ros_context, "cups", args.runs_dir, namespace=ns)
+    assert rec.bag_path.parent == tmp_path / "runs" and rec.bag_path.name.endswith("Z_cups")
+    node = rclpy.create_node("sim", namespace=ns, context=ros_context)
+    pubs = [T.create_publisher(node, T.IMAGE), T.create_publisher(node, T.DECISION)]
+    ex = SingleThreadedExecutor(context=ros_context)
+    ex.add_node(rec)
+    assert spin_until(ex, lambda: node.count_subscribers(pubs[0].topic_name) >= 1)
+    assert rec.wait_for_publishers(timeout=10.0)
+    assert rec.unmatched() == {}
+    summary = rec.close()
+    assert R.open_bag(summary.path).custom_data == {"scenario": "cups"}
+    off = run_recorder(ros_context, "cups", tmp_path / "runs2", enabled=False, node_name="off")
+    assert off.close() is None and not (tmp_path / "runs2").exists()
+    node.destroy_node()

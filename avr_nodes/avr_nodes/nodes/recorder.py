@@ -212,6 +212,36 @@ class Recorder(Node):
     def _context_ok(self) -> bool:
         return not self._context_down and self.context.ok()
 
+    # -- matching ---------------------------------------------------------------------------------------
+    def unmatched(self) -> dict[str, tuple[int, int]]:
+        """Recorded topics whose known publishers are not all matched yet: name -> (matched, known)."""
+        out = {}
+        for name, sub in self._subscriptions_by_topic.items():
+            known = self.count_publishers(name)
+            matched = sub.get_publisher_count()
+            if matched < known:
+                out[name] = (matched, known)
+        return out
+
+    def wait_for_publishers(self, timeout: float = 10.0) -> bool:
+        """Wait until every publisher the graph knows on a recorded topic is matched with the recorder.
+
+        Call it after the graph is up and before the first message that must be in the bag (publishers in
+        other processes are matched only after discovery). True when all are matched; False (and a log
+        naming the topics) after ``timeout`` seconds.
+        """
+        deadline = time.monotonic() + timeout
+        while True:
+            left = self.unmatched()
+            if not left:
+                return True
+            if time.monotonic() > deadline:
+                self.get_logger().error("the recorder is not matched with every publisher after "
+                                        f"{timeout:g} s: " + ", ".join(f"{k} ({m} of {n})" for k, (m, n) in
+                                                                      sorted(left.items())))
+                return False
+            time.sleep(0.02)
+
     # -- state ----------------------------------------------------------------------------------------
     @property
     def topics(self) -> tuple[str, ...]:
@@ -292,6 +322,24 @@ class Recorder(Node):
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
+
+
+def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--runs-dir`` and ``--no-record`` for a program that records its runs (the planner)."""
+    parser.add_argument("--runs-dir", type=Path, default=DEFAULT_RUNS_DIR,
+                        help="directory for the run's bag, named <UTC time>_<scenario> (default ./runs)")
+    parser.add_argument("--no-record", action="store_true", help="do not record the run into a bag")
+
+
+def run_recorder(context: Any, scenario: str, runs_dir: str | Path = DEFAULT_RUNS_DIR, enabled: bool = True,
+                 custom_data: dict[str, str] | None = None, **kwargs: Any) -> Recorder:
+    """The Recorder of one run: every avr topic into a new bag ``default_bag_path(runs_dir, scenario)``.
+
+    ``custom_data`` gets ``scenario`` (replay reads it). ``enabled=False``: recording off.
+    """
+    data = {"scenario": str(scenario), **(custom_data or {})}
+    path = default_bag_path(runs_dir, scenario) if enabled else None
+    return Recorder(context=context, bag_path=path, enabled=enabled, custom_data=data, **kwargs)
 
 
 def _close_at_exit(ref: weakref.ReferenceType[Recorder]) -> None:
