@@ -107,3 +107,19 @@ def test_episode_runs_to_t_max_when_asked_or_when_uninformative():
     blind = _run(strength=0.0, run_to_t_max=False)
     assert blind.n_views == 4 and blind.reason == "t_max"
     assert blind.final.certainty < 0.9
+
+
+def test_experience_from_recorded_episodes():
+    from avr_nodes.core.training import experience_from_episodes
+
+    res = _run(strength=0.3, run_to_t_max=True, reward=make_reward("class_certainty"), keep=True)
+    base = experience_from_episodes([res, res], gamma=0.5, config={"origin": "test"})
+    r = res.rewards
+    assert base.size == 2 * 3 and base.config == {"origin": "test"}
+    assert base.q[0] == pytest.approx(r[0] + 0.5 * r[1] + 0.25 * r[2])
+    np.testing.assert_array_equal(base.actions[:3], res.actions)
+    np.testing.assert_array_equal(base.weights[1], res.steps[1].belief.weights)
+    with pytest.raises(ValueError, match="keep_beliefs"):
+        experience_from_episodes([_run(0.3, True, reward=make_reward("class_certainty"))], 0.5)
+    with pytest.raises(ValueError, match="reward"):
+        experience_from_episodes([_run(0.3, True, keep=True)], 0.5)

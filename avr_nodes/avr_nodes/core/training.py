@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
-from .episode import run_episode
+from .episode import EpisodeResult, run_episode
 from .experience import ExperienceBase, discounted_returns
 from .policy import RandomPolicy
 from .types import Belief, PoseSpace
@@ -46,31 +46,48 @@ def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any,
         raise ValueError(f"t_max must be >= 2 for training (at least one move per episode), got {termination.t_max}")
     policy = RandomPolicy()
     k = len(env.class_names)
+    jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
+    results: list[EpisodeResult] = []
+    for c, _ in tqdm(jobs, desc="training episodes", unit="episode", disable=not progress):
+        results.append(run_episode(env, observation_model, filter, policy, termination, c,
+                                   random_start_pose(env.space, rng), rng, run_to_t_max=run_to_t_max,
+                                   reward=reward, keep_beliefs=True))
+    base = experience_from_episodes(results, gamma, config)
+    log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(results), base.size,
+             float(base.q.min()), float(base.q.max()))
+    return base
+
+
+def experience_from_episodes(results: list[EpisodeResult], gamma: float,
+                             config: Mapping[str, Any] | None = None) -> ExperienceBase:
+    """The (s_t, a_t, R_t) triples of finished episodes (run with ``keep_beliefs=True`` and a reward).
+
+    Eq. 19 within each episode: ``R_t = sum_n gamma^n r_{t+n+1}``; s_t is the belief before move a_t.
+    Also usable for episodes recorded elsewhere (e.g. the nodes' training mode).
+    """
+    if not 0.0 <= float(gamma) <= 1.0:
+        raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
     beliefs: list[Belief] = []
     actions: list[np.ndarray] = []
     returns: list[float] = []
     episode_ids: list[int] = []
     steps: list[int] = []
-    jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
-    bar = tqdm(jobs, desc="training episodes", unit="episode", disable=not progress)
-    for ep, (c, _) in enumerate(bar):
-        res = run_episode(env, observation_model, filter, policy, termination, c, random_start_pose(env.space, rng),
-                          rng, run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=True)
+    for ep, res in enumerate(results):
         r = res.rewards
+        if np.any(np.isnan(r)):
+            raise ValueError(f"episode {ep} has moves without a reward: run it with a reward function")
         big_r = discounted_returns(r, float(gamma))
         for t in range(len(res.steps) - 1):
             state = res.steps[t].belief
             act = res.steps[t + 1].action
-            assert state is not None and act is not None
+            if state is None or act is None:
+                raise ValueError(f"episode {ep} step {t} has no belief snapshot: run it with keep_beliefs=True")
             beliefs.append(state)
             actions.append(act)
             returns.append(float(big_r[t]))
             episode_ids.append(ep)
             steps.append(t)
     if not beliefs:
-        raise ValueError("training produced no (state, action, Q) triple: episodes ended before the first move")
-    base = ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
+        raise ValueError("the episodes hold no (state, action, Q) triple: they ended before the first move")
+    return ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
                                       np.array(steps), config)
-    log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(jobs), base.size,
-             float(base.q.min()), float(base.q.max()))
-    return base
