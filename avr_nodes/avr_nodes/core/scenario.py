@@ -63,13 +63,18 @@ def default_cache_dir() -> Path:
 
 
 def config_dir() -> Path:
-    """The scenario files: the source tree's ``avr_nodes/config``, else the installed share folder."""
+    """The scenario files: the source tree's ``avr_nodes/config``, else an installed ``share/avr_nodes/config``
+    (an install prefix above this file, or one on ``AMENT_PREFIX_PATH``)."""
     here = Path(__file__).resolve()
     src = here.parents[2] / "config"
     if src.is_dir():
         return src
-    share = here.parents[4] / "share" / "avr_nodes" / "config" if len(here.parents) > 4 else src
-    return share if share.is_dir() else src
+    prefixes = list(here.parents) + [Path(x) for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x]
+    for prefix in prefixes:
+        share = prefix / "share" / "avr_nodes" / "config"
+        if share.is_dir():
+            return share
+    return src
 
 
 @dataclass(frozen=True)
