@@ -461,13 +461,22 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
     if n_noisy:
         f_dim = int(np.prod(fshape))
         cov_kind = covariance if covariance != "auto" else ("full" if f_dim <= _FULL_COVARIANCE_MAX_DIM else "diag")
+        if cov_kind == "full" and n_noisy < 2 * f_dim and pooling == 0:
+            log.warning("n_noisy=%d copies per view estimate a full %dx%d covariance poorly (rank <= %d): its small "
+                        "eigenvalues are underestimated and the likelihood is overconfident; use n_noisy >= %d "
+                        "(measured on the cups: 10 copies for N_c = 10 gave wrong-certain episodes, 30 none) or "
+                        "pooling > 0", n_noisy, f_dim, f_dim, n_noisy - 1, 3 * f_dim)
         means = np.empty((k * n_views, f_dim))
         covs = np.empty((k * n_views, f_dim, f_dim)) if cov_kind == "full" else np.empty((k * n_views, f_dim))
         flat = grey.reshape(k * n_views, *grey.shape[2:])
         nb = _grid_neighbours(view_shape)
 
-        def add(v: int, copies: np.ndarray) -> None:
-            c = ext.extract_many(copies).reshape(int(n_noisy), f_dim)
+        def add(v: int, copies: np.ndarray | None = None, feats: np.ndarray | None = None) -> None:
+            if feats is None:
+                assert copies is not None
+                feats = ext.extract_many(copies)
+            c = feats
+            c = c.reshape(int(n_noisy), f_dim)
             means[v] = c.mean(axis=0)
             xc = c - means[v]
             covs[v] = xc.T @ xc / (n_noisy - 1) if cov_kind == "full" else (xc * xc).sum(axis=0) / (n_noisy - 1)
@@ -476,8 +485,10 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
             for u_view in tqdm(range(n_views), desc="view statistics", disable=not progress, unit="view"):
                 per_class = _perturbed_copies(grey, u_view, int(n_noisy), noise_sigma, max_shift, float(pose_jitter),
                                               nb, gen)
+                feats_all = ext.extract_many(per_class.reshape(k * int(n_noisy), *per_class.shape[2:]))
+                feats_all = feats_all.reshape(k, int(n_noisy), -1)
                 for c in range(k):
-                    add(c * n_views + u_view, per_class[c])
+                    add(c * n_views + u_view, feats=feats_all[c])
         else:  # independent perturbations per class and view (the estimate of statistics_version 1)
             for v in tqdm(range(k * n_views), desc="view statistics", disable=not progress, unit="view"):
                 if pose_jitter > 0:
