@@ -213,3 +213,19 @@ def test_gibbs_mu_calibration_maximises_the_true_class_log_posterior():
         estimate_gibbs_mu(m, imgs, cls, method="mean")
     with pytest.raises(ValueError, match="classes"):
         estimate_gibbs_mu(m, imgs, cls + 5)
+
+
+def test_loading_a_model_with_old_statistics_warns(tmp_path, caplog):
+    from avr_nodes.core.model import ObjectModel
+
+    m = _model(n_noisy=4)
+    m.inputs = {k: v for k, v in m.inputs.items() if k != "statistics"}  # as pre-version-2 code wrote it
+    path = m.save(tmp_path / "old.npz")
+    with caplog.at_level("WARNING", logger="avr_nodes.core.model"):
+        ObjectModel.load(path)
+    assert "rebuild" in caplog.text
+    caplog.clear()
+    current = _model(n_noisy=4).save(tmp_path / "new.npz")
+    with caplog.at_level("WARNING", logger="avr_nodes.core.model"):
+        ObjectModel.load(current)
+    assert "statistics of version" not in caplog.text

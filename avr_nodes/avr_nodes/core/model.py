@@ -264,6 +264,13 @@ class ObjectModel:
                 f"model file {p} has checksum {checksum[:12]}... (classes {names}, extractor "
                 f"{meta.get('extractor_config', {}).get('type')}), expected {expected_checksum[:12]}...: it was built "
                 "for another object set or other settings; rebuild it")
+        stored_inputs = meta.get("inputs", {})
+        if "stat_mean" in arrays and isinstance(stored_inputs, dict):
+            version = (stored_inputs.get("statistics") or {}).get("statistics_version", 1)
+            if version != STATISTICS_VERSION:
+                log.warning("model file %s has view statistics of version %s, this code estimates version %d "
+                            "(common perturbations, pose jitter): its Gaussian likelihood is overconfident on "
+                            "off-grid views; delete the file and rebuild the model", p, version, STATISTICS_VERSION)
         try:
             sp = meta["space"]
             space = PoseSpace(int(sp["dims"]), tuple(sp["elevation_range"]))
