@@ -46,7 +46,8 @@ POLICIES = ("rl", "random", "info_gain")
 STEP_CHAIN = (topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION)
 PRODUCER = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
             topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
-            topics.NEXT_MOVE.name: "viewpoint_policy"}
+            topics.NEXT_MOVE.name: "viewpoint_policy", topics.POSE_ESTIMATE.name: "termination",
+            topics.CAMERA_POSE.name: "simulator"}
 
 
 class StepError(RuntimeError):
@@ -203,7 +204,8 @@ class PlannerNode(Node):
                 (self.pub_episode, topics.EPISODE, 3, "belief_fusion, viewpoint_policy and termination")]
         subs = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
                 topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
-                topics.NEXT_MOVE.name: "viewpoint_policy"}
+                topics.NEXT_MOVE.name: "viewpoint_policy", topics.POSE_ESTIMATE.name: "termination",
+            topics.CAMERA_POSE.name: "simulator"}
         deadline = time.monotonic() + timeout
         while True:
             missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
@@ -263,6 +265,11 @@ class PlannerNode(Node):
 
     def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict) -> StepRecord:
         space = self.parts.space
+        # different publishers, no order between them: wait for the rest of the step's messages too
+        self._wait(stamp, topics.BELIEF, (topics.BELIEF,), t)
+        self._wait(stamp, topics.POSE_ESTIMATE, (topics.POSE_ESTIMATE,), t)
+        if self.count_publishers(topics.CAMERA_POSE.name) > 0:  # ground truth, when someone provides it
+            self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
         with self._cond:
             box = dict(self._inbox[stamp])
         belief = self.parts.belief_from(cv.cloud_to_belief(box[topics.BELIEF.name], self.parts.class_names))
