@@ -295,7 +295,8 @@ TABLE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>
 
 
 def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) -> Path:
-    """PNG: per step the belief over azimuth for every class (weighted histogram), and the certainty curve."""
+    """PNG: per step the belief over pose for every class (1-D: weighted histogram over azimuth; 2-D: particles
+    over azimuth x elevation, dot area ~ weight; x: the true pose), and the certainty curve."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -306,15 +307,27 @@ def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) 
     bins = np.linspace(0.0, 360.0, 73)
     for ax, step in zip(axes[:n, 0], result.steps):
         b = step.belief
+        wmax = float(b.weights.max()) or 1.0
         for k, name in enumerate(class_names):
             sel = b.classes == k
-            hist, _ = np.histogram(b.poses[sel, 0], bins=bins, weights=b.weights[sel])
-            ax.plot(0.5 * (bins[1:] + bins[:-1]), hist, label=name, lw=1.2 if name == result.true_class else 0.8)
+            lw = 1.2 if name == result.true_class else 0.8
+            if b.space.dims == 1:
+                hist, _ = np.histogram(b.poses[sel, 0], bins=bins, weights=b.weights[sel])
+                ax.plot(0.5 * (bins[1:] + bins[:-1]), hist, label=name, lw=lw)
+            else:  # azimuth x elevation: a dot per particle, its area in proportion to the weight
+                ax.scatter(b.poses[sel, 0], b.poses[sel, 1], s=0.5 + 40.0 * b.weights[sel] / wmax, label=name,
+                           alpha=0.6, linewidths=0)
         if step.true_pose is not None:
-            ax.axvline(step.true_pose[0], color="k", ls=":", lw=0.8)
+            if b.space.dims == 1:
+                ax.axvline(step.true_pose[0], color="k", ls=":", lw=0.8)
+            else:
+                ax.plot(step.true_pose[0], step.true_pose[1], "kx", ms=6)
+        if b.space.dims == 2:
+            ax.set_ylim(*b.space.elevation_range)
         ax.set_xlim(0, 360)
-        ax.set_ylabel(f"t={step.t}")
-    axes[0, 0].set_title(f"episode {result.episode}: belief over azimuth per class (true: {result.true_class})")
+        ax.set_ylabel(f"t={step.t}" + ("" if b.space.dims == 1 else "\nelev."))
+    over = "azimuth" if result.steps[0].belief.space.dims == 1 else "azimuth x elevation"
+    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class (true: {result.true_class})")
     axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 6), loc="upper right")
     axes[n - 1, 0].set_xlabel("azimuth (deg)")
     ax = axes[n, 0]
