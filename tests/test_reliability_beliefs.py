@@ -1,0 +1,236 @@
+"""Reliability: bad features into belief_fusion, bad beliefs into termination and viewpoint_policy.
+
+Own rclpy.Context per test, the synthetic scenario of test_nodes_harness (3 classes, 16x16 PCA model).
+A bad message is refused with an error on ``avr/errors`` naming the field; a good message afterwards is
+still handled.
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import PointField
+from test_nodes_harness import CLASSES, SPACE, render, synthetic_components
+from test_reliability_harness import (
+    belief_cloud,
+    bench,
+    dropped,
+    episode_msg,
+    header,
+    raw_belief_cloud,
+    uniform_belief,
+)
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames, topics
+from avr_nodes.core.types import Belief
+from avr_nodes.nodes.belief_fusion import BeliefFusionNode
+from avr_nodes.nodes.termination import TerminationNode
+from avr_nodes.nodes.viewpoint_policy import ViewpointPolicyNode
+
+pytestmark = pytest.mark.ros
+
+START = 1_000
+
+
+def features_msg(parts, stamp: int, pose: float = 40.0, cls: int = 0):
+    f = parts.extractor.observe(render(CLASSES[cls], np.array([pose])))
+    return cv.features_to_msg(f, header(stamp, frames.CAMERA_OPTICAL), precision="float64")
+
+
+def move_msg(stamp: int, deg: float = 20.0):
+    return cv.move_to_msg([deg], header(stamp))
+
+
+# --------------------------------------------------------------------------------------------- belief_fusion
+@pytest.fixture
+def fusion(ros_context):
+    parts = synthetic_components()
+    node = BeliefFusionNode(parts, context=ros_context)
+    with bench(ros_context, node, (topics.EPISODE, topics.MOVE, topics.FEATURES),
+               (topics.BELIEF, topics.ERRORS)) as b:
+        b.parts = parts
+        p = b.probe
+        p.publish(topics.EPISODE, episode_msg(START, seed=3))
+        p.publish(topics.FEATURES, features_msg(parts, START))
+        assert b.spin_until(lambda: START in p.stamps(topics.BELIEF))
+        yield b
+
+
+def _poison(msg, value: float, index: int = 2):
+    values = np.frombuffer(bytes(msg.data), dtype="<f8").copy()
+    values[index] = value
+    msg.data = values.tobytes()
+    return msg
+
+
+def _fuse_good(b, stamp: int) -> None:
+    p = b.probe
+    p.publish(topics.MOVE, move_msg(stamp))
+    p.publish(topics.FEATURES, features_msg(b.parts, stamp, pose=60.0))
+    assert b.spin_until(lambda: stamp in p.stamps(topics.BELIEF))
+
+
+@pytest.mark.parametrize("value", [float("nan"), float("inf"), float("-inf")])
+def test_non_finite_features_are_refused_and_fusion_goes_on(fusion, value):
+    p = fusion.probe
+    p.publish(topics.MOVE, move_msg(START + 1))
+    p.publish(topics.FEATURES, _poison(features_msg(fusion.parts, START + 1), value))
+    assert fusion.spin_until(lambda: p.error_for(START + 1) is not None)
+    err = p.error_for(START + 1)
+    assert err.node == "belief_fusion" and "finite" in err.message, err.message
+    _fuse_good(fusion, START + 2)
+    assert START + 1 not in p.stamps(topics.BELIEF)
+    b = cv.cloud_to_belief(p.got[topics.BELIEF.name][-1], CLASSES)
+    assert np.all(np.isfinite(b.weights)) and abs(b.weights.sum() - 1) < 1e-9
+
+
+def test_features_of_the_wrong_length_are_refused(fusion):
+    p = fusion.probe
+    p.publish(topics.MOVE, move_msg(START + 1))
+    p.publish(topics.FEATURES, cv.features_to_msg(np.ones(11), header(START + 1), precision="float64"))
+    assert fusion.spin_until(lambda: p.error_for(START + 1) is not None)
+    assert "cannot fuse" in p.error_for(START + 1).message
+    _fuse_good(fusion, START + 2)
+
+
+def test_features_with_a_wrong_encoding_are_refused(fusion):
+    p = fusion.probe
+    p.publish(topics.MOVE, move_msg(START + 1))
+    bad = features_msg(fusion.parts, START + 1)
+    bad.encoding = "mono8"
+    p.publish(topics.FEATURES, bad)
+    assert fusion.spin_until(lambda: p.error_for(START + 1) is not None)
+    assert "encoding" in p.error_for(START + 1).message and "64FC1" in p.error_for(START + 1).message
+    _fuse_good(fusion, START + 2)
+
+
+# --------------------------------------------------------------------------------------------- termination, policy
+def _termination(ctx):
+    return TerminationNode(synthetic_components(), context=ctx)
+
+
+def _policy(ctx):
+    return ViewpointPolicyNode(synthetic_components(), context=ctx, parameter_overrides=[Parameter("policy", value="random")])
+
+
+CONSUMERS = {"termination": (_termination, topics.TERMINATION), "viewpoint_policy": (_policy, topics.NEXT_MOVE)}
+
+
+@pytest.fixture(params=sorted(CONSUMERS))
+def consumer(request, ros_context):
+    make, answer = CONSUMERS[request.param]
+    with bench(ros_context, make(ros_context), (topics.EPISODE, topics.BELIEF), (answer, topics.ERRORS)) as b:
+        b.answer = answer
+        b.probe.publish(topics.EPISODE, episode_msg(START, seed=1))
+        good = uniform_belief(CLASSES, SPACE)
+        b.probe.publish(topics.BELIEF, belief_cloud(good, START))
+        assert b.spin_until(lambda: START in b.probe.stamps(answer))
+        yield b
+
+
+def _refused(b, cloud, stamp: int, *words: str) -> str:
+    p = b.probe
+    p.publish(topics.BELIEF, cloud)
+    p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), stamp + 1))
+    assert b.spin_until(lambda: p.error_for(stamp) is not None and stamp + 1 in p.stamps(b.answer))
+    assert stamp not in p.stamps(b.answer)
+    err = p.error_for(stamp)
+    assert err.node == b.node.get_name()
+    for w in words:
+        assert w in err.message, err.message
+    return err.message
+
+
+def _belief(weights=None, classes=None) -> Belief:
+    b = uniform_belief(CLASSES, SPACE)
+    if weights is not None:
+        b.weights = np.asarray(weights, np.float64)
+    if classes is not None:
+        b.classes = np.asarray(classes, np.int64)
+    return b
+
+
+def test_negative_weights_are_refused(consumer):
+    w = np.full(180, 1.0 / 180)
+    w[0], w[1] = -0.5, w[1] + 0.5  # still sums to 1
+    _refused(consumer, raw_belief_cloud(_belief(weights=w), START + 1), START + 1, "weight", "non-negative")
+
+
+def test_weights_not_summing_to_one_are_refused(consumer):
+    w = np.full(180, 0.5 / 180)
+    _refused(consumer, raw_belief_cloud(_belief(weights=w), START + 1), START + 1, "weight", "sum to 1", "0.5")
+
+
+def test_non_finite_weights_are_refused(consumer):
+    w = np.full(180, 1.0 / 180)
+    w[7] = np.nan
+    _refused(consumer, raw_belief_cloud(_belief(weights=w), START + 1), START + 1, "weight", "finite")
+
+
+def test_a_belief_for_unknown_classes_is_refused(consumer):
+    """Class index 4 in a 3-class scenario (a belief of another object set)."""
+    classes = np.repeat(np.arange(3), 60)
+    classes[:10] = 4
+    _refused(consumer, raw_belief_cloud(_belief(classes=classes), START + 1), START + 1, "class", "[0, 3)",
+             "stripes_a")
+
+
+@pytest.mark.parametrize("defect", ["missing_weight", "int_class", "offset_past_point_step", "overlap", "row_step",
+                                    "short_data", "big_endian", "no_points"])
+def test_wrong_pointcloud2_field_layout_is_refused(consumer, defect):
+    cloud = belief_cloud(uniform_belief(CLASSES, SPACE), START + 1)
+    by_name = {f.name: f for f in cloud.fields}
+    word = {"missing_weight": "weight", "int_class": "fields.class", "offset_past_point_step": "point_step",
+            "overlap": "fields", "row_step": "row_step", "short_data": "data", "big_endian": "big-endian",
+            "no_points": "no points"}[defect]
+    if defect == "missing_weight":
+        cloud.fields = [f for f in cloud.fields if f.name != "weight"]
+    elif defect == "int_class":
+        by_name["class"].datatype = PointField.INT32
+    elif defect == "offset_past_point_step":
+        by_name["weight"].offset = cloud.point_step - 2
+    elif defect == "overlap":
+        by_name["azimuth"].offset = by_name["class"].offset + 2
+    elif defect == "row_step":
+        cloud.row_step = cloud.row_step - 1
+    elif defect == "short_data":
+        cloud.data = bytes(cloud.data)[: -cloud.point_step]
+    elif defect == "big_endian":
+        cloud.is_bigendian = True
+    else:
+        cloud.width = 0
+        cloud.row_step = 0
+        cloud.data = b""
+    _refused(consumer, cloud, START + 1, word)
+
+
+def test_a_belief_before_any_episode_is_dropped(ros_context):
+    with bench(ros_context, _termination(ros_context), (topics.EPISODE, topics.BELIEF),
+               (topics.TERMINATION, topics.ERRORS)) as b:
+        p = b.probe
+        p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), 5))  # no episode yet
+        p.publish(topics.EPISODE, episode_msg(START))
+        p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), START))
+        assert b.spin_until(lambda: START in p.stamps(topics.TERMINATION))
+        assert 5 not in p.stamps(topics.TERMINATION)
+        verdict = cv.Verdict.from_msg(p.got[topics.TERMINATION.name][-1])
+        assert verdict.t == 1 and not verdict.done  # the dropped belief did not count as a view
+
+
+@pytest.mark.xfail(strict=True, reason="belief_fusion.py, termination.py, viewpoint_policy.py count nothing: "
+                   "refused beliefs/features are reported on avr/errors but the nodes have no 'dropped' counter")
+def test_refused_beliefs_are_counted(consumer):
+    w = np.full(180, 0.5 / 180)
+    _refused(consumer, raw_belief_cloud(_belief(weights=w), START + 1), START + 1, "weight")
+    assert dropped(consumer.node) == 1
+
+
+@pytest.mark.xfail(strict=True, reason="belief_fusion.py counts nothing: refused features are reported on "
+                   "avr/errors but the node has no 'dropped' counter")
+def test_refused_features_are_counted(fusion):
+    p = fusion.probe
+    p.publish(topics.MOVE, move_msg(START + 1))
+    p.publish(topics.FEATURES, _poison(features_msg(fusion.parts, START + 1), float("nan")))
+    assert fusion.spin_until(lambda: p.error_for(START + 1) is not None)
+    assert dropped(fusion.node) == 1
