@@ -18,6 +18,8 @@ from avr_interfaces import topics
 from . import components
 from .common import ErrorReporter, StampBook, declare, precision_param, run_single, scenario_param
 
+MAX_PENDING = 32  # features waiting for their move or episode start
+
 
 class BeliefFusionNode(Node):
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
@@ -63,13 +65,20 @@ class BeliefFusionNode(Node):
         if stamp in self.pending:
             self.on_features(self.pending.pop(stamp))
 
+    def _hold(self, stamp: int, msg: Any) -> None:
+        self.pending[stamp] = msg
+        while len(self.pending) > MAX_PENDING:
+            dropped = min(self.pending)
+            del self.pending[dropped]
+            self.get_logger().warning(f"features for stamp {dropped} never matched an episode start or a move: dropped")
+
     def on_features(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if self.start_stamp is None or stamp < self.start_stamp:
-            self.pending[stamp] = msg  # the episode start may still be on its way
+            self._hold(stamp, msg)  # the episode start may still be on its way
             return
         if stamp != self.start_stamp and stamp not in self.moves:
-            self.pending[stamp] = msg  # wait for the move that produced this capture
+            self._hold(stamp, msg)  # wait for the move that produced this capture
             return
         if not self.seen.first_time(stamp):
             self.get_logger().warning(f"duplicate features for stamp {stamp} ignored")

@@ -509,7 +509,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             overrides.append(Parameter("step_timeout", value=float(ns.step_timeout)))
         planner = PlannerNode(parts, context=ctx, parameter_overrides=overrides)
         if not ns.coordinator_only:
-            nodes.extend(make_graph_nodes(parts, ctx, ns.policy, scenario=ns.scenario))
+            # train episodes move at random: no experience base needed (nor trained) to start the policy node
+            policy = "random" if planner.params["mode"] == "train" else ns.policy
+            nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
         nodes.append(planner)
         for n in nodes:
             executor.add_node(n)
