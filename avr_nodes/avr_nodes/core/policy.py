@@ -208,7 +208,9 @@ class KernelQPolicy:
         w = np.exp(-(dist / self.kernel_width) ** 2)
         total = w.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
-            q = np.where(total > 0, (w @ self._q) / total, -np.inf)
+            # einsum, not a BLAS product: OpenBLAS worker threads spinning after the call slow the
+            # rest of the decision down several-fold on a busy 2-core machine
+            q = np.where(total > 0, np.einsum("jn,n->j", w, self._q.astype(w.dtype)) / total, -np.inf)
         return cand, q, w.max(axis=1)
 
     def _refine(self, prepared: Any, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
