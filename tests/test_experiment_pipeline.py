@@ -1,0 +1,49 @@
+"""``experiment`` end to end on the real cups scenario pipeline, shrunk by ``--set`` overrides.
+
+The cups model is rendered with pybullet on a coarse grid (10 degrees) into a temporary cache; training
+is one episode per class; evaluation runs two episodes per class and policy on two spawned workers.
+"""
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from avr_nodes import experiment as ex
+
+pytest.importorskip("pybullet")
+pytestmark = pytest.mark.sim
+
+SHRINK = {"model_azimuth_step_deg": 10.0, "n_particles": 144, "n_train_episodes": 1, "t_max": 3, "n_noisy": 4}
+
+
+def test_cli_on_the_cups_pipeline_writes_the_summary(tmp_path, monkeypatch):
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))  # inherited by the spawned workers
+    out = tmp_path / "out"
+    sets = [a for k, v in SHRINK.items() for a in ("--set", f"{k}={v}")]
+    rc = ex.main(["--scenario", "cups", "--seed", "3", "--episodes-per-class", "2", "--out", str(out),
+                  "--workers", "2", "--no-progress", "--no-plots", *sets])
+    assert rc == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scenario"] == "cups" and s["t_max"] == 3 and s["class_names"] == ["A1", "A2", "B1", "B2"]
+    assert s["config"]["parameters"]["n_particles"] == 144 and s["config"]["overrides"]["t_max"] == 3
+    assert set(s["policies"]) == {"rl", "random", "info_gain"}
+    for e in s["policies"].values():
+        assert e["episodes"] == 8 and len(e["rate_at_t"]) == 3
+        assert e["undecided"] + sum(e["views_histogram"]) == 8
+    # the experience base was trained once in the main process and cached for the workers
+    assert list((tmp_path / "cache" / "experience").glob("cups_*.npz"))
+
+
+def test_settings_map_to_scenario_parameters(tmp_path, monkeypatch):
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    src = ex.PipelineEpisodeSource("cups", overrides=SHRINK)
+    sc = src.scenario_for(ex.Setting("rl", gamma=0.5, kernel_width=20.0, n_train=2))
+    assert (sc.gamma, sc.kernel_width_d, sc.n_train_episodes, sc.n_particles) == (0.5, 20.0, 2, 144)
+    # baselines ignore rl parameters; settings that differ only in D share one pipeline (one experience base)
+    a = src._pipeline(ex.Setting("rl", gamma=0.0, kernel_width=2.0))
+    b = src._pipeline(ex.Setting("rl", gamma=0.0, kernel_width=50.0))
+    assert a.experience_path() == b.experience_path()
+    assert a.renderer() is b.renderer()
+    with pytest.raises(ValueError, match="--set"):
+        ex.PipelineEpisodeSource("cups", overrides={"no_such_parameter": 1})
