@@ -210,13 +210,27 @@ def test_an_image_with_no_move_before_it_is_not_fused(fusion):
     assert fusion.spin_until(lambda: START + 3 in p.stamps(topics.BELIEF))
 
 
-@pytest.mark.xfail(strict=True, reason="belief_fusion.py keeps features that have no move in self.pending forever "
-                   "(no bound, no warning, no count): a stream of orphan captures grows memory without limit")
-def test_orphan_features_are_bounded_and_counted(fusion):
+def test_orphan_features_are_bounded(fusion):
+    """Captures whose move never comes are held for a while, then dropped: memory stays bounded."""
+    from avr_nodes.nodes.belief_fusion import MAX_PENDING
+
     p = fusion.probe
-    for i in range(400):
+    for i in range(300):
         _step(fusion, START + 10 + i, with_move=False)
     _step(fusion, START + 1000)
     assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF), timeout=20.0)
-    assert len(fusion.node.pending) <= 256
-    assert dropped(fusion.node) >= 400 - 256
+    assert len(fusion.node.pending) <= MAX_PENDING
+    assert p.stamps(topics.BELIEF) == [START, START + 1000]
+
+
+@pytest.mark.xfail(strict=True, reason="belief_fusion.py bounds the features waiting for a move (MAX_PENDING) but "
+                   "counts none of those it drops (no 'dropped' counter) and logs every drop unthrottled")
+def test_orphan_features_are_counted(fusion):
+    from avr_nodes.nodes.belief_fusion import MAX_PENDING
+
+    p = fusion.probe
+    for i in range(MAX_PENDING + 20):
+        _step(fusion, START + 10 + i, with_move=False)
+    _step(fusion, START + 1000)
+    assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF), timeout=20.0)
+    assert dropped(fusion.node) >= 20
