@@ -6,7 +6,9 @@ reached, ground truth), ``avr/joint_states`` (JointState) and ``avr/image`` (Ima
 parameter), all stamped with the request's stamp. A request that cannot be executed (unknown object,
 elevation outside the band, NaN, wrong shape, unreadable JSON) is refused: a throttled error in the log
 and a JSON ``{header, level: "error", message, request}`` on the latched ``avr/sim/status``; the node
-keeps running and its state is unchanged. Parameters are declared read-only with descriptions.
+keeps running and its state is unchanged. Every request it does not execute is counted in ``dropped``
+(a ``Counter`` by kind: ``'refused reset'``, ``'refused move'``, ``'duplicate reset'``, ``'duplicate move'``);
+``requests_refused`` is the number of refusals. Parameters are declared read-only with descriptions.
 
 The logic lives in :class:`SimulatorNode`; tests spin it in-process on their own ``rclpy.Context``
 (``SimulatorNode(context=ctx)``).
@@ -15,7 +17,7 @@ from __future__ import annotations
 
 import logging
 import os
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from collections.abc import Sequence
 from typing import Any
 
@@ -131,6 +133,7 @@ class SimulatorNode(Node):
         self.sub_move = topics.create_subscription(self, topics.MOVE, self.on_move)
         self.requests_done = 0
         self.requests_refused = 0
+        self.dropped: Counter[str] = Counter()  # requests not executed, by kind (docs/reliability.md)
         self._status("info", f"simulator ready: object set {self.params['object_set']!r} "
                      f"({', '.join(self.sim.class_names)}), dims {self.sim.dims}, "
                      f"{self.sim.width}x{self.sim.height} {self.params['encoding']}", None)
@@ -172,6 +175,7 @@ class SimulatorNode(Node):
 
     def _refuse(self, kind: str, header: Any, message: str) -> None:
         self.requests_refused += 1
+        self.dropped[f"refused {kind}"] += 1
         stamp = cv.stamp_to_ns(header) if header is not None else 0
         text = f"refused {kind} (stamp {stamp}): {message}"
         self.get_logger().error(text, throttle_duration_sec=LOG_THROTTLE_S)
@@ -214,6 +218,7 @@ class SimulatorNode(Node):
             return
         stamp = cv.stamp_to_ns(req.header)
         if not self._first_time("reset", stamp):
+            self.dropped["duplicate reset"] += 1
             self.get_logger().warning(f"duplicate reset request (stamp {stamp}) ignored",
                                       throttle_duration_sec=LOG_THROTTLE_S)
             return
@@ -234,6 +239,7 @@ class SimulatorNode(Node):
     def on_move(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if not self._first_time("move", stamp):
+            self.dropped["duplicate move"] += 1
             self.get_logger().warning(f"duplicate move (stamp {stamp}) ignored", throttle_duration_sec=LOG_THROTTLE_S)
             return
         try:
