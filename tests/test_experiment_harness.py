@@ -133,7 +133,11 @@ def test_summarize_pose_error_means_per_axis():
     e0 = np.array([[10.0, 2.0], [4.0, 0.0]])
     e1 = np.array([[20.0, 4.0], [0.0, 2.0]])
     recs = [EpisodeRecord(0, 0, _probs([1, 0], [1, 0]), e0), EpisodeRecord(0, 1, _probs([1, 0], [1, 0]), e1)]
+    recs[0].moves = np.array([[-170.0]])
+    recs[1].moves = np.array([[2.0]])
     s = ex.summarize(recs, 0.9, 2)
+    assert s["abs_move_before_t"]["azimuth"] == pytest.approx([86.0])
+    assert s["small_move_share"] == pytest.approx(0.5)
     assert s["pose_error_at_t"]["azimuth"] == pytest.approx([15.0, 2.0])
     assert s["pose_error_at_t"]["elevation"] == pytest.approx([3.0, 1.0])
 

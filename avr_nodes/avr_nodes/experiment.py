@@ -260,6 +260,12 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
         "rate_at_decision": _float(np.mean(final_pick[decided] == y[decided])) if decided.any() else None,
         "episode_seconds_mean": _float(np.mean([r.seconds for r in records])),
     }
+    moves = [r.moves for r in records]
+    if moves and all(m is not None and m.shape[0] == probs.shape[1] - 1 for m in moves):
+        mv = np.abs(np.stack(moves))  # (N, T-1, D): the move before view t = 2..T
+        axes = ("azimuth", "elevation")[: mv.shape[2]]
+        out["abs_move_before_t"] = {a: _floats(mv[:, :, i].mean(axis=0)) for i, a in enumerate(axes)}
+        out["small_move_share"] = _float(np.mean(mv[:, :, 0] < 5.0))
     for key, attr in (("pose_error_at_t", "pose_error"), ("pose_error_true_class_at_t", "pose_error_true_class")):
         errs = [getattr(r, attr) for r in records]
         if errs and all(e is not None for e in errs):
