@@ -70,7 +70,7 @@ class BeliefFusionNode(Node):
         while len(self.pending) > MAX_PENDING:
             dropped = min(self.pending)
             del self.pending[dropped]
-            self.get_logger().warning(f"features for stamp {dropped} never matched an episode start or a move: dropped")
+            self.errors.drop("orphan", f"features for stamp {dropped} never matched an episode start or a move")
 
     def on_features(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
@@ -81,10 +81,10 @@ class BeliefFusionNode(Node):
             self._hold(stamp, msg)  # wait for the move that produced this capture
             return
         if not self.seen.first_time(stamp):
-            self.get_logger().warning(f"duplicate features for stamp {stamp} ignored")
+            self.errors.drop("duplicate", f"duplicate features for stamp {stamp} ignored")
             return
         if stamp <= self.last_stamp:
-            self.get_logger().warning(f"stale features for stamp {stamp} (last fused {self.last_stamp}) ignored")
+            self.errors.drop("stale", f"stale features for stamp {stamp} (last fused {self.last_stamp}) ignored")
             return
         move = None if stamp == self.start_stamp else self.moves.pop(stamp)
         try:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -19,6 +19,7 @@ from avr_interfaces import topics
 log = logging.getLogger(__name__)
 
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
+LOG_THROTTLE_S = 1.0  # at most one log line per second and kind of drop
 
 
 def ensure_local_discovery() -> None:
@@ -126,18 +127,28 @@ class StampBook:
 
 
 class ErrorReporter:
-    """Publishes processing errors on ``avr/errors`` (and logs them), stamped with the message's stamp."""
+    """Counts the node's dropped input messages (``node.dropped``: kind -> count) and reports refusals on
+    ``avr/errors`` (and in the log, throttled), stamped with the refused message's stamp."""
 
     def __init__(self, node: Any) -> None:
         self.node = node
+        if not hasattr(node, "dropped"):
+            node.dropped = Counter()
         self.publisher = topics.create_publisher(node, topics.ERRORS)
 
-    def report(self, header: Any, message: str) -> None:
-        """Log and publish ``message`` for the message with ``header`` (None: not tied to a capture)."""
+    def report(self, header: Any, message: str, kind: str = "refused") -> None:
+        """Count, log and publish ``message`` for the message with ``header`` (None: not tied to a capture)."""
         from std_msgs.msg import Header
 
-        self.node.get_logger().error(message)
+        self.node.dropped[kind] += 1
+        self.node.get_logger().error(message, throttle_duration_sec=LOG_THROTTLE_S)
         self.publisher.publish(cv.NodeError(self.node.get_name(), message, header or Header()).to_msg())
+
+    def drop(self, kind: str, message: str) -> None:
+        """Count a dropped message that is no error of its sender's (duplicate, stale, early, orphan) and log it."""
+        self.node.dropped[kind] += 1
+        self.node.get_logger().warning(f"{message} (dropped so far: {dict(self.node.dropped)})",
+                                       throttle_duration_sec=LOG_THROTTLE_S)
 
 
 def scenario_param(default: str = "cups") -> Param:

@@ -27,7 +27,7 @@ class FeatureExtractorNode(Node):
 
     def on_image(self, msg: Any) -> None:
         if not self.seen.first_time(cv.stamp_to_ns(msg.header)):
-            self.get_logger().warning(f"duplicate image for stamp {cv.stamp_to_ns(msg.header)} ignored")
+            self.errors.drop("duplicate", f"duplicate image for stamp {cv.stamp_to_ns(msg.header)} ignored")
             return
         try:
             image = cv.msg_to_image(msg)

@@ -23,6 +23,7 @@ import os
 import sys
 import threading
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,7 +37,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 
 from . import components
-from .common import Param, ParameterError, declare, ensure_local_discovery, scenario_param
+from .common import LOG_THROTTLE_S, Param, ParameterError, declare, ensure_local_discovery, scenario_param
 
 log = logging.getLogger(__name__)
 
@@ -112,30 +113,52 @@ class PlannerNode(Node):
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
         self.pub_move = topics.create_publisher(self, topics.MOVE)
         self.pub_decision = topics.create_publisher(self, topics.DECISION)
-        self.subs = [topics.create_subscription(self, t, self._store(t.name)) for t in (
-            topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION, topics.POSE_ESTIMATE,
-            topics.NEXT_MOVE, topics.CAMERA_POSE)]
+        self.dropped: Counter[str] = Counter()  # input messages dropped, per kind
+        dims, names = self.parts.space.dims, self.parts.class_names
+        decoders: dict[topics.Topic, Any] = {
+            topics.IMAGE: None, topics.FEATURES: None,  # only to name a silent topic: not decoded
+            topics.BELIEF: lambda m: self.parts.belief_from(cv.cloud_to_belief(m, names)),
+            topics.TERMINATION: cv.Verdict.from_msg,
+            topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
+            topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
+            topics.NEXT_MOVE: lambda m: cv.msg_to_move(m, dims),
+        }
+        self.subs = [topics.create_subscription(self, t, self._store(t.name, d)) for t, d in decoders.items()]
         self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
         self.subs.append(topics.create_subscription(self, topics.SIM_STATUS, self._on_status))
 
     # -- inbox --------------------------------------------------------------------------------
-    def _store(self, name: str) -> Any:
+    def _drop(self, kind: str, message: str, error: bool = False) -> None:
+        self.dropped[kind] += 1
+        log = self.get_logger().error if error else self.get_logger().warning
+        log(f"{message} (dropped so far: {dict(self.dropped)})", throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _store(self, name: str, decode: Any) -> Any:
+        """A callback keeping the first *valid* message of the current step on ``name``, decoded."""
         def callback(msg: Any) -> None:
             try:
                 stamp = cv.stamp_of(msg)
             except cv.ConversionError as err:
-                self.get_logger().error(f"message on {name} without a usable stamp ignored: {err}")
+                self._drop("refused", f"message on {name} without a usable stamp ignored: {err}", error=True)
                 return
             with self._cond:
                 box = self._inbox.get(stamp)
                 if box is None:
-                    self.get_logger().debug(f"stale or unknown stamp {stamp} on {name} ignored")
+                    self.dropped["stale"] += 1  # an answer of an earlier step (or another planner's): normal
                     return
                 if name in box:
-                    self.get_logger().warning(f"duplicate message on {name} for stamp {stamp} ignored")
+                    self._drop("duplicate", f"duplicate message on {name} for stamp {stamp} ignored")
                     return
-                box[name] = msg
-                self._cond.notify_all()
+            try:
+                value = msg if decode is None else decode(msg)
+            except ValueError as err:  # ConversionError and the core's validation errors
+                self._drop("refused", f"invalid message on {name} for stamp {stamp} ignored: {err}", error=True)
+                return
+            with self._cond:
+                box = self._inbox.get(stamp)
+                if box is not None and name not in box:
+                    box[name] = value
+                    self._cond.notify_all()
         return callback
 
     def _on_error(self, msg: Any) -> None:
@@ -245,7 +268,7 @@ class PlannerNode(Node):
             raise StepError("train mode needs the scenario's reward function (components.reward)")
         while True:
             t = len(result.steps) + 1
-            verdict = cv.Verdict.from_msg(self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
+            verdict: cv.Verdict = self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t)
             step = self._record(stamp, t, move, verdict)
             if train and move is not None:
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
@@ -253,7 +276,7 @@ class PlannerNode(Node):
             # training runs every episode to T_max (the paper's 5.1 / core.training), recognition stops when done
             if (verdict.done and not train) or t >= parts.termination.t_max:
                 break
-            move = cv.msg_to_move(self._wait(stamp, topics.NEXT_MOVE, (topics.NEXT_MOVE,), t), parts.space.dims)
+            move = self._wait(stamp, topics.NEXT_MOVE, (topics.NEXT_MOVE,), t)
             stamp = self._new_stamp()
             self.pub_move.publish(cv.move_to_msg(move, cv.make_header(stamp, frames.OBJECT)))
         last = result.steps[-1]
@@ -272,14 +295,10 @@ class PlannerNode(Node):
             self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
         with self._cond:
             box = dict(self._inbox[stamp])
-        belief = self.parts.belief_from(cv.cloud_to_belief(box[topics.BELIEF.name], self.parts.class_names))
-        est = true = err = None
-        if topics.POSE_ESTIMATE.name in box:
-            est = cv.pose_msg_to_viewpoint(box[topics.POSE_ESTIMATE.name], space.dims)
-        if topics.CAMERA_POSE.name in box:
-            true = cv.pose_msg_to_viewpoint(box[topics.CAMERA_POSE.name], space.dims)
-        if est is not None and true is not None:
-            err = float(np.linalg.norm(space.difference(est, true)))
+        belief = box[topics.BELIEF.name]
+        est = box.get(topics.POSE_ESTIMATE.name)
+        true = box.get(topics.CAMERA_POSE.name)
+        err = None if est is None or true is None else float(np.linalg.norm(space.difference(est, true)))
         return StepRecord(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
                           est, true, err, stamp)
 

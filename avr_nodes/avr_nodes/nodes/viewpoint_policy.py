@@ -57,9 +57,10 @@ class ViewpointPolicyNode(Node):
     def on_belief(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if self.start_stamp is None or stamp < self.start_stamp:
-            self.get_logger().warning(f"belief for stamp {stamp} before any episode start ignored")
+            self.errors.drop("before_episode", f"belief for stamp {stamp} before any episode start ignored")
             return
         if not self.seen.first_time(stamp):
+            self.errors.drop("duplicate", f"duplicate belief for stamp {stamp} ignored")
             return
         try:
             belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
