@@ -139,8 +139,11 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     nodes = make_graph_nodes(parts, ros_context, "rl")
     with spinning(ros_context, nodes):
         out = subprocess.run([str(exe), "--coordinator-only", "--scenario", str(scenario_file), "--cache-dir",
-                              str(pipe.cache_dir), "--seed", str(CORRECT_SEEDS[0]), "--out", str(tmp_path / "png")],
+                              str(pipe.cache_dir), "--seed", str(CORRECT_SEEDS[0]), "--out", str(tmp_path / "png"),
+                              "--runs-dir", str(tmp_path / "runs")],
                              env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "decision: A1" in out.stdout and "correct" in out.stdout, out.stdout
     assert (tmp_path / "png" / "episode_000.png").is_file()
+    bags = list((tmp_path / "runs").iterdir())  # the run was recorded (docs/bags.md)
+    assert len(bags) == 1 and f"bag: {bags[0]}" in out.stdout

@@ -479,6 +479,9 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
                    "cached one")
     p.add_argument("--coordinator-only", action="store_true",
                    help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
+    from .recorder import add_recording_arguments
+
+    add_recording_arguments(p)  # --runs-dir, --no-record: every run is recorded into a bag (docs/bags.md)
     ns, rest = p.parse_known_args(argv)
     if ns.episodes is not None and ns.episodes < 1:
         p.error(f"--episodes must be >= 1, got {ns.episodes}")
@@ -515,11 +518,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (OSError, ValueError) as err:
         print(f"planner: cannot load scenario {ns.scenario}: {err}", file=sys.stderr)
         return 2
+    from .recorder import install_signal_handlers, run_recorder
+
+    install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still closes the bag
     rclpy.init(args=["planner", *ros_args])
     ctx = rclpy.get_default_context()
     nodes: list[Node] = []
     executor = MultiThreadedExecutor(context=ctx)
+    recorder = None
     try:
+        # the recorder first, so that it hears everything the graph publishes
+        recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record,
+                                custom_data={"mode": str(ns.mode or ""), "policy": str(ns.policy or "")})
+        executor.add_node(recorder)
         overrides = [Parameter("scenario", value=ns.scenario)]
         for name in ("mode", "episodes", "seed"):
             if getattr(ns, name) is not None:
@@ -537,6 +548,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         spinner = threading.Thread(target=executor.spin, daemon=True)
         spinner.start()
         p = planner.params
+        planner.wait_for_graph()
+        if ns.coordinator_only and not recorder.wait_for_publishers():
+            print("planner: the recorder is not matched with every publisher yet; the bag may miss early messages",
+                  file=sys.stderr)
         print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
               + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
               flush=True)
@@ -551,9 +566,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return 130
     finally:
+        if recorder is not None:
+            summary = recorder.close()
+            if summary is not None and getattr(summary, "path", None) is not None:
+                print(f"bag: {summary.path} ({summary.message_count} messages"
+                      + (f", {summary.dropped} dropped" if summary.dropped else "")
+                      + (f"; {summary.error}" if summary.error else "") + ")")
         executor.shutdown()
         for n in nodes:
             n.destroy_node()
+        if recorder is not None:
+            recorder.destroy_node()
         if rclpy.ok(context=ctx):
             rclpy.shutdown(context=ctx)
 
