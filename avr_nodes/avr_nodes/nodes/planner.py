@@ -320,6 +320,7 @@ def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     n = len(result.steps)
     fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5), squeeze=False)
@@ -352,6 +353,7 @@ def plot_episode(result: EpisodeResult, path: Path, class_names: Sequence[str]) 
     ax = axes[n, 0]
     ax.plot([s.t for s in result.steps], [s.certainty for s in result.steps], "o-")
     ax.set_ylim(0, 1.05)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_xlabel("views")
     ax.set_ylabel("certainty")
     fig.tight_layout()
