@@ -89,7 +89,10 @@ def test_pipeline_builds_caches_and_runs(tmp_path, caplog):
     caplog.clear()
     with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
         again = Pipeline(scenario, cache_dir=tmp_path, progress=False)
-        np.testing.assert_array_equal(again.experience().q, base.q)
+        loaded = again.experience()
+    # the trained base is the cached file's content: same particles, same decisions in either case
+    for name in ("q", "poses", "weights", "actions", "classes"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(base, name))
     assert "loading the object model" in caplog.text and "loading the experience base" in caplog.text
     assert "building" not in caplog.text and "training" not in caplog.text
     # other settings, other cache files

@@ -174,3 +174,13 @@ def test_make_policy_names_and_errors(experience):
     other = Belief(("X", "Y"), np.zeros(4, dtype=int), np.zeros((4, 1)), np.full(4, 0.25), SPACE)
     with pytest.raises(ValueError, match="does not match the experience base"):
         KernelQPolicy(experience, kernel_width=1.0).select(other, np.random.default_rng(0))
+
+
+def test_near_ties_resolve_to_the_first_candidate():
+    from avr_nodes.core.policy import first_best
+
+    assert first_best(np.array([0.3, 1.0, 1.0 + 1e-13, 0.9])) == 1
+    assert first_best(np.array([0.3, 1.0 + 1e-13, 1.0, 0.9])) == 1
+    assert first_best(np.array([2e-16, 6.7e-16, 0.69, 1e-17]), maximise=False) == 0
+    assert first_best(np.array([-np.inf, 0.5, 0.6])) == 2
+    assert first_best(np.array([0.5, 0.5 + 1e-6])) == 1

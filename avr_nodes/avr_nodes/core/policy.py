@@ -65,6 +65,22 @@ def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
     return np.array([-180.0, lo - e]), np.array([180.0, hi - e])
 
 
+def first_best(values: np.ndarray, maximise: bool = True, rel_tol: float = 1e-9) -> int:
+    """Index of the first value within ``rel_tol`` (relative to max(1, |best|)) of the best one.
+
+    Ties and near-ties (last-bit differences, e.g. from another BLAS thread count in a worker process)
+    then resolve the same way everywhere: same seed, same decisions.
+    """
+    v = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return 0
+    best = np.max(v[finite]) if maximise else np.min(v[finite])
+    tol = rel_tol * max(1.0, abs(float(best)))
+    ok = finite & ((v >= best - tol) if maximise else (v <= best + tol))
+    return int(np.argmax(ok))
+
+
 def _uniform_moves(belief: Belief, rng: np.random.Generator, n: int) -> np.ndarray:
     lo, hi = action_bounds(belief)
     return lo + (hi - lo) * rng.random((n, belief.space.dims))
@@ -243,7 +259,7 @@ class KernelQPolicy:
             log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
                      "falling back to a random move", float(wmax.max()), self.min_weight)
             return self._fallback.select(belief, rng)
-        best = int(np.argmax(q))
+        best = first_best(q)
         x, qx = self._refine(prepared, cand[best].copy(), lo, hi, scale)
         if qx < q[best]:
             x = cand[best]
@@ -269,7 +285,7 @@ class KernelQPolicy:
             all_q.append(q)
             all_w.append(w)
             cc, qq = np.concatenate(all_c), np.concatenate(all_q)
-            best = cc[int(np.argmax(qq))]
+            best = cc[first_best(qq)]
         return np.concatenate(all_c), np.concatenate(all_q), np.concatenate(all_w)
 
 
@@ -281,7 +297,7 @@ class InformationGainPolicy:
     posterior of a resampled support of ``n_support`` particles given that observation
     (``observation_model.log_likelihood``) gives an entropy; its mean over the hypotheses is the
     expected entropy. ``target="class"``: entropy of the class probabilities (Eq. 16); ``"belief"``:
-    entropy of the particle weights. Ties go to the first candidate (deterministic).
+    entropy of the particle weights. Ties and near-ties (within 1e-9) go to the first candidate.
     """
 
     name = "info_gain"
@@ -337,7 +353,7 @@ class InformationGainPolicy:
 
     def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
         cands, ent = self.expected_entropies(belief, rng)
-        return wrap_move(cands[int(np.argmin(ent))])
+        return wrap_move(cands[first_best(ent, maximise=False)])
 
 
 def make_policy(name: str, experience: ExperienceBase | None = None, observation_model: Any = None,

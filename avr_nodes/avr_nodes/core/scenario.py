@@ -525,8 +525,10 @@ class Pipeline:
                                 self.reward(), self.termination(), s.n_train_episodes, s.gamma,
                                 np.random.default_rng(seeds[2]), config=config, progress=self.progress)
         base.save(path)
-        self._experience = base
-        return base
+        # use the saved file's contents (float32 particles), so a run that trains and a run that loads the
+        # cache make the same decisions
+        self._experience = ExperienceBase.load(path, expected_config=config)
+        return self._experience
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Any:
         """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``."""
