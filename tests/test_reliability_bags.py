@@ -58,12 +58,33 @@ def test_disk_full_while_recording_stops_the_recording_not_the_run(ros_context, 
         m.decode()  # every kept message decodes
 
 
-@pytest.fixture
-def recorded(ros_context, tmp_path):
-    bag = tmp_path / "run"
-    results, summary = _record_run(ros_context, bag)
+@pytest.fixture(scope="module")
+def recorded_once(tmp_path_factory):
+    """One clean recorded run (on a context of its own, shut down before any test uses the bag)."""
+    import rclpy
+
+    from conftest import TEST_DOMAIN_ID
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=TEST_DOMAIN_ID)
+    try:
+        bag = tmp_path_factory.mktemp("recorded") / "run"
+        results, summary = _record_run(ctx, bag)
+    finally:
+        rclpy.shutdown(context=ctx)
     assert summary.error is None and summary.dropped == 0
     return bag, results, summary
+
+
+@pytest.fixture
+def recorded(recorded_once, tmp_path):
+    """A copy of the recorded bag that the test may damage."""
+    import shutil
+
+    bag, results, summary = recorded_once
+    copy = tmp_path / "run"
+    shutil.copytree(bag, copy)
+    return copy, results, summary
 
 
 @pytest.mark.parametrize("keep", [0.7, 0.9])
