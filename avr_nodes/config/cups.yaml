@@ -14,7 +14,8 @@
     elevation_max_deg: 80.0
     background: uniform
     object_shift_px: 0.0
-    # model: 360 views per class, N_c = 10 eigenfeatures, Gaussian statistics (Eq. 6) from noisy copies
+    # model: 360 views per class, N_c = 10 eigenfeatures, Gaussian statistics (Eq. 6) from 30 noisy copies per
+    # view (10 copies under-estimate the 10x10 covariances and gave wrong-certain episodes)
     model_azimuth_step_deg: 1.0
     model_elevation_step_deg: 5.0
     features: pca
@@ -22,7 +23,7 @@
     wavelet_shift_step_px: 0
     likelihood: gaussian
     gibbs_mu: 0.0
-    n_noisy: 10
+    n_noisy: 30
     model_noise_sigma: 0.02
     model_max_shift_px: 1
     image_noise_sigma: 0.0
