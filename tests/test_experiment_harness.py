@@ -230,6 +230,34 @@ def test_one_and_two_workers_give_the_same_summary():
     assert two["workers"] == 2
 
 
+class CanonicalFakeSource(FakeSource):
+    """A fake whose scenario default N_R is 10: an explicit N_R=10 is the same run as no N_R."""
+
+    calls: list[str] = []  # every run, in this process (workers=1)
+
+    def canonical(self, setting: Setting) -> tuple:
+        return (setting.policy, setting.gamma, setting.kernel_width, setting.n_train or 10)
+
+    def run(self, setting, class_index, episode, seed):
+        CanonicalFakeSource.calls.append(setting.name)
+        return super().run(setting, class_index, episode, seed)
+
+
+def test_settings_that_resolve_to_the_same_run_are_run_once():
+    settings = [Setting("rl", gamma=0.0, kernel_width=2.0).with_groups("table1"),
+                Setting("rl", gamma=0.0, kernel_width=2.0, n_train=10).with_groups("fig5"),
+                Setting("rl", gamma=0.0, kernel_width=2.0, n_train=20).with_groups("fig5")]
+    spec = SourceSpec("test_experiment_harness:CanonicalFakeSource")
+    CanonicalFakeSource.calls.clear()
+    s = ex.run_experiment(spec, settings, 2, seed=0, workers=1, progress=False, scenario="fake")
+    assert sorted(set(CanonicalFakeSource.calls)) == ["rl(gamma=0,D=2)", "rl(gamma=0,D=2,N_R=20)"]
+    assert len(CanonicalFakeSource.calls) == 2 * 3 * 2
+    a, b = s["policies"]["rl(gamma=0,D=2)"], s["policies"]["rl(gamma=0,D=2,N_R=10)"]
+    assert _strip_timing(a)["rate_at_t"] == _strip_timing(b)["rate_at_t"]
+    assert b["groups"] == ["fig5"] and a["groups"] == ["table1"]
+    assert len(s["policies"]) == 3
+
+
 def test_clutter_like_backgrounds_are_pooled_under_the_bare_name():
     settings = [Setting(p, background=b).with_groups("fig11") for b in ("uniform", "heavy") for p in ("rl", "random")]
     s = ex.run_experiment(SourceSpec(FAKE), settings, 3, seed=0, workers=1, progress=False, scenario="clutter")

@@ -476,14 +476,25 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
     t_start = time.perf_counter()
     settings = dedupe_settings(settings)
     source = spec.build()
+    # Settings that the source resolves to the same run (e.g. N_R given explicitly at its scenario
+    # value) are run once and reported under every name.
+    canonical = getattr(source, "canonical", None)
+    first: dict[Any, Setting] = {}
+    same_as: dict[Setting, Setting] = {}
+    for s in settings:
+        key = canonical(s) if canonical is not None else s.identity
+        same_as[s] = first.setdefault(key, s)
+    unique = list(first.values())
     prepare_times: dict[str, float] = {}
-    for s in tqdm(settings, desc="prepare (model, training)", unit="setting", disable=not progress):
+    for s in tqdm(unique, desc="prepare (model, training)", unit="setting", disable=not progress):
         t0 = time.perf_counter()
         source.prepare(s)
         prepare_times[s.name] = time.perf_counter() - t0
     t_prepared = time.perf_counter()
-    records = run_episodes(spec, source, settings, episodes_per_class, seed, workers, progress)
+    ran = run_episodes(spec, source, unique, episodes_per_class, seed, workers, progress)
     t_done = time.perf_counter()
+    records = {s: ran[same_as[s]] for s in settings}
+    prepare_times.update({s.name: prepare_times[same_as[s].name] for s in settings})
 
     policies: dict[str, Any] = {}
     for s in settings:
@@ -958,6 +969,14 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         return {"scenario": self.scenario.name, "parameters": self.scenario.to_params(),
                 "overrides": self.overrides, "environment": "views",
                 "setting_to_parameter": dict(SCENARIO_KEYS)}
+
+    def canonical(self, setting: Setting) -> tuple:
+        """Settings with the same policy and resolved scenario parameters are the same run."""
+        params = self.scenario_for(setting).to_params()
+        if setting.policy != "rl":  # learning parameters do not change a baseline
+            for k in ("gamma", "kernel_width_d", "n_train_episodes", "reward", "action_cost"):
+                params.pop(k, None)
+        return (setting.policy, tuple(sorted(params.items())))
 
     def scenario_for(self, setting: Setting) -> Any:
         changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
