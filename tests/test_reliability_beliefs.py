@@ -216,21 +216,25 @@ def test_a_belief_before_any_episode_is_dropped(ros_context):
         assert 5 not in p.stamps(topics.TERMINATION)
         verdict = cv.Verdict.from_msg(p.got[topics.TERMINATION.name][-1])
         assert verdict.t == 1 and not verdict.done  # the dropped belief did not count as a view
+        assert dict(b.node.dropped) == {"before_episode": 1}
 
 
-@pytest.mark.xfail(strict=True, reason="belief_fusion.py, termination.py, viewpoint_policy.py count nothing: "
-                   "refused beliefs/features are reported on avr/errors but the nodes have no 'dropped' counter")
 def test_refused_beliefs_are_counted(consumer):
     w = np.full(180, 0.5 / 180)
     _refused(consumer, raw_belief_cloud(_belief(weights=w), START + 1), START + 1, "weight")
-    assert dropped(consumer.node) == 1
+    consumer.probe.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), START))  # a duplicate
+    assert consumer.spin_until(lambda: dropped(consumer.node) == 2)
+    assert dict(consumer.node.dropped) == {"refused": 1, "duplicate": 1}
 
 
-@pytest.mark.xfail(strict=True, reason="belief_fusion.py counts nothing: refused features are reported on "
-                   "avr/errors but the node has no 'dropped' counter")
 def test_refused_features_are_counted(fusion):
     p = fusion.probe
     p.publish(topics.MOVE, move_msg(START + 1))
     p.publish(topics.FEATURES, _poison(features_msg(fusion.parts, START + 1), float("nan")))
     assert fusion.spin_until(lambda: p.error_for(START + 1) is not None)
-    assert dropped(fusion.node) == 1
+    bad_move = move_msg(START + 2)
+    bad_move.vector.z = 1.0
+    p.publish(topics.MOVE, bad_move)
+    assert fusion.spin_until(lambda: p.error_for(START + 2) is not None)
+    assert "vector.z" in p.error_for(START + 2).message
+    assert dropped(fusion.node) == 2 and fusion.node.dropped["refused"] == 2

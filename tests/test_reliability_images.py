@@ -135,14 +135,28 @@ def test_all_black_image_with_wavelet_features_is_finite():
     assert np.all(np.isfinite(ll))
 
 
-@pytest.mark.xfail(strict=True, reason="feature_extractor.py counts nothing: refused images are reported on "
-                   "avr/errors but the node has no 'dropped' counter (docs/reliability.md)")
-def test_refused_images_are_counted(extractor):
+def test_refused_images_are_counted_by_kind(extractor):
     p = extractor.probe
     for stamp in (1, 2, 3):
         bad = _image(stamp)
         bad.encoding = "yuv422"
         p.publish(topics.IMAGE, bad)
-    p.publish(topics.IMAGE, _image(3))  # a duplicate stamp is dropped too
-    assert extractor.spin_until(lambda: len(p.errors()) == 3)
-    assert extractor.spin_until(lambda: dropped(extractor.node) == 4, timeout=2.0)
+    p.publish(topics.IMAGE, _image(3))  # the same stamp again: a duplicate capture
+    p.publish(topics.IMAGE, _image(GOOD_STAMP))
+    assert extractor.spin_until(lambda: len(p.errors()) == 3 and GOOD_STAMP in p.stamps(topics.FEATURES))
+    assert extractor.spin_until(lambda: dropped(extractor.node) == 4)
+    assert dict(extractor.node.dropped) == {"refused": 3, "duplicate": 1}
+    assert p.stamps(topics.FEATURES) == [GOOD_STAMP]
+
+
+def test_refusals_are_logged_throttled(extractor, capfd):
+    """Twenty bad images in a row: each is reported on avr/errors and counted, the log is throttled."""
+    p = extractor.probe
+    for stamp in range(1, 21):
+        bad = _image(stamp)
+        bad.encoding = "yuv422"
+        p.publish(topics.IMAGE, bad)
+        assert extractor.spin_until(lambda n=stamp: len(p.errors()) == n)
+    assert dropped(extractor.node) == 20
+    lines = [ln for ln in capfd.readouterr().err.splitlines() if "yuv422" in ln]
+    assert 1 <= len(lines) < 20

@@ -137,10 +137,8 @@ class RogueVerdicts(FakeSimulator):
         super()._answer(image, header)
 
 
-@pytest.mark.xfail(strict=True, reason="planner.py _store keeps the first message with the step's stamp without "
-                   "decoding it: an invalid verdict ends run_episode with a ConversionError and the valid one is "
-                   "then dropped as a duplicate (it should drop the invalid one, count it and wait on)")
 def test_an_invalid_verdict_is_dropped_by_the_planner(ros_context):
+    """Unreadable verdicts with the step's stamp are dropped and counted; the valid one decides the step."""
     parts = synthetic_components()
     nodes = make_graph_nodes(parts, ros_context, "random", simulator_factory=RogueVerdicts)
     planner = _planner(parts, ros_context, step_timeout=5.0)
@@ -148,6 +146,7 @@ def test_an_invalid_verdict_is_dropped_by_the_planner(ros_context):
         planner.wait_for_graph()
         res = planner.run_episode(0, 3)
     assert res.decision is not None
+    assert sum(planner.dropped.values()) >= 2 * len(res.steps)  # two bad verdicts per capture
 
 
 # --------------------------------------------------------------------------------------------- belief_fusion
@@ -178,6 +177,19 @@ def test_duplicate_features_are_fused_once(fusion):
     assert fusion.spin_until(lambda: START + 2 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 1, START + 2]
     assert not p.errors()
+    assert fusion.node.dropped["duplicate"] >= 1
+
+
+@pytest.mark.xfail(strict=True, reason="belief_fusion.py on_features: the move of a fused capture is popped, so a "
+                   "duplicate of that capture (not the first one) is held in pending as if its move were still to "
+                   "come, and later counted as 'orphan' instead of being dropped at once as 'duplicate'")
+def test_a_duplicate_of_a_fused_capture_is_dropped_at_once(fusion):
+    p = fusion.probe
+    _step(fusion, START + 1)
+    assert fusion.spin_until(lambda: START + 1 in p.stamps(topics.BELIEF))
+    p.publish(topics.FEATURES, features_msg(fusion.parts, START + 1, pose=50.0))
+    assert fusion.spin_until(lambda: fusion.node.dropped["duplicate"] == 1 or START + 1 in fusion.node.pending)
+    assert fusion.node.dropped["duplicate"] == 1 and not fusion.node.pending
 
 
 def test_out_of_order_features_are_dropped(fusion):
@@ -188,6 +200,7 @@ def test_out_of_order_features_are_dropped(fusion):
     _step(fusion, START + 6)
     assert fusion.spin_until(lambda: START + 6 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 5, START + 6]
+    assert dict(fusion.node.dropped) == {"stale": 1}
 
 
 def test_features_from_before_the_episode_are_not_fused(fusion):
@@ -208,29 +221,28 @@ def test_an_image_with_no_move_before_it_is_not_fused(fusion):
     p.publish(topics.FEATURES, features_msg(fusion.parts, START + 3))
     p.publish(topics.MOVE, move_msg(START + 3))
     assert fusion.spin_until(lambda: START + 3 in p.stamps(topics.BELIEF))
+    assert START + 1 in fusion.node.pending and not fusion.node.dropped  # held (bounded), not fused, not lost yet
 
 
-def test_orphan_features_are_bounded(fusion):
-    """Captures whose move never comes are held for a while, then dropped: memory stays bounded."""
+def _orphans(b, n: int) -> None:
+    """``n`` captures without a move, one at a time (a burst would overflow the keep-last-10 lock-step queue)."""
+    from avr_nodes.nodes.belief_fusion import MAX_PENDING
+
+    for i in range(n):
+        before = len(b.node.pending) + dropped(b.node)
+        _step(b, START + 10 + i, with_move=False)
+        assert b.spin_until(lambda n=before: len(b.node.pending) + dropped(b.node) > n)
+        assert len(b.node.pending) <= MAX_PENDING
+
+
+def test_orphan_features_are_bounded_and_counted(fusion):
+    """Captures whose move never comes are held for a while, then dropped and counted: memory stays bounded."""
     from avr_nodes.nodes.belief_fusion import MAX_PENDING
 
     p = fusion.probe
-    for i in range(300):
-        _step(fusion, START + 10 + i, with_move=False)
+    _orphans(fusion, MAX_PENDING + 20)
+    assert len(fusion.node.pending) == MAX_PENDING
+    assert fusion.node.dropped["orphan"] == 20
     _step(fusion, START + 1000)
-    assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF), timeout=20.0)
-    assert len(fusion.node.pending) <= MAX_PENDING
+    assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 1000]
-
-
-@pytest.mark.xfail(strict=True, reason="belief_fusion.py bounds the features waiting for a move (MAX_PENDING) but "
-                   "counts none of those it drops (no 'dropped' counter) and logs every drop unthrottled")
-def test_orphan_features_are_counted(fusion):
-    from avr_nodes.nodes.belief_fusion import MAX_PENDING
-
-    p = fusion.probe
-    for i in range(MAX_PENDING + 20):
-        _step(fusion, START + 10 + i, with_move=False)
-    _step(fusion, START + 1000)
-    assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF), timeout=20.0)
-    assert dropped(fusion.node) >= 20
