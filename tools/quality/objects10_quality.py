@@ -3,7 +3,8 @@ the simulator's `objects10` set: model from the uniform background, evaluation o
 
 Builds a 2-D model (``--size`` px, grid ``--az-step`` x ``--el-step``), calibrates mu on off-grid
 uniform-background views (``core.likelihood.estimate_gibbs_mu``), then prints per background the
-one-view recognition rate and the true class's mean posterior for mu_hat x {1, 2, 4}.
+one-view recognition rate and the true class's mean posterior, with mu calibrated on uniform views
+and with mu calibrated on that background's own views.
 
     python tools/quality/objects10_quality.py [--size 64] [--views 40]
 """
@@ -35,7 +36,9 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--el-step", type=float, default=17.5)
     ap.add_argument("--views", type=int, default=40, help="evaluation views per background")
     ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--floor", type=float, default=1e-12, help="WaveletFeatures distance_floor")
+    ap.add_argument("--floor", type=float, default=0.05, help="WaveletFeatures distance_floor (1e-12: Eq. 4 as is)")
+    ap.add_argument("--object-shift", type=float, default=8.0, help="object_shift_px of the evaluation views "
+                    "(config/clutter.yaml: 8)")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
     args = ap.parse_args(argv)
     from avr_sim.views import ModelViewRenderer
@@ -65,20 +68,22 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         print(f"calibrated mu_hat {mu_hat:.4g} (distance floor {args.floor:g})")
     for background in ("uniform", "mild", "heavy"):
         with ModelViewRenderer("objects10", args.size, args.size, cache_dir=args.cache, background=background,
-                               background_seed=args.seed) as r:
+                               background_seed=args.seed, object_shift_px=args.object_shift) as r:
             cls = rng.integers(len(names), size=args.views)
             poses = np.column_stack([rng.uniform(0, 360, args.views), rng.uniform(lo, hi, args.views)])
             imgs = [r.render(names[c], p) for c, p in zip(cls, poses, strict=True)]
+            bg_cal = [r.render(names[c], p) for c, p in zip(cal_cls, cal_poses, strict=True)]
+        mu_bg = estimate_gibbs_mu(model, bg_cal, cal_cls)  # calibrated on this background's own views
         lik = GibbsLikelihood(model, 1.0)
         dist = np.stack([lik.distances_at_views(lik.observe(im)).reshape(len(names), -1) for im in imgs])
-        for factor in (1.0, 2.0, 4.0):
-            per_class = logsumexp(-dist / (mu_hat * factor), axis=2)
+        for label, mu in (("uniform-calibrated", mu_hat), (f"{background}-calibrated", mu_bg)):
+            per_class = logsumexp(-dist / mu, axis=2)
             post = np.exp(per_class - logsumexp(per_class, axis=1, keepdims=True))
             rate = float(np.mean(post.argmax(axis=1) == cls))
             true_p = float(np.mean(post[np.arange(cls.size), cls]))
             wrong_certain = int(np.sum((post.max(axis=1) >= 0.9) & (post.argmax(axis=1) != cls)))
-            out[f"{background}_x{factor:g}"] = {"rate": rate, "true_prob": true_p, "wrong_certain": wrong_certain}
-            print(f"  {background:7s} mu {mu_hat * factor:.4g}: one-view rate {rate:.3f}  true-class prob {true_p:.3f}  "
+            out[f"{background}_{label}"] = {"mu": mu, "rate": rate, "true_prob": true_p, "wrong_certain": wrong_certain}
+            print(f"  {background:7s} mu {mu:.4g} ({label}): one-view rate {rate:.3f}  true-class prob {true_p:.3f}  "
                   f"wrong certain (>= 0.9) {wrong_certain} / {cls.size}")
     return out
 

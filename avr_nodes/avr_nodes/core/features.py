@@ -20,7 +20,6 @@ from typing import Any, Protocol
 
 import numpy as np
 import pywt
-import scipy.linalg
 
 __all__ = ["JOHNSTON_8TAP", "FeatureExtractor", "PCAFeatures", "WaveletFeatures", "extractor_from_config",
            "johnston_wavelet", "shift_image", "to_grey"]
@@ -83,10 +82,14 @@ class FeatureExtractor(Protocol):
 
 
 def _top_eigh(sym: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """The k largest eigenvalues (descending, clipped at 0) and their eigenvectors of a symmetric matrix
-    (only those are computed: much faster than the full decomposition for k << n)."""
+    """The k largest eigenvalues (descending, clipped at 0) and their eigenvectors of a symmetric matrix.
+
+    numpy's full ``eigh`` on purpose: scipy's partial ``eigh(subset_by_index=...)`` is faster but its
+    last digits differ between processes here, and experiments must give the same numbers with 1 or 2
+    workers."""
     n = sym.shape[0]
-    evals, evecs = scipy.linalg.eigh(sym, subset_by_index=[n - k, n - 1], driver="evr")
+    evals, evecs = np.linalg.eigh(sym)
+    evals, evecs = evals[n - k:], evecs[:, n - k:]
     order = np.argsort(evals)[::-1]
     return np.maximum(evals[order], 0.0), evecs[:, order]
 
