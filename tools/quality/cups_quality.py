@@ -1,16 +1,18 @@
 """Recognition quality of the Gaussian likelihood (Eq. 6) on the simulator's real cups renders.
 
-Builds cups models with ``avr_sim.views.ModelViewRenderer`` (64x64, PCA N_c=10) for several statistics
-settings ("old" = Eq. 6 from noisy copies with +-1 px shifts as the core had it, "new" = the current
-defaults of ``core.model.build_model`` / ``core.likelihood.GaussianLikelihood``) and runs the same seeded
-episodes for each: random moves and the oracle's optimal moves (look at the imprint not yet seen:
-letter at 90, digit at 270; 2.1667 mean views in theory). Prints, per setting and policy: the recognition rate after t = 1..8
-views, the mean number of views to certainty >= 0.9 (undecided apart), wrong-certain counts (certainty
->= 0.9 reached on a wrong class first, and >= 0.99 on a wrong class at any step), and a one-view check
-on imprint-free views (max class probability; 0.25 = uniform) and on letter-only views (the two cups
-with that letter should share the mass).
+Builds cups models with ``avr_sim.views.ModelViewRenderer`` (64x64, camera elevation 20 as in
+config/cups.yaml, PCA N_c=10) for several statistics settings ("old" = statistics version 1 with
+n_noisy 10, "new" = the current defaults of ``core.model.build_model`` with n_noisy 30) and runs the
+same seeded episodes for each: random moves and the oracle's optimal moves (look at the imprint not
+yet seen: letter at 90, digit at 270; 2.1667 mean views in theory). Prints, per setting and policy:
+the recognition rate after t = 1..8 views, the mean number of views to certainty >= 0.9 (undecided
+apart), wrong-certain counts (certainty >= 0.9 reached on a wrong class first, and >= 0.99 on a wrong
+class at any step), and one-view checks on near-blank views (+-12 deg around 0 and 180: max, true and
+largest wrong class probability; 0.25 = uniform) and on letter-only views (the two cups with that
+letter should share the mass evenly).
 
-    python tools/quality/cups_quality.py [--episodes 24] [--views 360] [--settings old,new] [--json out.json]
+    python tools/quality/cups_quality.py [--episodes 100] [--views 360] [--settings old,new] [--json out.json]
+    python tools/quality/cups_quality.py --custom "pool:n_noisy=30;pooling=0.02"   # any build_model keys
 
 Model views are cached in ``--cache`` (default a folder under /tmp); the model build time is printed.
 """
@@ -42,12 +44,12 @@ THRESHOLD = 0.9
 
 # name -> (build_model kwargs, GaussianLikelihood kwargs)
 SETTINGS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
-    # Eq. 6 as the core built it before: n noisy copies (pixel noise 0.02, shifts of +-1 px), per view,
-    # explicitly without the pose jitter / pooling added since
-    "old": ({"n_noisy": 20, "noise_sigma": 0.02, "max_shift": 1, "pose_jitter": 0.0, "pooling": 0.0,
+    # Eq. 6 as the core built it before (statistics version 1) with config/cups.yaml's n_noisy 10: noisy
+    # copies (pixel noise 0.02, shifts of +-1 px) drawn independently per class and view, no pose jitter
+    "old": ({"n_noisy": 10, "noise_sigma": 0.02, "max_shift": 1, "pose_jitter": 0.0, "pooling": 0.0,
              "common_perturbations": False}, {}),
     # the current defaults of build_model / GaussianLikelihood (common perturbations, pose jitter 0.5, no pooling)
-    "new": ({"n_noisy": 20}, {}),
+    "new": ({"n_noisy": 30}, {}),
     # single ingredients and alternatives, for the comparison
     "common_only": ({"n_noisy": 20, "pose_jitter": 0.0}, {}),
     "new_pool02": ({"n_noisy": 20, "pooling": 0.02}, {}),
