@@ -184,3 +184,32 @@ def test_near_ties_resolve_to_the_first_candidate():
     assert first_best(np.array([2e-16, 6.7e-16, 0.69, 1e-17]), maximise=False) == 0
     assert first_best(np.array([-np.inf, 0.5, 0.6])) == 2
     assert first_best(np.array([0.5, 0.5 + 1e-6])) == 1
+
+
+def _cluster(cls_share, centre, sd, m=360, seed=0):
+    rng = np.random.default_rng(seed)
+    cls = rng.choice(len(cls_share), size=m, p=cls_share)
+    poses = np.mod(centre + sd * rng.normal(size=m), 360.0)[:, None]
+    return Belief(NAMES, cls, poses, np.full(m, 1.0 / m), SPACE)
+
+
+def test_prior_pseudo_pair_stops_extrapolation_to_unexplored_moves():
+    from avr_nodes.core.experience import ExperienceBase
+
+    ambiguous = _cluster([0.5, 0.5], 0.0, 8.0)
+    certain_elsewhere = _cluster([0.0, 1.0], 200.0, 2.0, seed=1)
+    base = ExperienceBase.from_triples([ambiguous, ambiguous, certain_elsewhere],
+                                       np.array([[90.0], [-90.0], [0.0]]), np.array([0.6, 0.2, 1.0]))
+    query = _cluster([0.5, 0.5], 0.0, 8.0, seed=2)
+    paper = KernelQPolicy(base, kernel_width=2.0, bandwidth=2.0)
+    guarded = KernelQPolicy(base, kernel_width=2.0, bandwidth=2.0, prior_weight=0.01)
+    a_paper = paper.select(query, np.random.default_rng(0))[0]
+    a_guarded = guarded.select(query, np.random.default_rng(0))[0]
+    # Eq. 22 alone: a move near no stored pair takes the far pair's Q = 1 and wins
+    assert abs(wrap180(a_paper - 90.0)) > 30.0 and abs(wrap180(a_paper + 90.0)) > 30.0
+    assert paper.q_hat(query, np.array([[a_paper]]))[0] > 0.9
+    # with the pessimistic pseudo-pair the known good move wins
+    assert abs(wrap180(a_guarded - 90.0)) <= 5.0
+    assert guarded.q_hat(query, np.array([[a_paper]]))[0] < 0.3
+    with pytest.raises(ValueError, match="prior_weight"):
+        KernelQPolicy(base, prior_weight=-1.0)

@@ -34,6 +34,8 @@
     action_cost: 0.0
     gamma: 0.0
     kernel_width_d: 10.0
+    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
+    q_prior_weight: 0.01
     ekl: fast
     ekl_azimuth_step_deg: 5.0
     ekl_elevation_step_deg: 5.0

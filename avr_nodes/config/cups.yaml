@@ -34,7 +34,10 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    kernel_width_d: 10.0
+    # D on this implementation's EKL scale (similar states: EKL ~ 1-3); the paper found D uncritical
+    kernel_width_d: 3.0
+    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
+    q_prior_weight: 0.01
     ekl: fast
     ekl_azimuth_step_deg: 1.0
     ekl_elevation_step_deg: 5.0

@@ -113,6 +113,7 @@ class Scenario:
     action_cost: float = 0.0
     gamma: float = 0.0
     kernel_width_d: float = 10.0
+    q_prior_weight: float = 0.01  # pessimistic pseudo-pair of Q-hat (core.policy.KernelQPolicy); 0: Eq. 22 exactly
     ekl: str = "fast"
     ekl_azimuth_step_deg: float = 1.0
     ekl_elevation_step_deg: float = 5.0
@@ -194,6 +195,7 @@ class Scenario:
         number("action_cost", 0)
         number("gamma", 0, 1)
         number("kernel_width_d", 0, lo_open=True, text="a number > 0 (the kernel width D of Eq. 31)")
+        number("q_prior_weight", 0, 1, text="a number in [0, 1] (0: the paper's Eq. 22 without a prior pseudo-pair)")
         choice("ekl", EKLS)
         number("ekl_azimuth_step_deg", 0, 90, lo_open=True)
         if abs(360.0 / self.ekl_azimuth_step_deg - round(360.0 / self.ekl_azimuth_step_deg)) > 1e-6:
@@ -536,7 +538,8 @@ class Pipeline:
         name = s.policy if name is None else name
         if name == "rl":
             kwargs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl, "bandwidth": s.bandwidth(),
-                                      "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg}
+                                      "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
+                                      "prior_weight": s.q_prior_weight}
             kwargs.update(overrides)
             return make_policy("rl", experience=self.experience(), **kwargs)
         if name == "info_gain":
