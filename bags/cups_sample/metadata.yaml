@@ -2,25 +2,25 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    command: bags/record_sample.py --seed 7
+    command: bags/record_sample.py --seed 2
     policy: rl
     scenario: cups
-    seed: '7'
+    seed: '2'
   duration:
-    nanoseconds: 1179923891
+    nanoseconds: 503886067
   files:
   - duration:
-      nanoseconds: 1179923891
+      nanoseconds: 503886067
     message_count: 33
     path: cups_sample.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797205070309052498
+      nanoseconds_since_epoch: 1797207326736990198
   message_count: 33
   relative_file_paths:
   - cups_sample.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797205070309052498
+    nanoseconds_since_epoch: 1797207326736990198
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 2
