@@ -93,19 +93,21 @@ def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context):
             assert probe.got[topics.IMAGE.name], f"no image before the kill: {planner.poll()} {_stop(planner)}"
             os.kill(sim.pid, signal.SIGKILL)  # mid-episode: the planner is waiting for the next capture
             killed = time.monotonic()
+            sim.wait(timeout=10)
+            # start the simulator again at once: it never saw the move the planner waits for, so that step still
+            # times out, while the new process gets ready in the meantime
+            n_status = len(probe.got[topics.SIM_STATUS.name])
+            sim = _start_simulator(tiny)
             out, err = planner.communicate(timeout=STEP_TIMEOUT + 60)
             waited = time.monotonic() - killed
-            sim.wait(timeout=10)
             assert planner.returncode == 1, (out, err)
             assert "no message on 'avr/image'" in err and "simulator node" in err, err
             assert "Traceback" not in err, err
             assert "decision:" not in out
             assert waited < STEP_TIMEOUT + 30  # it gave up after one step timeout, it did not hang
 
-            # the simulator again: the next episode runs to its end (planner node here, same scenario and cache)
+            # the restarted simulator: the next episode runs to its end (planner node here, same scenario and cache)
             n_before = len(probe.got[topics.IMAGE.name])
-            n_status = len(probe.got[topics.SIM_STATUS.name])
-            sim = _start_simulator(tiny)
             # the killed process's endpoints linger until their DDS lease expires, so the subscriber counts of
             # wait_for_graph do not show the new process: its latched "ready" status does
             deadline = time.monotonic() + 60
