@@ -92,10 +92,13 @@ def test_replay_detects_a_different_belief(ros_context_factory, tmp_path: Path) 
 def test_replay_at_a_rate_paces_the_steps(ros_context_factory, tmp_path: Path) -> None:
     bag = tmp_path / "run"
     _record_run(ros_context_factory(), bag, episodes=1)
-    replayed = replay(bag, synthetic_components(), ros_context_factory(), rate=4.0, printer=lambda *_: None)
-    assert replayed[0].match
+    replayed = replay(bag, synthetic_components(), ros_context_factory(), rate=4.0, episodes=[0],
+                      printer=lambda *_: None)
+    assert len(replayed) == 1 and replayed[0].match
     with pytest.raises(ValueError, match="rate must be a positive factor"):
         replay(bag, synthetic_components(), ros_context_factory(), rate=0.0)
+    with pytest.raises(ValueError, match=r"episode\(s\) \[5\] not in bag"):
+        replay(bag, synthetic_components(), ros_context_factory(), episodes=[5])
 
 
 def test_replay_of_a_bad_bag_names_the_file_and_topic(tmp_path: Path, capsys) -> None:
