@@ -238,3 +238,21 @@ def test_refused_features_are_counted(fusion):
     assert fusion.spin_until(lambda: p.error_for(START + 2) is not None)
     assert "vector.z" in p.error_for(START + 2).message
     assert dropped(fusion.node) == 2 and fusion.node.dropped["refused"] == 2
+
+
+@pytest.mark.parametrize("payload", ['{"header": {"stamp": {"sec": 0, "nanosec": 5}}, "episode": 1, "seed": -3, '
+                                     '"mode": "recognize"}', "[1, 2]", "{not json"])
+def test_a_bad_episode_start_keeps_the_running_episode(consumer, payload):
+    """An unreadable episode start is refused (error with an empty stamp) and does not reset the node."""
+    from std_msgs.msg import String
+
+    p = consumer.probe
+    p.publish(topics.EPISODE, String(data=payload))
+    assert consumer.spin_until(lambda: any(e.node == consumer.node.get_name() for e in p.errors()))
+    err = next(e for e in p.errors() if e.node == consumer.node.get_name())
+    assert cv.stamp_to_ns(err.header) == 0 and "bad episode start" in err.message
+    p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), START + 1))
+    assert consumer.spin_until(lambda: START + 1 in p.stamps(consumer.answer))
+    if consumer.node.get_name() == "termination":  # the episode went on: second view of the same episode
+        assert cv.Verdict.from_msg(p.got[topics.TERMINATION.name][-1]).t == 2
+    assert consumer.node.dropped["refused"] == 1

@@ -38,17 +38,24 @@ def _never_done(parts):
 
 # --------------------------------------------------------------------------------------------- whole graph
 class NoisySimulator(FakeSimulator):
-    """Answers every request twice and adds an image with a stamp nobody asked for (one below the request's)."""
+    """Answers every request twice, adds an image with a stamp nobody asked for (one below the request's) and an
+    error report for that stray stamp."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.pub_errors = topics.create_publisher(self, topics.ERRORS)
 
     def _answer(self, image, header):
         super()._answer(image, header)
         super()._answer(image, header)  # a duplicate capture
         stale = cv.make_header(cv.stamp_to_ns(header) - 1, header.frame_id)
         self.pub_image.publish(cv.image_to_msg(np.zeros_like(image), stale))  # out of order, no move before it
+        self.pub_errors.publish(cv.NodeError("somebody", "an error about another capture", stale).to_msg())
 
 
 def test_duplicate_and_stray_captures_change_no_decision(ros_context_factory):
-    """Same seeds with and without duplicate / stray images: the same moves, views and decisions."""
+    """Same seeds with and without duplicate / stray images (and errors about the stray stamps): the same moves,
+    views and decisions."""
     seeds = (4, 5)
     results = {}
     for sim in (FakeSimulator, NoisySimulator):
@@ -59,6 +66,8 @@ def test_duplicate_and_stray_captures_change_no_decision(ros_context_factory):
         with spinning(ctx, [*nodes, planner]):
             planner.wait_for_graph()
             results[sim.__name__] = [planner.run_episode(i, s) for i, s in enumerate(seeds)]
+        if sim is NoisySimulator:
+            assert planner.dropped["duplicate"] > 0
     for clean, noisy in zip(results["FakeSimulator"], results["NoisySimulator"]):
         assert len(noisy.steps) == len(clean.steps)
         np.testing.assert_allclose(np.array(noisy.moves), np.array(clean.moves), atol=1e-12)
