@@ -11,7 +11,7 @@ from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
 
 pytestmark = [pytest.mark.ros, pytest.mark.sim]
 
-#: seeds (true classes A1, A2, B1) whose episodes the test setup gets right (the paper's model, N_R = 2 only)
+#: seeds (true classes A1, A2, B1) whose episodes the test setup gets right (it errs on about one seed in 12)
 CORRECT_SEEDS = (0, 1, 2)
 
 
@@ -20,7 +20,8 @@ def cups(tmp_path_factory):
     pytest.importorskip("pybullet")
     from avr_nodes.core.scenario import Pipeline, Scenario
 
-    scenario = Scenario.load("cups").replace(n_train_episodes=2)  # the paper's model; a short training
+    # the cups scenario with model views every 3 degrees (not 1) and a short training (N_R = 2): 8 s to build
+    scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
     pipe = Pipeline(scenario, cache_dir=tmp_path_factory.mktemp("cache"), progress=False)
     yield pipe, components.from_pipeline(pipe)
     pipe.close()
