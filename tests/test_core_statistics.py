@@ -229,3 +229,19 @@ def test_loading_a_model_with_old_statistics_warns(tmp_path, caplog):
     with caplog.at_level("WARNING", logger="avr_nodes.core.model"):
         ObjectModel.load(current)
     assert "statistics of version" not in caplog.text
+
+
+def test_common_perturbed_copies_shift_like_shift_image_for_every_class():
+    from avr_nodes.core.features import shift_image
+    from avr_nodes.core.model import _grid_neighbours, _perturbed_copies
+
+    rng = np.random.default_rng(4)
+    grey = rng.uniform(size=(3, 5, 12, 10))  # K=3 classes, L=5 views
+    copies = _perturbed_copies(grey, 2, 9, 0.0, 2, 0.0, _grid_neighbours((5,)), np.random.default_rng(8))
+    again = np.random.default_rng(8)
+    again.random((9, 2))  # the pose-jitter draws come first
+    shifts = again.integers(-2, 3, (9, 2))
+    assert copies.shape == (3, 9, 12, 10)
+    for c in range(3):
+        for i, (dy, dx) in enumerate(shifts):
+            assert np.array_equal(copies[c, i], shift_image(grey[c, 2], int(dy), int(dx)))
