@@ -23,6 +23,9 @@ from conftest import TEST_DOMAIN_ID
 pytestmark = [pytest.mark.ros, pytest.mark.sim]
 
 STEP_TIMEOUT = 6.0
+#: a ROS domain of this test's own (neither the run's nor conftest.other_domain_id()): the killed process's DDS
+#: endpoints linger until their lease expires and must not be seen by the tests that follow
+DOMAIN_ID = 1 + (TEST_DOMAIN_ID + 49) % 100
 
 
 @pytest.fixture(scope="module")
@@ -43,7 +46,7 @@ def tiny(tmp_path_factory):
         policy="random")
     pipe = Pipeline(scenario, cache_dir=root / "cache", progress=False)
     parts = components.from_pipeline(pipe)
-    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+    env.update(ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                AVR_CACHE_DIR=str(pipe.cache_dir))
     yield {"pipe": pipe, "parts": parts, "env": env, "ros2_run": ros2_run,
            "scenario_file": scenario.save(root / "tiny.yaml")}
@@ -65,8 +68,9 @@ def _start_planner(t, seed: int) -> subprocess.Popen:
 
 
 def _stop(proc: subprocess.Popen) -> str:
+    """Ctrl-C (a clean DDS goodbye), then wait; kill only if it does not end."""
     if proc.poll() is None:
-        proc.terminate()
+        proc.send_signal(signal.SIGINT)
     try:
         _, err = proc.communicate(timeout=15)
     except subprocess.TimeoutExpired:
@@ -75,11 +79,12 @@ def _stop(proc: subprocess.Popen) -> str:
     return err or ""
 
 
-def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context):
+def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory):
     from rclpy.parameter import Parameter
 
     from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
 
+    ros_context = ros_context_factory(DOMAIN_ID)
     nodes = make_graph_nodes(tiny["parts"], ros_context, "random", with_simulator=False)
     probe = Probe(ros_context, watched=(topics.IMAGE, topics.SIM_STATUS))
     sim = _start_simulator(tiny)
