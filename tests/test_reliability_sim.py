@@ -186,3 +186,26 @@ def test_refusals_are_logged_throttled(node_bench, capfd):
     assert b.node.dropped["refused reset"] == 20
     lines = [ln for ln in capfd.readouterr().err.splitlines() if "refused reset" in ln]
     assert 1 <= len(lines) < 20
+
+
+@pytest.mark.ros
+@pytest.mark.parametrize("where", ["move", "publish"])
+def test_an_unforeseen_simulation_error_is_reported_and_the_node_restarts(node_bench, monkeypatch, where):
+    """Any exception in the simulation (here a pybullet.error) is a refusal plus a restart, never a dead node."""
+    b, pr = node_bench, node_bench.probe
+    pr.publish(topics.SIM_RESET, _reset_msg(1))
+    assert b.spin_until(lambda: 1 in pr.stamps(topics.IMAGE))
+
+    def boom(*args, **kwargs):
+        raise p.error("Not connected to physics server.")
+
+    monkeypatch.setattr(b.node.sim, "move" if where == "move" else "joint_state", boom)
+    pr.publish(topics.MOVE, cv.move_to_msg([10.0, 0.0], header(2)))
+    assert b.spin_until(lambda: _errors(b))
+    err = _errors(b)[0]
+    assert cv.stamp_to_ns(err.header) == 2 and "error: Not connected to physics server." in err.message
+    assert "restarting" in err.message and b.node.dropped["refused move"] == 1
+    assert 2 not in pr.stamps(topics.IMAGE)
+    pr.publish(topics.SIM_RESET, _reset_msg(3, pose=(100.0, 30.0)))  # the restarted simulation answers
+    assert b.spin_until(lambda: 3 in pr.stamps(topics.IMAGE) and 3 in _poses(b))
+    np.testing.assert_allclose(_poses(b)[3], [100.0, 30.0], atol=0.2)

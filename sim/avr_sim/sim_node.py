@@ -200,8 +200,15 @@ class SimulatorNode(Node):
                                                encoding=self.params["encoding"]))
         self.requests_done += 1
 
+    def _answer(self, kind: str, header: Any, image: np.ndarray, stamp: int) -> None:
+        try:
+            self._publish(image, stamp)
+        except Exception as err:  # reading the state back failed (e.g. the client died just now)
+            self._recover(kind, header, err)
+
     def _recover(self, kind: str, header: Any, err: Exception) -> None:
-        self._refuse(kind, header, f"{err}; restarting the simulation (send a reset)")
+        what = str(err) if isinstance(err, SimulatorError) else f"{type(err).__name__}: {err}"
+        self._refuse(kind, header, f"{what}; restarting the simulation (send a reset)")
         try:
             self.sim.close()
             self.sim = self._make_simulator()
@@ -231,10 +238,10 @@ class SimulatorNode(Node):
         except ValueError as err:
             self._refuse("reset", req.header, str(err))
             return
-        except SimulatorError as err:
+        except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("reset", req.header, err)
             return
-        self._publish(image, stamp)
+        self._answer("reset", req.header, image, stamp)
 
     def on_move(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
@@ -248,10 +255,10 @@ class SimulatorNode(Node):
         except ValueError as err:  # ConversionError is a ValueError too
             self._refuse("move", msg.header, str(err))
             return
-        except SimulatorError as err:
+        except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("move", msg.header, err)
             return
-        self._publish(image, stamp)
+        self._answer("move", msg.header, image, stamp)
 
     def destroy_node(self) -> None:
         self.sim.close()
