@@ -148,3 +148,35 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     assert (tmp_path / "png" / "episode_000.png").is_file()
     bags = list((tmp_path / "runs").iterdir())  # the run was recorded (docs/bags.md)
     assert len(bags) == 1 and f"bag: {bags[0]}" in out.stdout
+
+
+def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tmp_path):
+    """``planner --mode train`` (whole graph in its process) writes an experience base; a recognize run loads it."""
+    import subprocess
+
+    from avr_nodes.core.experience import ExperienceBase
+    from conftest import TEST_DOMAIN_ID
+
+    ros2_run = pytest.importorskip("ros2_run")
+    pipe, _ = cups
+    try:
+        env = ros2_run.workspace_env()
+    except FileNotFoundError as err:
+        pytest.skip(str(err))
+    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    scenario_file = pipe.scenario.save(tmp_path / "cups.yaml")
+    exe = ros2_run.find_executable("avr_nodes", "planner", env)
+    experience = tmp_path / "graph_experience.npz"
+    common = ["--scenario", str(scenario_file), "--cache-dir", str(pipe.cache_dir), "--experience-file",
+              str(experience), "--no-record", "--no-plots"]
+    train = subprocess.run([str(exe), "--mode", "train", "--episodes", "2", *common], env=env, capture_output=True,
+                           text=True, timeout=120)
+    assert train.returncode == 0, train.stderr
+    assert f"experience base written: {experience}" in train.stdout
+    base = ExperienceBase.load(experience)
+    assert base.size == 2 * (pipe.scenario.t_max - 1)  # training runs every episode to T_max
+    recognize = subprocess.run([str(exe), "--seed", "1", *common], env=env, capture_output=True, text=True,
+                               timeout=120)
+    assert recognize.returncode == 0, recognize.stderr
+    assert f"loading the experience base of scenario cups from {experience}" in recognize.stderr
+    assert "decision:" in recognize.stdout
