@@ -256,3 +256,63 @@ def test_a_bad_episode_start_keeps_the_running_episode(consumer, payload):
     if consumer.node.get_name() == "termination":  # the episode went on: second view of the same episode
         assert cv.Verdict.from_msg(p.got[topics.TERMINATION.name][-1]).t == 2
     assert consumer.node.dropped["refused"] == 1
+
+
+def test_extreme_but_finite_features_keep_the_prior(fusion):
+    """Features so far from the model (1e300) that every particle's likelihood is zero: the update is skipped
+    (the prior weights are kept), the belief stays valid."""
+    p = fusion.probe
+    p.publish(topics.MOVE, move_msg(START + 1))
+    p.publish(topics.FEATURES, cv.features_to_msg(np.full(6, 1e300), header(START + 1), precision="float64"))
+    assert fusion.spin_until(lambda: START + 1 in p.stamps(topics.BELIEF) or p.error_for(START + 1) is not None)
+    assert START + 1 in p.stamps(topics.BELIEF), p.errors()
+    b = cv.cloud_to_belief(p.got[topics.BELIEF.name][-1], CLASSES)
+    assert np.all(np.isfinite(b.weights)) and abs(b.weights.sum() - 1) < 1e-9
+    assert fusion.node.filter.last_update_informative is False
+    _fuse_good(fusion, START + 2)
+
+
+# --------------------------------------------------------------------------------------------- unforeseen core errors
+def _break(parts, node_name: str):
+    """Make the core object a node calls raise a RuntimeError (a core defect or an unforeseen input)."""
+    def boom(*args, **kwargs):
+        raise RuntimeError("injected core failure")
+
+    if node_name == "feature_extractor":
+        parts.extractor = type("Broken", (), {"observe": staticmethod(boom)})()
+    elif node_name == "belief_fusion":
+        parts.likelihood = type("Broken", (), {"log_likelihood": staticmethod(boom)})()
+    elif node_name == "termination":
+        parts.termination = type("Broken", (), {"check": staticmethod(boom), "t_max": 5})()
+    else:
+        parts.make_policy = lambda name: type("Broken", (), {"select": staticmethod(boom)})()
+    return parts
+
+
+@pytest.mark.xfail(strict=True, reason="feature_extractor.py, belief_fusion.py, termination.py, viewpoint_policy.py "
+                   "catch only ValueError around the core call: any other exception (RuntimeError, TypeError, "
+                   "IndexError, ...) escapes the subscription callback and takes the executor down with the node")
+@pytest.mark.parametrize("node_name", ["feature_extractor", "belief_fusion", "termination", "viewpoint_policy"])
+def test_an_unforeseen_core_error_is_reported_not_fatal(ros_context, node_name):
+    from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
+
+    parts = _break(synthetic_components(), node_name)
+    make = {"feature_extractor": FeatureExtractorNode, "belief_fusion": BeliefFusionNode,
+            "termination": TerminationNode, "viewpoint_policy": ViewpointPolicyNode}[node_name]
+    overrides = [Parameter("policy", value="random")] if node_name == "viewpoint_policy" else []
+    node = make(parts, context=ros_context, parameter_overrides=overrides)
+    inputs = {"feature_extractor": (topics.IMAGE,), "belief_fusion": (topics.EPISODE, topics.FEATURES)}.get(
+        node_name, (topics.EPISODE, topics.BELIEF))
+    with bench(ros_context, node, inputs, (topics.ERRORS,)) as b:
+        p = b.probe
+        if node_name != "feature_extractor":
+            p.publish(topics.EPISODE, episode_msg(START))
+        if node_name == "feature_extractor":
+            p.publish(topics.IMAGE, cv.image_to_msg(render(CLASSES[0], np.array([0.0])), header(START)))
+        elif node_name == "belief_fusion":
+            p.publish(topics.FEATURES, features_msg(synthetic_components(), START))
+        else:
+            p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), START))
+        assert b.spin_until(lambda: p.error_for(START) is not None)
+        assert "injected core failure" in p.error_for(START).message
+        assert node.dropped["refused"] == 1
