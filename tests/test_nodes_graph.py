@@ -176,3 +176,25 @@ def test_plot_of_a_two_dimensional_belief(tmp_path):
     res = EpisodeResult(0, 0, "recognize", "a", np.array([30.0, 40.0]), steps)
     png = plot_episode(res, tmp_path / "p.png", ("a", "b"))
     assert png.stat().st_size > 1000
+
+
+def test_float32_wire_runs_an_episode(ros_context):
+    """wire_precision float32 (the compact form of the contract) still gives a complete, valid episode."""
+    from avr_nodes.nodes.belief_fusion import BeliefFusionNode
+    from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
+    from avr_nodes.nodes.termination import TerminationNode
+    from avr_nodes.nodes.viewpoint_policy import ViewpointPolicyNode
+
+    parts = synthetic_components()
+    f32 = [Parameter("wire_precision", value="float32")]
+    nodes = [FakeSimulator(context=ros_context), FeatureExtractorNode(parts, context=ros_context, parameter_overrides=f32),
+             BeliefFusionNode(parts, context=ros_context, parameter_overrides=f32),
+             ViewpointPolicyNode(parts, context=ros_context, parameter_overrides=[Parameter("policy", value="random")]),
+             TerminationNode(parts, context=ros_context)]
+    planner = _planner(parts, ros_context, step_timeout=10.0)
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph()
+        res = planner.run_episode(0, 4)
+    assert res.decision is not None and res.decision.views == len(res.steps) >= 1
+    assert all(abs(float(s.probabilities.sum()) - 1.0) < 1e-9 for s in res.steps)
+    assert sum(planner.dropped.values()) == sum(planner.dropped[k] for k in ("stale",))  # nothing refused
