@@ -258,6 +258,7 @@ def test_a_bad_episode_start_keeps_the_running_episode(consumer, payload):
     assert consumer.node.dropped["refused"] == 1
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")  # the distances overflow to inf: intended
 def test_extreme_but_finite_features_keep_the_prior(fusion):
     """Features so far from the model (1e300) that every particle's likelihood is zero: the update is skipped
     (the prior weights are kept), the belief stays valid."""
