@@ -59,12 +59,12 @@ def _start_simulator(t) -> subprocess.Popen:
                             stderr=subprocess.PIPE, text=True)
 
 
-def _start_planner(t, seed: int) -> subprocess.Popen:
+def _start_planner(t, seed: int, runs_dir) -> subprocess.Popen:
     exe = t["ros2_run"].find_executable("avr_nodes", "planner", t["env"])
     return subprocess.Popen([str(exe), "--coordinator-only", "--scenario", str(t["scenario_file"]), "--cache-dir",
                              str(t["pipe"].cache_dir), "--seed", str(seed), "--no-plots", "--step-timeout",
-                             str(STEP_TIMEOUT)], env=t["env"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
+                             str(STEP_TIMEOUT), "--runs-dir", str(runs_dir)], env=t["env"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
 
 
 def _stop(proc: subprocess.Popen) -> str:
@@ -79,7 +79,7 @@ def _stop(proc: subprocess.Popen) -> str:
     return err or ""
 
 
-def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory):
+def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory, tmp_path):
     from rclpy.parameter import Parameter
 
     from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
@@ -91,7 +91,7 @@ def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory):
     planner = None
     try:
         with spinning(ros_context, [*nodes, probe.node]) as ex:
-            planner = _start_planner(tiny, seed=0)
+            planner = _start_planner(tiny, seed=0, runs_dir=tmp_path / "runs")
             deadline = time.monotonic() + 60
             while not probe.got[topics.IMAGE.name] and time.monotonic() < deadline and planner.poll() is None:
                 time.sleep(0.01)
@@ -110,6 +110,13 @@ def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory):
             assert "Traceback" not in err, err
             assert "decision:" not in out
             assert waited < STEP_TIMEOUT + 30  # it gave up after one step timeout, it did not hang
+            # the planner's bag of the failed run is closed and readable: the first capture, no decision
+            from avr_nodes import recording
+
+            (bag,) = (tmp_path / "runs").iterdir()
+            counts = recording.message_counts(bag)
+            assert counts.get("/avr/image", 0) >= 1 and counts.get("/avr/episode") == 1, counts
+            assert "/avr/decision" not in counts
 
             # the restarted simulator: the next episode runs to its end (planner node here, same scenario and cache)
             n_before = len(probe.got[topics.IMAGE.name])
