@@ -400,14 +400,31 @@ def _worker_init(spec: SourceSpec, log_level: int) -> None:
     _WORKER["source"] = spec.build()
 
 
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _limit_threads() -> None:
     # One process per core: BLAS threads inside each would oversubscribe the cores.
-    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
     with contextlib.suppress(Exception):
         from threadpoolctl import threadpool_limits  # type: ignore[import-not-found]
 
         threadpool_limits(1)
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Any:
+    """Spawned workers read the BLAS thread variables when they import numpy: set them for the spawn."""
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    for v in _THREAD_VARS:
+        os.environ[v] = "1"
+    try:
+        yield
+    finally:
+        for v, old in saved.items():
+            if old is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = old
 
 
 def _worker_run(task: tuple[int, Setting, int, int, int]) -> tuple[int, EpisodeRecord]:
@@ -451,7 +468,9 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
             ctx = mp.get_context(start_method)
             # Chunks keep the scheduling overhead small; interleaving settings balances the load.
             chunk = max(1, min(8, len(tasks) // (workers * 16)))
-            with ctx.Pool(workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel())) as pool:
+            with _single_threaded_children():
+                pool = ctx.Pool(workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel()))
+            with pool:
                 for i, rec in pool.imap_unordered(_worker_run, tasks, chunksize=chunk):
                     results[i] = rec
                     bar.update(1)
