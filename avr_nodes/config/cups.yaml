@@ -34,14 +34,22 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    # D on this implementation's EKL scale (similar states: EKL ~ 1-3); the paper found D uncritical
+    # D on this implementation's EKL scale (with the 20-degree window below: the nearest stored pair of a move
+    # is at EKL ~ 0-2, unrelated states at ~ 20-30); D = 2..5 measured equivalent, D >= 10 lets the many
+    # unrelated pairs wash Q-hat out (docs/policy.md)
     kernel_width_d: 3.0
-    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
+    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py and docs/policy.md)
     q_prior_weight: 0.01
     ekl: fast
     ekl_azimuth_step_deg: 1.0
     ekl_elevation_step_deg: 5.0
-    parzen_bandwidth_deg: 0.0
+    # Parzen window of the EKL states (degrees). Departure from the paper (0 = automatic: the particle spacing,
+    # 1 degree here): after one view the cups' beliefs are peaks of a few degrees, so at a 1-degree window a move's
+    # shifted state is near a stored pair only when their peaks coincide within ~2 degrees; the 280 random-move
+    # pairs leave most moves without a near pair and Q-hat is the prior (measured: rl 3.4 views, random 3.2).
+    # 20 degrees (about the spacing of the stored post-move poses of one class, well below the imprints' 150-degree
+    # windows) makes the EKL grow smoothly with the pose offset: rl 2.08 views, 97 % at t = 2 (docs/policy.md).
+    parzen_bandwidth_deg: 20.0
     n_train_episodes: 10
     t_max: 8
     certainty_threshold: 0.9
