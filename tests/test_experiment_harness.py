@@ -297,6 +297,17 @@ def test_cli_end_to_end_on_fake_source(tmp_path, capsys):
     assert "wrote" in capsys.readouterr().out
 
 
+def test_cli_rewrites_tables_from_a_summary(tmp_path):
+    s = ex.run_experiment(SourceSpec(FAKE), SETTINGS, 2, seed=1, workers=1, progress=False, scenario="cups")
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "summary.json").write_text(json.dumps(s))
+    assert ex.main(["--from-summary", str(tmp_path / "a" / "summary.json"), "--out", str(tmp_path / "b")]) == 0
+    assert (tmp_path / "b" / "tables.md").read_text() == ex.markdown_tables(s)
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit, match="format_version"):
+        ex.main(["--from-summary", str(tmp_path / "bad.json"), "--out", str(tmp_path / "c")])
+
+
 def test_cli_rejects_bad_arguments(tmp_path):
     with pytest.raises(SystemExit):
         ex.main(["--scenario", "cups", "--out", str(tmp_path), "--policies", "greedy"])

@@ -605,6 +605,10 @@ def markdown_tables(summary: dict[str, Any]) -> str:
                  f"evaluate {summary['run_time_seconds']['evaluate']:.0f} s).")
     if summary.get("command"):
         lines += ["", f"Command: `{summary['command']}`"]
+    overrides = (summary.get("config") or {}).get("overrides")
+    if overrides:
+        lines += ["", "Scenario parameters changed for this run (`--set`): "
+                  + ", ".join(f"{k} = {v}" for k, v in overrides.items()) + "."]
     if "theoretical_min_views" in summary:
         lines += ["", f"Theoretical minimum of the mean views (paper 6.1.1): {summary['theoretical_min_views']:.4f}."]
     lines.append("")
@@ -1148,6 +1152,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--from-summary", type=Path, default=None, metavar="SUMMARY_JSON",
+                   help="run nothing: rewrite tables.md and the plots of an existing summary.json into --out")
     p.add_argument("--source", default="avr_nodes.experiment:PipelineEpisodeSource", help=argparse.SUPPRESS)
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -1172,6 +1178,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    if args.from_summary is not None:
+        try:
+            summary = json.loads(Path(args.from_summary).read_text())
+        except (OSError, ValueError) as exc:
+            raise SystemExit(f"experiment: cannot read --from-summary {args.from_summary}: {exc}") from exc
+        if summary.get("format_version") != FORMAT_VERSION or "policies" not in summary:
+            raise SystemExit(f"experiment: {args.from_summary} is not a summary.json of format_version "
+                             f"{FORMAT_VERSION}")
+        paths = write_outputs(summary, args.out, plots=not args.no_plots)
+        print("wrote " + ", ".join(str(p) for p in paths))
+        return 0
     if args.workers < 1:
         raise SystemExit(f"experiment: --workers must be >= 1, got {args.workers}")
     epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[args.scenario]
