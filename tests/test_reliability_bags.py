@@ -69,7 +69,7 @@ def recorded_once(tmp_path_factory):
     rclpy.init(context=ctx, domain_id=TEST_DOMAIN_ID)
     try:
         bag = tmp_path_factory.mktemp("recorded") / "run"
-        results, summary = _record_run(ctx, bag)
+        results, summary = _record_run(ctx, bag, episodes=(0, 1))
     finally:
         rclpy.shutdown(context=ctx)
     assert summary.error is None and summary.dropped == 0
@@ -87,23 +87,38 @@ def recorded(recorded_once, tmp_path):
     return copy, results, summary
 
 
-@pytest.mark.parametrize("keep", [0.7, 0.9])
-def test_a_truncated_bag_is_named_and_its_complete_prefix_recovered(recorded, keep):
+def _chunks(mcap):
+    """(start, length) of every chunk of a complete MCAP file, from its summary."""
+    from mcap.reader import make_reader
+
+    with mcap.open("rb") as f:
+        summary = make_reader(f).get_summary()
+    return sorted((c.chunk_start_offset, c.chunk_length) for c in summary.chunk_indexes)
+
+
+@pytest.mark.parametrize("cut", ["inside_the_last_chunk", "after_the_last_chunk"])
+def test_a_truncated_bag_is_named_and_its_complete_prefix_recovered(recorded, cut):
     bag, results, summary = recorded
     mcap = next(bag.glob("*.mcap"))
-    size = mcap.stat().st_size
+    chunks = _chunks(mcap)
+    assert len(chunks) >= 2, chunks  # the recorder flushed a chunk every 0.05 s during the run
+    start, length = chunks[-1]
+    keep = start + length // 2 if cut == "inside_the_last_chunk" else start + length  # the latter: summary lost
     with mcap.open("r+b") as f:
-        f.truncate(int(size * keep))
+        f.truncate(keep)
     with pytest.raises(R.BagError, match="truncated or corrupt") as e:
         list(R.read_messages(bag))
     assert str(mcap) in str(e.value)
     rescued = R.recover_bag(bag)
-    assert 0 < rescued.message_count <= summary.message_count  # a cut in the summary section loses no message
+    if cut == "inside_the_last_chunk":
+        assert 0 < rescued.message_count < summary.message_count
+    else:
+        assert rescued.message_count == summary.message_count
     kept = list(R.read_messages(rescued.path))
     assert len(kept) == rescued.message_count
     for m in kept:
         m.decode()
-    assert mcap.stat().st_size == int(size * keep)  # the damaged original is left as it was
+    assert mcap.stat().st_size == keep  # the damaged original is left as it was
 
 
 def test_a_bag_cut_before_its_first_complete_record_says_so(recorded):
@@ -128,8 +143,8 @@ def test_a_bag_without_metadata_is_named_and_recovered_whole(recorded):
     rescued = R.recover_bag(bag)
     assert rescued.message_count == summary.message_count
     assert R.message_counts(rescued.path) == {k: v for k, v in summary.written.items() if v}
-    decision = [m for m in R.read_messages(rescued.path, ["/avr/decision"])]
-    assert len(decision) == 1 and cv.Decision.from_msg(_string(decision[0])).views == results[0].decision.views
+    decisions = [cv.Decision.from_msg(_string(m)) for m in R.read_messages(rescued.path, ["/avr/decision"])]
+    assert [d.views for d in decisions] == [r.decision.views for r in results]
 
 
 def _string(message):

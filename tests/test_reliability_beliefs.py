@@ -290,9 +290,6 @@ def _break(parts, node_name: str):
     return parts
 
 
-@pytest.mark.xfail(strict=True, reason="feature_extractor.py, belief_fusion.py, termination.py, viewpoint_policy.py "
-                   "catch only ValueError around the core call: any other exception (RuntimeError, TypeError, "
-                   "IndexError, ...) escapes the subscription callback and takes the executor down with the node")
 @pytest.mark.parametrize("node_name", ["feature_extractor", "belief_fusion", "termination", "viewpoint_policy"])
 def test_an_unforeseen_core_error_is_reported_not_fatal(ros_context, node_name):
     from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
@@ -302,18 +299,21 @@ def test_an_unforeseen_core_error_is_reported_not_fatal(ros_context, node_name):
             "termination": TerminationNode, "viewpoint_policy": ViewpointPolicyNode}[node_name]
     overrides = [Parameter("policy", value="random")] if node_name == "viewpoint_policy" else []
     node = make(parts, context=ros_context, parameter_overrides=overrides)
-    inputs = {"feature_extractor": (topics.IMAGE,), "belief_fusion": (topics.EPISODE, topics.FEATURES)}.get(
+    inputs = {"feature_extractor": (topics.IMAGE,), "belief_fusion": (topics.EPISODE, topics.MOVE, topics.FEATURES)}.get(
         node_name, (topics.EPISODE, topics.BELIEF))
     with bench(ros_context, node, inputs, (topics.ERRORS,)) as b:
         p = b.probe
         if node_name != "feature_extractor":
             p.publish(topics.EPISODE, episode_msg(START))
-        if node_name == "feature_extractor":
-            p.publish(topics.IMAGE, cv.image_to_msg(render(CLASSES[0], np.array([0.0])), header(START)))
-        elif node_name == "belief_fusion":
-            p.publish(topics.FEATURES, features_msg(synthetic_components(), START))
-        else:
-            p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), START))
-        assert b.spin_until(lambda: p.error_for(START) is not None)
-        assert "injected core failure" in p.error_for(START).message
-        assert node.dropped["refused"] == 1
+        for stamp in (START, START + 1):  # the node is still there for the second one
+            if node_name == "feature_extractor":
+                p.publish(topics.IMAGE, cv.image_to_msg(render(CLASSES[0], np.array([0.0])), header(stamp)))
+            elif node_name == "belief_fusion":
+                if stamp > START:
+                    p.publish(topics.MOVE, move_msg(stamp))
+                p.publish(topics.FEATURES, features_msg(synthetic_components(), stamp))
+            else:
+                p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), stamp))
+            assert b.spin_until(lambda s=stamp: p.error_for(s) is not None)
+            assert "RuntimeError: injected core failure" in p.error_for(stamp).message
+        assert node.dropped["refused"] == 2

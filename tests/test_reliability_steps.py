@@ -186,12 +186,9 @@ def test_duplicate_features_are_fused_once(fusion):
     assert fusion.spin_until(lambda: START + 2 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 1, START + 2]
     assert not p.errors()
-    assert fusion.node.dropped["duplicate"] >= 1
+    assert dict(fusion.node.dropped) == {"duplicate": 2}
 
 
-@pytest.mark.xfail(strict=True, reason="belief_fusion.py on_features: the move of a fused capture is popped, so a "
-                   "duplicate of that capture (not the first one) is held in pending as if its move were still to "
-                   "come, and later counted as 'orphan' instead of being dropped at once as 'duplicate'")
 def test_a_duplicate_of_a_fused_capture_is_dropped_at_once(fusion):
     p = fusion.probe
     _step(fusion, START + 1)
@@ -209,7 +206,7 @@ def test_out_of_order_features_are_dropped(fusion):
     _step(fusion, START + 6)
     assert fusion.spin_until(lambda: START + 6 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 5, START + 6]
-    assert dict(fusion.node.dropped) == {"stale": 1}
+    assert dict(fusion.node.dropped) == {"stale": 2}  # its move and its features
 
 
 def test_features_from_before_the_episode_are_not_fused(fusion):
@@ -230,7 +227,8 @@ def test_an_image_with_no_move_before_it_is_not_fused(fusion):
     p.publish(topics.FEATURES, features_msg(fusion.parts, START + 3))
     p.publish(topics.MOVE, move_msg(START + 3))
     assert fusion.spin_until(lambda: START + 3 in p.stamps(topics.BELIEF))
-    assert START + 1 in fusion.node.pending and not fusion.node.dropped  # held (bounded), not fused, not lost yet
+    # held while it could still be fused; dropped (counted) once a later capture was fused
+    assert START + 1 not in fusion.node.pending and dict(fusion.node.dropped) == {"stale": 1}
 
 
 def _orphans(b, n: int) -> None:

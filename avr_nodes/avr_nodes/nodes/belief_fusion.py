@@ -3,7 +3,10 @@
 Subscribes ``avr/episode`` (a fresh particle set, seeded), ``avr/move`` and ``avr/features``; publishes
 ``avr/belief`` and ``avr/class_probabilities`` with the features' stamp. The features of the episode's
 first capture are fused without a move; any later capture needs the move with the same stamp (features
-that arrive before their move wait for it).
+that arrive before their move wait for it, at most ``MAX_PENDING`` of them). Input that cannot be fused is
+dropped and counted in ``dropped``: duplicates, stale captures (older than the last fused one), orphans
+(features whose move never came, moves whose features never came) and refused messages (reported on
+``avr/errors``).
 """
 from __future__ import annotations
 
@@ -16,7 +19,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, precision_param, run_single, scenario_param
+from .common import ErrorReporter, StampBook, declare, describe, precision_param, run_single, scenario_param
 
 MAX_PENDING = 32  # features waiting for their move or episode start
 
@@ -54,18 +57,33 @@ class BeliefFusionNode(Node):
         for stamp in sorted(early):
             if stamp >= self.start_stamp:
                 self.on_features(early[stamp])
+            else:
+                self.errors.drop("stale", f"features for stamp {stamp} from before episode {ep.episode} dropped")
 
     def on_move(self, msg: Any) -> None:
         stamp = cv.stamp_to_ns(msg.header)
+        if self.start_stamp is not None and self.start_stamp <= stamp <= self.last_stamp:
+            self.errors.drop("stale", f"move for stamp {stamp} (last fused {self.last_stamp}) ignored")
+            return
+        if stamp in self.moves:
+            self.errors.drop("duplicate", f"duplicate move for stamp {stamp} ignored")
+            return
         try:
-            self.moves[stamp] = cv.msg_to_move(msg, self.parts.space.dims)
+            move = cv.msg_to_move(msg, self.parts.space.dims)
         except cv.ConversionError as err:
             self.errors.report(msg.header, f"bad move: {err}")
             return
+        self.moves[stamp] = move
+        while len(self.moves) > MAX_PENDING:  # moves whose capture never came
+            del self.moves[min(self.moves)]
+            self.errors.drop("orphan", "a move whose features never came dropped")
         if stamp in self.pending:
             self.on_features(self.pending.pop(stamp))
 
     def _hold(self, stamp: int, msg: Any) -> None:
+        if stamp in self.pending:
+            self.errors.drop("duplicate", f"duplicate features for stamp {stamp} (still waiting) ignored")
+            return
         self.pending[stamp] = msg
         while len(self.pending) > MAX_PENDING:
             dropped = min(self.pending)
@@ -77,15 +95,16 @@ class BeliefFusionNode(Node):
         if self.start_stamp is None or stamp < self.start_stamp:
             self._hold(stamp, msg)  # the episode start may still be on its way
             return
-        if stamp != self.start_stamp and stamp not in self.moves:
-            self._hold(stamp, msg)  # wait for the move that produced this capture
-            return
-        if not self.seen.first_time(stamp):
+        if stamp in self.seen:  # fused (or refused) already
             self.errors.drop("duplicate", f"duplicate features for stamp {stamp} ignored")
             return
         if stamp <= self.last_stamp:
             self.errors.drop("stale", f"stale features for stamp {stamp} (last fused {self.last_stamp}) ignored")
             return
+        if stamp != self.start_stamp and stamp not in self.moves:
+            self._hold(stamp, msg)  # wait for the move that produced this capture
+            return
+        self.seen.first_time(stamp)
         move = None if stamp == self.start_stamp else self.moves.pop(stamp)
         try:
             observed = cv.msg_to_features(msg)
@@ -94,10 +113,15 @@ class BeliefFusionNode(Node):
             belief = self.filter.belief
             cloud = cv.belief_to_cloud(belief, msg.header, precision=self.params["wire_precision"])
             probs = cv.class_probabilities_to_msg(belief.class_names, belief.class_probabilities())
-        except ValueError as err:
-            self.errors.report(msg.header, f"cannot fuse the features: {err}")
+        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
+            self.errors.report(msg.header, f"cannot fuse the features: {describe(err)}")
             return
         self.last_stamp = stamp
+        for old in [s for s in self.pending if s <= stamp]:  # captures older than this one can never be fused now
+            del self.pending[old]
+            self.errors.drop("stale", f"features for stamp {old} (older than the fused {stamp}) dropped")
+        for old in [s for s in self.moves if s <= stamp]:
+            del self.moves[old]
         self.pub_belief.publish(cloud)
         self.pub_probs.publish(probs)
 

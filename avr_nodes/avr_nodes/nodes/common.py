@@ -106,6 +106,12 @@ def declare(node: Any, params: Iterable[Param]) -> dict[str, Any]:
     return out
 
 
+def describe(err: BaseException) -> str:
+    """An error as a report says it: a ValueError's own message (it names the field and what was expected),
+    anything else (a core defect, an input the core did not foresee) with its type."""
+    return str(err) if isinstance(err, ValueError) else f"{type(err).__name__}: {err}"
+
+
 class StampBook:
     """Remembers the stamps already handled so a node can drop duplicates (bounded memory)."""
 
@@ -121,6 +127,9 @@ class StampBook:
         while len(self._seen) > self.size:
             self._seen.popitem(last=False)
         return True
+
+    def __contains__(self, stamp_ns: object) -> bool:
+        return stamp_ns in self._seen
 
     def clear(self) -> None:
         self._seen.clear()

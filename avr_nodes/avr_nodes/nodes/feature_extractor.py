@@ -12,7 +12,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, precision_param, run_single, scenario_param
+from .common import ErrorReporter, StampBook, declare, describe, precision_param, run_single, scenario_param
 
 
 class FeatureExtractorNode(Node):
@@ -33,8 +33,8 @@ class FeatureExtractorNode(Node):
             image = cv.msg_to_image(msg)
             observed = self.parts.extractor.observe(image)
             out = cv.features_to_msg(observed, msg.header, precision=self.params["wire_precision"])
-        except ValueError as err:  # ConversionError is a ValueError; so are the core's input errors
-            self.errors.report(msg.header, f"cannot extract features from the image: {err}")
+        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
+            self.errors.report(msg.header, f"cannot extract features from the image: {describe(err)}")
             return
         self.pub.publish(out)
 

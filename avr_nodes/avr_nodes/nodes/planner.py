@@ -37,7 +37,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 
 from . import components
-from .common import LOG_THROTTLE_S, Param, ParameterError, declare, ensure_local_discovery, scenario_param
+from .common import LOG_THROTTLE_S, Param, ParameterError, declare, describe, ensure_local_discovery, scenario_param
 
 log = logging.getLogger(__name__)
 
@@ -151,8 +151,9 @@ class PlannerNode(Node):
                     return
             try:
                 value = msg if decode is None else decode(msg)
-            except ValueError as err:  # ConversionError and the core's validation errors
-                self._drop("refused", f"invalid message on {name} for stamp {stamp} ignored: {err}", error=True)
+            except Exception as err:  # ConversionError, the core's validation errors, anything unforeseen
+                self._drop("refused", f"invalid message on {name} for stamp {stamp} ignored: {describe(err)}",
+                           error=True)
                 return
             with self._cond:
                 box = self._inbox.get(stamp)
@@ -165,7 +166,7 @@ class PlannerNode(Node):
         try:
             err = cv.NodeError.from_msg(msg)
         except cv.ConversionError as bad:
-            self.get_logger().error(f"unreadable message on {topics.ERRORS.name}: {bad}")
+            self._drop("refused", f"unreadable message on {topics.ERRORS.name} ignored: {bad}", error=True)
             return
         stamp = cv.stamp_to_ns(err.header)
         with self._cond:
@@ -178,7 +179,7 @@ class PlannerNode(Node):
         try:
             status = cv.Status.from_msg(msg)
         except cv.ConversionError as bad:
-            self.get_logger().error(f"unreadable message on {topics.SIM_STATUS.name}: {bad}")
+            self._drop("refused", f"unreadable message on {topics.SIM_STATUS.name} ignored: {bad}", error=True)
             return
         if status.level != "error":
             self.get_logger().info(f"simulator: {status.message}")

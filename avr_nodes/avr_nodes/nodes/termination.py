@@ -14,7 +14,7 @@ from avr_interfaces import topics
 from avr_nodes.core.episode import top_pose_estimate
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, run_single, scenario_param
+from .common import ErrorReporter, StampBook, declare, describe, run_single, scenario_param
 
 
 class TerminationNode(Node):
@@ -57,8 +57,8 @@ class TerminationNode(Node):
             verdict = cv.Verdict(bool(d.done), d.reason, self.parts.class_names[d.top_class], int(d.top_class),
                                  float(d.certainty), t, msg.header).to_msg()
             pose_msg = cv.viewpoint_to_pose_msg(pose, msg.header, radius=self.parts.view_radius)
-        except ValueError as err:
-            self.errors.report(msg.header, f"cannot check termination: {err}")
+        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
+            self.errors.report(msg.header, f"cannot check termination: {describe(err)}")
             return
         self.t = t
         self.pub_pose.publish(pose_msg)

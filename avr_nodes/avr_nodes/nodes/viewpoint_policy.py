@@ -13,7 +13,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
 from . import components
-from .common import ErrorReporter, Param, StampBook, declare, run_single, scenario_param
+from .common import ErrorReporter, Param, StampBook, declare, describe, run_single, scenario_param
 
 POLICIES = ("rl", "random", "info_gain")
 
@@ -66,8 +66,8 @@ class ViewpointPolicyNode(Node):
             belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
             move = self.policy(self.policy_name).select(belief, self.rng)
             out = cv.move_to_msg(move, msg.header)
-        except ValueError as err:
-            self.errors.report(msg.header, f"cannot choose the next move: {err}")
+        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
+            self.errors.report(msg.header, f"cannot choose the next move: {describe(err)}")
             return
         self.pub.publish(out)
 
