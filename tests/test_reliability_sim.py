@@ -209,3 +209,31 @@ def test_an_unforeseen_simulation_error_is_reported_and_the_node_restarts(node_b
     pr.publish(topics.SIM_RESET, _reset_msg(3, pose=(100.0, 30.0)))  # the restarted simulation answers
     assert b.spin_until(lambda: 3 in pr.stamps(topics.IMAGE) and 3 in _poses(b))
     np.testing.assert_allclose(_poses(b)[3], [100.0, 30.0], atol=0.2)
+
+
+@pytest.mark.ros
+def test_a_scenario_file_is_a_valid_simulator_parameter_file(ros_context, tmp_path):
+    """The scenario's keys the simulator shares (a scalar motion_sigma_deg, image_width/height) are taken; a
+    value of the wrong type is refused naming the parameter."""
+    import yaml
+
+    from avr_nodes.core.scenario import Scenario
+    from avr_sim.sim_node import ParameterError as SimParameterError
+
+    scenario = Scenario.load("cups").replace(image_width=24, image_height=16, motion_sigma_deg=1.5)
+    path = scenario.save(tmp_path / "tiny.yaml")
+    node = SimulatorNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(path), "-p",
+                                                        f"cache_dir:={tmp_path / 'assets'}"])
+    try:
+        assert (node.sim.width, node.sim.height) == (24, 16)
+        np.testing.assert_array_equal(node.sim.motion_sigma_deg, [1.5])
+        assert node.sim.fixed_elevation == scenario.fixed_elevation_deg and node.sim.radius == scenario.radius
+        assert (tmp_path / "assets").is_dir()  # the assets went to the cache_dir parameter
+    finally:
+        node.destroy_node()
+    params = yaml.safe_load(path.read_text())
+    params["/**"]["ros__parameters"]["dims"] = "two"
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml.safe_dump(params))
+    with pytest.raises(SimParameterError, match=r"parameter 'dims' must be of type int"):
+        SimulatorNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(bad)])

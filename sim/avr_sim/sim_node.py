@@ -43,11 +43,13 @@ PARAMETERS: dict[str, tuple[Any, str, Any]] = {
                        "value is used in 1-D)", None),
     "seed": (0, "seed of the motion noise, image noise and object shifts (a reset request's seed restarts it)",
              (0, 2**31 - 1)),
-    "motion_sigma_deg": ([2.0], "motion noise sigma per axis, degrees (one value for all axes or one per axis)",
-                         (0.0, 45.0)),
+    "motion_sigma_deg": ([2.0], "motion noise sigma per axis, degrees (one value for all axes or one per axis; a "
+                         "single number is accepted too, as in a scenario file)", (0.0, 45.0)),
     "image_noise_sigma": (0.0, "Gaussian image noise sigma, grey levels", (0.0, 128.0)),
     "width": (64, "image width, pixels", (8, 2048)),
     "height": (64, "image height, pixels", (8, 2048)),
+    "image_width": (0, "image width as a scenario file names it, pixels (0 = use width)", (0, 2048)),
+    "image_height": (0, "image height as a scenario file names it, pixels (0 = use height)", (0, 2048)),
     "fov_deg": (30.0, "vertical field of view, degrees", (5.0, 120.0)),
     "radius": (0.0, f"camera distance from the hemisphere centre, m (0 = the object set's default; allowed "
                     f"{RADIUS_RANGE[0]}..{RADIUS_RANGE[1]})", (0.0, RADIUS_RANGE[1])),
@@ -60,25 +62,32 @@ PARAMETERS: dict[str, tuple[Any, str, Any]] = {
     "background_seed": (0, "seed of the clutter layout", (0, 2**31 - 1)),
     "object_shift_px": (0.0, "maximum random object shift per axis, pixels at 256x256 (scaled with the width)",
                         (0.0, 64.0)),
+    "cache_dir": ("", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, else "
+                  "~/.cache/avr)", None),
 }
+#: parameters that take a number where the default is a list (a scenario file gives one sigma)
+DYNAMIC = ("motion_sigma_deg",)
 
 
 class ParameterError(ValueError):
     """A simulator parameter is of the wrong type or outside its allowed range."""
 
 
-def _descriptor(description: str, allowed: Any) -> Any:
+def _descriptor(description: str, allowed: Any, dynamic: bool = False) -> Any:
     from rcl_interfaces.msg import ParameterDescriptor
 
     text = "" if allowed is None else (f"one of {list(allowed)}" if isinstance(allowed[0], str)
                                        else f"in [{allowed[0]}, {allowed[1]}]")
-    return ParameterDescriptor(description=description, additional_constraints=text, read_only=True)
+    return ParameterDescriptor(description=description, additional_constraints=text, read_only=True,
+                               dynamic_typing=dynamic)
 
 
 def _check(name: str, value: Any) -> Any:
     default, _, allowed = PARAMETERS[name]
     where = f"simulator: parameter '{name}'"
     if isinstance(default, list):
+        if name in DYNAMIC and isinstance(value, int | float) and not isinstance(value, bool):
+            value = [value]
         if not isinstance(value, list | tuple) or not value:
             raise ParameterError(f"{where} must be a non-empty list of numbers, got {value!r}")
         value = [float(v) for v in value]
@@ -115,8 +124,15 @@ class SimulatorNode(Node):
         if unknown:
             raise ParameterError(f"simulator: unknown settings {sorted(unknown)}; known: {sorted(PARAMETERS)}")
         self.params: dict[str, Any] = {}
+        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+
         for name, (default, description, allowed) in PARAMETERS.items():
-            self.declare_parameter(name, settings.get(name, default), _descriptor(description, allowed))
+            try:
+                self.declare_parameter(name, settings.get(name, default),
+                                       _descriptor(description, allowed, name in DYNAMIC))
+            except (InvalidParameterTypeException, InvalidParameterValueException) as err:
+                raise ParameterError(f"simulator: parameter '{name}' must be of type {type(default).__name__} "
+                                     f"(default {default!r}): {err}") from None
             value = self.get_parameter(name).value
             if value is not None and type(value).__name__ == "array" or isinstance(value, tuple):
                 value = list(value)
@@ -150,13 +166,14 @@ class SimulatorNode(Node):
         try:
             return Simulator(
                 pr["object_set"], object=pr["object"] or None, seed=pr["seed"], motion_sigma_deg=sigma,
-                image_noise_sigma=pr["image_noise_sigma"], width=pr["width"], height=pr["height"],
+                image_noise_sigma=pr["image_noise_sigma"], width=pr["image_width"] or pr["width"],
+                height=pr["image_height"] or pr["height"],
                 fov_deg=pr["fov_deg"], radius=pr["radius"] or None, dims=pr["dims"],
                 fixed_elevation=pr["fixed_elevation_deg"], encoding="mono8" if pr["encoding"] == "mono8" else "rgb8",
                 background=pr["background"], background_seed=pr["background_seed"],
                 object_shift_px=pr["object_shift_px"],
                 elevation_range=(pr["elevation_min_deg"], pr["elevation_max_deg"]),
-                cache_dir=os.environ.get("AVR_CACHE_DIR") or None)
+                cache_dir=pr["cache_dir"] or os.environ.get("AVR_CACHE_DIR") or None)
         except ValueError as err:
             raise ParameterError(f"simulator: {err}") from None
 
