@@ -103,8 +103,8 @@ def test_wavelet_distance_and_shift_search():
     base[20:44, 20:44] += 2.0
     model = WaveletFeatures().extract(base)
     moved = shift_image(base, 8, -8)
-    plain = WaveletFeatures()
-    search = WaveletFeatures(shifts=PAPER_SHIFTS)
+    plain = WaveletFeatures(distance_floor=1e-12, distance_cap=None)  # the paper's Eq. 4
+    search = WaveletFeatures(shifts=PAPER_SHIFTS, distance_floor=1e-12, distance_cap=None)
     assert plain.distance(plain.observe(base), model[None])[0] == pytest.approx(1e-12)
     d_plain = plain.distance(plain.observe(moved), model[None])[0]
     d_search = search.distance(search.observe(moved), model[None])[0]
@@ -127,13 +127,94 @@ def test_wavelet_distance_floor_neutralises_exactly_matching_blocks():
     a = rng.normal(size=(16, 2))
     b = a.copy()
     b[:4] += 1.0  # 4 of 16 blocks differ by sqrt(2); the other 12 match exactly
-    # default floor 1e-12: the 12 exact matches drive the geometric mean to ~0
+    # the paper's floor 1e-12: the 12 exact matches drive the geometric mean to ~0
     assert WaveletFeatures.block_distance(a, b) < 1e-8
-    wf = WaveletFeatures(distance_floor=0.05)
+    wf = WaveletFeatures(distance_floor=0.05, distance_cap=None)
     assert wf.distance(a, b[None])[0] == pytest.approx(np.exp((12 * np.log(0.05) + 4 * np.log(np.sqrt(2))) / 16))
     assert wf.distance(a, a[None])[0] == pytest.approx(0.05)
     again = extractor_from_config(wf.config(), wf.to_arrays())
-    assert again.distance_floor == 0.05
-    assert "distance_floor" not in WaveletFeatures().config()  # old configs and checksums unchanged
+    assert again.distance_floor == 0.05 and not np.isfinite(again.distance_cap)
+    # the paper's Eq. 4 keeps the config (and model checksums) it always had
+    paper = WaveletFeatures(distance_floor=1e-12, distance_cap=None)
+    assert "distance_floor" not in paper.config() and "distance_cap" not in paper.config()
     with pytest.raises(ValueError, match="distance_floor"):
         WaveletFeatures(distance_floor=0.0)
+    with pytest.raises(ValueError, match="distance_cap"):
+        WaveletFeatures(distance_floor=0.05, distance_cap=0.05)
+
+
+def test_wavelet_defaults_clip_blocks_and_old_configs_load_as_built():
+    from avr_nodes.core.features import WaveletFeatures, extractor_from_config
+
+    wf = WaveletFeatures()
+    assert (wf.distance_floor, wf.distance_cap) == (0.05, 0.5)
+    cfg = json.loads(json.dumps(wf.config()))
+    assert cfg["distance_floor"] == 0.05 and cfg["distance_cap"] == 0.5
+    again = extractor_from_config(cfg, {})
+    assert (again.distance_floor, again.distance_cap) == (0.05, 0.5)
+    # a config saved before the floor/cap existed is Eq. 4 as the paper has it
+    old = {k: v for k, v in cfg.items() if k not in ("distance_floor", "distance_cap")}
+    legacy = extractor_from_config(old, {})
+    assert legacy.distance_floor == 1e-12 and not np.isfinite(legacy.distance_cap)
+    # every block counts between the floor and the cap: distances 0 / 0.3 / 9 -> 0.05 / 0.3 / 0.5
+    a = np.zeros((3, 2))
+    b = np.array([[0.0, 0.0], [0.3, 0.0], [0.0, 9.0]])
+    assert wf.distance(a, b[None])[0] == pytest.approx((0.05 * 0.3 * 0.5) ** (1 / 3))
+    # the chunked search equals the direct formula
+    rng = np.random.default_rng(1)
+    obs = rng.normal(size=(5, 12, 2))
+    models = rng.normal(size=(7, 3, 12, 2))
+    direct = WaveletFeatures.block_distance(obs[None, None], models[:, :, None], 0.05, 0.5).min(axis=-1)
+    assert wf.distance(obs, models) == pytest.approx(direct)
+    with pytest.raises(ValueError, match="n_shifts"):
+        wf.distance(obs[:, :5], models)
+
+
+def _clutter_scene() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Two objects on a uniform grey background (64 x 64, 8 x 8 blocks): A is a textured square in the
+    centre; B has another texture there and a textured side panel (one block column). The observation
+    is A on clutter (texture everywhere else) with slight noise; the clean one is A with the same noise."""
+    def tex(seed: int, shape: tuple[int, int]) -> np.ndarray:
+        return np.random.default_rng(seed).uniform(0.0, 1.0, shape)
+
+    a = np.full((64, 64), 0.5)
+    a[24:40, 24:40] = tex(1, (16, 16))
+    b = np.full((64, 64), 0.5)
+    b[24:40, 24:40] = tex(2, (16, 16))
+    b[:, :8] = tex(3, (64, 8))
+    noise = np.random.default_rng(5).normal(0.0, 0.01, a.shape)
+    cluttered = tex(4, (64, 64))
+    cluttered[24:40, 24:40] = a[24:40, 24:40]
+    return a, b, cluttered + noise, a + noise
+
+
+def test_cluttered_view_old_distances_pick_the_wrong_object_the_clipped_one_the_right():
+    a, b, cluttered, _ = _clutter_scene()
+    for old in (WaveletFeatures(distance_floor=1e-12, distance_cap=None),
+                WaveletFeatures(distance_floor=0.05, distance_cap=None)):
+        d = old.distance(old.observe(cluttered), np.stack([old.extract(a), old.extract(b)]))
+        assert d[1] < d[0]  # the clutter resembles B's panel more than A's plain background
+    new = WaveletFeatures()
+    d = new.distance(new.observe(cluttered), np.stack([new.extract(a), new.extract(b)]))
+    assert d[0] < d[1]
+
+
+def test_background_only_perturbation_changes_distances_by_a_bounded_factor():
+    a, b, cluttered, clean = _clutter_scene()
+    centre = np.zeros(a.shape, bool)
+    centre[24:40, 24:40] = True
+    wf = WaveletFeatures()
+    old = WaveletFeatures(distance_floor=0.05, distance_cap=None)
+    models = {id(x): np.stack([x.extract(a), x.extract(b)]) for x in (wf, old)}
+    for contrast in (1.0, 100.0):  # clutter of any contrast: only the background blocks change
+        view = np.where(centre, clean, cluttered * contrast)
+        changed = np.any(np.abs(wf.extract(clean) - wf.extract(view)) > 0, axis=1)
+        k, n = int(changed.sum()), changed.size
+        assert 0 < k < n
+        bound = (wf.distance_cap / wf.distance_floor) ** (k / n)  # the most k of n clipped blocks can do
+        ratio = wf.distance(wf.observe(view), models[id(wf)]) / wf.distance(wf.observe(clean), models[id(wf)])
+        assert np.all(ratio <= bound * (1 + 1e-9)) and np.all(ratio >= 1 / bound / (1 + 1e-9))
+        if contrast > 1:  # without the cap the clutter's contrast moves the distances without limit
+            old_ratio = (old.distance(old.observe(view), models[id(old)])
+                         / old.distance(old.observe(clean), models[id(old)]))
+            assert np.max(old_ratio) > np.max(ratio)

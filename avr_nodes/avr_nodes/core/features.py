@@ -21,7 +21,7 @@ from typing import Any, Protocol
 import numpy as np
 import pywt
 
-__all__ = ["JOHNSTON_8TAP", "FeatureExtractor", "PCAFeatures", "WaveletFeatures", "extractor_from_config",
+__all__ = ["DEFAULT_DISTANCE_CAP", "DEFAULT_DISTANCE_FLOOR", "JOHNSTON_8TAP", "LEGACY_DISTANCE_FLOOR", "FeatureExtractor", "PCAFeatures", "WaveletFeatures", "extractor_from_config",
            "johnston_wavelet", "shift_image", "to_grey"]
 
 #: Johnston 8-tap QMF low-pass filter (paper Ref. 32).
@@ -30,6 +30,13 @@ JOHNSTON_8TAP = np.array([0.00938715, -0.07065183, 0.06942827, 0.48998080,
 #: The 25 shifts of the paper's section 6.3: {-16, -8, 0, 8, 16}^2 pixels (dy, dx).
 PAPER_SHIFTS = tuple((dy, dx) for dy in (-16, -8, 0, 8, 16) for dx in (-16, -8, 0, 8, 16))
 _LUMA = np.array([0.299, 0.587, 0.114])
+#: Eq. 4's per-block distance floor as the paper (and this code before) had it: exactly matching blocks
+#: then dominate the geometric mean (tools/quality/README.md).
+LEGACY_DISTANCE_FLOOR = 1e-12
+#: Default per-block distance floor and cap of Eq. 4 (a departure from the paper, measured on objects10
+#: in tools/quality/README.md): blocks are clipped to [0.05, 0.5] before the geometric mean.
+DEFAULT_DISTANCE_FLOOR = 0.05
+DEFAULT_DISTANCE_CAP = 0.5
 
 
 def to_grey(image: np.ndarray) -> np.ndarray:
@@ -225,16 +232,30 @@ class WaveletFeatures:
     pywt); all blocks of an image are done in one tensor contraction. Images are cropped to a whole
     number of blocks (from the top-left corner). ``shifts`` (dy, dx) pixels are the translations of the
     observed image tried in Eq. 4's best-fit search; (0, 0) alone means no search.
+
+    Eq. 4 departs from the paper by default: each block's distance is clipped to
+    [``distance_floor``, ``distance_cap``] = [0.05, 0.5] before the geometric mean. The floor stops
+    exactly matching (background) blocks from dominating the mean (uniform-background one-view rate
+    0.25 -> 0.93 on objects10); the cap makes a block that does not match count the same whatever is in it,
+    so clutter in the observation cannot outweigh the object (mild/heavy clutter 0.40/0.38 -> 0.55/0.53).
+    ``distance_floor=1e-12, distance_cap=None`` is the paper's Eq. 4 (and what a model file without these
+    entries in its extractor config was built with).
     """
 
     kind = "wavelet"
 
     def __init__(self, shifts: Sequence[tuple[int, int]] = ((0, 0),), block: int = 8, epsilon: float = 1e-6,
-                 distance_floor: float = 1e-12) -> None:
+                 distance_floor: float = DEFAULT_DISTANCE_FLOOR,
+                 distance_cap: float | None = DEFAULT_DISTANCE_CAP) -> None:
         self.block = int(block)
         if not (np.isfinite(distance_floor) and distance_floor > 0):
             raise ValueError(f"distance_floor must be > 0 (the smallest per-block distance), got {distance_floor}")
         self.distance_floor = float(distance_floor)
+        cap = np.inf if distance_cap is None else float(distance_cap)
+        if not (cap > self.distance_floor):  # also rejects NaN
+            raise ValueError(f"distance_cap must be > distance_floor ({self.distance_floor:g}) or None (no cap), "
+                             f"got {distance_cap}")
+        self.distance_cap = cap
         depth = np.log2(self.block)
         if self.block < 2 or depth != int(depth):
             raise ValueError(f"block must be a power of two >= 2 pixels, got {block}")
@@ -292,35 +313,58 @@ class WaveletFeatures:
         return self._features_from_grey(np.stack([shift_image(g, dy, dx) for dy, dx in self.shifts]))
 
     @staticmethod
-    def block_distance(a: np.ndarray, b: np.ndarray, floor: float = 1e-12) -> np.ndarray:
+    def block_distance(a: np.ndarray, b: np.ndarray, floor: float = LEGACY_DISTANCE_FLOOR,
+                       cap: float | None = None) -> np.ndarray:
         """Eq. 4 without the search: geometric mean over blocks of the per-block Euclidean distance.
-        a, b broadcast to (..., n_blocks, 2); distances are floored at ``floor`` before the log.
+        a, b broadcast to (..., n_blocks, 2); each block distance is clipped to [floor, cap] before the log.
 
         The floor matters: blocks that match exactly (a uniform background, identical in model and view)
         would otherwise give log(1e-12) and dominate the geometric mean, so the distance would count
         matching background blocks instead of measuring the object. A floor at the distance image
-        noise causes (e.g. 0.05) makes such blocks neutral."""
-        d = np.linalg.norm(np.asarray(a) - np.asarray(b), axis=-1)
-        return np.exp(np.mean(np.log(np.maximum(d, floor)), axis=-1))
+        noise causes (e.g. 0.05) makes such blocks neutral. The cap bounds what one block can add: a
+        block covered by clutter in the observation (or by another object) counts as "does not match",
+        by the same amount whatever it shows, instead of by how different the clutter happens to be."""
+        d2 = np.sum(np.square(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)), axis=-1)
+        hi = np.inf if cap is None else float(cap) ** 2
+        return np.exp(0.5 * np.mean(np.log(np.clip(d2, float(floor) ** 2, hi)), axis=-1))
 
     def distance(self, observed: np.ndarray, model_features: np.ndarray) -> np.ndarray:
         """Eq. 4 with the best fit over shifts: observed (n_shifts, n_blocks, 2) or (n_blocks, 2),
-        model features (..., n_blocks, 2) -> (...)."""
-        obs = np.asarray(observed)
+        model features (..., n_blocks, 2) -> (...). Per-block distances are clipped to
+        [distance_floor, distance_cap] (see ``block_distance``); the model views are processed in chunks
+        so memory stays bounded (about 64 MB) for any model size."""
+        obs = np.asarray(observed, dtype=np.float64)
         mf = np.asarray(model_features)
+        cap = None if not np.isfinite(self.distance_cap) else self.distance_cap
         if obs.ndim == 2:
-            return self.block_distance(obs, mf, self.distance_floor)
+            return self.block_distance(obs, mf, self.distance_floor, cap)
+        if obs.ndim != 3 or obs.shape[-2:] != mf.shape[-2:]:
+            raise ValueError(f"observed features must have shape (n_shifts, {mf.shape[-2]}, 2) or "
+                             f"({mf.shape[-2]}, 2) like the model's, got {obs.shape}")
         lead = mf.shape[:-2]
-        flat = mf.reshape(-1, 1, *mf.shape[-2:])  # (L, 1, W, 2) against (S, W, 2)
-        d = self.block_distance(obs[None], flat, self.distance_floor).min(axis=1)
-        return d.reshape(lead)
+        flat = mf.reshape(-1, *mf.shape[-2:])  # (L, W, 2)
+        n_s, n_b = obs.shape[0], obs.shape[1]
+        lo2 = self.distance_floor ** 2
+        hi2 = np.inf if cap is None else cap ** 2
+        chunk = max(1, int(8_000_000 // max(1, n_s * n_b)))
+        out = np.empty(flat.shape[0])
+        for start in range(0, flat.shape[0], chunk):
+            m = flat[start:start + chunk, None].astype(np.float64)  # (l, 1, W, 2)
+            d2 = np.square(m[..., 0] - obs[None, ..., 0]) + np.square(m[..., 1] - obs[None, ..., 1])  # (l, S, W)
+            np.clip(d2, lo2, hi2, out=d2)
+            np.log(d2, out=d2)
+            out[start:start + chunk] = np.exp(0.5 * d2.mean(axis=-1).min(axis=1))
+        return out.reshape(lead)
 
     def config(self) -> dict[str, Any]:
         out = {"type": self.kind, "block": self.block, "depth": self.depth, "epsilon": self.epsilon,
                "shifts": [list(s) for s in self.shifts], "filter": "johnston8",
                "lowpass": JOHNSTON_8TAP.tolist()}
-        if self.distance_floor != 1e-12:  # the default keeps the config (and model checksums) it always had
+        # Eq. 4 as it was (floor 1e-12, no cap) keeps the config (and model checksums) it always had
+        if self.distance_floor != LEGACY_DISTANCE_FLOOR:
             out["distance_floor"] = self.distance_floor
+        if np.isfinite(self.distance_cap):
+            out["distance_cap"] = self.distance_cap
         return out
 
     def to_arrays(self) -> dict[str, np.ndarray]:
@@ -330,7 +374,10 @@ class WaveletFeatures:
     def from_arrays(cls, arrays: dict[str, np.ndarray], config: dict[str, Any] | None = None) -> WaveletFeatures:
         cfg = config or {}
         return cls(shifts=[tuple(s) for s in cfg.get("shifts", [[0, 0]])], block=int(cfg.get("block", 8)),
-                   epsilon=float(cfg.get("epsilon", 1e-6)), distance_floor=float(cfg.get("distance_floor", 1e-12)))
+                   epsilon=float(cfg.get("epsilon", 1e-6)),
+                   # a config without these entries was saved by code that had neither: Eq. 4 as it was
+                   distance_floor=float(cfg.get("distance_floor", LEGACY_DISTANCE_FLOOR)),
+                   distance_cap=cfg.get("distance_cap"))
 
 
 def extractor_from_config(config: dict[str, Any], arrays: dict[str, np.ndarray]) -> PCAFeatures | WaveletFeatures:
