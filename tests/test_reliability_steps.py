@@ -253,3 +253,28 @@ def test_orphan_features_are_bounded_and_counted(fusion):
     _step(fusion, START + 1000)
     assert fusion.spin_until(lambda: START + 1000 in p.stamps(topics.BELIEF))
     assert p.stamps(topics.BELIEF) == [START, START + 1000]
+
+
+def test_a_failing_episode_start_stops_that_episode_at_once_and_the_next_one_runs(ros_context):
+    """belief_fusion cannot build its filter for one episode: the planner stops it with the node's message (no
+    timeout wait), and the next episode runs normally."""
+    parts = synthetic_components()
+    make_filter, calls = parts.make_filter, {"n": 0}
+
+    def flaky(rng):
+        calls["n"] += 1
+        if calls["n"] == 1:
+            raise MemoryError("no room for the particles")
+        return make_filter(rng)
+
+    parts.make_filter = flaky
+    nodes = make_graph_nodes(parts, ros_context, "random", simulator_factory=FakeSimulator)
+    planner = _planner(parts, ros_context, step_timeout=60.0)
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph()
+        began = time.monotonic()
+        with pytest.raises(StepError, match=r"belief_fusion: cannot start episode 0: MemoryError: no room"):
+            planner.run_episode(0, 1)
+        assert time.monotonic() - began < 30.0  # at once, not after the 60 s step timeout
+        res = planner.run_episode(1, 2)
+    assert res.decision is not None

@@ -48,7 +48,12 @@ class BeliefFusionNode(Node):
         except cv.ConversionError as err:
             self.errors.report(None, f"bad episode start: {err}")
             return
-        self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])
+        try:
+            self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])
+        except Exception as err:  # no filter, no fusion: the episode's captures wait (bounded) and are dropped
+            self.filter, self.start_stamp = None, None
+            self.errors.report(ep.header, f"cannot start episode {ep.episode}: {describe(err)}")
+            return
         self.start_stamp = cv.stamp_to_ns(ep.header)
         self.last_stamp = self.start_stamp - 1
         self.moves.clear()
