@@ -205,7 +205,7 @@ def test_sample_bag_reads_with_rosbags_and_mcap() -> None:
     counts = {name: t.message_count for name, t in info.topics.items() if t.message_count}
     assert R.message_counts(sample) == counts
     got: dict[str, int] = {}
-    with open(sample / "cups_sample.mcap", "rb") as f:
+    with next(sample.glob("*.mcap")).open("rb") as f:
         for schema, channel, _msg, decoded in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             assert schema.name == info.topics[channel.topic].type_name
             got[channel.topic] = got.get(channel.topic, 0) + 1

@@ -122,7 +122,7 @@ def test_replaying_the_sample_bag_gives_the_recorded_decision(ros_context, capsy
     from avr_nodes.nodes import components
 
     info = R.open_bag(SAMPLE, ["/avr/image", "/avr/move", "/avr/belief", "/avr/termination", "/avr/decision"])
-    assert (SAMPLE / "cups_sample.mcap").stat().st_size < 5 * 2**20
+    assert sum(f.stat().st_size for f in SAMPLE.iterdir()) < 5 * 2**20
     parts = components.load(info.custom_data["scenario"])
     replayed = replay(SAMPLE, parts, ros_context, printer=lambda *_: None)
     assert len(replayed) == 1 and len(replayed[0].steps) == info.topics["/avr/image"].message_count

@@ -2,25 +2,24 @@ rosbag2_bagfile_information:
   compression_format: ''
   compression_mode: ''
   custom_data:
-    command: bags/record_sample.py --seed 2
-    policy: rl
+    mode: ''
+    policy: ''
     scenario: cups
-    seed: '2'
   duration:
-    nanoseconds: 503886067
+    nanoseconds: 567164526
   files:
   - duration:
-      nanoseconds: 503886067
+      nanoseconds: 567164526
     message_count: 33
-    path: cups_sample.mcap
+    path: 20261214T003744_772957Z_cups.mcap
     starting_time:
-      nanoseconds_since_epoch: 1797207326736990198
+      nanoseconds_since_epoch: 1797208666705707035
   message_count: 33
   relative_file_paths:
-  - cups_sample.mcap
+  - 20261214T003744_772957Z_cups.mcap
   ros_distro: rosbags
   starting_time:
-    nanoseconds_since_epoch: 1797207326736990198
+    nanoseconds_since_epoch: 1797208666705707035
   storage_identifier: mcap
   topics_with_message_count:
   - message_count: 2
