@@ -182,7 +182,7 @@ class BagWriter:
                              for t in self.topics}
         self._thread = threading.Thread(target=self._run, name=f"bag-writer:{self.path.name}", daemon=True)
         self._thread.start()
-        log.info("recording to bag %s (%d topics)", self.path, len(self.topics))
+        log.debug("recording to bag %s (%d topics)", self.path, len(self.topics))
 
     # -- producer side ------------------------------------------------------------------------------
     def put(self, topic: str, timestamp_ns: int, data: bytes | bytearray | memoryview) -> bool:
@@ -322,7 +322,7 @@ class BagWriter:
         with self._lock:
             self._summary = BagSummary(self.path, {t.name: self._written[t.name] for t in self.topics},
                                        self._dropped, self._error)
-        log.info("bag %s closed: %d messages, %d dropped", self.path, self._summary.message_count,
+        log.debug("bag %s closed: %d messages, %d dropped", self.path, self._summary.message_count,
                  self._summary.dropped)
         return self._summary
 
