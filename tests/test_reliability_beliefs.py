@@ -241,9 +241,12 @@ def test_refused_features_are_counted(fusion):
 
 
 @pytest.mark.parametrize("payload", ['{"header": {"stamp": {"sec": 0, "nanosec": 5}}, "episode": 1, "seed": -3, '
-                                     '"mode": "recognize"}', "[1, 2]", "{not json"])
+                                     '"mode": "recognize"}', "[1, 2]", "{not json",
+                                     '{"header": {"stamp": {"sec": 2147483648, "nanosec": 0}}, "episode": 1, '
+                                     '"seed": 3, "mode": "recognize"}'])
 def test_a_bad_episode_start_keeps_the_running_episode(consumer, payload):
-    """An unreadable episode start is refused (error with an empty stamp) and does not reset the node."""
+    """An unreadable episode start (also one stamped beyond builtin_interfaces/Time, which would hold every later
+    capture back as 'before the episode') is refused (error with an empty stamp) and does not reset the node."""
     from std_msgs.msg import String
 
     p = consumer.probe

@@ -34,6 +34,7 @@ __all__ = [
 ]
 
 NS_PER_S = 1_000_000_000
+MAX_SEC = 2**31 - 1  # builtin_interfaces/Time.sec is an int32
 IMAGE_ENCODINGS = ("mono8", "rgb8", "bgr8")
 FEATURE_ENCODINGS = ("32FC1", "32FC2", "64FC1", "64FC2")
 CLASS_LABEL_PREFIX = "class:"
@@ -65,6 +66,8 @@ def stamp_to_ns(stamp: Time | Header | int) -> int:
 
 def ns_to_stamp(ns: int) -> Time:
     ns = stamp_to_ns(ns)
+    if ns // NS_PER_S > MAX_SEC:
+        raise ConversionError("header.stamp", f"{ns} ns is beyond builtin_interfaces/Time (sec <= {MAX_SEC})")
     return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
 
 
@@ -82,8 +85,10 @@ def header_from_dict(d: Any, field: str = "header") -> Header:
     if not isinstance(d, dict) or not isinstance(d.get("stamp"), dict):
         raise ConversionError(field, 'expected {"stamp": {"sec": int, "nanosec": int}, "frame_id": str}')
     sec, nanosec = d["stamp"].get("sec"), d["stamp"].get("nanosec")
-    if not (isinstance(sec, int) and isinstance(nanosec, int)) or sec < 0 or not 0 <= nanosec < NS_PER_S:
-        raise ConversionError(f"{field}.stamp", f"sec must be an int >= 0 and nanosec an int in [0, 1e9), got {d['stamp']}")
+    if not (isinstance(sec, int) and isinstance(nanosec, int)) or isinstance(sec, bool) or isinstance(nanosec, bool) \
+            or not 0 <= sec <= MAX_SEC or not 0 <= nanosec < NS_PER_S:
+        raise ConversionError(f"{field}.stamp", f"sec must be an int in [0, {MAX_SEC}] and nanosec an int in [0, 1e9), "
+                                                f"got {d['stamp']}")
     frame_id = d.get("frame_id", "")
     if not isinstance(frame_id, str):
         raise ConversionError(f"{field}.frame_id", f"must be a string, got {frame_id!r}")
