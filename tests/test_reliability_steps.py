@@ -131,7 +131,8 @@ def test_a_stalled_topic_mid_episode_is_named(ros_context):
 
 
 class RogueVerdicts(FakeSimulator):
-    """Besides the images, publishes an unreadable termination verdict with every capture's stamp."""
+    """Besides the images, publishes unreadable termination verdicts and one for a class the scenario does not
+    have, with every capture's stamp."""
 
     def __init__(self, **kw):
         super().__init__(**kw)
@@ -143,6 +144,8 @@ class RogueVerdicts(FakeSimulator):
 
         self.pub_verdict.publish(String(data=json.dumps(d)))
         self.pub_verdict.publish(String(data="{not json"))
+        zebra = cv.Verdict(True, "certainty", "zebra", 7, 0.99, 1, header)  # well formed, another graph's classes
+        self.pub_verdict.publish(zebra.to_msg())
         super()._answer(image, header)
 
 
@@ -155,7 +158,8 @@ def test_an_invalid_verdict_is_dropped_by_the_planner(ros_context):
         planner.wait_for_graph()
         res = planner.run_episode(0, 3)
     assert res.decision is not None
-    assert sum(planner.dropped.values()) >= 2 * len(res.steps)  # two bad verdicts per capture
+    assert planner.dropped["refused"] >= 3 * len(res.steps)  # three bad verdicts per capture
+    assert res.decision.class_name in CLASSES
 
 
 # --------------------------------------------------------------------------------------------- belief_fusion

@@ -51,6 +51,15 @@ PRODUCER = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extra
             topics.CAMERA_POSE.name: "simulator"}
 
 
+def _scenario_verdict(v: cv.Verdict, class_names: Sequence[str]) -> cv.Verdict:
+    """``v`` when its class is the scenario's class ``class_index``; else ValueError (a verdict of another graph)."""
+    names = tuple(class_names)
+    if not (0 <= v.class_index < len(names) and names[v.class_index] == v.class_name):
+        raise ValueError(f"verdict class {v.class_name!r} (index {v.class_index}) is not one of the scenario's "
+                         f"classes {list(names)}")
+    return v
+
+
 class StepError(RuntimeError):
     """A step failed: a topic stayed silent past the timeout, or a node reported an error."""
 
@@ -118,7 +127,7 @@ class PlannerNode(Node):
         decoders: dict[topics.Topic, Any] = {
             topics.IMAGE: None, topics.FEATURES: None,  # only to name a silent topic: not decoded
             topics.BELIEF: lambda m: self.parts.belief_from(cv.cloud_to_belief(m, names)),
-            topics.TERMINATION: cv.Verdict.from_msg,
+            topics.TERMINATION: lambda m: _scenario_verdict(cv.Verdict.from_msg(m), names),
             topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.NEXT_MOVE: lambda m: cv.msg_to_move(m, dims),
