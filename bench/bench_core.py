@@ -7,6 +7,10 @@ Figures (median milliseconds):
 - belief_update_ms_m6720: the same in 2-D, model views 4 x 72 azimuths x 8 elevations, M = 6720. Goal <= 20.
 - pca_features_ms_64: Eq. 1 features (N_c = 10) of one 64x64 uint8 image.
 - wavelet_features_ms_128: Eq. 3 features of one 128x128 uint8 image, no shift search.
+- wavelet_observe_ms_64_25shifts: Eq. 3 features of the 25 shifted copies of one 64x64 image.
+- wavelet_gibbs_ms_clutter64: one Gibbs likelihood evaluation (Eq. 4-5 with the 25-shift search, clipped
+  block distances) at every model view of config/clutter.yaml: 10 classes x 80 x 21 views, 64x64 images
+  (64 blocks of 8x8).
 """
 from __future__ import annotations
 
@@ -24,7 +28,7 @@ import numpy as np  # noqa: E402
 
 from avr_nodes.core.features import PCAFeatures, WaveletFeatures  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
-from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
+from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood  # noqa: E402
 from avr_nodes.core.model import ObjectModel  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
 
@@ -86,6 +90,15 @@ def run() -> dict[str, float]:
     wf = WaveletFeatures()
     img128 = (rng.uniform(size=(128, 128)) * 255).astype(np.uint8)
     out["wavelet_features_ms_128"] = _median_ms(lambda: wf.extract(img128), 500)
+    shifts = [(dy * 2, dx * 2) for dy in range(-2, 3) for dx in range(-2, 3)]
+    ws = WaveletFeatures(shifts=shifts)
+    out["wavelet_observe_ms_64_25shifts"] = _median_ms(lambda: ws.observe(img64), 50)
+    az, el = np.arange(80) * 4.5, 10.0 + np.arange(21) * 3.5
+    feats = rng.normal(size=(10, az.size, el.size, 64, 2))
+    model = ObjectModel(tuple(f"o{i}" for i in range(10)), PoseSpace(2), az, el, feats, ws.config())
+    lik = GibbsLikelihood(model, 0.05)
+    obs = ws.observe(img64)
+    out["wavelet_gibbs_ms_clutter64"] = _median_ms(lambda: lik.log_likelihood_at_views(obs), 5, warmup=1)
     return out
 
 

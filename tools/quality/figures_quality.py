@@ -3,7 +3,8 @@
 Builds a hemisphere model (64x64, PCA with N_c components, grid ``--az-step`` x ``--el-step`` degrees
 over the elevation band), calibrates mu (``core.likelihood.estimate_gibbs_mu``) from views at
 random off-grid poses with image noise (disjoint from the model views), and runs the same seeded
-random-move episodes for mu in {mu_hat / 2, mu_hat, 2 mu_hat} (or ``--mu`` values). Prints the rate
+random-move episodes for the scenario pipeline's ``gibbs_mu: 0`` rule (old) and mu in
+{mu_hat / 2, mu_hat, 2 mu_hat} (or ``--mu`` values). Prints the rate
 after t = 1..T_max, the mean views to certainty 0.9, undecided and wrong-certain counts.
 
     python tools/quality/figures_quality.py [--nc 5,20] [--episodes 40] [--noise 5]
@@ -115,14 +116,28 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             t_build = time.perf_counter() - t0
             mu_hat = estimate_gibbs_mu(model, cal_imgs, cal_cls)
             mu_ml = estimate_gibbs_mu(model, cal_imgs, cal_cls, cal_poses, method="ml")
-            mus = [float(x) for x in args.mu.split(",")] if args.mu else [mu_hat / 2, mu_hat, 2 * mu_hat]
-            print(f"\n== N_c {nc}: build {t_build:.1f} s, calibrated mu_hat {mu_hat:.4g} (Eq. 5 ML: {mu_ml:.4g})")
-            for mu in mus:
+            # the scenario pipeline's rule for gibbs_mu: 0 (mean distance of uniform training views to the
+            # nearest model view of their class) -- what figures.yaml got before an explicit mu
+            probe = GibbsLikelihood(model, 1.0)
+            t0 = time.perf_counter()
+            d_pipe = [float(np.min(probe.distances_at_views(probe.observe(im))[c]))
+                      for c, im in zip(cal_cls, cal_imgs, strict=True)]
+            t_view = (time.perf_counter() - t0) / len(cal_imgs)
+            mu_pipe = float(np.mean(d_pipe))
+            if args.mu:
+                mus = [("given", float(x)) for x in args.mu.split(",")]
+            else:
+                mus = [("pipeline", mu_pipe), ("hat/2", mu_hat / 2), ("hat", mu_hat), ("2hat", 2 * mu_hat)]
+            print(f"\n== N_c {nc}: build {t_build:.1f} s, likelihood {1e3 * t_view:.1f} ms per view; calibrated "
+                  f"mu_hat {mu_hat:.4g} (Eq. 5 ML: {mu_ml:.4g}, pipeline gibbs_mu 0: {mu_pipe:.4g})")
+            for label, mu in mus:
                 r = run(GibbsLikelihood(model, mu), renderer, space, args.episodes, args.seed, args.t_max, args.noise,
                         args.particles)
-                out["results"][f"nc{nc}_mu{mu:.4g}"] = dict(r, nc=nc, mu=mu, mu_hat=mu_hat, build_s=t_build)
-                print(f"  mu {mu:.4g}: rate t=1..{args.t_max} {r['rate_at_t']}  views {r['mean_views']:.2f}  "
-                      f"undecided {r['undecided']}  wrong-first-certain {r['wrong_first_certain']} / {r['episodes']}")
+                out["results"][f"nc{nc}_mu{mu:.4g}"] = dict(r, nc=nc, mu=mu, mu_hat=mu_hat, mu_label=label,
+                                                            build_s=t_build, view_s=t_view)
+                print(f"  mu {mu:.4g} ({label}): rate t=1..{args.t_max} {r['rate_at_t']}  views {r['mean_views']:.2f}  "
+                      f"undecided {r['undecided']}  wrong-first-certain {r['wrong_first_certain']} / {r['episodes']}",
+                      flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return out

@@ -1,16 +1,28 @@
-"""One-view quality of the Gibbs likelihood (Eq. 5) with wavelet features (Eq. 3-4, 25-shift search) on
+"""Recognition quality of the Gibbs likelihood (Eq. 5) with wavelet features (Eq. 3-4, 25-shift search) on
 the simulator's `objects10` set: model from the uniform background, evaluation on uniform, mild and heavy.
 
-Builds a 2-D model (``--size`` px, grid ``--az-step`` x ``--el-step``), calibrates mu on off-grid
-uniform-background views (``core.likelihood.estimate_gibbs_mu``), then prints per background the
-one-view recognition rate and the true class's mean posterior, with mu calibrated on uniform views
-and with mu calibrated on that background's own views.
+Builds a 2-D model (``--size`` px, grid ``--az-step`` x ``--el-step``) for every Eq. 4 variant
+(``paper``: per-block floor 1e-12, no cap, Eq. 4 as printed; ``floor``: floor 0.05, no cap, the previous
+fix; ``clipped``: the current ``WaveletFeatures`` defaults, blocks clipped to [0.05, 0.5]). Per variant it
+picks mu three ways:
 
-    python tools/quality/objects10_quality.py [--size 64] [--views 40]
+- ``uniform``: ``estimate_gibbs_mu`` on off-grid uniform-background views (with the object shift);
+- ``ml``: the scenario pipeline's ``gibbs_mu: 0`` rule (mean distance of uniform views to their class);
+- ``heldout``: ``estimate_gibbs_mu`` on off-grid views of uniform, mild and heavy backgrounds rendered with
+  another clutter layout (``--heldout-seed``) than the evaluation views (``--seed``): the model stays
+  uniform-only, the clutter the evaluation meets is never seen.
+
+Per background it prints the one-view rate, the true class's mean posterior and the number of views
+certain (>= 0.9) of a wrong object, and (``--episodes`` > 0) random-move episodes with the particle filter
+(M = ``--particles``, T_max = ``--t-max``): rate at t = 1..T_max, mean views to certainty, wrong first
+certain. Evaluation views and episodes are the same for every variant.
+
+    python tools/quality/objects10_quality.py [--size 64] [--views 60] [--episodes 20] [--json out.json]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from pathlib import Path
@@ -23,23 +35,79 @@ ROOT = Path(__file__).resolve().parents[2]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
     sys.path.insert(0, str(ROOT / sub))
 
+from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.features import WaveletFeatures  # noqa: E402
+from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
 from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.policy import RandomPolicy  # noqa: E402
+from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
+
+BACKGROUNDS = ("uniform", "mild", "heavy")
+VARIANTS = {"paper": {"distance_floor": 1e-12, "distance_cap": None},
+            "floor": {"distance_floor": 0.05, "distance_cap": None},
+            "clipped": {}}  # the WaveletFeatures defaults
+THRESHOLD = 0.9
+
+
+def one_view(lik: GibbsLikelihood, feats: list[np.ndarray], cls: np.ndarray, mu: float) -> dict[str, float]:
+    k = lik.model.n_classes
+    dist = np.stack([lik.distances_at_views(f).reshape(k, -1) for f in feats])
+    per_class = logsumexp(-dist / mu, axis=2)
+    post = np.exp(per_class - logsumexp(per_class, axis=1, keepdims=True))
+    top = post.argmax(axis=1)
+    return {"rate": float(np.mean(top == cls)), "true_prob": float(np.mean(post[np.arange(cls.size), cls])),
+            "wrong_certain": int(np.sum((post.max(axis=1) >= THRESHOLD) & (top != cls))),
+            "right_certain": int(np.sum((post.max(axis=1) >= THRESHOLD) & (top == cls)))}
+
+
+def episodes(lik: GibbsLikelihood, render: Any, names: tuple[str, ...], space: PoseSpace, n: int, seed: int,
+             t_max: int, particles: int) -> dict[str, Any]:
+    rates = np.zeros(t_max)
+    views: list[int] = []
+    undecided = wrong_first = 0
+    for e, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        r_env, r_pf, r_pol, r_start = (np.random.default_rng(s) for s in child.spawn(4))
+        env = RenderEnvironment(render, names, space, motion_sigma=1.0, rng=r_env)
+        pf = ParticleFilter(names, space, particles, motion_sigma=1.0, rng=r_pf)
+        cls = e % len(names)
+        lo, hi = space.elevation_range
+        start = np.array([r_start.uniform(0, 360), r_start.uniform(lo, hi)])
+        res = run_episode(env, lik, pf, RandomPolicy(), Termination(THRESHOLD, t_max, len(names)), cls, start,
+                          r_pol, run_to_t_max=True)
+        first = None
+        for s in res.steps:
+            rates[s.t - 1] += s.top_class == cls
+            if first is None and s.certainty >= THRESHOLD:
+                first = s
+        if first is None:
+            undecided += 1
+        else:
+            views.append(first.t)
+            wrong_first += first.top_class != cls
+    return {"rate_at_t": (rates / n).round(3).tolist(), "mean_views": float(np.mean(views)) if views else float("nan"),
+            "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": n}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--az-step", type=float, default=10.0)
-    ap.add_argument("--el-step", type=float, default=17.5)
-    ap.add_argument("--views", type=int, default=40, help="evaluation views per background")
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--floor", type=float, default=0.05, help="WaveletFeatures distance_floor (1e-12: Eq. 4 as is)")
+    ap.add_argument("--el-step", type=float, default=10.0)
+    ap.add_argument("--shift-step", type=int, default=2, help="shift search offsets {-2..2} x step px "
+                    "(config/clutter.yaml wavelet_shift_step_px: 2)")
+    ap.add_argument("--views", type=int, default=60, help="one-view evaluation views per background")
+    ap.add_argument("--episodes", type=int, default=0, help="random-move episodes per background and variant")
+    ap.add_argument("--t-max", type=int, default=6)
+    ap.add_argument("--particles", type=int, default=1200)
+    ap.add_argument("--seed", type=int, default=1, help="evaluation clutter layout and views")
+    ap.add_argument("--heldout-seed", type=int, default=2, help="clutter layout of the mu calibration views")
+    ap.add_argument("--variants", default=",".join(VARIANTS))
     ap.add_argument("--object-shift", type=float, default=8.0, help="object_shift_px of the evaluation views "
                     "(config/clutter.yaml: 8)")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
+    ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     from avr_sim.views import ModelViewRenderer
 
@@ -49,42 +117,86 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     el = np.arange(lo, hi + 1e-9, args.el_step)
     a2, e2 = np.meshgrid(az, el, indexing="ij")
     grid = np.column_stack([a2.ravel(), e2.ravel()])
-    step = args.size // 16  # the paper's {-16, -8, 0, 8, 16} at 128 px, scaled
-    shifts = [(dy * step, dx * step) for dy in (-2, -1, 0, 1, 2) for dx in (-2, -1, 0, 1, 2)]
-    out: dict[str, Any] = {}
-    with ModelViewRenderer("objects10", args.size, args.size, cache_dir=args.cache) as uni:
-        t0 = time.perf_counter()
-        grids = {n: uni.render_grid(n, grid) for n in uni.class_names}
-        index = {(round(float(a), 6), round(float(e), 6)): i for i, (a, e) in enumerate(grid)}
-        model = build_model(lambda n, p: grids[n][index[(round(float(p[0]), 6), round(float(p[1]), 6))]],
-                            uni.class_names, space, az, el, extractor=WaveletFeatures(shifts=shifts, distance_floor=args.floor), progress=False)
-        print(f"model: {grid.shape[0]} views x {len(uni.class_names)} classes in {time.perf_counter() - t0:.1f} s")
+    shifts = [(dy * args.shift_step, dx * args.shift_step) for dy in range(-2, 3) for dx in range(-2, 3)]
+    out: dict[str, Any] = {"size": args.size, "grid": [args.az_step, args.el_step], "shift_step": args.shift_step,
+                           "results": {}}
+    rng = np.random.default_rng(args.seed)
+    renderers = {}
+    try:
+        uni = ModelViewRenderer("objects10", args.size, args.size, cache_dir=args.cache)
+        renderers["model"] = uni
         names = uni.class_names
-        rng = np.random.default_rng(args.seed)
-        cal_cls = np.arange(60) % len(names)
-        cal_poses = np.column_stack([rng.uniform(0, 360, cal_cls.size), rng.uniform(lo, hi, cal_cls.size)])
-        cal = [uni.render(names[c], p) for c, p in zip(cal_cls, cal_poses, strict=True)]
-        mu_hat = estimate_gibbs_mu(model, cal, cal_cls)
-        print(f"calibrated mu_hat {mu_hat:.4g} (distance floor {args.floor:g})")
-    for background in ("uniform", "mild", "heavy"):
-        with ModelViewRenderer("objects10", args.size, args.size, cache_dir=args.cache, background=background,
-                               background_seed=args.seed, object_shift_px=args.object_shift) as r:
-            cls = rng.integers(len(names), size=args.views)
-            poses = np.column_stack([rng.uniform(0, 360, args.views), rng.uniform(lo, hi, args.views)])
-            imgs = [r.render(names[c], p) for c, p in zip(cls, poses, strict=True)]
-            bg_cal = [r.render(names[c], p) for c, p in zip(cal_cls, cal_poses, strict=True)]
-        mu_bg = estimate_gibbs_mu(model, bg_cal, cal_cls)  # calibrated on this background's own views
-        lik = GibbsLikelihood(model, 1.0)
-        dist = np.stack([lik.distances_at_views(lik.observe(im)).reshape(len(names), -1) for im in imgs])
-        for label, mu in (("uniform-calibrated", mu_hat), (f"{background}-calibrated", mu_bg)):
-            per_class = logsumexp(-dist / mu, axis=2)
-            post = np.exp(per_class - logsumexp(per_class, axis=1, keepdims=True))
-            rate = float(np.mean(post.argmax(axis=1) == cls))
-            true_p = float(np.mean(post[np.arange(cls.size), cls]))
-            wrong_certain = int(np.sum((post.max(axis=1) >= 0.9) & (post.argmax(axis=1) != cls)))
-            out[f"{background}_{label}"] = {"mu": mu, "rate": rate, "true_prob": true_p, "wrong_certain": wrong_certain}
-            print(f"  {background:7s} mu {mu:.4g} ({label}): one-view rate {rate:.3f}  true-class prob {true_p:.3f}  "
-                  f"wrong certain (>= 0.9) {wrong_certain} / {cls.size}")
+        t0 = time.perf_counter()
+        grids = {n: uni.render_grid(n, grid) for n in names}
+        print(f"model views: {grid.shape[0]} x {len(names)} classes rendered or loaded in "
+              f"{time.perf_counter() - t0:.1f} s")
+        index = {(round(float(a), 6), round(float(e), 6)): i for i, (a, e) in enumerate(grid)}
+
+        def model_view(n: str, p: np.ndarray) -> np.ndarray:
+            return grids[n][index[(round(float(p[0]), 6), round(float(p[1]), 6))]]
+
+        for bg in BACKGROUNDS:
+            for kind, bseed in (("eval", args.seed), ("heldout", args.heldout_seed)):
+                renderers[f"{kind}_{bg}"] = ModelViewRenderer(
+                    "objects10", args.size, args.size, cache_dir=args.cache, background=bg, background_seed=bseed,
+                    object_shift_px=args.object_shift, seed=bseed)
+
+        def sample(kind: str, bg: str, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
+            cls = np.arange(n) % len(names)
+            poses = np.column_stack([rng.uniform(0, 360, n), rng.uniform(lo, hi, n)])
+            r = renderers[f"{kind}_{bg}"]
+            return cls, [r.render(names[c], p) for c, p in zip(cls, poses, strict=True)]
+
+        t0 = time.perf_counter()
+        evals = {bg: sample("eval", bg, args.views) for bg in BACKGROUNDS}
+        cal_u = sample("heldout", "uniform", 60)
+        cal_mix = [sample("heldout", bg, 40) for bg in BACKGROUNDS]
+        cal_mix_cls = np.concatenate([c for c, _ in cal_mix])
+        cal_mix_imgs = [im for _, ims in cal_mix for im in ims]
+        print(f"evaluation and calibration views rendered in {time.perf_counter() - t0:.1f} s")
+        for variant in args.variants.split(","):
+            ext = WaveletFeatures(shifts=shifts, **VARIANTS[variant])
+            t0 = time.perf_counter()
+            model = build_model(model_view, names, space, az, el, extractor=ext, progress=False)
+            t_build = time.perf_counter() - t0
+            lik = GibbsLikelihood(model, 1.0)
+            t0 = time.perf_counter()
+            feats = {bg: [lik.observe(im) for im in imgs] for bg, (_, imgs) in evals.items()}
+            t_obs = (time.perf_counter() - t0) / sum(len(f) for f in feats.values())
+            lik.distances_at_views(feats["mild"][0])  # warm-up
+            t0 = time.perf_counter()
+            lik.log_likelihood_at_views(feats["mild"][1])
+            t_view = time.perf_counter() - t0
+            d_ml = [float(np.min(lik.distances_at_views(lik.observe(im))[c]))
+                    for c, im in zip(cal_u[0], cal_u[1], strict=True)]
+            mus = {"uniform": estimate_gibbs_mu(model, cal_u[1], cal_u[0]), "ml": float(np.mean(d_ml)),
+                   "heldout": estimate_gibbs_mu(model, cal_mix_imgs, cal_mix_cls)}
+            print(f"\n== {variant} {VARIANTS[variant] or '(defaults)'}: model build {t_build:.2f} s, features "
+                  f"{1e3 * t_obs:.1f} ms + likelihood {1e3 * t_view:.0f} ms per view ({model.n_views} views x {len(names)} classes, {len(shifts)} "
+                  f"shifts); mu " + ", ".join(f"{k} {v:.4g}" for k, v in mus.items()))
+            for label, mu in mus.items():
+                row: dict[str, Any] = {"mu": mu}
+                line = f"  mu {label:8s} {mu:8.4g}:"
+                for bg in BACKGROUNDS:
+                    r = one_view(lik, feats[bg], evals[bg][0], mu)
+                    row[bg] = r
+                    line += (f" | {bg} rate {r['rate']:.2f} p_true {r['true_prob']:.2f} wrong>=.9 "
+                             f"{r['wrong_certain']:2d} right>=.9 {r['right_certain']:2d}")
+                print(line + f"  (of {args.views})")
+                if args.episodes > 0 and label != "ml":
+                    for bg in BACKGROUNDS:
+                        e = episodes(GibbsLikelihood(model, mu), renderers[f"eval_{bg}"].render, names, space,
+                                     args.episodes, args.seed + 100, args.t_max, args.particles)
+                        row[f"{bg}_episodes"] = e
+                        print(f"      {bg:7s} random moves: rate t=1..{args.t_max} {e['rate_at_t']}  views "
+                              f"{e['mean_views']:.2f}  undecided {e['undecided']}  wrong-first-certain "
+                              f"{e['wrong_first_certain']} / {e['episodes']}", flush=True)
+                out["results"][f"{variant}_{label}"] = dict(row, build_s=t_build, view_s=t_view, observe_s=t_obs)
+    finally:
+        for r in renderers.values():
+            r.close()
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
     return out
 
 

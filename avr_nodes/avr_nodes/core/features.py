@@ -273,6 +273,8 @@ class WaveletFeatures:
             coeffs = pywt.wavedec(eye, self.wavelet, mode="periodization", level=self.depth, axis=-1)
         self._a = coeffs[0][:, 0].copy()  # (block,) cascaded low-pass functional
         self._d = coeffs[1][:, 0].copy()  # (block,) last-level high-pass functional
+        self._split_src: np.ndarray | None = None
+        self._split: tuple[np.ndarray, np.ndarray] = (np.empty((0, 0), np.float32), np.empty((0, 0), np.float32))
 
     def _blocks(self, grey: np.ndarray) -> np.ndarray:
         h, w = grey.shape[-2:]
@@ -328,11 +330,21 @@ class WaveletFeatures:
         hi = np.inf if cap is None else float(cap) ** 2
         return np.exp(0.5 * np.mean(np.log(np.clip(d2, float(floor) ** 2, hi)), axis=-1))
 
+    def _split_model(self, mf: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The model features as two contiguous float32 (L, W) planes; kept for the last array seen (the
+        likelihood passes the same model array at every step)."""
+        if self._split_src is not mf:
+            flat = mf.reshape(-1, *mf.shape[-2:]).astype(np.float32)
+            self._split = (np.ascontiguousarray(flat[..., 0]), np.ascontiguousarray(flat[..., 1]))
+            self._split_src = mf
+        return self._split
+
     def distance(self, observed: np.ndarray, model_features: np.ndarray) -> np.ndarray:
         """Eq. 4 with the best fit over shifts: observed (n_shifts, n_blocks, 2) or (n_blocks, 2),
         model features (..., n_blocks, 2) -> (...). Per-block distances are clipped to
-        [distance_floor, distance_cap] (see ``block_distance``); the model views are processed in chunks
-        so memory stays bounded (about 64 MB) for any model size."""
+        [distance_floor, distance_cap] (see ``block_distance``). With a shift search the block distances
+        are computed in float32 in chunks of model views (memory bounded, about 5 x faster than float64;
+        the result differs from ``block_distance`` by float32 rounding, relative 1e-6)."""
         obs = np.asarray(observed, dtype=np.float64)
         mf = np.asarray(model_features)
         cap = None if not np.isfinite(self.distance_cap) else self.distance_cap
@@ -342,19 +354,24 @@ class WaveletFeatures:
             raise ValueError(f"observed features must have shape (n_shifts, {mf.shape[-2]}, 2) or "
                              f"({mf.shape[-2]}, 2) like the model's, got {obs.shape}")
         lead = mf.shape[:-2]
-        flat = mf.reshape(-1, *mf.shape[-2:])  # (L, W, 2)
+        m0, m1 = self._split_model(mf)  # (L, W) each
+        o0 = np.ascontiguousarray(obs[..., 0], dtype=np.float32)[None]  # (1, S, W)
+        o1 = np.ascontiguousarray(obs[..., 1], dtype=np.float32)[None]
         n_s, n_b = obs.shape[0], obs.shape[1]
-        lo2 = self.distance_floor ** 2
-        hi2 = np.inf if cap is None else cap ** 2
-        chunk = max(1, int(8_000_000 // max(1, n_s * n_b)))
-        out = np.empty(flat.shape[0])
-        for start in range(0, flat.shape[0], chunk):
-            m = flat[start:start + chunk, None].astype(np.float64)  # (l, 1, W, 2)
-            d2 = np.square(m[..., 0] - obs[None, ..., 0]) + np.square(m[..., 1] - obs[None, ..., 1])  # (l, S, W)
-            np.clip(d2, lo2, hi2, out=d2)
-            np.log(d2, out=d2)
-            out[start:start + chunk] = np.exp(0.5 * d2.mean(axis=-1).min(axis=1))
-        return out.reshape(lead)
+        lo2 = np.float32(self.distance_floor ** 2)
+        hi2 = np.float32(np.inf if cap is None else cap ** 2)
+        chunk = max(1, int(400_000 // max(1, n_s * n_b)))  # about 1.6 MB per temporary: stays in cache
+        out = np.empty(m0.shape[0])
+        for start in range(0, m0.shape[0], chunk):
+            a = m0[start:start + chunk, None, :] - o0  # (l, S, W)
+            np.square(a, out=a)
+            b = m1[start:start + chunk, None, :] - o1
+            np.square(b, out=b)
+            a += b
+            np.clip(a, lo2, hi2, out=a)
+            np.log(a, out=a)
+            out[start:start + chunk] = a.sum(axis=-1, dtype=np.float64).min(axis=1)
+        return np.exp(out * (0.5 / n_b)).reshape(lead)
 
     def config(self) -> dict[str, Any]:
         out = {"type": self.kind, "block": self.block, "depth": self.depth, "epsilon": self.epsilon,
