@@ -34,12 +34,13 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    # D on this implementation's EKL scale (with the 20-degree window below: the nearest stored pair of a move
-    # is at EKL ~ 0-2, unrelated states at ~ 20-30); D = 2..5 measured equivalent, D >= 10 lets the many
-    # unrelated pairs wash Q-hat out (docs/policy.md)
+    # D on this implementation's EKL scale (with the 30-degree window below: a move's nearest stored pair is at
+    # EKL ~ 0-2, unrelated states at ~ 20-30); D = 2..3 measured good for every gamma in {0, 0.5, 1}, D >= 5-10
+    # lets the many unrelated pairs wash Q-hat out (docs/policy.md)
     kernel_width_d: 3.0
-    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py and docs/policy.md)
-    q_prior_weight: 0.01
+    # no pseudo-pair: the paper's Eq. 22 exactly (measured equal to 0.01 with the window below; the pseudo-pair
+    # was needed only against the 1-degree window's extrapolation; see core/policy.py and docs/policy.md)
+    q_prior_weight: 0.0
     ekl: fast
     ekl_azimuth_step_deg: 1.0
     ekl_elevation_step_deg: 5.0
@@ -47,9 +48,10 @@
     # 1 degree here): after one view the cups' beliefs are peaks of a few degrees, so at a 1-degree window a move's
     # shifted state is near a stored pair only when their peaks coincide within ~2 degrees; the 280 random-move
     # pairs leave most moves without a near pair and Q-hat is the prior (measured: rl 3.4 views, random 3.2).
-    # 20 degrees (about the spacing of the stored post-move poses of one class, well below the imprints' 150-degree
-    # windows) makes the EKL grow smoothly with the pose offset: rl 2.08 views, 97 % at t = 2 (docs/policy.md).
-    parzen_bandwidth_deg: 20.0
+    # 30 degrees (the order of the spacing of the stored post-move poses of one ambiguity set, well below the
+    # imprints' 150-degree windows) makes the EKL grow smoothly with the pose offset: rl 2.08 views, 95-98 % at
+    # t = 2 for gamma 0 / 0.5 / 1 at D 3 (20 degrees: the same at gamma 0 and 0.5, worse at gamma 1; docs/policy.md)
+    parzen_bandwidth_deg: 30.0
     n_train_episodes: 10
     t_max: 8
     certainty_threshold: 0.9
