@@ -42,12 +42,12 @@ def class_entropy(belief: Belief) -> float:
     return float(-(p * np.log(p)).sum())
 
 
-def one_view_belief(pipe: Pipeline, class_index: int, pose: float, seed: int) -> Belief:
+def one_view_belief(pipe: Pipeline, class_index: int, pose: np.ndarray, seed: int) -> Belief:
     env = pipe.make_environment("views", seed, training=True)
     obs = pipe.observation_model()
     filt = pipe.make_filter(seed)
     filt.reset()
-    feats = obs.observe(env.reset(class_index, np.array([pose])))
+    feats = obs.observe(env.reset(class_index, np.asarray(pose, dtype=np.float64)))
     filt.step(None, lambda c, p, _f=feats: obs.log_likelihood(_f, c, p))
     return filt.belief.copy()
 
@@ -55,7 +55,7 @@ def one_view_belief(pipe: Pipeline, class_index: int, pose: float, seed: int) ->
 def oracle(pipe: Pipeline, belief: Belief, moves: np.ndarray, n_sims: int, seed: int, reward) -> np.ndarray:
     """(n_moves, 4): mean reward, class entropy, pose part, certainty after the move."""
     obs = pipe.observation_model()
-    render = pipe.renderer().render
+    env = pipe.make_environment("views", seed + 2, training=True)  # the scenario's image noise
     s = pipe.scenario
     grid = PoseGrid(belief.space, s.ekl_azimuth_step_deg)
     rng = np.random.default_rng(seed)
@@ -67,8 +67,8 @@ def oracle(pipe: Pipeline, belief: Belief, moves: np.ndarray, n_sims: int, seed:
         acc = np.zeros(4)
         for h in hyp:
             c = int(belief.classes[h])
-            pose = belief.space.wrap(belief.poses[h] + a + rng.normal(0, s.motion_sigma_deg, size=1))
-            feats = obs.observe(render(pipe.class_names[c], pose))
+            pose = belief.space.wrap(belief.poses[h] + a + rng.normal(0, s.motion_sigma_deg, size=a.shape))
+            feats = obs.observe(env.reset(c, pose))
             filt.set_belief(belief.copy())
             filt.step(np.array(a), lambda cc, pp, _f=feats: obs.log_likelihood(_f, cc, pp))
             b = filt.belief
@@ -86,7 +86,9 @@ def main() -> None:
     ap.add_argument("--step", type=float, default=15.0, help="move grid step (degrees)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--beliefs", default="A1@90,A1@180,A1@270,A1@45",
-                    help="comma-separated CLASS@AZIMUTH: the first view of each fixed belief")
+                    help="comma-separated CLASS@AZIMUTH (2-D: CLASS@AZIMUTH/ELEVATION): the first view of each "
+                         "fixed belief; 2-D moves are azimuth moves at elevation move --d-elevation")
+    ap.add_argument("--d-elevation", type=float, default=0.0, help="2-D: the elevation part of every move")
     args = ap.parse_args()
     logging.basicConfig(level=logging.WARNING)
     sc = Scenario.load(args.scenario)
@@ -108,12 +110,14 @@ def main() -> None:
               f"min {q.min():.3f} max {q.max():.3f}")
     # distance scale among the stored states (no shift)
     backend = policy.backend
-    prep = [backend.prepare(b) for b in exp.beliefs()]
+    beliefs = exp.beliefs()[:: max(1, exp.size // 150)]  # a sample of the stored states as queries
+    prep = [backend.prepare(b) for b in beliefs]
     base = policy._base
     nn = []
     allq = []
-    for i, st in enumerate(prep):
-        prof = backend.profiles(st, base)[:, 0]
+    for j, st in enumerate(prep):
+        i = j * max(1, exp.size // 150)
+        prof = backend.profiles(st, base).reshape(exp.size, -1)[:, 0]
         prof[i] = np.inf
         nn.append(prof.min())
         allq.append(np.sort(prof)[:-1])
@@ -123,25 +127,27 @@ def main() -> None:
           f"{np.percentile(nn, [10, 50, 90]).round(2).tolist()}; all pairs 1/5/50 %: "
           f"{np.percentile(allq, [1, 5, 50]).round(2).tolist()}")
 
-    moves = np.arange(-180.0 + args.step, 180.0 + 1e-9, args.step)
+    az_moves = np.arange(-180.0 + args.step, 180.0 + 1e-9, args.step)
+    moves = az_moves[:, None] if sc.dims == 1 else np.column_stack([az_moves, np.full_like(az_moves, args.d_elevation)])
     for spec in args.beliefs.split(","):
         cname, az = spec.split("@")
         ci = pipe.class_names.index(cname)
-        b = one_view_belief(pipe, ci, float(az), seed=11)
+        pose = np.array([float(x) for x in az.split("/")])
+        b = one_view_belief(pipe, ci, pose, seed=11)
         hc = class_entropy(b)
         print(f"\nbelief after one view of {cname} at {az} deg: class probabilities "
               f"{np.round(b.class_probabilities(), 3).tolist()}, H_class {hc:.3f}, "
               f"H_total {grid_entropy(b, PoseGrid(b.space, sc.ekl_azimuth_step_deg)):.3f}")
         prepared = policy._prepare(b, np.random.default_rng(0))
-        dist = policy._distances(prepared, moves[:, None])
+        dist = policy._distances(prepared, moves)
         qh, wmax = policy._q_hat(dist)
         lk = np.exp(-(dist / policy.kernel_width) ** 2)
         neff = lk.sum(axis=1) ** 2 / np.maximum((lk ** 2).sum(axis=1), 1e-300)
         orc = oracle(pipe, b, moves, args.sims, 5, reward)
         chosen = policy.select(b, np.random.default_rng(0))
-        print(f"  policy chooses {float(chosen[0]):.1f} deg")
+        print(f"  policy chooses {np.round(chosen, 1).tolist()} deg")
         print("   move   Q-hat  wmax   n_eff  d_near step_near Q_near | oracle_r  H_class  H_pose  certainty")
-        for j, a in enumerate(moves):
+        for j, a in enumerate(az_moves):
             k = int(np.argmin(dist[j]))
             print(f"  {a:6.0f} {qh[j]:7.3f} {wmax[j]:6.3f} {neff[j]:6.1f} {dist[j, k]:7.2f} {int(exp.step[k]):5d} "
                   f"{exp.q[k]:8.3f} | {orc[j, 0]:8.3f} {orc[j, 1]:7.3f} {orc[j, 2]:7.3f} {orc[j, 3]:8.3f}")
