@@ -175,8 +175,7 @@ def test_an_explicit_experience_file_of_other_settings_is_refused_not_overwritte
 
 
 @pytest.mark.xfail(strict=True, reason="core/experience.py ExperienceBase.load catches only OSError/ValueError: a "
-                   "truncated .npz raises a bare zipfile.BadZipFile ('File is not a zip file') naming no file, and "
-                   "the nodes' run_single does not catch it (traceback)")
+                   "truncated .npz raises a bare zipfile.BadZipFile ('File is not a zip file') naming no file")
 def test_a_truncated_experience_base_is_refused_naming_the_file(built, tmp_path):
     pipe = _copy_cache(built, tmp_path)
     path = pipe.experience_path()
@@ -209,3 +208,29 @@ def test_a_missing_experience_file_is_named_by_the_policy_node(ros_context, tmp_
     parts = synthetic_components(experience_path=tmp_path / "absent.npz")
     with pytest.raises(ValueError, match=r"needs an experience base: none at .*absent\.npz"):
         ViewpointPolicyNode(parts, context=ros_context)
+
+
+def test_the_installed_policy_node_exits_cleanly_on_a_truncated_experience_base(built, tmp_path):
+    """Whatever the loader raises, a stand-alone node exits with one line naming the problem, no traceback."""
+    import subprocess
+
+    from conftest import TEST_DOMAIN_ID
+
+    ros2_run = pytest.importorskip("ros2_run")
+    try:
+        env = ros2_run.workspace_env()
+    except FileNotFoundError as err:
+        pytest.skip(str(err))
+    pipe = _copy_cache(built, tmp_path)
+    path = pipe.experience_path()
+    path.write_bytes(path.read_bytes()[:200])
+    scenario_file = built.scenario.save(tmp_path / f"{built.scenario.name}.yaml")  # same name: the same cache keys
+    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+               AVR_CACHE_DIR=str(pipe.cache_dir))
+    exe = ros2_run.find_executable("avr_nodes", "viewpoint_policy", env)
+    out = subprocess.run([str(exe), "--ros-args", "-p", f"scenario:={scenario_file}"], env=env, capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode != 0
+    assert "ViewpointPolicyNode: cannot start:" in out.stderr, out.stderr
+    assert "Traceback" not in out.stderr, out.stderr
+    assert len(path.read_bytes()) == 200  # not retrained over

@@ -178,13 +178,16 @@ def run_single(node_factory: Any, args: Sequence[str] | None = None) -> None:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     rclpy.init(args=None if args is None else list(args))
     node = None
+    name = getattr(node_factory, "__name__", "node")
     try:
-        node = node_factory()
+        try:
+            node = node_factory()
+        except ParameterError as err:
+            raise SystemExit(str(err)) from None
+        except Exception as err:  # e.g. an unknown scenario, a model or experience file it refuses (or cannot read)
+            log.debug("start-up of %s failed", name, exc_info=True)
+            raise SystemExit(f"{name}: cannot start: {describe(err)}") from None
         rclpy.spin(node)
-    except ParameterError as err:
-        raise SystemExit(str(err)) from None
-    except (OSError, ValueError) as err:  # e.g. an unknown scenario, a model or experience file it refuses
-        raise SystemExit(f"{getattr(node_factory, '__name__', 'node')}: cannot start: {err}") from None
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

@@ -527,8 +527,9 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"recognize run with policy rl also trains the experience base on first use)", flush=True)
     try:
         parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
-    except (OSError, ValueError) as err:
-        print(f"planner: cannot load scenario {ns.scenario}: {err}", file=sys.stderr)
+    except Exception as err:  # an unknown scenario, a model file it refuses or cannot read, ...
+        log.debug("loading scenario %s failed", ns.scenario, exc_info=True)
+        print(f"planner: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
         return 2
     from .recorder import install_signal_handlers, run_recorder
 
