@@ -1136,8 +1136,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
                         "default: the scenario's quick budget, see docs/results/README.md)")
     p.add_argument("--out", type=Path, required=True, help="output directory (created)")
-    p.add_argument("--policies", type=_names_arg(POLICIES), default=list(POLICIES),
-                   help="comma-separated among rl,random,info_gain (default all)")
+    p.add_argument("--policies", type=_names_arg(POLICIES), default=None,
+                   help="comma-separated among rl,random,info_gain (default all; clutter: rl,random)")
     p.add_argument("--gammas", type=_floats_arg, default=None, help="rl: gamma grid, e.g. 0,0.5,1")
     p.add_argument("--kernel-widths", type=_floats_arg, default=None, help="rl: kernel width D grid, e.g. 2,5,10")
     p.add_argument("--n-train", type=_ints_arg, default=None,
@@ -1159,7 +1159,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-DEFAULT_EPISODES_PER_CLASS = {"cups": 250, "figures": 25, "clutter": 10}
+#: Default evaluation episodes per class and setting: what the scenario's default run (the scenario's rl
+#: setting and the baselines) finishes in well under 30 minutes on this 2-core machine (docs/results/).
+DEFAULT_EPISODES_PER_CLASS = {"cups": 100, "figures": 10, "clutter": 5}
+#: Default policies per scenario. Clutter: the information-gain look-ahead evaluates the wavelet likelihood
+#: (25-shift search over 16800 model views) ~600 times per decision, minutes per step; ask for it explicitly.
+DEFAULT_POLICIES = {"cups": POLICIES, "figures": POLICIES, "clutter": ("rl", "random")}
 
 
 def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
@@ -1195,7 +1200,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if epc < 1:
         raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
     try:
-        settings = default_settings(args.scenario, full=args.full, policies=args.policies, gammas=args.gammas,
+        policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[args.scenario])
+        settings = default_settings(args.scenario, full=args.full, policies=policies, gammas=args.gammas,
                                     kernel_widths=args.kernel_widths, n_train=args.n_train,
                                     n_components=args.n_components, backgrounds=args.backgrounds)
     except ValueError as exc:
