@@ -10,7 +10,8 @@ picks mu three ways:
 - ``ml``: the scenario pipeline's ``gibbs_mu: 0`` rule (mean distance of uniform views to their class);
 - ``heldout``: ``estimate_gibbs_mu`` on off-grid views of uniform, mild and heavy backgrounds rendered with
   another clutter layout (``--heldout-seed``) than the evaluation views (``--seed``): the model stays
-  uniform-only, the clutter the evaluation meets is never seen.
+  uniform-only, the clutter the evaluation meets is never seen;
+- ``clutter``: the same on the held-out mild and heavy views only.
 
 Per background it prints the one-view rate, the true class's mean posterior and the number of views
 certain (>= 0.9) of a wrong object, and (``--episodes`` > 0) random-move episodes with the particle filter
@@ -104,6 +105,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=1, help="evaluation clutter layout and views")
     ap.add_argument("--heldout-seed", type=int, default=2, help="clutter layout of the mu calibration views")
     ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--mu-rules", default="uniform,ml,heldout,clutter")
     ap.add_argument("--object-shift", type=float, default=8.0, help="object_shift_px of the evaluation views "
                     "(config/clutter.yaml: 8)")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
@@ -169,8 +171,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             t_view = time.perf_counter() - t0
             d_ml = [float(np.min(lik.distances_at_views(lik.observe(im))[c]))
                     for c, im in zip(cal_u[0], cal_u[1], strict=True)]
+            n_u = len(cal_mix[0][1])  # the mixture's uniform views come first
             mus = {"uniform": estimate_gibbs_mu(model, cal_u[1], cal_u[0]), "ml": float(np.mean(d_ml)),
-                   "heldout": estimate_gibbs_mu(model, cal_mix_imgs, cal_mix_cls)}
+                   "heldout": estimate_gibbs_mu(model, cal_mix_imgs, cal_mix_cls),
+                   "clutter": estimate_gibbs_mu(model, cal_mix_imgs[n_u:], cal_mix_cls[n_u:])}
+            mus = {k: v for k, v in mus.items() if k in args.mu_rules.split(",")}
             print(f"\n== {variant} {VARIANTS[variant] or '(defaults)'}: model build {t_build:.2f} s, features "
                   f"{1e3 * t_obs:.1f} ms + likelihood {1e3 * t_view:.0f} ms per view ({model.n_views} views x {len(names)} classes, {len(shifts)} "
                   f"shifts); mu " + ", ".join(f"{k} {v:.4g}" for k, v in mus.items()))
