@@ -18,7 +18,9 @@ into the band).
   Q: ``(sum K Q + w0 Q_min) / (sum K + w0)``. Without it the normalised kernel extrapolates: a move that
   no stored pair is near still takes the Q of the nearest far-away pair (often a late, already certain
   state with a high Q), so unexplored moves win; measured on the cups scenario (class-certainty reward,
-  D = 3): 7.2 views / 52 % correct without, 2.05 views / 100 % with w0 = 0.01. **Fallback**: when no stored pair is
+  D = 3): 7.2 views / 52 % correct without, 2.05 views / 100 % with w0 = 0.01. That extrapolation came from
+  the EKL's Parzen window (``bandwidth``) at the 1-degree particle spacing; with the cups' 30-degree window
+  (config/cups.yaml, docs/policy.md) Eq. 22 alone does as well and the cups ship w0 = 0. **Fallback**: when no stored pair is
   near (the largest kernel weight over all candidate actions is below ``min_weight``), Q-hat is 0/0 in
   the paper's formula; the policy then makes a uniform random move (the training distribution),
   logs it at INFO level and counts it in ``n_fallbacks``.
