@@ -105,7 +105,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--seed", type=int, default=1, help="evaluation clutter layout and views")
     ap.add_argument("--heldout-seed", type=int, default=2, help="clutter layout of the mu calibration views")
     ap.add_argument("--variants", default=",".join(VARIANTS))
-    ap.add_argument("--mu-rules", default="uniform,ml,heldout,clutter")
+    ap.add_argument("--mu-rules", default="uniform,ml,heldout,clutter", help="comma-separated mu rules")
+    ap.add_argument("--mu", default="", help="comma-separated fixed mu values to run as well")
     ap.add_argument("--object-shift", type=float, default=8.0, help="object_shift_px of the evaluation views "
                     "(config/clutter.yaml: 8)")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
@@ -176,6 +177,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                    "heldout": estimate_gibbs_mu(model, cal_mix_imgs, cal_mix_cls),
                    "clutter": estimate_gibbs_mu(model, cal_mix_imgs[n_u:], cal_mix_cls[n_u:])}
             mus = {k: v for k, v in mus.items() if k in args.mu_rules.split(",")}
+            mus.update({f"given{i}": float(v) for i, v in enumerate(args.mu.split(",")) if v})
             print(f"\n== {variant} {VARIANTS[variant] or '(defaults)'}: model build {t_build:.2f} s, features "
                   f"{1e3 * t_obs:.1f} ms + likelihood {1e3 * t_view:.0f} ms per view ({model.n_views} views x {len(names)} classes, {len(shifts)} "
                   f"shifts); mu " + ", ".join(f"{k} {v:.4g}" for k, v in mus.items()))
