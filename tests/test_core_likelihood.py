@@ -180,3 +180,50 @@ def test_gaussian_variance_floor_and_temperature(model_1d):
         GaussianLikelihood(model_1d, variance_floor=-1.0)
     with pytest.raises(ValueError, match="temperature"):
         GaussianLikelihood(model_1d, temperature=0.0)
+
+
+def _two_objects_on_clutter():
+    """A (textured centre) and B (another centre texture plus a textured side panel) on a plain grey
+    background, 64 x 64 floats; the observation of A with clutter in every background pixel, and clean."""
+    def tex(seed, shape):
+        return np.random.default_rng(seed).uniform(0.0, 1.0, shape)
+
+    a = np.full((64, 64), 0.5)
+    a[24:40, 24:40] = tex(1, (16, 16))
+    b = np.full((64, 64), 0.5)
+    b[24:40, 24:40] = tex(2, (16, 16))
+    b[:, :8] = tex(3, (64, 8))
+    noise = np.random.default_rng(5).normal(0.0, 0.01, a.shape)
+    cluttered = tex(4, (64, 64))
+    cluttered[24:40, 24:40] = a[24:40, 24:40]
+    return {"A": a, "B": b}, cluttered + noise, a + noise
+
+
+@pytest.mark.parametrize("mu", [0.01, 0.05])
+def test_gibbs_posterior_under_clutter_stays_within_the_clipping_bound(mu):
+    images, cluttered, clean = _two_objects_on_clutter()
+    wf = WaveletFeatures()  # no shift search: the scene is built block-aligned
+    model = build_model(lambda name, pose: images[name], ("A", "B"), PoseSpace(1), np.array([0.0, 180.0]),
+                        extractor=wf, progress=False)
+    lik = GibbsLikelihood(model, mu)
+
+    def log_post(img):
+        per_class = np.logaddexp.reduce(lik.log_likelihood_at_views(lik.observe(img)), axis=1)
+        return per_class - np.logaddexp.reduce(per_class)
+
+    lp_clean, lp_clutter = log_post(clean), log_post(cluttered)
+    assert np.argmax(lp_clean) == 0 and np.argmax(lp_clutter) == 0  # A on clutter is still A
+    # the clutter changes each class's distance by at most the factor B = (cap/floor)^(k/n), so the log
+    # posterior odds move by at most (B - 1) (d_A + d_B) / mu with the clean distances d
+    d_clean = lik.distances_at_views(lik.observe(clean)).min(axis=1)
+    changed = np.any(wf.extract(clean) != wf.extract(cluttered), axis=1)
+    factor = (wf.distance_cap / wf.distance_floor) ** (changed.sum() / changed.size)
+    odds_clean, odds_clutter = lp_clean[0] - lp_clean[1], lp_clutter[0] - lp_clutter[1]
+    assert abs(odds_clutter - odds_clean) <= (factor - 1) * d_clean.sum() / mu + 1e-9
+    # the paper's Eq. 4 on the same views is certain of the wrong object
+    paper = WaveletFeatures(shifts=wf.shifts, distance_floor=1e-12, distance_cap=None)
+    pm = build_model(lambda name, pose: images[name], ("A", "B"), PoseSpace(1), np.array([0.0, 180.0]),
+                     extractor=paper, progress=False)
+    pl = GibbsLikelihood(pm, mu)
+    per_class = np.logaddexp.reduce(pl.log_likelihood_at_views(pl.observe(cluttered)), axis=1)
+    assert per_class[1] - per_class[0] > np.log(9.0)  # p(B) > 0.9
