@@ -212,9 +212,9 @@ SETTINGS = [Setting("rl", gamma=0.0, kernel_width=2.0).with_groups("table1"),
 
 def test_same_seed_same_summary_and_other_seed_differs():
     spec = SourceSpec(FAKE)
-    a = ex.run_experiment(spec, SETTINGS, 6, seed=3, workers=1, progress=False, scenario="fake")
+    a = ex.run_experiment(spec, SETTINGS, 6, seed=3, workers=0, progress=False, scenario="fake")
     b = ex.run_experiment(spec, SETTINGS, 6, seed=3, workers=1, progress=False, scenario="fake")
-    c = ex.run_experiment(spec, SETTINGS, 6, seed=4, workers=1, progress=False, scenario="fake")
+    c = ex.run_experiment(spec, SETTINGS, 6, seed=4, workers=0, progress=False, scenario="fake")
     assert _strip_timing(a) == _strip_timing(b)
     assert _strip_timing(a)["policies"] != _strip_timing(c)["policies"]
     assert a["policies"]["random"]["episodes"] == 18
@@ -225,15 +225,16 @@ def test_same_seed_same_summary_and_other_seed_differs():
 def test_one_and_two_workers_give_the_same_summary():
     spec = SourceSpec(FAKE, {"n_classes": 3, "t_max": 4})
     one = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=1, progress=False, scenario="fake")
+    zero = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=0, progress=False, scenario="fake")
     two = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=2, progress=False, scenario="fake")
-    assert _strip_timing(one) == _strip_timing(two)
+    assert _strip_timing(one) == _strip_timing(two) == _strip_timing(zero)
     assert two["workers"] == 2
 
 
 class CanonicalFakeSource(FakeSource):
     """A fake whose scenario default N_R is 10: an explicit N_R=10 is the same run as no N_R."""
 
-    calls: list[str] = []  # every run, in this process (workers=1)
+    calls: list[str] = []  # every run, in this process (workers=0)
 
     def canonical(self, setting: Setting) -> tuple:
         return (setting.policy, setting.gamma, setting.kernel_width, setting.n_train or 10)
@@ -249,7 +250,7 @@ def test_settings_that_resolve_to_the_same_run_are_run_once():
                 Setting("rl", gamma=0.0, kernel_width=2.0, n_train=20).with_groups("fig5")]
     spec = SourceSpec("test_experiment_harness:CanonicalFakeSource")
     CanonicalFakeSource.calls.clear()
-    s = ex.run_experiment(spec, settings, 2, seed=0, workers=1, progress=False, scenario="fake")
+    s = ex.run_experiment(spec, settings, 2, seed=0, workers=0, progress=False, scenario="fake")
     assert sorted(set(CanonicalFakeSource.calls)) == ["rl(gamma=0,D=2)", "rl(gamma=0,D=2,N_R=20)"]
     assert len(CanonicalFakeSource.calls) == 2 * 3 * 2
     a, b = s["policies"]["rl(gamma=0,D=2)"], s["policies"]["rl(gamma=0,D=2,N_R=10)"]
@@ -260,7 +261,7 @@ def test_settings_that_resolve_to_the_same_run_are_run_once():
 
 def test_clutter_like_backgrounds_are_pooled_under_the_bare_name():
     settings = [Setting(p, background=b).with_groups("fig11") for b in ("uniform", "heavy") for p in ("rl", "random")]
-    s = ex.run_experiment(SourceSpec(FAKE), settings, 3, seed=0, workers=1, progress=False, scenario="clutter")
+    s = ex.run_experiment(SourceSpec(FAKE), settings, 3, seed=0, workers=0, progress=False, scenario="clutter")
     assert s["policies"]["rl"]["episodes"] == 2 * 3 * 3
     assert s["policies"]["rl"]["setting"]["background"] == "pooled"
     assert "rl(bg=uniform)" in s["policies"] and "pose_error_at_t" in s["policies"]["random(bg=heavy)"]
@@ -268,7 +269,7 @@ def test_clutter_like_backgrounds_are_pooled_under_the_bare_name():
 
 def test_write_outputs_json_tables_and_plots(tmp_path):
     settings = SETTINGS + [Setting("rl", gamma=0.0, kernel_width=2.0, n_train=n).with_groups("fig5") for n in (1, 3)]
-    s = ex.run_experiment(SourceSpec(FAKE), settings, 4, seed=1, workers=1, progress=False, scenario="cups")
+    s = ex.run_experiment(SourceSpec(FAKE), settings, 4, seed=1, workers=0, progress=False, scenario="cups")
     paths = ex.write_outputs(s, tmp_path)
     names = {p.name for p in paths}
     assert {"summary.json", "tables.md", "cups_table1_rate.png", "cups_fig5_views_vs_nr.png"} <= names
@@ -287,7 +288,7 @@ def test_write_outputs_json_tables_and_plots(tmp_path):
 def test_cli_end_to_end_on_fake_source(tmp_path, capsys):
     out = tmp_path / "run"
     rc = ex.main(["--scenario", "cups", "--seed", "2", "--episodes-per-class", "3", "--out", str(out),
-                  "--policies", "rl,random", "--gammas", "0,1", "--kernel-widths", "5", "--workers", "1",
+                  "--policies", "rl,random", "--gammas", "0,1", "--kernel-widths", "5", "--workers", "0",
                   "--no-progress", "--source", FAKE])
     assert rc == 0
     s = json.loads((out / "summary.json").read_text())
@@ -298,7 +299,7 @@ def test_cli_end_to_end_on_fake_source(tmp_path, capsys):
 
 
 def test_cli_rewrites_tables_from_a_summary(tmp_path):
-    s = ex.run_experiment(SourceSpec(FAKE), SETTINGS, 2, seed=1, workers=1, progress=False, scenario="cups")
+    s = ex.run_experiment(SourceSpec(FAKE), SETTINGS, 2, seed=1, workers=0, progress=False, scenario="cups")
     (tmp_path / "a").mkdir()
     (tmp_path / "a" / "summary.json").write_text(json.dumps(s))
     assert ex.main(["--from-summary", str(tmp_path / "a" / "summary.json"), "--out", str(tmp_path / "b")]) == 0
@@ -314,4 +315,4 @@ def test_cli_rejects_bad_arguments(tmp_path):
     with pytest.raises(SystemExit, match="episodes-per-class"):
         ex.main(["--scenario", "cups", "--out", str(tmp_path), "--episodes-per-class", "0", "--source", FAKE])
     with pytest.raises(SystemExit, match="workers"):
-        ex.main(["--scenario", "cups", "--out", str(tmp_path), "--workers", "0", "--source", FAKE])
+        ex.main(["--scenario", "cups", "--out", str(tmp_path), "--workers", "-1", "--source", FAKE])

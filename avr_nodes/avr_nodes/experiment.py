@@ -441,8 +441,11 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
                  start_method: str = "spawn") -> dict[Setting, list[EpisodeRecord]]:
     """Run every (setting, class, episode) and return the records per setting, in a fixed order.
 
-    ``workers`` <= 1 runs in this process with ``source``; otherwise a pool of ``workers``
-    processes (``start_method`` 'spawn' or 'forkserver') each builds its own source from ``spec``.
+    ``workers`` >= 1: a pool of that many processes (``start_method`` 'spawn' or 'forkserver'), each
+    building its own source from ``spec`` and running with one BLAS thread, so 1 and 2 workers compute
+    bit-identically (BLAS reductions with more threads round differently, and a different rounding can
+    flip a decision). ``workers`` = 0 runs in this process with ``source`` (debugging; its BLAS thread
+    count is this process's, so its results may differ in the last bits).
     """
     from tqdm import tqdm
 
@@ -454,7 +457,7 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     results: list[EpisodeRecord | None] = [None] * len(tasks)
     bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress, smoothing=0.05)
     try:
-        if workers <= 1:
+        if workers <= 0:
             for task in tasks:
                 i, s, c, e, sd = task
                 t0 = time.perf_counter()
@@ -1147,7 +1150,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="clutter: backgrounds among uniform,mild,heavy (default all)")
     p.add_argument("--full", action="store_true", help="the paper's full grid for the scenario")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
-                   help="worker processes (default min(2, cores)); results do not depend on it")
+                   help="worker processes (default min(2, cores)); results do not depend on it "
+                        "(0: run in this process, for debugging)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -1194,8 +1198,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         paths = write_outputs(summary, args.out, plots=not args.no_plots)
         print("wrote " + ", ".join(str(p) for p in paths))
         return 0
-    if args.workers < 1:
-        raise SystemExit(f"experiment: --workers must be >= 1, got {args.workers}")
+    if args.workers < 0:
+        raise SystemExit(f"experiment: --workers must be >= 0, got {args.workers}")
     epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[args.scenario]
     if epc < 1:
         raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
