@@ -669,8 +669,8 @@ def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) ->
     rows = [n for n in names if "pose_error_at_t" in pols[n]]
     if not rows:
         return []
-    out = ["Mean absolute pose error [degrees] of the true class's estimate after t views "
-           "(horizontal = azimuth / vertical = elevation):", "",
+    out = ["Mean absolute pose error [degrees] after t views of the reported pose estimate (that of the most "
+           "probable class; horizontal = azimuth, vertical = elevation):", "",
            "| setting | axis | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " |",
            "|---|---|" + "---:|" * t_max]
     for n in rows:
