@@ -752,7 +752,7 @@ def write_plots(summary: dict[str, Any], out: Path) -> list[Path]:
             if best:
                 ax.plot(t, 100.0 * np.array([np.nan if v is None else v for v in pols[best]["rate_at_t"]]),
                         color="tab:blue", lw=2.5, marker="o", label=f"best planned: {_row_label(pols[best])}")
-            ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names)})")
+            ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names) - 1})")
         ax.set_xlabel("views t")
         ax.set_ylabel("classification rate [%]")
         ax.set_title(f"{scen}: rate after t views ({g})")
