@@ -7,7 +7,7 @@ Both extractors share one interface, used by the object model and the likelihood
 - ``observe(image)``: what is compared against the model for an observed image (PCA: the same
   vector; wavelet: the features of every shifted copy of the image, (n_shifts, n_blocks, 2)).
 - ``distance(observed, model_features (L, ...)) -> (L,)``: Eq. 2 (Euclidean) or Eq. 4 (geometric
-  mean of per-block Euclidean distances, best fit over the shifts).
+  mean of per-block Euclidean distances clipped to [floor, cap], best fit over the shifts; see WaveletFeatures).
 - ``config()`` (JSON-able, for checksums), ``to_arrays()`` / ``from_arrays()`` for saving.
 
 Images are uint8 ``(H, W)`` or ``(H, W, 3)``; ``to_grey`` turns them into float64 intensities in [0, 1].
