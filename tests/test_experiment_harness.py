@@ -123,6 +123,7 @@ def test_summarize_schema_and_values():
     lo, hi = s["mean_views_ci95"]
     assert lo < 5 / 3 < hi
     assert s["views_histogram"] == [1, 2]
+    assert s["mean_views_undecided_as_t_max"] == pytest.approx((1 + 2 + 2 + 2) / 4)
     assert s["rate_at_decision"] == pytest.approx(2 / 3)
     assert s["rate_at_t_per_class"][1] == pytest.approx([0.5, 0.5])
     assert s["max_views"] == 2

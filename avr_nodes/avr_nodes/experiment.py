@@ -254,6 +254,7 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
                                 for k in range(n_classes)],
         "mean_views": _float(mean),
         "mean_views_ci95": [_float(ci[0]), _float(ci[1])] if ci is not None else None,
+        "mean_views_undecided_as_t_max": _float(np.where(decided, views, probs.shape[1]).mean()),
         "max_views": int(views[decided].max()) if decided.any() else None,
         "undecided": int(np.sum(~decided)),
         "views_histogram": [int(np.sum(views == t)) for t in range(1, probs.shape[1] + 1)],
@@ -681,16 +682,22 @@ def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) ->
 
 
 def _fig5_table(summary: dict[str, Any], names: Sequence[str]) -> list[str]:
-    series = fig5_series(summary, names)
-    if not series:
-        return []
-    nrs = sorted({nr for pts in series.values() for nr, _ in pts})
-    out = ["Mean views μ_VP averaged over D, against N_R (Fig. 5):", "",
-           "| γ | " + " | ".join(f"N_R={nr}" for nr in nrs) + " |", "|---|" + "---:|" * len(nrs)]
-    for g, pts in series.items():
-        d = dict(pts)
-        out.append(f"| {g:g} | " + " | ".join(f"{d[nr]:.2f}" if nr in d else "-" for nr in nrs) + " |")
-    return out + [""]
+    out: list[str] = []
+    for key, title, fmt in (("mean_views", "Mean views μ_VP of the decided episodes", "{:.2f}"),
+                            ("mean_views_undecided_as_t_max", "Mean views, undecided episodes counted as T_max",
+                             "{:.2f}"),
+                            ("undecided_share", "Share of undecided episodes", "{:.1%}")):
+        series = fig5_series(summary, names, key)
+        if not series:
+            continue
+        nrs = sorted({nr for pts in series.values() for nr, _ in pts})
+        out += [f"{title}, averaged over D, against N_R (Fig. 5):", "",
+                "| γ | " + " | ".join(f"N_R={nr}" for nr in nrs) + " |", "|---|" + "---:|" * len(nrs)]
+        for g, pts in series.items():
+            d = dict(pts)
+            out.append(f"| {g:g} | " + " | ".join(fmt.format(d[nr]) if nr in d else "-" for nr in nrs) + " |")
+        out.append("")
+    return out
 
 
 def _comparable(pols: dict[str, Any], name: str) -> list[str]:
@@ -769,32 +776,37 @@ def write_plots(summary: dict[str, Any], out: Path) -> list[Path]:
     return written
 
 
-def fig5_series(summary: dict[str, Any], names: Sequence[str]) -> dict[float, list[tuple[int, float]]]:
-    """Mean views averaged over D, per gamma, against N_R (the paper's Fig. 5)."""
+def fig5_series(summary: dict[str, Any], names: Sequence[str],
+                key: str = "mean_views") -> dict[float, list[tuple[int, float]]]:
+    """``key`` (default the mean views) averaged over D, per gamma, against N_R (the paper's Fig. 5).
+    ``undecided_share`` is the share of undecided episodes."""
     pols = summary["policies"]
     acc: dict[float, dict[int, list[float]]] = {}
     for n in names:
         e = pols[n]
         s = e["setting"]
-        if e["policy"] != "rl" or "n_train" not in s or e["mean_views"] is None:
+        value = e["undecided"] / e["episodes"] if key == "undecided_share" else e.get(key)
+        if e["policy"] != "rl" or "n_train" not in s or value is None:
             continue
-        acc.setdefault(float(s.get("gamma", float("nan"))), {}).setdefault(int(s["n_train"]), []).append(
-            e["mean_views"])
+        acc.setdefault(float(s.get("gamma", float("nan"))), {}).setdefault(int(s["n_train"]), []).append(value)
     return {g: sorted((nr, float(np.mean(v))) for nr, v in d.items()) for g, d in sorted(acc.items())}
 
 
 def _plot_fig5(summary: dict[str, Any], names: Sequence[str], out: Path, plt: Any) -> Path:
-    fig, ax = plt.subplots(figsize=(6, 4))
-    series = fig5_series(summary, names)
-    for g, pts in series.items():
-        ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f"γ = {g:g}")
-    if "theoretical_min_views" in summary:
-        ax.axhline(summary["theoretical_min_views"], color="black", lw=1, ls="--", label="theoretical minimum")
-    ax.set_xlabel("N_R (training episodes per class)")
-    ax.set_ylabel("mean views μ_VP (averaged over D)")
-    ax.set_title(f"{summary['scenario']}: Fig. 5, views against training")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4))
+    panels = (("mean_views", "μ_VP, decided episodes"),
+              ("mean_views_undecided_as_t_max", f"μ_VP, undecided counted as T_max = {summary['t_max']}"),
+              ("undecided_share", "share of undecided episodes"))
+    for ax, (key, label) in zip(axes, panels):
+        for g, pts in fig5_series(summary, names, key).items():
+            ax.plot([p[0] for p in pts], [p[1] for p in pts], marker="o", label=f"γ = {g:g}")
+        if "theoretical_min_views" in summary and key != "undecided_share":
+            ax.axhline(summary["theoretical_min_views"], color="black", lw=1, ls="--", label="theoretical minimum")
+        ax.set_xlabel("N_R (training episodes per class)")
+        ax.set_ylabel(label + " (mean over D)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    fig.suptitle(f"{summary['scenario']}: Fig. 5, views against training")
     fig.tight_layout()
     path = out / f"{summary['scenario']}_fig5_views_vs_nr.png"
     fig.savefig(path, dpi=110)
