@@ -110,9 +110,6 @@ def test_a_model_built_for_other_settings_is_refused_by_checksum(built, tmp_path
     assert digest(built.model_path()) == before
 
 
-@pytest.mark.xfail(strict=True, reason="core/scenario.py Pipeline.model() loads an explicit model_file with "
-                   "ObjectModel.load(path) and no expected checksum: a model built for another object set is used "
-                   "silently (here the 3 stripes classes for the 4-cup scenario)")
 def test_an_explicit_model_file_of_another_object_set_is_refused(built, tmp_path):
     from test_nodes_harness import CLASSES, SPACE, render
 
@@ -174,8 +171,6 @@ def test_an_explicit_experience_file_of_other_settings_is_refused_not_overwritte
     assert digest(user_file) == before
 
 
-@pytest.mark.xfail(strict=True, reason="core/experience.py ExperienceBase.load catches only OSError/ValueError: a "
-                   "truncated .npz raises a bare zipfile.BadZipFile ('File is not a zip file') naming no file")
 def test_a_truncated_experience_base_is_refused_naming_the_file(built, tmp_path):
     pipe = _copy_cache(built, tmp_path)
     path = pipe.experience_path()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import logging
 import os
+import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -151,8 +152,9 @@ class ExperienceBase:
         try:
             with np.load(path, allow_pickle=False) as z:
                 data = {k: z[k] for k in z.files}
-        except (OSError, ValueError) as exc:
-            raise ValueError(f"{path} is not a readable experience base .npz: {exc}") from exc
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:  # truncated, corrupt, not an .npz
+            raise ValueError(f"{path} is not a readable experience base .npz ({type(exc).__name__}: {exc}); "
+                             "delete it to retrain, or pass another file") from exc
         version = int(data.get("format_version", -1))
         if version != FORMAT_VERSION:
             raise ValueError(f"{path}: experience base format_version {version} is not supported "

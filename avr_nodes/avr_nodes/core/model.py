@@ -289,6 +289,16 @@ def _short(x: Any) -> str:
     return s if len(s) <= 80 else s[:77] + "..."
 
 
+def build_inputs(class_names: Sequence[str], space: PoseSpace, azimuths: Sequence[float] | np.ndarray,
+                 elevations: Sequence[float] | np.ndarray | None, extractor: PCAFeatures | WaveletFeatures,
+                 n_components: int = 10, n_noisy: int = 0, noise_sigma: float = 0.02, max_shift: int = 1,
+                 seed: int | None = None, settings: dict[str, Any] | None = None, **statistics: Any) -> dict[str, Any]:
+    """The inputs (``model_inputs``) that ``build_model`` with these arguments records, without building:
+    compare them with a model file's before using it (``ObjectModel.load(path, expected_inputs=...)``)."""
+    return model_inputs(class_names, space, azimuths, elevations, _spec(extractor, n_components), n_noisy,
+                        noise_sigma, max_shift, seed, settings, **statistics)
+
+
 def _spec(extractor: PCAFeatures | WaveletFeatures, n_components: int) -> dict[str, Any]:
     if isinstance(extractor, PCAFeatures):
         return {"type": "pca", "n_components": int(n_components if not extractor.fitted else extractor.n_components)}
@@ -449,7 +459,7 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
             raise ValueError("a 2-D pose space needs the model's elevation list")
         a2, e2 = np.meshgrid(az, el, indexing="ij")
         poses = np.column_stack([a2.ravel(), e2.ravel()])
-    inputs = model_inputs(names, space, az, el, _spec(ext, n_components), n_noisy, noise_sigma, max_shift, seed,
+    inputs = build_inputs(names, space, az, el, ext, n_components, n_noisy, noise_sigma, max_shift, seed,
                           settings, pose_jitter=pose_jitter, pooling=pooling, covariance=covariance,
                           regularisation=regularisation, common_perturbations=common_perturbations)
     view_shape = (az.size,) if space.dims == 1 else (az.size, el.size)  # type: ignore[union-attr]

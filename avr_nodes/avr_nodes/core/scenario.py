@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import inspect
 import json
 import logging
 import os
@@ -363,11 +362,31 @@ class Pipeline:
             out.pop("n_components")
         return out
 
+    def _model_build_args(self) -> dict[str, Any]:
+        """The arguments of ``build_model`` besides the renderer, grid and progress: one place for building
+        the model and for checking a model file against what would be built."""
+        s = self.scenario
+        return dict(extractor=self._new_extractor(), n_components=s.n_components, n_noisy=s.n_noisy,
+                    noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
+                    settings=dict(self.model_settings(), render=self.renderer().settings()))
+
+    def expected_model_inputs(self) -> dict[str, Any]:
+        """The inputs (``core.model.model_inputs``) of the model this scenario builds, code versions included."""
+        from .model import build_inputs
+
+        s = self.scenario
+        return build_inputs(self.renderer().class_names, s.space, s.model_azimuths(), s.model_elevations(),
+                            seed=s.seed, **self._model_build_args())
+
     def model_path(self) -> Path:
+        """The explicit ``model_file``, else the cache file keyed by the checksum of the expected inputs (so a
+        change of settings or of how the statistics are estimated builds a new file, never reuses a stale one)."""
         if self.model_file is not None:
             return self.model_file
-        payload = dict(self.model_settings(), render=self.renderer().settings())
-        return self.cache_dir / "models" / f"{self.scenario.name}_{_key(payload)[:20]}.npz"
+        from .model import model_checksum
+
+        key = model_checksum(self.expected_model_inputs())
+        return self.cache_dir / "models" / f"{self.scenario.name}_{key[:20]}.npz"
 
     def model(self) -> Any:
         """The object model: loaded from the cache when present, else built (and cached)."""
@@ -376,25 +395,27 @@ class Pipeline:
         from .model import ObjectModel, build_model
 
         path = self.model_path()
-        if path.is_file():
-            log.info("loading the object model of scenario %s from %s", self.scenario.name, path)
-            self._model = ObjectModel.load(path)
-            return self._model
         s = self.scenario
-        from .features import PCAFeatures, WaveletFeatures
-
-        extractor: Any = PCAFeatures() if s.features == "pca" else WaveletFeatures(shifts=s.wavelet_shifts())
         renderer = self.renderer()
+        if path.is_file():
+            # The file must be what this scenario would build (object set, grid, features, statistics and
+            # render settings, code versions): another scenario's file is refused, never used or overwritten.
+            log.info("loading the object model of scenario %s from %s", s.name, path)
+            self._model = ObjectModel.load(path, expected_inputs=self.expected_model_inputs())
+            return self._model
         log.info("building the object model of scenario %s (%s, %d classes, %s features); it will be cached in %s",
                  s.name, s.object_set, len(renderer.class_names), s.features, path)
         model = build_model(renderer.render, renderer.class_names, s.space, s.model_azimuths(),
-                            s.model_elevations(), extractor=extractor, n_components=s.n_components,
-                            n_noisy=s.n_noisy, noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
-                            rng=s.seed, settings=dict(self.model_settings(), render=renderer.settings()),
-                            progress=self.progress)
+                            s.model_elevations(), rng=s.seed, progress=self.progress, **self._model_build_args())
         model.save(path, overwrite=self.model_file is None)
         self._model = model
         return model
+
+    def _new_extractor(self) -> Any:
+        from .features import PCAFeatures, WaveletFeatures
+
+        s = self.scenario
+        return PCAFeatures() if s.features == "pca" else WaveletFeatures(shifts=s.wavelet_shifts())
 
     def gibbs_mu(self, n_samples: int = 80) -> float:
         """The Gibbs parameter mu (Eq. 5): the scenario's, or (``gibbs_mu: 0``) its maximum-likelihood value
@@ -479,15 +500,12 @@ class Pipeline:
         if kind == "sim":
             from avr_sim.simulator import Simulator
 
-            offered = {"object_set": s.object_set, "dims": s.dims, "space": s.space, "width": s.image_width, "height": s.image_height,
-                       "fov_deg": s.fov_deg, "radius": s.radius, "background": s.background,
-                       "image_noise_sigma": s.image_noise_sigma, "fixed_elevation": s.fixed_elevation_deg,
-                       "elevation_range": (s.elevation_min_deg, s.elevation_max_deg),
-                       "motion_sigma": s.motion_sigma_deg, "object_shift_px": s.object_shift_px,
-                       "cache_dir": self.cache_dir, "seed": rng if isinstance(rng, int) else s.seed, "rng": rng}
-            params = inspect.signature(Simulator).parameters
-            kwargs = {k: v for k, v in offered.items() if k in params}
-            return Simulator(**kwargs)
+            return Simulator(object_set=s.object_set, dims=s.dims, space=s.space, width=s.image_width,
+                             height=s.image_height, fov_deg=s.fov_deg, radius=s.radius, background=s.background,
+                             image_noise_sigma=s.image_noise_sigma, fixed_elevation=s.fixed_elevation_deg,
+                             elevation_range=(s.elevation_min_deg, s.elevation_max_deg),
+                             motion_sigma_deg=s.motion_sigma_deg, object_shift_px=s.object_shift_px,
+                             cache_dir=self.cache_dir, seed=rng if isinstance(rng, int) else s.seed, rng=rng)
         raise ValueError(f"unknown environment kind {kind!r}; known: {', '.join(ENVIRONMENTS)}")
 
     # ------------------------------------------------------------------------------ experience

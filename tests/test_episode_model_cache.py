@@ -1,0 +1,42 @@
+"""The model cache is keyed by everything the model depends on, code versions included."""
+from __future__ import annotations
+
+import pytest
+
+from avr_nodes.core import model as model_mod
+from avr_nodes.core.model import ModelMismatchError
+from avr_nodes.core.scenario import Pipeline, Scenario
+
+TINY = dict(model_azimuth_step_deg=30.0, n_noisy=4, n_components=3, image_width=32, image_height=32)
+
+
+def test_a_new_statistics_version_gets_a_new_cache_file(tmp_path, monkeypatch):
+    pipe = Pipeline(Scenario.load("cups").replace(**TINY), cache_dir=tmp_path, progress=False)
+    try:
+        before = pipe.model_path()
+        monkeypatch.setattr(model_mod, "STATISTICS_VERSION", model_mod.STATISTICS_VERSION + 1)
+        assert pipe.model_path() != before
+        assert pipe.model_path().parent == before.parent
+    finally:
+        pipe.close()
+
+
+def test_a_cached_file_that_does_not_match_is_refused_not_used(tmp_path, monkeypatch):
+    scenario = Scenario.load("cups").replace(**TINY)
+    built = Pipeline(scenario, cache_dir=tmp_path, progress=False)
+    try:
+        path = built.model_path()
+        built.model()
+    finally:
+        built.close()
+    # Same cache file name, but the code would now build something else (e.g. a new statistics estimate
+    # whose version was not bumped in the key): the file is refused with the differing entry named.
+    monkeypatch.setattr(Pipeline, "model_path", lambda self: path)
+    monkeypatch.setattr(model_mod, "STATISTICS_VERSION", model_mod.STATISTICS_VERSION + 1)
+    again = Pipeline(scenario, cache_dir=tmp_path, progress=False)
+    try:
+        with pytest.raises(ModelMismatchError, match="statistics"):
+            again.model()
+    finally:
+        again.close()
+    assert path.is_file()
