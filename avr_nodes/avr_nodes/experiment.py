@@ -121,7 +121,7 @@ class Setting:
 
     def params(self) -> dict[str, Any]:
         """The parameters that matter for this policy (None entries dropped)."""
-        keys = ("gamma", "kernel_width", "n_train", "n_components", "reward", "background")
+        keys: tuple[str, ...] = ("gamma", "kernel_width", "n_train", "n_components", "reward", "background")
         if self.policy != "rl":
             keys = ("n_components", "background")
         return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
@@ -261,8 +261,8 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
         "rate_at_decision": _float(np.mean(final_pick[decided] == y[decided])) if decided.any() else None,
         "episode_seconds_mean": _float(np.mean([r.seconds for r in records])),
     }
-    moves = [r.moves for r in records]
-    if moves and all(m is not None and m.shape[0] == probs.shape[1] - 1 for m in moves):
+    moves = [r.moves for r in records if r.moves is not None and r.moves.shape[0] == probs.shape[1] - 1]
+    if moves and len(moves) == len(records):
         mv = np.abs(np.stack(moves))  # (N, T-1, D): the move before view t = 2..T
         axes = ("azimuth", "elevation")[: mv.shape[2]]
         out["abs_move_before_t"] = {a: _floats(mv[:, :, i].mean(axis=0)) for i, a in enumerate(axes)}
@@ -347,11 +347,11 @@ def default_settings(scenario: str, *, full: bool = False, policies: Sequence[st
         bgs = tuple(backgrounds) if backgrounds is not None else BACKGROUNDS
         for bg in bgs:
             if rl and sweep:
-                gs = tuple(gammas) if gammas is not None else (None,)
-                ds = tuple(kernel_widths) if kernel_widths is not None else (None,)
-                for g in gs:
-                    for d in ds:
-                        out.append(Setting("rl", gamma=g, kernel_width=d, background=bg).with_groups("fig11"))
+                cgs: tuple[float | None, ...] = tuple(gammas) if gammas is not None else (None,)
+                cds: tuple[float | None, ...] = tuple(kernel_widths) if kernel_widths is not None else (None,)
+                for cg in cgs:
+                    for cd in cds:
+                        out.append(Setting("rl", gamma=cg, kernel_width=cd, background=bg).with_groups("fig11"))
             elif rl:
                 out.append(Setting("rl", background=bg).with_groups("fig11"))
             out += [Setting(p, background=bg).with_groups("fig11") for p in baselines]
@@ -481,9 +481,9 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     finally:
         bar.close()
     out: dict[Setting, list[EpisodeRecord]] = {s: [] for s in settings}
-    for (_, s, _, _, _), rec in zip(tasks, results):
-        assert rec is not None
-        out[s].append(rec)
+    for (_, s, _, _, _), maybe in zip(tasks, results):
+        assert maybe is not None
+        out[s].append(maybe)
     return out
 
 
