@@ -160,6 +160,18 @@ class ErrorReporter:
                                        throttle_duration_sec=LOG_THROTTLE_S)
 
 
+def admit(what: str, stamp: int, start_stamp: int | None, seen: StampBook, errors: ErrorReporter) -> bool:
+    """The gate of every per-capture input: only after the episode start, and once per stamp (a refused
+    message is counted and logged, throttled, by ``errors``)."""
+    if start_stamp is None or stamp < start_stamp:
+        errors.drop("before_episode", f"{what} for stamp {stamp} before any episode start ignored")
+        return False
+    if not seen.first_time(stamp):
+        errors.drop("duplicate", f"duplicate {what} for stamp {stamp} ignored")
+        return False
+    return True
+
+
 def scenario_param(default: str = "cups") -> Param:
     return Param("scenario", default, "scenario name (cups, figures, clutter) or path to a scenario YAML file")
 

@@ -14,7 +14,7 @@ from avr_interfaces import topics
 from avr_nodes.core.episode import top_pose_estimate
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, describe, run_single, scenario_param
+from .common import ErrorReporter, StampBook, admit, declare, describe, run_single, scenario_param
 
 
 class TerminationNode(Node):
@@ -42,12 +42,7 @@ class TerminationNode(Node):
         self.seen.clear()
 
     def on_belief(self, msg: Any) -> None:
-        stamp = cv.stamp_to_ns(msg.header)
-        if self.start_stamp is None or stamp < self.start_stamp:
-            self.errors.drop("before_episode", f"belief for stamp {stamp} before any episode start ignored")
-            return
-        if not self.seen.first_time(stamp):
-            self.errors.drop("duplicate", f"duplicate belief for stamp {stamp} ignored")
+        if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:
             belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))

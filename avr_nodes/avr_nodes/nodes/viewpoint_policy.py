@@ -13,7 +13,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
 from . import components
-from .common import ErrorReporter, Param, StampBook, declare, describe, run_single, scenario_param
+from .common import ErrorReporter, Param, StampBook, admit, declare, describe, run_single, scenario_param
 
 POLICIES = ("rl", "random", "info_gain")
 
@@ -55,12 +55,7 @@ class ViewpointPolicyNode(Node):
         self.seen.clear()
 
     def on_belief(self, msg: Any) -> None:
-        stamp = cv.stamp_to_ns(msg.header)
-        if self.start_stamp is None or stamp < self.start_stamp:
-            self.errors.drop("before_episode", f"belief for stamp {stamp} before any episode start ignored")
-            return
-        if not self.seen.first_time(stamp):
-            self.errors.drop("duplicate", f"duplicate belief for stamp {stamp} ignored")
+        if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:
             belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
