@@ -539,6 +539,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     nodes: list[Node] = []
     executor = MultiThreadedExecutor(context=ctx)
     recorder = None
+    spinner: threading.Thread | None = None
     try:
         # the recorder first, so that it hears everything the graph publishes
         recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record,
@@ -586,6 +587,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                       + (f", {summary.dropped} dropped" if summary.dropped else "")
                       + (f"; {summary.error}" if summary.error else "") + ")")
         executor.shutdown()
+        if spinner is not None:
+            # Join the spin thread before nodes and context go: a thread still inside rclpy at interpreter
+            # exit aborts the process ("terminate called without an active exception") after a good run.
+            spinner.join(timeout=10.0)
         for n in nodes:
             n.destroy_node()
         if recorder is not None:
