@@ -123,3 +123,30 @@ def test_experience_from_recorded_episodes():
         experience_from_episodes([_run(0.3, True, reward=make_reward("class_certainty"))], 0.5)
     with pytest.raises(ValueError, match="reward"):
         experience_from_episodes([_run(0.3, True, keep=True)], 0.5)
+
+
+def test_experience_from_sequences_is_the_one_builder_and_checks_lengths():
+    from avr_nodes.core.training import experience_from_episodes, experience_from_sequences
+    from avr_nodes.nodes.planner import EpisodeResult as GraphEpisode
+    from avr_nodes.nodes.planner import StepError, StepRecord, experience_from_results
+
+    res = _run(strength=0.3, run_to_t_max=True, reward=make_reward("class_certainty"), keep=True)
+    beliefs = [s.belief for s in res.steps[:-1]]
+    moves = [s.action for s in res.steps[1:]]
+    a = experience_from_episodes([res], gamma=1.0)
+    b = experience_from_sequences([(0, beliefs, moves, res.rewards)], gamma=1.0)
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.actions, b.actions)
+    with pytest.raises(ValueError, match="do not match"):
+        experience_from_sequences([(0, beliefs, moves[:-1], res.rewards)], gamma=1.0)
+    # the nodes' training mode builds through the same function: same triples from graph-level records
+    graph = GraphEpisode(7, 0, "train", "x", res.start_pose)
+    for t, s in enumerate(res.steps):
+        graph.steps.append(StepRecord(t + 1, s.action, "x", 0.5, np.zeros(2), s.belief, None, None, None, t,
+                                      reward=s.reward))
+    c = experience_from_results([graph], 1.0, {})
+    np.testing.assert_array_equal(c.q, a.q)
+    assert set(c.episode.tolist()) == {7}
+    graph.steps[2].reward = None
+    with pytest.raises(StepError, match="without a reward"):
+        experience_from_results([graph], 1.0, {})

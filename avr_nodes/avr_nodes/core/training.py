@@ -11,7 +11,7 @@ Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
 from __future__ import annotations
 
 import logging
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -58,12 +58,13 @@ def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any,
     return base
 
 
-def experience_from_episodes(results: list[EpisodeResult], gamma: float,
-                             config: Mapping[str, Any] | None = None) -> ExperienceBase:
-    """The (s_t, a_t, R_t) triples of finished episodes (run with ``keep_beliefs=True`` and a reward).
+def experience_from_sequences(episodes: Iterable[tuple[int, Sequence[Belief | None], Sequence[Any], Sequence[float]]],
+                              gamma: float, config: Mapping[str, Any] | None = None) -> ExperienceBase:
+    """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
-    Eq. 19 within each episode: ``R_t = sum_n gamma^n r_{t+n+1}``; s_t is the belief before move a_t.
-    Also usable for episodes recorded elsewhere (e.g. the nodes' training mode).
+    ``beliefs[t]`` is the belief after view t + 1 (s_t), ``moves[t]`` the move made from it (a_t), ``rewards[t]``
+    the reward r_{t+1} of that move; Eq. 19 within each episode: ``R_t = sum_n gamma^n r_{t+n+1}``. The one
+    place both the core's training and the nodes' training mode (``planner --mode train``) build their bases.
     """
     if not 0.0 <= float(gamma) <= 1.0:
         raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
@@ -72,22 +73,35 @@ def experience_from_episodes(results: list[EpisodeResult], gamma: float,
     returns: list[float] = []
     episode_ids: list[int] = []
     steps: list[int] = []
-    for ep, res in enumerate(results):
-        r = res.rewards
+    for ep, states, moves, rewards in episodes:
+        r = np.asarray(rewards, dtype=np.float64).reshape(-1)
+        if len(moves) != r.size or len(states) < r.size:
+            raise ValueError(f"episode {ep}: {len(states)} beliefs, {len(moves)} moves and {r.size} rewards do not "
+                             "match (one move and one reward per belief but the last)")
         if np.any(np.isnan(r)):
             raise ValueError(f"episode {ep} has moves without a reward: run it with a reward function")
         big_r = discounted_returns(r, float(gamma))
-        for t in range(len(res.steps) - 1):
-            state = res.steps[t].belief
-            act = res.steps[t + 1].action
+        for t in range(r.size):
+            state, act = states[t], moves[t]
             if state is None or act is None:
                 raise ValueError(f"episode {ep} step {t} has no belief snapshot: run it with keep_beliefs=True")
             beliefs.append(state)
-            actions.append(act)
+            actions.append(np.asarray(act, dtype=np.float64))
             returns.append(float(big_r[t]))
-            episode_ids.append(ep)
+            episode_ids.append(int(ep))
             steps.append(t)
     if not beliefs:
         raise ValueError("the episodes hold no (state, action, Q) triple: they ended before the first move")
     return ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
                                       np.array(steps), config)
+
+
+def experience_from_episodes(results: list[EpisodeResult], gamma: float,
+                             config: Mapping[str, Any] | None = None) -> ExperienceBase:
+    """The (s_t, a_t, R_t) triples of finished core episodes (run with ``keep_beliefs=True`` and a reward).
+
+    s_t is the belief before move a_t (see ``experience_from_sequences``).
+    """
+    return experience_from_sequences(
+        ((ep, [s.belief for s in res.steps[:-1]], [s.action for s in res.steps[1:]], res.rewards)
+         for ep, res in enumerate(results)), gamma, config)

@@ -443,23 +443,15 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
 
 
 def experience_from_results(results: Sequence[EpisodeResult], gamma: float, config: dict[str, Any]) -> Any:
-    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.experience)."""
-    from avr_nodes.core.experience import ExperienceBase, discounted_returns
+    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.training)."""
+    from avr_nodes.core.training import experience_from_sequences
 
-    beliefs, actions, returns, episode_ids, steps = [], [], [], [], []
-    for res in results:
-        rewards = np.array([s.reward for s in res.steps[1:]], dtype=np.float64)
-        big_r = discounted_returns(rewards, float(gamma))
-        for t in range(len(res.steps) - 1):
-            beliefs.append(res.steps[t].belief)
-            actions.append(res.steps[t + 1].move)
-            returns.append(float(big_r[t]))
-            episode_ids.append(res.episode)
-            steps.append(t)
-    if not beliefs:
-        raise StepError("the training episodes made no move: no (state, action, Q) triple to store")
-    return ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
-                                      np.array(steps), config)
+    try:
+        return experience_from_sequences(
+            ((res.episode, [s.belief for s in res.steps[:-1]], [s.move for s in res.steps[1:]],
+              [np.nan if s.reward is None else s.reward for s in res.steps[1:]]) for res in results), gamma, config)
+    except ValueError as exc:
+        raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
 
 
 def save_training(parts: components.Components, results: list[EpisodeResult]) -> Any:
