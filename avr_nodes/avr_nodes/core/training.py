@@ -58,7 +58,7 @@ def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any,
     return base
 
 
-def experience_from_sequences(episodes: Iterable[tuple[int, Sequence[Belief | None], Sequence[Any], Sequence[float]]],
+def experience_from_sequences(episodes: Iterable[tuple[int, Sequence[Belief | None], Sequence[Any], Sequence[float] | np.ndarray]],
                               gamma: float, config: Mapping[str, Any] | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
