@@ -40,3 +40,22 @@ def test_a_cached_file_that_does_not_match_is_refused_not_used(tmp_path, monkeyp
     finally:
         again.close()
     assert path.is_file()
+
+
+def test_store_experience_writes_where_the_scenario_loads_and_refuses_another_scenarios_base(tmp_path):
+    pytest.importorskip("pybullet")
+    scenario = Scenario.load("cups").replace(**TINY, n_train_episodes=1, t_max=3)
+    pipe = Pipeline(scenario, cache_dir=tmp_path, progress=False)
+    try:
+        base = pipe.experience()
+        other = Pipeline(scenario.replace(gamma=0.5), cache_dir=tmp_path, progress=False)
+        with pytest.raises(ValueError, match="gamma"):
+            other.store_experience(base)  # a gamma-0 base is not the gamma-0.5 scenario's
+        assert not other.experience_path().exists()
+        base.q[:] = 123.0  # a base "trained elsewhere": stored, then loaded by the next experience()
+        base.config["trained_by"] = "test"
+        assert pipe.store_experience(base) == pipe.experience_path()
+        loaded = pipe.experience()
+        assert loaded is not base and float(loaded.q[0]) == 123.0 and loaded.config["trained_by"] == "test"
+    finally:
+        pipe.close()

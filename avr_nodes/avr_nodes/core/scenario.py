@@ -550,6 +550,24 @@ class Pipeline:
         self._experience = ExperienceBase.load(path, expected_config=config)
         return self._experience
 
+    def store_experience(self, base: ExperienceBase) -> Path:
+        """Write an experience base trained elsewhere (e.g. ``planner --mode train``) where this scenario loads
+        it from (refused, before anything is written, if its configuration is not this scenario's); the next
+        ``experience()`` loads the file. Returns the path."""
+        want = json.loads(json.dumps(self.experience_config(), sort_keys=True))
+        have = json.loads(json.dumps(dict(base.config), sort_keys=True))
+        diffs = [f"{k}: base has {have.get(k, '<missing>')!r}, scenario {want[k]!r}" for k in sorted(want)
+                 if have.get(k, "<missing>") != want[k]]
+        if diffs:
+            raise ValueError(f"the experience base does not match scenario {self.scenario.name} ("
+                             + "; ".join(diffs) + "); train it with this scenario's parameters")
+        path = self.experience_path()
+        if path.exists():
+            log.warning("replacing the experience base %s", path)
+        out = base.save(path)
+        self._experience = None
+        return out
+
     def make_policy(self, name: str | None = None, **overrides: Any) -> Any:
         """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``."""
         s = self.scenario

@@ -104,12 +104,7 @@ def from_pipeline(pipe: Any) -> Components:
     names = tuple(pipe.class_names)
 
     def save_experience(base: Any) -> Any:
-        path = pipe.experience_path()
-        if path.exists():
-            log.warning("replacing the experience base %s with the one trained by the planner", path)
-        out = base.save(path)
-        pipe._experience = None  # the next 'rl' policy loads the new file
-        return out
+        return pipe.store_experience(base)  # the next 'rl' policy loads the new file
 
     return Components(
         class_names=names, space=space, extractor=obs.extractor, likelihood=obs,
