@@ -53,12 +53,11 @@ ENVIRONMENTS = ("views", "sim")
 
 
 def default_cache_dir() -> Path:
-    """``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr`` (docs/architecture.md)."""
-    if os.environ.get("AVR_CACHE_DIR"):
-        return Path(os.environ["AVR_CACHE_DIR"])
-    if os.environ.get("XDG_CACHE_HOME"):
-        return Path(os.environ["XDG_CACHE_HOME"]) / "avr"
-    return Path.home() / ".cache" / "avr"
+    """``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr`` (docs/architecture.md): the one
+    rule of ``avr_sim.assets``, so the renders and the models share a cache."""
+    from avr_sim.assets import default_cache_dir as sim_cache_dir
+
+    return sim_cache_dir()
 
 
 def config_dir() -> Path:
