@@ -91,7 +91,11 @@ def test_core_imports_without_rclpy():
 
 
 def test_bootstrap_is_idempotent():
-    """After `make test` bootstrapped, bootstrapping again installs and builds nothing."""
-    proc = subprocess.run(["bash", str(ROOT / "tools" / "bootstrap.sh")], capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    assert "installing" not in proc.stdout and "colcon build" not in proc.stdout, proc.stdout
+    """A bootstrap right after a bootstrap installs and builds nothing. The first one may rebuild (package
+    metadata edited since the last `make test`); `make test` itself bootstraps first, so in CI both are no-ops."""
+    runs = [subprocess.run(["bash", str(ROOT / "tools" / "bootstrap.sh")], capture_output=True, text=True, timeout=600)
+            for _ in range(2)]
+    for proc in runs:
+        assert proc.returncode == 0, proc.stderr
+    again = runs[1].stdout
+    assert "installing" not in again and "colcon build" not in again, again
