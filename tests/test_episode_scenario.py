@@ -20,7 +20,7 @@ def test_paper_scenarios_load_with_the_paper_values():
     assert (clutter.features, len(clutter.wavelet_shifts()), clutter.t_max, clutter.n_train_episodes) == (
         "wavelet", 25, 6, 50)
     assert (clutter.n_particles, clutter.kernel_width_d, clutter.gamma) == (1200, 10.0, 0.0)
-    assert len(clutter.model_azimuths()) * len(clutter.model_elevations()) == 80 * 21
+    assert len(clutter.model_azimuths()) * len(clutter.model_elevations()) == 36 * 8
     assert cups.name == "cups" and figures.space.dims == 2
 
 

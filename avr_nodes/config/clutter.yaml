@@ -14,14 +14,19 @@
     elevation_max_deg: 80.0
     background: mild
     object_shift_px: 8.0
-    # model: 80 views in azimuth x 21 in elevation per object (16800 entries)
-    model_azimuth_step_deg: 4.5
-    model_elevation_step_deg: 3.5
+    # model: 36 views in azimuth x 8 in elevation per object (2880 entries). The 4.5 x 3.5 deg grid
+    # (80 x 21) gave no better one-view rate and costs ~6x per likelihood (tools/quality/README.md).
+    model_azimuth_step_deg: 10.0
+    model_elevation_step_deg: 10.0
     features: wavelet
     n_components: 10
     wavelet_shift_step_px: 2
     likelihood: gibbs
-    gibbs_mu: 0.0
+    # calibrated (estimate_gibbs_mu, "calibrated") on 360 labelled views at random poses, uniform + mild +
+    # heavy with the object shift, clutter layouts 1 and 2 (the evaluation uses layout 0): one mu for every
+    # background, since the system does not know which it meets (tools/quality/objects10_quality.py
+    # --scenario clutter; docs/results/clutter/NOTES.md). Re-calibrate after any change of grid, size or features.
+    gibbs_mu: 0.0045
     n_noisy: 0
     model_noise_sigma: 0.02
     model_max_shift_px: 1

@@ -19,11 +19,23 @@ certain (>= 0.9) of a wrong object, and (``--episodes`` > 0) random-move episode
 certain. Evaluation views and episodes are the same for every variant.
 
     python tools/quality/objects10_quality.py [--size 64] [--views 60] [--episodes 20] [--json out.json]
+
+``--scenario clutter [--set key=value ...]`` calibrates mu for the scenario pipeline instead: it builds (or
+loads) the pipeline's own model in ``AVR_CACHE_DIR`` (so the experiment reuses it), renders labelled views
+at random poses on uniform, mild and heavy backgrounds with the scenario's object shift and clutter layouts
+``--cal-layouts`` (never the layout the pipeline evaluates on: refused), and prints ``estimate_gibbs_mu``
+on all of them (one mu for every background: the system does not know which it meets), on the uniform ones
+only and on the cluttered ones only, then the one-view rate and the views certain of a wrong object per
+background on check views of yet another layout (``--check-layout``), and (``--episodes``) random-move
+episodes there:
+
+    AVR_CACHE_DIR=... python tools/quality/objects10_quality.py --scenario clutter --views 60 --episodes 20
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -91,8 +103,120 @@ def episodes(lik: GibbsLikelihood, render: Any, names: tuple[str, ...], space: P
             "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": n}
 
 
+def _set_value(text: str) -> tuple[str, Any]:
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"--set takes key=value (a scenario parameter), got {text!r}")
+    try:
+        parsed: Any = json.loads(value)
+    except json.JSONDecodeError:
+        parsed = value
+    return key, parsed
+
+
+def calibrate_scenario(args: argparse.Namespace) -> dict[str, Any]:
+    """mu for the scenario pipeline (its model, renderer settings, object shift), from views of clutter layouts
+    the pipeline's evaluation never shows; checked on views of another layout (see the module docstring)."""
+    from avr_nodes.core.scenario import Pipeline, Scenario, default_cache_dir
+    from avr_sim.views import ModelViewRenderer
+
+    sc = Scenario.load(args.scenario).replace(**dict(args.set or []))
+    cache = os.environ.get("AVR_CACHE_DIR") or str(default_cache_dir())
+    pipe = Pipeline(sc, cache_dir=cache, progress=True)
+    out: dict[str, Any] = {"scenario": args.scenario, "overrides": dict(args.set or []), "results": {}}
+    renderers: list[Any] = []
+    try:
+        t0 = time.perf_counter()
+        model = pipe.model()
+        names = tuple(model.class_names)
+        out["model"] = {"views": int(model.n_views), "grid_deg": [sc.model_azimuth_step_deg,
+                                                                  sc.model_elevation_step_deg],
+                        "build_or_load_s": time.perf_counter() - t0}
+        print(f"model: {model.n_views} views x {len(names)} classes (grid {sc.model_azimuth_step_deg} x "
+              f"{sc.model_elevation_step_deg} deg), built or loaded in {time.perf_counter() - t0:.1f} s")
+        eval_layout = pipe.renderer(sc.background, sc.object_shift_px).background_seed
+        cal_layouts = [int(v) for v in args.cal_layouts.split(",") if v]
+        if eval_layout in cal_layouts or args.check_layout == eval_layout:
+            raise SystemExit(f"--cal-layouts {cal_layouts} / --check-layout {args.check_layout} must not contain "
+                             f"the clutter layout the pipeline evaluates on ({eval_layout})")
+        space = sc.space
+        lo, hi = space.elevation_range
+        rng = np.random.default_rng([args.seed, 31])
+
+        def make(bg: str, layout: int) -> Any:
+            r = ModelViewRenderer(sc.object_set, width=sc.image_width, height=sc.image_height, fov_deg=sc.fov_deg,
+                                  radius=sc.radius, background=bg, cache_dir=pipe.cache_dir,
+                                  fixed_elevation=sc.fixed_elevation_deg,
+                                  elevation_range=(sc.elevation_min_deg, sc.elevation_max_deg),
+                                  object_shift_px=sc.object_shift_px, seed=1000 + layout, background_seed=layout)
+            renderers.append(r)
+            return r
+
+        def sample(r: Any, n: int) -> tuple[np.ndarray, list[np.ndarray]]:
+            cls = np.arange(n) % len(names)
+            poses = np.column_stack([rng.uniform(0, 360, n), rng.uniform(lo, hi, n)])
+            return cls, [r.render(names[c], p) for c, p in zip(cls, poses, strict=True)]
+
+        t0 = time.perf_counter()
+        cal = {bg: [sample(make(bg, lay), args.views) for lay in cal_layouts] for bg in BACKGROUNDS}
+        checks = {bg: make(bg, args.check_layout) for bg in BACKGROUNDS}
+        check_views = {bg: sample(r, args.views) for bg, r in checks.items()}
+        print(f"calibration views ({args.views} per background and layout {cal_layouts}) and check views "
+              f"(layout {args.check_layout}) rendered in {time.perf_counter() - t0:.1f} s")
+
+        def pool(bgs: tuple[str, ...]) -> tuple[list[np.ndarray], np.ndarray]:
+            parts = [part for bg in bgs for part in cal[bg]]
+            return [im for _, ims in parts for im in ims], np.concatenate([c for c, _ in parts])
+
+        t0 = time.perf_counter()
+        mus = {"all": estimate_gibbs_mu(model, *pool(BACKGROUNDS)), "uniform": estimate_gibbs_mu(model, *pool(
+            ("uniform",))), "clutter": estimate_gibbs_mu(model, *pool(("mild", "heavy")))}
+        t_cal = time.perf_counter() - t0
+        mus["2 x all"] = 2.0 * mus["all"]
+        mus.update({f"given {v}": float(v) for v in args.mu.split(",") if v})
+        lik = GibbsLikelihood(model, 1.0)
+        feats = {bg: [lik.observe(im) for im in ims] for bg, (_, ims) in check_views.items()}
+        t0 = time.perf_counter()
+        lik.log_likelihood_at_views(feats["mild"][0])
+        t_view = time.perf_counter() - t0
+        print(f"mu (calibrated, {t_cal:.1f} s): " + ", ".join(f"{k} {v:.4g}" for k, v in mus.items())
+              + f"; likelihood at every model view {1e3 * t_view:.0f} ms per view")
+        out.update(eval_layout=eval_layout, cal_layouts=cal_layouts, check_layout=args.check_layout,
+                   views=args.views, likelihood_s=t_view)
+        for label, mu in mus.items():
+            row: dict[str, Any] = {"mu": mu}
+            line = f"  mu {label:10s} {mu:8.4g}:"
+            for bg in BACKGROUNDS:
+                r = one_view(lik, feats[bg], check_views[bg][0], mu)
+                row[bg] = r
+                line += (f" | {bg} rate {r['rate']:.2f} p_true {r['true_prob']:.2f} wrong>=.9 "
+                         f"{r['wrong_certain']:2d} right>=.9 {r['right_certain']:2d}")
+            print(line + f"  (of {args.views})", flush=True)
+            if args.episodes > 0 and label in args.episode_mus.split(","):
+                for bg in BACKGROUNDS:
+                    e = episodes(GibbsLikelihood(model, mu), checks[bg].render, names, space, args.episodes,
+                                 args.seed + 100, sc.t_max, sc.n_particles)
+                    row[f"{bg}_episodes"] = e
+                    print(f"      {bg:7s} random moves: rate t=1..{sc.t_max} {e['rate_at_t']}  views "
+                          f"{e['mean_views']:.2f}  undecided {e['undecided']}  wrong-first-certain "
+                          f"{e['wrong_first_certain']} / {e['episodes']}", flush=True)
+            out["results"][label] = row
+    finally:
+        for r in renderers:
+            r.close()
+        pipe.close()
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=1))
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default="", help="calibrate mu for this scenario's pipeline (e.g. clutter)")
+    ap.add_argument("--set", type=_set_value, action="append", help="--scenario: scenario override key=value")
+    ap.add_argument("--cal-layouts", default="1,2", help="--scenario: clutter layouts of the calibration views")
+    ap.add_argument("--check-layout", type=int, default=3, help="--scenario: clutter layout of the check views")
+    ap.add_argument("--episode-mus", default="all,2 x all", help="--scenario: mu labels to run episodes with")
     ap.add_argument("--size", type=int, default=64)
     ap.add_argument("--az-step", type=float, default=10.0)
     ap.add_argument("--el-step", type=float, default=10.0)
@@ -112,6 +236,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
+    if args.scenario:
+        return calibrate_scenario(args)
     from avr_sim.views import ModelViewRenderer
 
     space = PoseSpace(2)
