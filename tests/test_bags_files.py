@@ -35,7 +35,10 @@ SPECS = [R.TopicSpec("/avr/image", IMAGE), R.TopicSpec("/avr/episode", STRING),
 
 
 def _write_bag(path: Path, n_images: int = 30, flush_interval: float = 1.0) -> R.BagSummary:
-    with R.BagWriter(path, SPECS, flush_interval=flush_interval, custom_data={"scenario": "unit"}) as w:
+    with R.BagWriter(path, SPECS, flush_interval=flush_interval, custom_data={"scenario": "start"}) as w:
+        w.set_custom_data("scenario", "unit")  # settable while open (settings known after start); the last wins
+        with pytest.raises(TypeError, match="strings"):
+            w.set_custom_data("episodes", 3)  # type: ignore[arg-type]
         assert w.put("/avr/episode", 1_000, _string('{"episode": 0}'))
         for i in range(n_images):
             assert w.put("/avr/image", 2_000 + i, _image(i))
@@ -72,6 +75,8 @@ def test_close_is_idempotent_and_late_messages_are_counted(tmp_path: Path) -> No
     w.put("/avr/episode", 5, _string("x"))
     first = w.close()
     assert w.close() is first
+    with pytest.raises(R.BagError, match="closed"):
+        w.set_custom_data("late", "x")
     assert not w.put("/avr/episode", 6, _string("late"))
     assert w.dropped == 1
     assert R.message_counts(tmp_path / "b") == {"/avr/episode": 1}

@@ -148,6 +148,10 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     assert (tmp_path / "png" / "episode_000.png").is_file()
     bags = list((tmp_path / "runs").iterdir())  # the run was recorded (docs/bags.md)
     assert len(bags) == 1 and f"bag: {bags[0]}" in out.stdout
+    from avr_nodes.recording import open_bag
+
+    custom = open_bag(bags[0]).custom_data  # the effective settings, not the options left out
+    assert custom["mode"] == "recognize" and custom["policy"] == "external", custom
 
 
 def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tmp_path):
@@ -168,15 +172,20 @@ def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tm
     exe = ros2_run.find_executable("avr_nodes", "planner", env)
     experience = tmp_path / "graph_experience.npz"
     common = ["--scenario", str(scenario_file), "--cache-dir", str(pipe.cache_dir), "--experience-file",
-              str(experience), "--no-record", "--no-plots"]
-    train = subprocess.run([str(exe), "--mode", "train", "--episodes", "2", *common], env=env, capture_output=True,
-                           text=True, timeout=120)
+              str(experience), "--no-plots"]
+    train = subprocess.run([str(exe), "--mode", "train", "--episodes", "2", *common, "--runs-dir",
+                            str(tmp_path / "runs")], env=env, capture_output=True, text=True, timeout=120)
     assert train.returncode == 0, train.stderr
+    from avr_nodes.recording import open_bag
+
+    (bag,) = list((tmp_path / "runs").iterdir())
+    custom = open_bag(bag).custom_data
+    assert custom["mode"] == "train" and custom["policy"] == "random", custom
     assert f"experience base written: {experience}" in train.stdout
     base = ExperienceBase.load(experience)
     assert base.size == 2 * (pipe.scenario.t_max - 1)  # training runs every episode to T_max
-    recognize = subprocess.run([str(exe), "--seed", "1", *common], env=env, capture_output=True, text=True,
-                               timeout=120)
+    recognize = subprocess.run([str(exe), "--seed", "1", *common, "--no-record"], env=env, capture_output=True,
+                               text=True, timeout=120)
     assert recognize.returncode == 0, recognize.stderr
     assert f"loading the experience base of scenario cups from {experience}" in recognize.stderr
     assert "decision:" in recognize.stdout

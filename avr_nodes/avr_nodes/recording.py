@@ -231,6 +231,15 @@ class BagWriter:
     def closed(self) -> bool:
         return self._closed
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set (or replace) a ``custom_data`` entry of metadata.yaml; written when the bag closes."""
+        if not isinstance(key, str) or not isinstance(value, str):
+            raise TypeError(f"bag {self.path}: custom_data keys and values must be strings, got {key!r}: {value!r}")
+        with self._lock:
+            if self._closed:
+                raise BagError(f"bag {self.path} is closed: custom_data {key!r} cannot be set any more")
+            self._writer.set_custom_data(key, value)
+
     # -- writer thread ------------------------------------------------------------------------------
     def _run(self) -> None:
         last_flush = time.monotonic()

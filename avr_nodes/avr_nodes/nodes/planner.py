@@ -454,6 +454,19 @@ def experience_from_results(results: Sequence[EpisodeResult], gamma: float, conf
         raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
 
 
+def effective_policy(nodes: Sequence[Any], mode: str) -> str:
+    """The policy the graph's viewpoint-policy node runs (``random`` in train mode), or ``external`` when it
+    runs in another process (``--coordinator-only``)."""
+    if mode == "train":
+        return "random"
+    from .viewpoint_policy import ViewpointPolicyNode
+
+    for n in nodes:
+        if isinstance(n, ViewpointPolicyNode):
+            return str(n.params["policy"])
+    return "external"
+
+
 def save_training(parts: components.Components, results: list[EpisodeResult]) -> Any:
     """Turn train-mode episodes into the experience base and write it where recognize runs load it."""
     if parts.save_experience is None:
@@ -534,8 +547,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     spinner: threading.Thread | None = None
     try:
         # the recorder first, so that it hears everything the graph publishes
-        recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record,
-                                custom_data={"mode": str(ns.mode or ""), "policy": str(ns.policy or "")})
+        recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record)
         executor.add_node(recorder)
         overrides = [Parameter("scenario", value=ns.scenario)]
         for name in ("mode", "episodes", "seed"):
@@ -548,6 +560,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             # train episodes move at random: no experience base needed (nor trained) to start the policy node
             policy = "random" if planner.params["mode"] == "train" else ns.policy
             nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
+        # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
+        recorder.set_custom_data("mode", str(planner.params["mode"]))
+        recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))
         nodes.append(planner)
         for n in nodes:
             executor.add_node(n)

@@ -279,6 +279,12 @@ class Recorder(Node):
     def closed(self) -> bool:
         return self._done
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Set a ``custom_data`` entry of the bag's metadata (e.g. a setting known only after start); no-op when
+        recording is off."""
+        if self._writer is not None:
+            self._writer.set_custom_data(key, value)
+
     # -- closing ------------------------------------------------------------------------------------
     def close(self, settle: float = DEFAULT_SETTLE, settle_limit: float = 2.0) -> BagSummary | None:
         """Stop recording, write what is queued, close the bag (metadata.yaml). Idempotent; None when off.
