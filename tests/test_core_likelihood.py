@@ -203,3 +203,67 @@ def test_gibbs_posterior_under_clutter_stays_within_the_clipping_bound(mu):
     pl = GibbsLikelihood(pm, mu)
     per_class = np.logaddexp.reduce(pl.log_likelihood_at_views(pl.observe(cluttered)), axis=1)
     assert per_class[1] - per_class[0] > np.log(9.0)  # p(B) > 0.9
+
+
+def _observations(lik, poses, names=NAMES):
+    return np.stack([lik.observe(RENDER(names[i % len(names)], [p])) for i, p in enumerate(poses)])
+
+
+@pytest.mark.parametrize("covariance", ["full", "diag"])
+@pytest.mark.parametrize("kwargs", [{}, {"variance_floor": 0.05, "temperature": 2.0}])
+def test_gaussian_many_observations_equal_one_at_a_time(covariance, kwargs):
+    m = build_model(RENDER, NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), n_components=6, n_noisy=12,
+                    noise_sigma=0.02, max_shift=0, rng=0, progress=False, covariance=covariance)
+    assert m.covariance == covariance
+    lik = GaussianLikelihood(m, **kwargs)
+    obs = _observations(lik, [3.0, 47.5, 120.0, 200.0, 311.0, 359.0])
+    # far from every view as well: an observation the model has never seen
+    obs = np.concatenate([obs, obs[:1] + 5.0])
+    many = lik.log_likelihood_at_views_many(obs)
+    one = np.stack([lik.log_likelihood_at_views(o) for o in obs])
+    assert many.shape == one.shape == (len(obs), 4, 36)
+    np.testing.assert_allclose(many, one, rtol=1e-9, atol=1e-9)
+    # expected features (the look-ahead's predictions) as the batch
+    cls, poses = np.array([0, 1, 2, 3, 1]), np.array([[5.0], [95.0], [182.5], [271.0], [359.5]])
+    pred = lik.expected_features(cls, poses)
+    np.testing.assert_allclose(lik.log_likelihood_at_views_many(pred),
+                               np.stack([lik.log_likelihood_at_views(p) for p in pred]), rtol=1e-9, atol=1e-9)
+    with pytest.raises(ValueError, match="features must be"):
+        lik.log_likelihood_at_views_many(np.zeros((2, 5)))
+
+
+def test_gaussian_many_with_shift_copies_takes_the_best_fit(model_1d):
+    lik = GaussianLikelihood(model_1d)
+    obs = _observations(lik, [10.0, 130.0, 250.0])
+    shifted = np.stack([obs, obs + 0.3], axis=1)  # (S, 2 copies, F): best over the copies, as one observation
+    many = lik.log_likelihood_at_views_many(shifted)
+    one = np.stack([lik.log_likelihood_at_views(o) for o in shifted])
+    np.testing.assert_allclose(many, one, rtol=1e-9, atol=1e-9)
+
+
+def test_gibbs_many_observations_equal_one_at_a_time(model_1d):
+    lik = GibbsLikelihood(model_1d, mu=0.7)
+    obs = _observations(lik, [0.0, 77.0, 181.0, 300.0])
+    np.testing.assert_allclose(lik.log_likelihood_at_views_many(obs),
+                               np.stack([lik.log_likelihood_at_views(o) for o in obs]), rtol=1e-9, atol=1e-9)
+    wf = WaveletFeatures(shifts=[(dy, dx) for dy in (-8, 0, 8) for dx in (-8, 0, 8)])
+    m = build_model(RENDER, NAMES[:2], PoseSpace(1), np.arange(0.0, 360.0, 30.0), extractor=wf, progress=False)
+    wl = GibbsLikelihood(m, 0.5)
+    wobs = _observations(wl, [20.0, 95.0, 250.0], names=NAMES[:2])
+    many = wl.log_likelihood_at_views_many(wobs)
+    assert many.shape == (3, 2, 12)
+    np.testing.assert_allclose(many, np.stack([wl.log_likelihood_at_views(o) for o in wobs]), rtol=1e-9, atol=1e-9)
+
+
+def test_interpolate_many_equals_interpolate(model_1d, model_2d):
+    for m, poses in ((model_1d, np.array([[0.0], [4.0], [123.4], [355.0], [719.0]])),
+                     (model_2d, np.array([[0.0, 10.0], [7.5, 33.0], [200.0, 80.0], [359.0, 12.0], [90.0, 45.0]]))):
+        lik = GaussianLikelihood(m)
+        rng = np.random.default_rng(1)
+        at = rng.normal(size=(3, 4, *m.view_shape))
+        at[1, 2] = -np.inf  # a -inf neighbour stays -inf, never NaN
+        cls = np.array([0, 1, 2, 3, 2])
+        many = lik.interpolate_many(at, cls, poses)
+        one = np.stack([lik.interpolate(a, cls, poses) for a in at])
+        np.testing.assert_array_equal(many, one)
+        assert not np.any(np.isnan(many))

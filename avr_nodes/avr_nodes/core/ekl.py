@@ -153,8 +153,9 @@ def grid_mass(belief: Belief, grid: PoseGridSpec, bandwidth: float) -> np.ndarra
     """
     k = belief.n_classes
     idx = grid.cell_index(belief.poses)
-    hist = np.zeros((k, *grid.shape), dtype=np.float64)
-    np.add.at(hist, (belief.classes, *idx), belief.weights)
+    # np.bincount adds the weights in input order, as np.add.at does (the same sums, faster)
+    flat = np.ravel_multi_index((belief.classes, *idx), (k, *grid.shape))
+    hist = np.bincount(flat, weights=belief.weights, minlength=k * int(np.prod(grid.shape))).reshape(k, *grid.shape)
     sigma = [0.0] + [bandwidth / s for s in grid.steps]
     modes = ["constant", "wrap"] + (["constant"] if grid.space.dims == 2 else [])
     smooth = ndimage.gaussian_filter(hist, sigma=sigma, mode=modes, truncate=4.0)
@@ -178,11 +179,17 @@ class GridState:
 
 @dataclass
 class GridBase:
-    """Stored states prepared for the fast distance: their conjugate spectra, ``(2K, N, F)`` with F the
-    number of spectral cells (log spectra of the K classes, then mass spectra)."""
+    """Stored states prepared for the fast distance: their conjugate spectra, stored cell-major as
+    ``by_cell`` ``(F, 2K, N)`` with F the number of spectral cells (log spectra of the K classes, then mass
+    spectra), so that one batched product per query gives every cross-spectrum (:meth:`FastEKL.profiles`);
+    ``matrix`` is the same array viewed as ``(2K, N, F)``."""
 
-    matrix: np.ndarray
+    by_cell: np.ndarray
     neg_entropy: np.ndarray  # (N,)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        return self.by_cell.transpose(1, 2, 0)
 
     @property
     def size(self) -> int:
@@ -235,7 +242,8 @@ class FastEKL:
         stored = np.stack([np.concatenate([s.spec_log, s.spec_mass]) for s in states])  # (N, 2K, *spec)
         n, k2 = stored.shape[:2]
         mat = np.conj(stored.reshape(n, k2, -1)).transpose(1, 0, 2)
-        return GridBase(np.ascontiguousarray(mat, dtype=self._cdtype), np.array([s.neg_entropy for s in states]))
+        return GridBase(np.ascontiguousarray(mat.transpose(2, 0, 1), dtype=self._cdtype),
+                        np.array([s.neg_entropy for s in states]))
 
     def profiles(self, state: GridState, base: GridBase) -> np.ndarray:
         """``d(state, theta(base_k, delta))`` for every stored state k and every integer grid shift delta.
@@ -246,13 +254,9 @@ class FastEKL:
         spec_shape = state.spec_mass.shape[1:]
         q = np.concatenate([state.spec_mass, state.spec_log]).reshape(2 * state.spec_mass.shape[0], -1)
         q = q.astype(self._cdtype)  # (2K, F)
-        # sum over the 2K terms as plain multiply-adds over (F, N) planes: a batched BLAS product of
-        # tiny matrices is no faster unloaded and far slower on a busy machine (thread contention)
-        cross = np.multiply(q[0][None, :], base.matrix[0])
-        tmp = np.empty_like(cross)
-        for i in range(1, q.shape[0]):
-            np.multiply(q[i][None, :], base.matrix[i], out=tmp)
-            cross += tmp
+        # per spectral cell f: cross[:, f] = q[:, f] @ by_cell[f] (2K -> N), one batched product for all cells
+        # (matmul of (F, 1, 2K) by (F, 2K, N); the workers run it single-threaded)
+        cross = np.matmul(q.T[:, None, :], base.by_cell)[:, 0, :].T
         cross = cross.reshape((base.size, *spec_shape))
         corr = scipy.fft.irfftn(cross, s=self.grid.padded_shape, axes=self._axes())
         offset = (state.neg_entropy + base.neg_entropy).astype(corr.dtype)

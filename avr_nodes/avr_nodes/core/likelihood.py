@@ -115,6 +115,26 @@ class _ViewLikelihood:
         """log p(features | class, pose) for M particles (classes (M,), poses (M, D)): (M,)."""
         return self.interpolate(self.log_likelihood_at_views(features), classes, poses)
 
+    def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
+        """``log_likelihood_at_views`` for S observations at once: features (S, *one observation's shape)
+        -> (S, K, *view_shape). Here one observation after the other (exactly the single results); the
+        Gaussian overrides it with one matrix product for all of them."""
+        feats = np.asarray(features)
+        return np.stack([self.log_likelihood_at_views(f) for f in feats])
+
+    def interpolate_many(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """``interpolate`` for S sets of per-view values at once: (S, K, *view_shape) -> (S, M), each row
+        exactly what ``interpolate`` gives for that set."""
+        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        flat = np.asarray(at_views)
+        flat = flat.reshape(flat.shape[0], self.n_classes, -1)
+        idx, w = self.interpolator.weights(poses)
+        if idx.shape[0] != cls.shape[0]:
+            raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
+        vals = flat[:, cls[:, None], idx]  # (S, M, n)
+        safe = np.where(w > 0, vals, 0.0)
+        return np.sum(w * safe, axis=-1)
+
     def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """The model features interpolated to (class, pose): (M, *feature_shape)."""
         cls = np.asarray(classes, dtype=np.int64).reshape(-1)
@@ -184,6 +204,52 @@ class GaussianLikelihood(_ViewLikelihood):
             logdet = np.log(var).sum(axis=1)
         self._log_norm = -0.5 * (f * _LOG_2PI + logdet)  # (V,)
         self.feature_dim = f
+        self._quad: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    def _quadratic_form(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 6's Mahalanobis term as a quadratic polynomial of the observation o (features centred at
+        ``c``, the mean of all model means, so the terms stay small): for view v,
+        ``|W_v (o - m_v)|^2 = o' A_v o' - 2 o' b_v + e_v`` with ``A_v = W_v^T W_v``, ``b_v = A_v m'_v``,
+        ``e_v = m'_v A_v m'_v`` (o' = o - c, m' = m - c). Returns (c (F,), A (V, F*F) or the inverse
+        variances (V, F) for a diagonal covariance, b (V, F), e (V,))."""
+        if self._quad is None:
+            c = self.mean.mean(axis=0)
+            mc = self.mean - c
+            if self._whiten is not None:
+                a = np.einsum("vki,vkj->vij", self._whiten, self._whiten)  # (V, F, F)
+                b = np.einsum("vij,vj->vi", a, mc)
+                e = np.einsum("vi,vi->v", mc, b)
+                self._quad = (c, a.reshape(a.shape[0], -1), b, e)
+            else:
+                assert self._inv_std is not None
+                iv = self._inv_std ** 2
+                b = iv * mc
+                self._quad = (c, iv, b, np.einsum("vi,vi->v", mc, b))
+        return self._quad
+
+    def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
+        """``log_likelihood_at_views`` for S observations, (S, F) or (S, n_shifts, F) -> (S, K, *view_shape),
+        with one matrix product for all of them (the quadratic form of ``_quadratic_form``; equal to the
+        one-observation path to rounding, about 1e-12 relative)."""
+        obs = np.asarray(features, dtype=np.float64)
+        if obs.ndim == 0 or obs[0].size % self.feature_dim:
+            raise ValueError(f"features must be (S, F) or (S, n_shifts, F) with F = {self.feature_dim}, got {obs.shape}")
+        s = obs.shape[0]
+        o = obs.reshape(s, -1, self.feature_dim)  # (S, n_shifts, F)
+        n_sh = o.shape[1]
+        c, a, b, e = self._quadratic_form()
+        oc = o.reshape(-1, self.feature_dim) - c  # (S * n_shifts, F)
+        if self._whiten is not None:
+            outer = (oc[:, :, None] * oc[:, None, :]).reshape(oc.shape[0], -1)
+            quad = outer @ a.T  # (S * n_shifts, V)
+        else:
+            quad = (oc * oc) @ a.T
+        maha = quad - 2.0 * (oc @ b.T) + e[None, :]
+        ll = self._log_norm[None, :] - 0.5 * np.maximum(maha, 0.0)
+        best = ll.reshape(s, n_sh, -1).max(axis=1)
+        if self.temperature != 1.0:
+            best = best / self.temperature
+        return best.reshape(s, self.n_classes, *self.model.view_shape)
 
     def log_likelihood_at_views(self, features: np.ndarray) -> np.ndarray:
         obs = np.asarray(features, dtype=np.float64)

@@ -46,6 +46,7 @@ from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
 log = logging.getLogger(__name__)
 
 POLICY_NAMES = ("rl", "random", "info_gain")
+REFINE_METHODS = ("auto", "subgrid", "nelder-mead")
 
 
 @runtime_checkable
@@ -88,6 +89,30 @@ def first_best(values: np.ndarray, maximise: bool = True, rel_tol: float = 1e-9)
     return int(np.argmax(ok))
 
 
+def best_indices(values: np.ndarray, maximise: bool = True, rel_tol: float = 1e-9) -> np.ndarray:
+    """Indices of every value within ``rel_tol`` (relative to max(1, |best|)) of the best one, ascending."""
+    v = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return np.arange(v.size)
+    best = np.max(v[finite]) if maximise else np.min(v[finite])
+    tol = rel_tol * max(1.0, abs(float(best)))
+    ok = finite & ((v >= best - tol) if maximise else (v <= best + tol))
+    return np.flatnonzero(ok)
+
+
+def pick_best(values: np.ndarray, rng: np.random.Generator, maximise: bool = True, rel_tol: float = 1e-9) -> int:
+    """The best value's index; ties and near-ties (``best_indices``) are broken uniformly with ``rng``.
+
+    The generator is drawn from only when there is more than one candidate, so decisions without ties
+    consume no randomness (same seed, same decisions; no tie, the same as ``first_best``).
+    """
+    idx = best_indices(values, maximise, rel_tol)
+    if idx.size == 1:
+        return int(idx[0])
+    return int(idx[int(rng.integers(idx.size))])
+
+
 def _uniform_moves(belief: Belief, rng: np.random.Generator, n: int) -> np.ndarray:
     lo, hi = action_bounds(belief)
     return lo + (hi - lo) * rng.random((n, belief.space.dims))
@@ -111,7 +136,8 @@ class KernelQPolicy:
                  bandwidth: float | None = None, az_step: float | None = None, el_step: float = 5.0,
                  n_mc: int = 64, floor_ratio: float = 1e-4, min_weight: float = 1e-12,
                  search_rounds: int = 3, search_candidates: int = 16, nm_maxfev: int = 40,
-                 base_seed: int = 0, prior_weight: float = 0.0) -> None:
+                 base_seed: int = 0, prior_weight: float = 0.0, refine: str = "auto",
+                 subgrid_step: float = 0.1) -> None:
         if experience.size == 0:
             raise ValueError("KernelQPolicy needs a non-empty experience base")
         if not (np.isfinite(kernel_width) and kernel_width > 0):
@@ -131,6 +157,17 @@ class KernelQPolicy:
             raise ValueError(f"prior_weight must be >= 0 (0: the paper's Eq. 22), got {prior_weight}")
         self.prior_weight = float(prior_weight)
         self.prior_q = float(np.min(experience.q))
+        if refine not in REFINE_METHODS:
+            raise ValueError(f"refine must be one of {REFINE_METHODS}, got {refine!r}")
+        if refine == "auto":
+            refine = "subgrid" if (ekl == "fast" and self.space.dims == 1) else "nelder-mead"
+        if refine == "subgrid" and ekl != "fast":
+            raise ValueError('refine="subgrid" needs ekl="fast" (the faithful backend refines with Nelder-Mead)')
+        self.refine = refine
+        if not (np.isfinite(subgrid_step) and subgrid_step > 0):
+            raise ValueError(f"subgrid_step (degrees) must be > 0, got {subgrid_step}")
+        self.subgrid_step = float(subgrid_step)
+        self._grid1d: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self.search_rounds = int(search_rounds)
         self.search_candidates = int(search_candidates)
         self.nm_maxfev = int(nm_maxfev)
@@ -216,15 +253,13 @@ class KernelQPolicy:
         n = profiles.shape[0]
         ja = np.arange(g.n_az)
         az_moves = wrap_move(ja[:, None] * g.az_step)[:, 0]
-        u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
         if self.space.dims == 1:
-            i0 = np.floor(u).astype(np.int64)
-            frac = (u - i0)[:, None]
-            exact = (1.0 - frac) * profiles + frac * np.roll(profiles, -1, axis=1)  # value at shift i + frac
-            idx = (i0[None, :] - ja[:, None]) % g.n_az + (np.arange(n) * g.n_az)[None, :]
+            keep, frac, idx = self._grid_index_1d()
+            exact = keep * profiles + frac * np.roll(profiles, -1, axis=1)  # value at shift i + frac
             dist = np.take(exact.reshape(-1), idx)
             cand = az_moves[:, None]
         else:
+            u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
             ne, ne2 = g.n_el, 2 * g.n_el
             el_cells = np.arange(math.ceil(lo[1] / g.el_step - 1e-9), math.floor(hi[1] / g.el_step + 1e-9) + 1)
             if el_cells.size == 0:
@@ -236,7 +271,11 @@ class KernelQPolicy:
             dist = np.take(profiles.reshape(-1), (idx_a[:, None, :] + idx_e[None, :, :]).reshape(-1, n))
             aa, ee = np.meshgrid(az_moves, el_cells * g.el_step, indexing="ij")
             cand = np.column_stack([aa.ravel(), ee.ravel()])
-        w = np.exp(-(dist / self.kernel_width) ** 2)
+        # w = exp(-(dist / D)^2), in place (dist is a fresh array)
+        w = np.divide(dist, self.kernel_width, out=dist)
+        np.square(w, out=w)
+        np.negative(w, out=w)
+        np.exp(w, out=w)
         total = w.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             # einsum, not a BLAS product: OpenBLAS worker threads spinning after the call slow the
@@ -247,6 +286,38 @@ class KernelQPolicy:
             else:
                 q = np.where(total > 0, num / total, -np.inf)
         return cand, q, w.max(axis=1)
+
+    def _grid_index_1d(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """1-D grid look-up, fixed per experience base: (1 - frac (N, 1), frac (N, 1), flat index (J, N))."""
+        if self._grid1d is None:
+            assert isinstance(self.backend, FastEKL)
+            g = self.backend.grid
+            n = self._a.shape[0]
+            ja = np.arange(g.n_az)
+            u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
+            i0 = np.floor(u).astype(np.int64)
+            frac = (u - i0)[:, None]
+            idx = (i0[None, :] - ja[:, None]) % g.n_az + (np.arange(n) * g.n_az)[None, :]
+            self._grid1d = (1.0 - frac, frac, idx)
+        return self._grid1d
+
+    def _refine_subgrid(self, prepared: Any, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        scale: np.ndarray) -> tuple[np.ndarray, float]:
+        """Q-hat at every point of a sub-grid of ``subgrid_step`` degrees within +-1 grid cell of ``start``
+        (one vectorised evaluation); the best point (the centre first: it wins near-ties)."""
+        axes = []
+        for i in range(start.size):
+            half = int(round(float(scale[i]) / self.subgrid_step))
+            k = np.arange(-half, half + 1)
+            off = np.concatenate([[0], k[k != 0]]) * self.subgrid_step
+            axes.append(off)
+        grids = np.meshgrid(*axes, indexing="ij")
+        cands = start[None, :] + np.column_stack([gr.ravel() for gr in grids])
+        inside = np.all((cands >= lo - 1e-12) & (cands <= hi + 1e-12), axis=1)
+        cands = cands[inside]
+        q = self._q_hat(self._distances(prepared, cands))[0]
+        j = first_best(q)
+        return cands[j].copy(), float(q[j])
 
     def _refine(self, prepared: Any, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 scale: np.ndarray) -> tuple[np.ndarray, float]:
@@ -278,8 +349,9 @@ class KernelQPolicy:
             log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
                      "falling back to a random move", float(wmax.max()), self.min_weight)
             return self._fallback.select(belief, rng)
-        best = first_best(q)
-        x, qx = self._refine(prepared, cand[best].copy(), lo, hi, scale)
+        best = pick_best(q, rng)
+        refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
+        x, qx = refine(prepared, cand[best].copy(), lo, hi, scale)
         if qx < q[best]:
             x = cand[best]
         return wrap_move(x)
@@ -322,7 +394,7 @@ class InformationGainPolicy:
     name = "info_gain"
 
     def __init__(self, observation_model: Any, n_azimuth: int = 12, n_elevation: int = 3,
-                 n_hypotheses: int = 16, n_support: int = 256, target: str = "class") -> None:
+                 n_hypotheses: int = 16, n_support: int = 256, target: str = "class", batched: bool = True) -> None:
         if target not in ("class", "belief"):
             raise ValueError(f"target must be 'class' or 'belief', got {target!r}")
         for nm, v in (("n_azimuth", n_azimuth), ("n_elevation", n_elevation), ("n_hypotheses", n_hypotheses),
@@ -335,6 +407,7 @@ class InformationGainPolicy:
         self.n_hypotheses = int(n_hypotheses)
         self.n_support = int(n_support)
         self.target = target
+        self.batched = bool(batched)
 
     def candidates(self, belief: Belief) -> np.ndarray:
         az = -180.0 + 360.0 * (np.arange(self.n_azimuth) + 1) / self.n_azimuth
@@ -352,6 +425,9 @@ class InformationGainPolicy:
         sup = rng.choice(belief.size, size=self.n_support, p=w)
         hyp = rng.choice(belief.size, size=self.n_hypotheses, p=w)
         cands = self.candidates(belief)
+        if self.batched and hasattr(self.model, "log_likelihood_at_views_many") and hasattr(
+                self.model, "interpolate_many"):
+            return cands, self._expected_entropies_batched(belief, sup, hyp, cands)
         k = belief.n_classes
         out = np.empty(len(cands))
         for c, a in enumerate(cands):
@@ -369,6 +445,32 @@ class InformationGainPolicy:
                 ent += float(-(nz * np.log(nz)).sum())
             out[c] = ent / self.n_hypotheses
         return cands, out
+
+    def _expected_entropies_batched(self, belief: Belief, sup: np.ndarray, hyp: np.ndarray,
+                                    cands: np.ndarray) -> np.ndarray:
+        """The same expected entropies with every (candidate, hypothesis) observation at once: one
+        ``log_likelihood_at_views_many`` call for the C x H predicted observations, one gather per candidate
+        to the support (``interpolate_many``), the entropies vectorised."""
+        space = belief.space
+        n_c, n_h = len(cands), self.n_hypotheses
+        hyp_cls = belief.classes[hyp]
+        sup_cls = belief.classes[sup]
+        hyp_poses = space.wrap((belief.poses[hyp][None, :, :] + cands[:, None, :]).reshape(-1, space.dims))
+        feats = np.asarray(self.model.expected_features(np.tile(hyp_cls, n_c), hyp_poses))
+        at_views = np.asarray(self.model.log_likelihood_at_views_many(feats), dtype=np.float64)  # (C*H, K, ...)
+        ll = np.empty((n_c, n_h, sup.size))
+        for c, a in enumerate(cands):
+            ll[c] = self.model.interpolate_many(at_views[c * n_h:(c + 1) * n_h], sup_cls,
+                                                space.wrap(belief.poses[sup] + a))
+        with np.errstate(invalid="ignore"):
+            p = np.exp(ll - ll.max(axis=-1, keepdims=True))
+        p /= p.sum(axis=-1, keepdims=True)
+        if self.target == "class":
+            onehot = (sup_cls[:, None] == np.arange(belief.n_classes)[None, :]).astype(np.float64)
+            p = p @ onehot  # (C, H, K)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            terms = np.where(p > 0, p * np.log(np.where(p > 0, p, 1.0)), 0.0)
+        return -terms.sum(axis=-1).mean(axis=-1)
 
     def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
         cands, ent = self.expected_entropies(belief, rng)
