@@ -1,12 +1,21 @@
 """Model views and object sets: determinism, the cache, validation, the cups' imprint windows."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 pytest.importorskip("pybullet")
 
-from avr_sim.objects import CUP_VISIBLE_FRACTION, CUP_WINDOW_DEG, OBJECT_SETS, object_set  # noqa: E402
+from avr_sim.objects import (  # noqa: E402
+    CUP_VISIBLE_FRACTION,
+    CUP_WINDOW_DEG,
+    FIGURES,
+    FIGURES_GEOMETRY_VERSION,
+    OBJECT_SETS,
+    object_set,
+)
 from avr_sim.views import ModelViewRenderer  # noqa: E402
 
 pytestmark = pytest.mark.sim
@@ -28,11 +37,13 @@ def test_registry_names():
 
 @pytest.mark.parametrize("name", sorted(OBJECT_SETS))
 def test_every_object_renders_something_distinct(name, cache):
+    # the figures' items show from opposite sides only: compare a front and a back view side by side
+    poses = [[30.0, 30.0], [200.0, 30.0]] if name == "figures" else [[30.0, 30.0]]
     with ModelViewRenderer(name, cache_dir=cache, encoding="rgb8") as r:
-        imgs = {c: r.render(c, [30.0, 30.0]) for c in r.class_names}
-        empty = r.render(r.class_names[0], [30.0, 30.0])  # same view again
+        imgs = {c: np.concatenate([r.render(c, q) for q in poses], axis=1) for c in r.class_names}
+        empty = np.concatenate([r.render(r.class_names[0], q) for q in poses], axis=1)  # same views again
     for c, img in imgs.items():
-        assert img.shape == (64, 64, 3) and img.dtype == np.uint8
+        assert img.shape == (64, 64 * len(poses), 3) and img.dtype == np.uint8
         assert img.std() > 5, f"{name}/{c} looks empty"
     assert np.array_equal(empty, imgs[r.class_names[0]])
     if name != "cups":  # the cups are identical away from their imprints
@@ -103,6 +114,37 @@ def test_render_grid_is_cached_and_matches_render(cache):
     with ModelViewRenderer("figures", cache_dir=cache, width=32, height=32) as r2:
         assert r2.cache_path("lamp", poses)[0] != path
         assert r2.render_grid("lamp", poses).shape == (3, 32, 32)
+
+
+def test_geometry_version_enters_the_cache_key_of_its_set_only(cache):
+    poses = np.array([[0.0, 30.0]])
+    with ModelViewRenderer("cups", cache_dir=cache) as cups:
+        assert "geometry_version" not in cups.settings()  # unversioned sets keep their keys (committed bags)
+    with ModelViewRenderer("figures", cache_dir=cache) as fig:
+        assert fig.settings()["geometry_version"] == FIGURES_GEOMETRY_VERSION >= 2
+        path, key = fig.cache_path("bare", poses)
+    bumped = dataclasses.replace(FIGURES, geometry_version=FIGURES_GEOMETRY_VERSION + 1)
+    with ModelViewRenderer(bumped, cache_dir=cache) as fig2:
+        path2, key2 = fig2.cache_path("bare", poses)
+    assert key2 != key and path2 != path
+
+
+def test_figure_items_show_from_their_own_side_only(cache):
+    """Quiver pixels only from the back (|az - 180| < ~70), lamp pixels only from the front (|az| < ~70);
+    from the left and right (az 90, 270) every variant gives the same image."""
+    az = np.arange(0.0, 360.0, 10.0)
+    poses = np.column_stack([az, np.full_like(az, 20.0)])
+    with ModelViewRenderer("figures", cache_dir=cache) as r:
+        bare, quiver, lamp, both = (r.render_grid(c, poses) for c in r.class_names)
+    for imgs, centre in ((quiver, 180.0), (lamp, 0.0)):
+        counts = np.array([_ink(i, b) for i, b in zip(imgs, bare, strict=True)])
+        off = np.abs((az - centre + 180.0) % 360.0 - 180.0)
+        assert counts[off == 0].min() >= 40  # clearly visible from its own side
+        assert np.all(counts[off >= 80] == 0), counts
+        assert 100.0 <= 10.0 * np.count_nonzero(counts) <= 150.0, counts  # its azimuth window, degrees
+    sides = np.isin(az, [90.0, 270.0])
+    for imgs in (quiver, lamp, both):
+        np.testing.assert_array_equal(imgs[sides], bare[sides])
 
 
 def _ink(img: np.ndarray, blank: np.ndarray) -> int:

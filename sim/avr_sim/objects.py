@@ -7,8 +7,9 @@ a camera at azimuth 90 degrees sits on the object's +y side.
 - ``cups``: A1, A2, B1, B2 -- identical cups, a letter (A/B) centred at azimuth 90, a digit (1/2) at
   270; each imprint is recognisable over about 150 degrees (``CUP_WINDOW_DEG``), so a random view shows
   one with probability 300/360 = 5/6.
-- ``figures``: one toy figure built from primitives in four variants: ``bare``, ``quiver`` (on its
-  back), ``lamp`` (in its right hand), ``quiver_lamp``.
+- ``figures``: one toy figure built from primitives in four variants: ``bare``, ``quiver`` (in a recess
+  of its back), ``lamp`` (a flat lantern in a recess of its front), ``quiver_lamp``; each item shows only
+  from its own side (about 120 degrees of azimuth), neither from the left or right (``figure_parts``).
 - ``objects10``: ten pybullet_data meshes with distinct shapes and colours, scaled to ~11 cm.
 
 ``OBJECT_SETS`` maps names to sets; ``object_set(name)`` returns one and says which names exist.
@@ -77,6 +78,9 @@ class ObjectSet:
     description: str
     _loader: Callable[[int, str, Path], int] = field(repr=False, compare=False)
     extra_names: tuple[str, ...] = ()  # loadable diagnostics variants (e.g. the blank cup), not classes
+    # Bump when the set's geometry changes what an image looks like: it enters the render cache key
+    # (avr_sim.views.ModelViewRenderer.settings) when > 0, so 0 leaves the other sets' keys as they were.
+    geometry_version: int = 0
 
     def check_class(self, class_name: str) -> str:
         if class_name not in self.class_names and class_name not in self.extra_names:
@@ -124,6 +128,10 @@ _SHIRT = [0.2, 0.45, 0.8, 1]
 _TROUSERS = [0.25, 0.25, 0.3, 1]
 _BROWN = [0.5, 0.3, 0.12, 1]
 _HAIR = [0.3, 0.18, 0.08, 1]
+_QUIVER = [0.92, 0.78, 0.5, 1]  # light tan: far from the shirt's grey level in mono8 images
+_ARROWS = [0.15, 0.08, 0.03, 1]
+_LANTERN = [1.0, 0.9, 0.25, 1]
+_FRAME = [0.1, 0.1, 0.1, 1]
 
 
 def _box(half, rgba) -> dict:
@@ -139,9 +147,19 @@ def _sph(radius, rgba) -> dict:
 
 
 def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
-    """The toy figure (about 15 cm tall, facing +x): legs, body, arms, head, optional quiver/lamp."""
+    """The toy figure (about 15 cm tall, facing +x): legs, body, arms, head, optional quiver/lamp.
+
+    Geometry version 2: the torso has a recess (a pocket, 3.2 cm wide, 4.6 cm tall, 1.2 cm deep) in its front
+    and in its back, and the items lie flat at the bottom of a recess: the quiver (light tan with two dark
+    arrows) in the back one, the lantern (bright yellow, dark frame) in the front one. The recess walls
+    hide an item beyond about 65 degrees of azimuth from its side's normal, so, like the cups' imprints,
+    each item shows only from its own side (roughly |azimuth - 180| < 60 for the quiver, |azimuth| < 60
+    for the lantern), neither from the figure's left or right, and less from high elevations (the top rim
+    and the head). The bare figure has the same empty recesses.
+    """
+    wall = _SHIRT
     parts: list[Part] = [
-        (_box((0.016, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso (base)
+        (_box((0.004, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso core (base): x in +-0.004
         (_cyl(0.011, 0.055, _TROUSERS), (0, 0.013, 0.0275), (0, 0, 0)),  # legs
         (_cyl(0.011, 0.055, _TROUSERS), (0, -0.013, 0.0275), (0, 0, 0)),
         (_box((0.02, 0.012, 0.004), [0.1, 0.1, 0.1, 1]), (0.006, 0.013, 0.004), (0, 0, 0)),  # shoes
@@ -155,21 +173,31 @@ def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, 0.008, 0.136), (0, 0, 0)),  # eyes
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, -0.008, 0.136), (0, 0, 0)),
     ]
-    if quiver:
+    for sx in (1.0, -1.0):  # the walls of the front (+x) and back (-x) recesses: torso outline x in +-0.016
         parts += [
-            (_cyl(0.012, 0.075, _BROWN), (-0.03, 0.006, 0.095), (0.35, 0, 0)),
-            (_cyl(0.0025, 0.03, [0.85, 0.85, 0.8, 1]), (-0.03, -0.01, 0.138), (0.35, 0, 0)),  # arrow shafts
-            (_cyl(0.0025, 0.03, [0.85, 0.85, 0.8, 1]), (-0.03, -0.002, 0.14), (0.35, 0, 0)),
-            (_box((0.002, 0.006, 0.008), [0.9, 0.1, 0.1, 1]), (-0.03, -0.016, 0.153), (0.35, 0, 0)),  # fletching
-            (_box((0.002, 0.006, 0.008), [0.9, 0.1, 0.1, 1]), (-0.03, -0.008, 0.156), (0.35, 0, 0)),
+            (_box((0.006, 0.005, 0.028), wall), (sx * 0.010, 0.021, 0.083), (0, 0, 0)),  # left / right walls
+            (_box((0.006, 0.005, 0.028), wall), (sx * 0.010, -0.021, 0.083), (0, 0, 0)),
+            (_box((0.006, 0.016, 0.0025), wall), (sx * 0.010, 0, 0.1085), (0, 0, 0)),  # top / bottom rims
+            (_box((0.006, 0.016, 0.0025), wall), (sx * 0.010, 0, 0.0575), (0, 0, 0)),
         ]
-    if lamp:
+    if quiver:  # at the bottom of the back recess
         parts += [
-            (_cyl(0.0015, 0.02, [0.2, 0.2, 0.2, 1]), (0.004, -0.035, 0.038), (0, 0, 0)),  # handle
-            (_cyl(0.011, 0.026, [1.0, 0.85, 0.2, 1]), (0.004, -0.035, 0.02), (0, 0, 0)),  # lantern glass
-            (_cyl(0.013, 0.004, [0.2, 0.2, 0.2, 1]), (0.004, -0.035, 0.034), (0, 0, 0)),  # lid
+            (_box((0.001, 0.0155, 0.0225), _QUIVER), (-0.005, 0, 0.083), (0, 0, 0)),
+            (_box((0.0006, 0.003, 0.02), _ARROWS), (-0.0066, 0.006, 0.083), (0.35, 0, 0)),  # two arrows
+            (_box((0.0006, 0.003, 0.02), _ARROWS), (-0.0066, -0.006, 0.083), (-0.35, 0, 0)),
+        ]
+    if lamp:  # at the bottom of the front recess
+        parts += [
+            (_box((0.001, 0.0155, 0.0225), _LANTERN), (0.005, 0, 0.083), (0, 0, 0)),  # lantern glass
+            (_box((0.0006, 0.0155, 0.0035), _FRAME), (0.0066, 0, 0.101), (0, 0, 0)),  # lid
+            (_box((0.0006, 0.0155, 0.0035), _FRAME), (0.0066, 0, 0.065), (0, 0, 0)),  # base
         ]
     return _with_frame(parts)
+
+
+# The figures' geometry version: part of the render cache key (ObjectSet.geometry_version). 1 was the
+# figure with a protruding quiver and a lamp in the hand (visible from most of the hemisphere).
+FIGURES_GEOMETRY_VERSION = 2
 
 
 FIGURE_VARIANTS = {"bare": (False, False), "quiver": (True, False), "lamp": (False, True), "quiver_lamp": (True, True)}
@@ -182,8 +210,10 @@ def _load_figure(client: int, class_name: str, adir: Path) -> int:
 
 FIGURES = ObjectSet(
     name="figures", class_names=tuple(FIGURE_VARIANTS), centre_height=0.075, default_radius=0.40,
-    description="one toy figure: bare, with a quiver on its back, with a lamp in one hand, with both (paper 6.2)",
-    _loader=_load_figure,
+    description="one toy figure: bare, with a quiver in a recess of its back, with a lantern in a recess of its "
+                "front, with both "
+                "(paper 6.2)",
+    _loader=_load_figure, geometry_version=FIGURES_GEOMETRY_VERSION,
 )
 
 

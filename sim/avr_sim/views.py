@@ -169,6 +169,8 @@ class ModelViewRenderer:
             "image_noise_sigma": self.image_noise_sigma, "encoding": self.encoding,
             "fixed_elevation": self.fixed_elevation, "elevation_range": list(self.elevation_range),
             "object_shift_px": self.object_shift_px, "seed": self.seed, "pybullet_api": p.getAPIVersion(),
+            # an object set's own geometry version, only when set (> 0): the other sets' keys stay as they were
+            **({"geometry_version": self.object_set.geometry_version} if self.object_set.geometry_version else {}),
         }
 
     def cache_path(self, class_name: str, poses: np.ndarray) -> tuple[Path, str]:

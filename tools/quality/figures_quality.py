@@ -4,14 +4,25 @@ Builds a hemisphere model (64x64, PCA with N_c components, grid ``--az-step`` x 
 over the elevation band), calibrates mu (``core.likelihood.estimate_gibbs_mu``) from views at
 random off-grid poses with image noise (disjoint from the model views), and runs the same seeded
 random-move episodes for the scenario pipeline's ``gibbs_mu: 0`` rule (old) and mu in
-{mu_hat / 2, mu_hat, 2 mu_hat} (or ``--mu`` values). Prints the rate
+{mu_hat / 2, mu_hat, 2 mu_hat} (or ``--mu`` values), with random moves and (``--policies random,turn``)
+a fixed "turn" policy (first move 180 degrees of azimuth, then random): the ceiling a planner can
+reach on figures whose items show from opposite sides. Prints the rate
 after t = 1..T_max, the mean views to certainty 0.9, undecided and wrong-certain counts.
 
     python tools/quality/figures_quality.py [--nc 5,20] [--episodes 40] [--noise 5]
+
+``--scenario-mu`` instead calibrates the ``gibbs_mu`` of ``avr_nodes/config/figures.yaml``: it builds (or
+loads from ``$AVR_CACHE_DIR``) the scenario pipeline's own model for each N_c (the same cache file the
+experiment uses), draws ``--calibration-views`` views of known class at random continuous poses from the
+pipeline's training environment (uniform background, the scenario's motion and image noise: disjoint
+from the model grid) and prints mu from ``estimate_gibbs_mu`` ("calibrated"; Eq. 5's "ml" beside it).
+
+    python tools/quality/figures_quality.py --scenario-mu --nc 5,20 [--set image_noise_sigma=8]
 """
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import time
@@ -35,6 +46,22 @@ from avr_nodes.core.types import PoseSpace  # noqa: E402
 THRESHOLD = 0.9
 
 
+class TurnPolicy(RandomPolicy):
+    """First move: half a turn in azimuth (the other side of the figure); then random moves."""
+
+    name = "turn"
+
+    def __init__(self) -> None:
+        self.moves = 0
+
+    def select(self, belief: Any, rng: np.random.Generator) -> np.ndarray:
+        self.moves += 1
+        return np.array([180.0, 0.0]) if self.moves == 1 else super().select(belief, rng)
+
+
+POLICIES = {"random": RandomPolicy, "turn": TurnPolicy}
+
+
 def noisy(img: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray:
     if sigma <= 0:
         return img
@@ -42,7 +69,7 @@ def noisy(img: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray
 
 
 def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_max: int, noise: float,
-        n_particles: int) -> dict[str, Any]:
+        n_particles: int, policy: str = "random") -> dict[str, Any]:
     names = renderer.class_names
     rates = np.zeros(t_max)
     views: list[int] = []
@@ -54,7 +81,7 @@ def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_m
         cls = e % len(names)
         lo, hi = space.elevation_range
         start = np.array([r_start.uniform(0, 360), r_start.uniform(lo, hi)])
-        res = run_episode(env, lik, pf, RandomPolicy(), Termination(THRESHOLD, t_max, len(names)), cls, start, r_pol,
+        res = run_episode(env, lik, pf, POLICIES[policy](), Termination(THRESHOLD, t_max, len(names)), cls, start, r_pol,
                           run_to_t_max=True)
         first = None
         for s in res.steps:
@@ -71,6 +98,35 @@ def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_m
             "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": episodes}
 
 
+def scenario_mu(ncs: list[int], n_views: int, seed: int, overrides: dict[str, Any]) -> dict[str, Any]:
+    """Calibrated mu of the figures scenario's own model for each N_c (see the module docstring)."""
+    from avr_nodes.core.scenario import Pipeline, Scenario
+    from avr_nodes.core.training import random_start_pose
+
+    out: dict[str, Any] = {}
+    for nc in ncs:
+        scenario = Scenario.load("figures").replace(n_components=nc, **overrides)
+        pipe = Pipeline(scenario, progress=True)
+        try:
+            t0 = time.perf_counter()
+            model = pipe.model()
+            t_model = time.perf_counter() - t0
+            env = pipe.make_environment("views", np.random.default_rng([seed, 31]), training=True)
+            rng = np.random.default_rng([seed, 32])
+            cls = np.arange(n_views) % model.n_classes
+            poses = [random_start_pose(scenario.space, rng) for _ in range(n_views)]
+            imgs = [env.reset(int(c), q) for c, q in zip(cls, poses, strict=True)]
+            true_poses = np.array(poses)  # reset() puts the camera at the start pose (no motion noise)
+            mu = estimate_gibbs_mu(model, imgs, cls)
+            mu_ml = estimate_gibbs_mu(model, imgs, cls, true_poses, method="ml")
+        finally:
+            pipe.close()
+        out[str(nc)] = {"mu": mu, "mu_ml": mu_ml, "model_s": t_model, "views": n_views}
+        print(f"N_c {nc}: calibrated gibbs_mu {mu:.4g} (Eq. 5 ML {mu_ml:.4g}) from {n_views} training-side views; "
+              f"model {t_model:.1f} s ({pipe.model_path().name})", flush=True)
+    return out
+
+
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--nc", default="5,20", help="comma-separated N_c values")
@@ -82,9 +138,26 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     ap.add_argument("--t-max", type=int, default=8)
     ap.add_argument("--particles", type=int, default=6720)
     ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--policies", default="random", help="comma-separated among random,turn")
     ap.add_argument("--cache", default="/tmp/avr_quality_cache")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--scenario-mu", action="store_true",
+                    help="calibrate gibbs_mu of the figures scenario's own model for each --nc, then stop")
+    ap.add_argument("--calibration-views", type=int, default=200)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="--scenario-mu: override a scenario parameter (repeatable)")
     args = ap.parse_args(argv)
+    if args.scenario_mu:
+        overrides: dict[str, Any] = {}
+        for kv in args.set:
+            key, sep, value = kv.partition("=")
+            if not sep:
+                raise SystemExit(f"--set takes KEY=VALUE, got {kv!r}")
+            overrides[key] = json.loads(value) if value[:1] in "0123456789-[{" else value
+        res = scenario_mu([int(x) for x in args.nc.split(",")], args.calibration_views, args.seed, overrides)
+        if args.json:
+            Path(args.json).write_text(json.dumps(res, indent=1))
+        return res
     from avr_sim.views import ModelViewRenderer
 
     space = PoseSpace(2)
@@ -130,14 +203,14 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                 mus = [("pipeline", mu_pipe), ("hat/2", mu_hat / 2), ("hat", mu_hat), ("2hat", 2 * mu_hat)]
             print(f"\n== N_c {nc}: build {t_build:.1f} s, likelihood {1e3 * t_view:.1f} ms per view; calibrated "
                   f"mu_hat {mu_hat:.4g} (Eq. 5 ML: {mu_ml:.4g}, pipeline gibbs_mu 0: {mu_pipe:.4g})")
-            for label, mu in mus:
+            for (label, mu), pol in itertools.product(mus, args.policies.split(",")):
                 r = run(GibbsLikelihood(model, mu), renderer, space, args.episodes, args.seed, args.t_max, args.noise,
-                        args.particles)
-                out["results"][f"nc{nc}_mu{mu:.4g}"] = dict(r, nc=nc, mu=mu, mu_hat=mu_hat, mu_label=label,
-                                                            build_s=t_build, view_s=t_view)
-                print(f"  mu {mu:.4g} ({label}): rate t=1..{args.t_max} {r['rate_at_t']}  views {r['mean_views']:.2f}  "
-                      f"undecided {r['undecided']}  wrong-first-certain {r['wrong_first_certain']} / {r['episodes']}",
-                      flush=True)
+                        args.particles, pol)
+                out["results"][f"nc{nc}_mu{mu:.4g}_{pol}"] = dict(r, nc=nc, mu=mu, mu_hat=mu_hat, mu_label=label,
+                                                                  policy=pol, build_s=t_build, view_s=t_view)
+                print(f"  mu {mu:.4g} ({label}) {pol}: rate t=1..{args.t_max} {r['rate_at_t']}  "
+                      f"views {r['mean_views']:.2f}  undecided {r['undecided']}  "
+                      f"wrong-first-certain {r['wrong_first_certain']} / {r['episodes']}", flush=True)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1))
     return out
