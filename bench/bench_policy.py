@@ -6,10 +6,19 @@ Stored states and queried beliefs come from one family (pose clusters per class,
 ``synthetic_belief``), as training and evaluation states do; the stored Q rewards moves that bring the
 cluster to an "informative" azimuth (so Q-hat has a clear optimum). Both backends use D = 10.
 
-Figures: policy_decision_ms_1d / _2d (fast backend, median over decisions), policy_decision_ms_1d_faithful
-(same 1-D inputs, Parzen + Monte Carlo), policy_speedup_1d (faithful / fast median), policy_agreement_1d
-(share of decisions where both backends choose moves within 2 degrees); policy_decision_cpu_ms_1d/_2d:
-the same decisions in process CPU time (informative when other jobs load the machine).
+Figures: policy_decision_ms_1d / _2d (fast backend, median over decisions; 1-D: the default sub-grid
+refinement), policy_decision_ms_1d_faithful (same 1-D inputs, Parzen + Monte Carlo), policy_speedup_1d
+(faithful / fast median), policy_agreement_1d (share of decisions where both backends choose moves within
+2 degrees); policy_decision_cpu_ms_1d/_2d: the same decisions in process CPU time (informative when other
+jobs load the machine). Measured in the same run, the refinement before/after:
+policy_decision_ms_1d_nelder_mead (the former Nelder-Mead refinement, ``refine="nelder-mead"``),
+policy_refine_speedup_1d (Nelder-Mead / sub-grid median), policy_refine_agreement_1d (share of decisions
+within 0.5 degrees of each other).
+
+Information gain (cups-shaped 1-D Gaussian model, 4 classes x 360 views, N_c = 10, full covariance, M = 1440,
+12 candidates x 16 hypotheses x 256 support particles): policy_info_gain_decision_ms_1d (batched look-ahead,
+the default), policy_info_gain_decision_ms_1d_loop (one observation at a time, ``batched=False``, as before),
+policy_info_gain_speedup_1d (loop / batched median), policy_info_gain_agreement_1d (share of identical moves).
 """
 from __future__ import annotations
 
@@ -26,7 +35,10 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 import numpy as np  # noqa: E402
 
 from avr_nodes.core.experience import ExperienceBase  # noqa: E402
-from avr_nodes.core.policy import KernelQPolicy  # noqa: E402
+from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
+from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
+from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.policy import InformationGainPolicy, KernelQPolicy  # noqa: E402
 from avr_nodes.core.types import Belief, PoseSpace  # noqa: E402
 
 CLASSES = ("c0", "c1", "c2", "c3")
@@ -78,16 +90,58 @@ def _decide(policy: KernelQPolicy, beliefs: list[Belief], seed: int,
     return times, moves
 
 
-def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0) -> dict[str, float]:
+def _synthetic_render(class_name: str, pose: np.ndarray) -> np.ndarray:
+    """A 24 x 24 image varying smoothly with the azimuth; classes 0/1 and 2/3 alike except near 0 / 180."""
+    k = CLASSES.index(class_name)
+    t = np.deg2rad(float(np.asarray(pose).reshape(-1)[0]))
+    y, x = np.mgrid[0:24, 0:24] / 24.0
+    img = 0.5 + 0.2 * np.cos(2 * np.pi * x + t) * np.sin(2 * np.pi * y - t)
+    mark = np.exp(-0.5 * ((np.rad2deg(t) - (0.0 if k < 2 else 180.0) + 180.0) % 360.0 - 180.0) ** 2 / 30.0 ** 2)
+    img = img + (0.15 if k % 2 else -0.15) * mark * np.cos(6 * np.pi * x)
+    return np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
+
+
+def _info_gain(n: int, seed: int) -> dict[str, float]:
+    s1 = PoseSpace(1)
+    model = build_model(_synthetic_render, CLASSES, s1, np.arange(0.0, 360.0, 1.0), n_components=10, n_noisy=12,
+                        noise_sigma=0.02, max_shift=0, pooling=0.5, rng=seed, progress=False)
+    lik = GaussianLikelihood(model, variance_floor=0.05)
+    beliefs = []
+    for i in range(n):
+        pf = ParticleFilter(CLASSES, s1, 1440, motion_sigma=1.0, rng=seed + i)
+        f = lik.observe(_synthetic_render(CLASSES[i % 4], [37.0 * i % 360.0]))
+        pf.step(None, lambda c, p, _f=f: lik.log_likelihood(_f, c, p))
+        beliefs.append(pf.belief)
+    fast = InformationGainPolicy(lik)
+    slow = InformationGainPolicy(lik, batched=False)
+    fast.select(beliefs[0], np.random.default_rng(0))  # warm-up
+    t_fast, m_fast, t_slow, m_slow = [], [], [], []
+    for i, b in enumerate(beliefs):
+        t0 = time.perf_counter()
+        m_fast.append(fast.select(b, np.random.default_rng(seed + i)))
+        t_fast.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        m_slow.append(slow.select(b, np.random.default_rng(seed + i)))
+        t_slow.append(time.perf_counter() - t0)
+    fast_ms, slow_ms = 1e3 * float(np.median(t_fast)), 1e3 * float(np.median(t_slow))
+    return {"policy_info_gain_decision_ms_1d": fast_ms, "policy_info_gain_decision_ms_1d_loop": slow_ms,
+            "policy_info_gain_speedup_1d": slow_ms / fast_ms,
+            "policy_info_gain_agreement_1d": float(np.mean([np.array_equal(a, b) for a, b in zip(m_fast, m_slow)]))}
+
+
+def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int = 8) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     s1 = PoseSpace(1)
     base1 = synthetic_base(rng, s1, 1440, 280)
     queries1 = [synthetic_belief(rng, s1, 1440)[0] for _ in range(n_fast)]
     fast1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast")
+    nm1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast", refine="nelder-mead")
     faith1 = KernelQPolicy(base1, kernel_width=10.0, ekl="faithful")
     _decide(fast1, queries1[:2], seed)  # warm-up
+    _decide(nm1, queries1[:2], seed)
     cpu1: list[float] = []
     t_fast, m_fast = _decide(fast1, queries1, seed, cpu1)
+    t_nm, m_nm = _decide(nm1, queries1, seed)
     t_faith, m_faith = _decide(faith1, queries1[:n_faithful], seed)
     agree = [abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= 2.0 for a, b in zip(m_fast, m_faith)]
 
@@ -101,8 +155,13 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0) -> dict[str, float
 
     fast_ms = 1e3 * float(np.median(t_fast))
     faith_ms = 1e3 * float(np.median(t_faith))
+    nm_ms = 1e3 * float(np.median(t_nm))
+    near = [abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= 0.5 for a, b in zip(m_fast, m_nm)]
     return {
         "policy_decision_ms_1d": fast_ms,
+        "policy_decision_ms_1d_nelder_mead": nm_ms,
+        "policy_refine_speedup_1d": nm_ms / fast_ms,
+        "policy_refine_agreement_1d": float(np.mean(near)),
         "policy_decision_ms_2d": 1e3 * float(np.median(t_fast2)),
         "policy_decision_ms_1d_faithful": faith_ms,
         "policy_speedup_1d": faith_ms / fast_ms,
@@ -110,6 +169,7 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0) -> dict[str, float
         # process CPU time of the same decisions (wall time inflates when other jobs share the 2 cores)
         "policy_decision_cpu_ms_1d": 1e3 * float(np.median(cpu1)),
         "policy_decision_cpu_ms_2d": 1e3 * float(np.median(cpu2)),
+        **_info_gain(n_info_gain, seed),
     }
 
 

@@ -317,3 +317,53 @@ def test_cli_rejects_bad_arguments(tmp_path):
         ex.main(["--scenario", "cups", "--out", str(tmp_path), "--episodes-per-class", "0", "--source", FAKE])
     with pytest.raises(SystemExit, match="workers"):
         ex.main(["--scenario", "cups", "--out", str(tmp_path), "--workers", "-1", "--source", FAKE])
+
+
+class _CountingRenderer:
+    """A deterministic renderer that counts its calls (``max_shift``/``image_noise_sigma`` as ModelViewRenderer)."""
+
+    def __init__(self, max_shift: float = 0.0, image_noise_sigma: float = 0.0) -> None:
+        self.max_shift = max_shift
+        self.image_noise_sigma = image_noise_sigma
+        self.calls = 0
+
+    def render(self, class_name: str, pose: np.ndarray) -> np.ndarray:
+        self.calls += 1
+        v = int(np.asarray(pose, dtype=np.float64).reshape(-1)[0] * 10) % 256
+        return np.full((4, 4), v + (1 if class_name == "b" else 0), dtype=np.uint8)
+
+
+def test_memo_render_draws_each_exact_pose_once_and_returns_the_renderers_bytes():
+    r = _CountingRenderer()
+    assert ex._MemoRender.applies(r)
+    assert not ex._MemoRender.applies(_CountingRenderer(max_shift=1.0))
+    assert not ex._MemoRender.applies(_CountingRenderer(image_noise_sigma=2.0))
+    memo = ex._MemoRender(r.render, size=2)
+    first = memo("a", np.array([12.3]))
+    again = memo("a", np.array([12.3]))
+    np.testing.assert_array_equal(first, r.render("a", np.array([12.3])))
+    np.testing.assert_array_equal(first, again)
+    assert r.calls == 2 and memo.hits == 1  # the second call came from the memo (the third is the check)
+    again[0, 0] = 99  # the caller's copy: the memo keeps the renderer's bytes
+    np.testing.assert_array_equal(memo("a", np.array([12.3])), first)
+    memo("a", np.array([12.3 + 1e-12]))  # not the exact pose: rendered
+    memo("b", np.array([12.3]))  # another class: rendered
+    assert memo.misses == 3
+    memo("a", np.array([12.3]))  # evicted (size 2): rendered again
+    assert memo.misses == 4
+
+
+def test_tasks_run_class_and_episode_major_with_records_back_per_setting():
+    seen: list[tuple[str, int, int]] = []
+
+    class Recording(FakeSource):
+        def run(self, setting, class_index, episode, seed):
+            seen.append((setting.name, class_index, episode))
+            return super().run(setting, class_index, episode, seed)
+
+    src = Recording()
+    settings = [Setting("rl"), Setting("random")]
+    out = ex.run_episodes(SourceSpec(FAKE, {}), src, settings, 2, seed=0, workers=0, progress=False)
+    assert seen[:4] == [("rl", 0, 0), ("random", 0, 0), ("rl", 0, 1), ("random", 0, 1)]
+    for s in settings:
+        assert [(r.class_index, r.episode) for r in out[s]] == [(c, e) for c in range(3) for e in range(2)]

@@ -147,3 +147,18 @@ def test_refine_option_is_checked(base):
         KernelQPolicy(base, ekl="faithful", refine="subgrid")
     with pytest.raises(ValueError, match="subgrid_step"):
         KernelQPolicy(base, subgrid_step=0.0)
+
+
+def test_coarser_candidate_grid_and_single_precision_still_maximise_q_hat(base):
+    ref = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0)
+    for kw in ({"grid_stride": 2}, {"single_precision": True}):
+        pol = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0, **kw)
+        rng = np.random.default_rng(8)
+        for i in range(4):
+            b, _ = _cluster_belief(rng)
+            a = pol.select(b, np.random.default_rng(i))
+            qa = ref.q_hat(b, a[None, :])[0]  # judged by the double-precision, full-grid Q-hat
+            grid = ref.q_hat(b, np.arange(-180.0, 180.0, 1.0)[:, None])
+            assert qa >= grid.max() - 1e-4 * max(1.0, abs(grid.max())), kw
+    with pytest.raises(ValueError, match="grid_stride"):
+        KernelQPolicy(base, grid_stride=0)

@@ -453,7 +453,10 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     if episodes_per_class < 1:
         raise ValueError(f"--episodes-per-class must be >= 1, got {episodes_per_class}")
     k = len(source.class_names)
-    triples = [(s, c, e) for s in settings for c in range(k) for e in range(episodes_per_class)]
+    # (class, episode) outermost and the settings innermost: consecutive tasks (one chunk) share their start
+    # pose and first image (common random numbers), which a deterministic renderer then draws once
+    # (``_MemoRender``); the records are put back per setting below, so the order changes no result.
+    triples = [(s, c, e) for c in range(k) for e in range(episodes_per_class) for s in settings]
     tasks = [(i, s, c, e, int(seed)) for i, (s, c, e) in enumerate(triples)]
     results: list[EpisodeRecord | None] = [None] * len(tasks)
     bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress, smoothing=0.05)
@@ -1001,6 +1004,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         self.pose_dims = int(self.scenario.dims)
         self._pool: dict[str, dict[Any, Any]] = {"renderer": {}, "model": {}, "obs": {}}
         self._pipelines: dict[tuple, Any] = {}
+        self._memo: dict[int, _MemoRender] = {}
         self.class_names = tuple(self._pipeline(Setting("random")).class_names)
 
     def config(self) -> dict[str, Any]:
@@ -1041,8 +1045,49 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         policy = pipe.make_policy(setting.policy, **({"kernel_width": sc.kernel_width_d}
                                                      if setting.policy == "rl" else {}))
         renderer = pipe.renderer(sc.background, sc.object_shift_px)
+        if _MemoRender.applies(renderer) and getattr(env, "render_fn", None) == renderer.render:
+            key = id(renderer)
+            if key not in self._memo:
+                self._memo[key] = _MemoRender(renderer.render)
+            env.render_fn = self._memo[key]
         return EpisodeParts(env, pipe.observation_model(), pipe.make_filter(0), policy, pipe.termination(),
                             reseed=(_RendererSeed(renderer),))
+
+
+class _MemoRender:
+    """The last ``size`` images of a deterministic renderer by (class, exact pose): every setting's episode
+    (class c, episode e) starts at the same pose (common random numbers), so its first image is drawn once
+    per worker, not once per setting. Only exact pose matches hit (later views follow each policy's own
+    moves), and only for a renderer without randomness (no object shift, no image noise; the environment's
+    own image noise is added after this): the images are the renderer's own bytes, nothing is approximated."""
+
+    def __init__(self, render: Callable[[str, np.ndarray], np.ndarray], size: int = 64) -> None:
+        from collections import OrderedDict
+
+        self.render = render
+        self.size = int(size)
+        self._images: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
+        self.hits = 0
+        self.misses = 0
+
+    @staticmethod
+    def applies(renderer: Any) -> bool:
+        return (float(getattr(renderer, "max_shift", 1.0)) == 0.0
+                and float(getattr(renderer, "image_noise_sigma", 1.0)) == 0.0)
+
+    def __call__(self, class_name: str, pose: np.ndarray) -> np.ndarray:
+        key = (str(class_name), np.asarray(pose, dtype=np.float64).tobytes())
+        img = self._images.get(key)
+        if img is not None:
+            self._images.move_to_end(key)
+            self.hits += 1
+            return img.copy()
+        self.misses += 1
+        img = np.asarray(self.render(class_name, pose))
+        self._images[key] = img.copy()
+        if len(self._images) > self.size:
+            self._images.popitem(last=False)
+        return img
 
 
 class _RendererSeed:

@@ -10,7 +10,10 @@ into the band).
 
 - :class:`KernelQPolicy` (Eq. 22-23, kernel Eq. 31 of width D). ``ekl="fast"``: Q-hat on the whole
   action grid from the distance profiles of :class:`~avr_nodes.core.ekl.FastEKL` (one FFT pass over the
-  stored pairs), argmax, then Nelder-Mead (scipy.optimize.minimize) on the interpolated profiles.
+  stored pairs), argmax (exact and near ties, within 1e-9, broken with the policy's rng: ``pick_best``),
+  then a refinement on the interpolated profiles: ``refine="subgrid"`` (the 1-D default) evaluates Q-hat
+  on a ``subgrid_step`` (0.1 degree) sub-grid within +-1 grid cell at once; ``"nelder-mead"`` (the 2-D
+  default, and the former 1-D rule) runs scipy.optimize.minimize.
   ``ekl="faithful"``: Parzen + Monte Carlo distances; adaptive random search (global: uniform
   candidates, then Gaussian candidates around the best with a halving spread) followed by
   Nelder-Mead. The kernel-weighted mean is computed in log space. ``prior_weight`` (default 0: the
@@ -137,7 +140,7 @@ class KernelQPolicy:
                  n_mc: int = 64, floor_ratio: float = 1e-4, min_weight: float = 1e-12,
                  search_rounds: int = 3, search_candidates: int = 16, nm_maxfev: int = 40,
                  base_seed: int = 0, prior_weight: float = 0.0, refine: str = "auto",
-                 subgrid_step: float = 0.1) -> None:
+                 subgrid_step: float = 0.1, grid_stride: int = 1, single_precision: bool | None = None) -> None:
         if experience.size == 0:
             raise ValueError("KernelQPolicy needs a non-empty experience base")
         if not (np.isfinite(kernel_width) and kernel_width > 0):
@@ -168,6 +171,9 @@ class KernelQPolicy:
             raise ValueError(f"subgrid_step (degrees) must be > 0, got {subgrid_step}")
         self.subgrid_step = float(subgrid_step)
         self._grid1d: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        if int(grid_stride) < 1 or int(grid_stride) != grid_stride:
+            raise ValueError(f"grid_stride must be an integer >= 1 (EKL grid cells per candidate move), got {grid_stride}")
+        self.grid_stride = int(grid_stride)
         self.search_rounds = int(search_rounds)
         self.search_candidates = int(search_candidates)
         self.nm_maxfev = int(nm_maxfev)
@@ -178,8 +184,8 @@ class KernelQPolicy:
         self.backend: FastEKL | FaithfulEKL
         if ekl == "fast":
             self.backend = FastEKL(self.space, self.bandwidth, az_step=az_step, el_step=el_step,
-                                   floor_ratio=floor_ratio)
-            key = ("fast", self.bandwidth, az_step, el_step, floor_ratio)
+                                   floor_ratio=floor_ratio, single_precision=single_precision)
+            key = ("fast", self.bandwidth, az_step, el_step, floor_ratio, self.backend.single)
             backend = self.backend
             self._base: Any = experience.prepared(
                 key, lambda e: backend.prepare_base([backend.prepare(b) for b in e.beliefs()]))
@@ -257,7 +263,7 @@ class KernelQPolicy:
             keep, frac, idx = self._grid_index_1d()
             exact = keep * profiles + frac * np.roll(profiles, -1, axis=1)  # value at shift i + frac
             dist = np.take(exact.reshape(-1), idx)
-            cand = az_moves[:, None]
+            cand = az_moves[::self.grid_stride, None]
         else:
             u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
             ne, ne2 = g.n_el, 2 * g.n_el
@@ -293,7 +299,7 @@ class KernelQPolicy:
             assert isinstance(self.backend, FastEKL)
             g = self.backend.grid
             n = self._a.shape[0]
-            ja = np.arange(g.n_az)
+            ja = np.arange(0, g.n_az, self.grid_stride)
             u = np.mod(self._a[:, AZIMUTH] / g.az_step, g.n_az)
             i0 = np.floor(u).astype(np.int64)
             frac = (u - i0)[:, None]
@@ -340,7 +346,7 @@ class KernelQPolicy:
         if self.ekl_name == "fast":
             assert isinstance(self.backend, FastEKL)
             cand, q, wmax = self._grid_q_hat(prepared, lo, hi)
-            scale = self.backend.grid.steps
+            scale = self.backend.grid.steps * (self.grid_stride if self.space.dims == 1 else 1)
         else:
             cand, q, wmax = self._random_search(prepared, lo, hi, rng)
             scale = np.maximum((hi - lo) / 64.0, 0.5)
@@ -389,6 +395,9 @@ class InformationGainPolicy:
     (``observation_model.log_likelihood``) gives an entropy; its mean over the hypotheses is the
     expected entropy. ``target="class"``: entropy of the class probabilities (Eq. 16); ``"belief"``:
     entropy of the particle weights. Ties and near-ties (within 1e-9) go to the first candidate.
+    ``batched`` (default): all candidates x hypotheses in one ``log_likelihood_at_views_many`` call when
+    the observation model has it (the core likelihoods do), the same entropies to rounding (1e-9 tested);
+    otherwise, or with ``batched=False``, one ``log_likelihood`` call per hypothesis.
     """
 
     name = "info_gain"
