@@ -185,7 +185,7 @@ class KernelQPolicy:
         if ekl == "fast":
             self.backend = FastEKL(self.space, self.bandwidth, az_step=az_step, el_step=el_step,
                                    floor_ratio=floor_ratio, single_precision=single_precision)
-            key = ("fast", self.bandwidth, az_step, el_step, floor_ratio, self.backend.single)
+            key: tuple = ("fast", self.bandwidth, az_step, el_step, floor_ratio, self.backend.single)
             backend = self.backend
             self._base: Any = experience.prepared(
                 key, lambda e: backend.prepare_base([backend.prepare(b) for b in e.beliefs()]))
