@@ -1,5 +1,6 @@
 # Scenario 6.2 of the paper: four toy figures (with quiver, lamp, both, none), 2-D planning on the
-# hemisphere band, Gibbs likelihood, class-certainty reward (Eq. 37), noisy images.
+# hemisphere band, Gibbs likelihood, class-certainty reward (Eq. 37), noisy images. Figures geometry
+# version 2 (avr_sim.objects): the quiver shows from the back only, the lamp from the front only.
 /**:
   ros__parameters:
     object_set: figures
@@ -17,10 +18,14 @@
     model_azimuth_step_deg: 2.25
     model_elevation_step_deg: 2.5
     features: pca
-    n_components: 5
+    # PCA N_c: the paper tests 5 and 20; 5 components do not resolve the items (docs/results/figures/NOTES.md)
+    n_components: 20
     wavelet_shift_step_px: 0
     likelihood: gibbs
-    gibbs_mu: 0.0
+    # Eq. 5's mu for N_c = 20, calibrated (core.likelihood.estimate_gibbs_mu, "calibrated") on 200 training-side
+    # views at random continuous poses with the image noise below (tools/quality/figures_quality.py --scenario-mu;
+    # N_c = 5 gives 0.0558). 0 would mean the pipeline's mean-distance rule (about 1.2 here: far too flat).
+    gibbs_mu: 0.0272
     n_noisy: 0
     model_noise_sigma: 0.02
     model_max_shift_px: 1
@@ -32,7 +37,7 @@
     reward: class_certainty
     action_cost: 0.0
     gamma: 0.0
-    kernel_width_d: 5.0
+    kernel_width_d: 2.0
     # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
     q_prior_weight: 0.01
     ekl: fast

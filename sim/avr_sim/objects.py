@@ -152,8 +152,8 @@ def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
     Geometry version 2: the torso has a recess (a pocket, 3.2 cm wide, 4.6 cm tall, 1.2 cm deep) in its front
     and in its back, and the items lie flat at the bottom of a recess: the quiver (light tan with two dark
     arrows) in the back one, the lantern (bright yellow, dark frame) in the front one. The recess walls
-    hide an item beyond about 65 degrees of azimuth from its side's normal, so, like the cups' imprints,
-    each item shows only from its own side (roughly |azimuth - 180| < 60 for the quiver, |azimuth| < 60
+    hide an item beyond about 70 degrees of azimuth from its side's normal, so, like the cups' imprints,
+    each item shows only from its own side (roughly |azimuth - 180| < 65 for the quiver, |azimuth| < 65
     for the lantern), neither from the figure's left or right, and less from high elevations (the top rim
     and the head). The bare figure has the same empty recesses.
     """
