@@ -120,7 +120,9 @@ def calibrate_scenario(args: argparse.Namespace) -> dict[str, Any]:
     from avr_nodes.core.scenario import Pipeline, Scenario, default_cache_dir
     from avr_sim.views import ModelViewRenderer
 
-    sc = Scenario.load(args.scenario).replace(**dict(args.set or []))
+    base = Scenario.load(args.scenario)
+    # from_params: ints given for float parameters become floats, so the model cache key is the experiment's
+    sc = Scenario.from_params({**base.to_params(), **dict(args.set or [])}, name=base.name)
     cache = os.environ.get("AVR_CACHE_DIR") or str(default_cache_dir())
     pipe = Pipeline(sc, cache_dir=cache, progress=True)
     out: dict[str, Any] = {"scenario": args.scenario, "overrides": dict(args.set or []), "results": {}}
