@@ -1,6 +1,8 @@
 """Make the documentation pictures (docs/images/*.png): every object set and the arm over the table.
 
-    python -m avr_sim.pictures [OUT_DIR]    (default: docs/images of the repository)
+    python -m avr_sim.pictures [OUT_DIR] [NAME ...]    (default: docs/images of the repository, every picture)
+
+NAME limits the run to some pictures: cups, figures, objects10, arm.
 
 ROS-free; deterministic (the same PNG bytes on every run of the same pybullet build).
 """
@@ -67,14 +69,27 @@ def arm_pictures(out: Path) -> list[Path]:
     ]
 
 
-def make_all(out: Path) -> list[Path]:
-    written = [
-        _save(out / "cups_four_sides.png", sheet("cups", [[0, 20], [90, 20], [180, 20], [270, 20], [45, 70]], 160)),
-        _save(out / "figures.png", sheet("figures", [[0, 20], [90, 20], [180, 20], [270, 20], [135, 60]], 160)),
-    ]
-    for bg in BACKGROUNDS:
-        written.append(_save(out / f"objects10_{bg}.png", sheet("objects10", [[30, 30]], 128, bg, columns=5)))
-    written += arm_pictures(out)
+# the figures' items show from their own side only (quiver: back, lamp: front): front, oblique, side,
+# oblique back, back, and the back from high up
+FIGURE_POSES = [[0, 20], [60, 20], [90, 20], [130, 20], [180, 20], [180, 65]]
+PICTURES = ("cups", "figures", "objects10", "arm")
+
+
+def make_all(out: Path, names: tuple[str, ...] = PICTURES) -> list[Path]:
+    unknown = sorted(set(names) - set(PICTURES))
+    if unknown:
+        raise ValueError(f"unknown picture names {unknown}; choose among {list(PICTURES)}")
+    written = []
+    if "cups" in names:
+        written.append(_save(out / "cups_four_sides.png",
+                             sheet("cups", [[0, 20], [90, 20], [180, 20], [270, 20], [45, 70]], 160)))
+    if "figures" in names:
+        written.append(_save(out / "figures.png", sheet("figures", FIGURE_POSES, 160)))
+    if "objects10" in names:
+        for bg in BACKGROUNDS:
+            written.append(_save(out / f"objects10_{bg}.png", sheet("objects10", [[30, 30]], 128, bg, columns=5)))
+    if "arm" in names:
+        written += arm_pictures(out)
     return written
 
 
@@ -82,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     args = sys.argv[1:] if argv is None else argv
     out = Path(args[0]) if args else Path(__file__).resolve().parents[2] / "docs" / "images"
-    for path in make_all(out):
+    names = tuple(args[1:]) or PICTURES
+    for path in make_all(out, names):
         print(path)
     return 0
 
