@@ -141,12 +141,13 @@ def test_pipeline_2d_gibbs_with_estimated_mu(tmp_path, caplog):
     pytest.importorskip("pybullet")
     scenario = Scenario.load("figures").replace(
         name="tiny2d", image_width=32, image_height=32, model_azimuth_step_deg=30.0, model_elevation_step_deg=17.5,
-        n_particles=400, n_train_episodes=1, t_max=3)
+        n_particles=400, n_train_episodes=1, t_max=3, gibbs_mu=0.0)  # 0: the automatic (calibrated) mu
     pipe = Pipeline(scenario, cache_dir=tmp_path, progress=False)
     with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
-        mu = pipe.gibbs_mu()
-    assert mu > 0 and "Gibbs mu" in caplog.text
+        mu = pipe.gibbs_mu(n_samples=24)
+    assert 1e-4 < mu < 1e4 and "calibrated on 24 labelled training views" in caplog.text
     assert pipe.gibbs_mu() == mu  # estimated once, seeded
+    assert Pipeline(scenario, cache_dir=tmp_path, progress=False).gibbs_mu(n_samples=24) == mu
     base = pipe.experience()
     assert base.size == 4 * 2 and base.space.dims == 2 and np.all((base.q >= 0.25) & (base.q <= 1.0))
     res = run_episode(pipe.make_environment("views", seed=1), pipe.observation_model(), pipe.make_filter(2),

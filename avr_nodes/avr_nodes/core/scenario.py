@@ -99,7 +99,7 @@ class Scenario:
     n_components: int = 10
     wavelet_shift_step_px: int = 0  # wavelet shift search: offsets {-2..2} x step per axis (0: none)
     likelihood: str = "gaussian"
-    gibbs_mu: float = 0.0  # 0: estimated (maximum likelihood on observed views, see Pipeline.gibbs_mu)
+    gibbs_mu: float = 0.0  # 0: calibrated on labelled training views (see Pipeline.gibbs_mu)
     n_noisy: int = 10  # noisy copies per model view for the Eq. 6 statistics
     model_noise_sigma: float = 0.02  # noise of those copies (intensity in [0, 1])
     model_max_shift_px: int = 1
@@ -417,33 +417,26 @@ class Pipeline:
         return PCAFeatures() if s.features == "pca" else WaveletFeatures(shifts=s.wavelet_shifts())
 
     def gibbs_mu(self, n_samples: int = 80) -> float:
-        """The Gibbs parameter mu (Eq. 5): the scenario's, or (``gibbs_mu: 0``) its maximum-likelihood value
-        for the exponential distribution of Eq. 5, the mean distance between an observed view and the best
-        model view of its class, over ``n_samples`` views at random poses (training views: uniform
-        background, the scenario's image noise; seeded by the scenario seed)."""
+        """The Gibbs parameter mu (Eq. 5): the scenario's, or (``gibbs_mu: 0``) calibrated on ``n_samples``
+        labelled training views at random poses (``estimate_gibbs_mu``, method ``"calibrated"``: the mu that
+        gives the true classes the highest mean one-view log posterior; the training views' background and
+        image noise, seeded by the scenario seed). A scenario whose observations differ from its training views
+        (e.g. cluttered backgrounds) should set a mu calibrated on such views instead (tools/quality/)."""
         if self.scenario.gibbs_mu > 0:
             return float(self.scenario.gibbs_mu)
         if self._gibbs_mu is not None:
             return self._gibbs_mu
-        from .likelihood import GibbsLikelihood
+        from .likelihood import estimate_gibbs_mu
         from .training import random_start_pose
 
         s = self.scenario
         model = self.model()
-        probe = GibbsLikelihood(model, 1.0)
         env = self.make_environment("views", np.random.default_rng([s.seed, 7]), training=True)
         rng = np.random.default_rng([s.seed, 8])
-        k = model.n_classes
-        d = []
-        for i in range(int(n_samples)):
-            c = i % k
-            image = env.reset(c, random_start_pose(s.space, rng))
-            d.append(float(np.min(probe.distances_at_views(probe.observe(image))[c])))
-        mu = float(np.mean(d))
-        if not mu > 0:
-            raise ValueError(f"scenario {s.name}: observed views match the model exactly (mean distance {mu}); "
-                             "set gibbs_mu > 0 explicitly")
-        log.info("Gibbs mu for scenario %s: %.4g (mean distance of %d observed views to their best model view)",
+        classes = [i % model.n_classes for i in range(int(n_samples))]
+        images = [env.reset(c, random_start_pose(s.space, rng)) for c in classes]
+        mu = estimate_gibbs_mu(model, images, classes, method="calibrated")
+        log.info("Gibbs mu for scenario %s: %.4g (calibrated on %d labelled training views; set gibbs_mu to fix it)",
                  s.name, mu, n_samples)
         self._gibbs_mu = mu
         return mu
