@@ -118,3 +118,23 @@ def test_bad_parameters_are_rejected():
         ParticleFilter(NAMES, PoseSpace(1), 100, 1.0, resampling="stratified-ish")
     with pytest.raises(ValueError, match="n_particles"):
         ParticleFilter(NAMES, PoseSpace(1), 2, 1.0)
+
+
+def test_update_normaliser_is_bit_identical_to_scipy_logsumexp():
+    """The filter's own log-sum-exp (no array-API dispatch) gives scipy's bits: the weights do not change."""
+    from scipy.special import logsumexp
+
+    from avr_nodes.core.fusion import _logsumexp
+
+    rng = np.random.default_rng(0)
+    for i in range(3000):
+        n = int(rng.integers(1, 2000))
+        a = rng.normal(0.0, [1e-3, 1.0, 30.0, 1e4][i % 4], n) + rng.normal(0.0, 100.0)
+        if i % 3 == 0:
+            a[rng.random(n) < 0.3] = -np.inf
+        if i % 5 == 0:
+            a[rng.integers(n)] = a.max()  # a repeated maximum
+        if i % 7 == 0:
+            a = np.round(a)  # many ties
+        if np.isfinite(a.max()):
+            assert _logsumexp(a) == float(logsumexp(a))

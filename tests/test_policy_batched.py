@@ -116,13 +116,15 @@ def test_subgrid_refinement_maximises_q_hat_at_its_resolution(base):
         assert abs(wrap_move(a - b_nm)[0]) <= 2.0
 
 
-def test_flat_q_hat_does_not_always_move_zero_and_is_seeded():
+@pytest.mark.parametrize("single", [False, True])
+def test_flat_q_hat_does_not_always_move_zero_and_is_seeded(single):
     flat = _base(np.random.default_rng(2), n_pairs=20, flat=True)  # every stored Q equal: Q-hat is flat
-    pol = KernelQPolicy(flat, kernel_width=50.0, bandwidth=20.0)
+    pol = KernelQPolicy(flat, kernel_width=50.0, bandwidth=20.0, single_precision=single)
     b, _ = _cluster_belief(np.random.default_rng(3))
     lo, hi = action_bounds(b)
     cand, q, _ = pol._grid_q_hat(pol._prepare(b, np.random.default_rng(0)), lo, hi)
-    assert np.ptp(q) <= 1e-12  # a real tie over all 360 grid moves
+    # a real tie over all 360 grid moves, to the arithmetic's rounding (float32 sums: a few 1e-7; tie tolerance 1e-6)
+    assert np.ptp(q) <= (1e-6 if single else 1e-12)
     moves = np.array([pol.select(b, np.random.default_rng(s))[0] for s in range(12)])
     assert np.sum(np.abs(moves) < 1.0) <= 2  # not the first grid candidate (0 degrees) every time
     assert len(np.unique(np.round(moves, 6))) >= 8

@@ -131,3 +131,24 @@ def test_bad_parameters_are_named():
         FaithfulEKL(space, 1.0, n_mc=0)
     with pytest.raises(ValueError, match="fast, faithful"):
         make_ekl("exact", space, 1.0)
+
+
+@pytest.mark.parametrize("bandwidth,step", [(30.0, 1.0), (1.0, 1.0), (5.0, 2.0), (150.0, 1.0), (0.1, 1.0)])
+def test_1d_grid_mass_equals_the_wrapped_gaussian_filter(bandwidth, step):
+    """The 1-D grid mass smooths with one FFT product: the same as scipy.ndimage's wrap-mode filter (incl. a
+    window wider than the circle, 150 x 4 > 360 cells, and one narrower than a cell)."""
+    from scipy import ndimage
+
+    from avr_nodes.core.ekl import PoseGridSpec, grid_mass
+
+    space = PoseSpace(1)
+    grid = PoseGridSpec(space, step)
+    b = cluster_belief(np.random.default_rng(int(bandwidth * 10)), space, m=1440)
+    hist = np.zeros((4, grid.n_az))
+    np.add.at(hist, (b.classes, *grid.cell_index(b.poses)), b.weights)
+    ref = np.maximum(ndimage.gaussian_filter(hist, sigma=[0.0, bandwidth / step], mode=["constant", "wrap"],
+                                             truncate=4.0), 0.0)
+    ref /= ref.sum()
+    got = grid_mass(b, grid, bandwidth)
+    assert got.shape == (4, grid.n_az) and got.sum() == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)

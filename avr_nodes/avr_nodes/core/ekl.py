@@ -31,6 +31,7 @@ Nothing here imports rclpy.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -144,6 +145,18 @@ class PoseGridSpec:
         return ia, ie
 
 
+@functools.lru_cache(maxsize=32)
+def _wrapped_window_spectrum(n: int, sigma_cells: float, truncate: float = 4.0) -> np.ndarray:
+    """rfft of ``scipy.ndimage``'s Gaussian window (radius ``int(truncate * sigma + 0.5)``, normalised)
+    wrapped onto a circle of ``n`` cells (its "wrap" mode: weights beyond the circle add to their cell)."""
+    radius = int(truncate * float(sigma_cells) + 0.5)
+    x = np.arange(-radius, radius + 1)
+    w = np.exp(-0.5 / (float(sigma_cells) ** 2) * x.astype(np.float64) ** 2)
+    w /= w.sum()
+    circ = np.bincount(x % n, weights=w, minlength=n)
+    return scipy.fft.rfft(circ)
+
+
 def grid_mass(belief: Belief, grid: PoseGridSpec, bandwidth: float) -> np.ndarray:
     """The Parzen density of a belief as mass per grid cell, shape ``(K, *grid.shape)``, summing to 1.
 
@@ -156,9 +169,15 @@ def grid_mass(belief: Belief, grid: PoseGridSpec, bandwidth: float) -> np.ndarra
     # np.bincount adds the weights in input order, as np.add.at does (the same sums, faster)
     flat = np.ravel_multi_index((belief.classes, *idx), (k, *grid.shape))
     hist = np.bincount(flat, weights=belief.weights, minlength=k * int(np.prod(grid.shape))).reshape(k, *grid.shape)
-    sigma = [0.0] + [bandwidth / s for s in grid.steps]
-    modes = ["constant", "wrap"] + (["constant"] if grid.space.dims == 2 else [])
-    smooth = ndimage.gaussian_filter(hist, sigma=sigma, mode=modes, truncate=4.0)
+    if grid.space.dims == 1:
+        # the circular Gaussian filter as one FFT product (the same window as scipy.ndimage.gaussian_filter
+        # with mode "wrap", truncate 4; equal to it to rounding, 1e-16)
+        spec = _wrapped_window_spectrum(grid.n_az, bandwidth / grid.az_step)
+        smooth = scipy.fft.irfft(scipy.fft.rfft(hist, axis=1) * spec[None, :], n=grid.n_az, axis=1)
+    else:
+        sigma = [0.0] + [bandwidth / s for s in grid.steps]
+        modes = ["constant", "wrap"] + (["constant"] if grid.space.dims == 2 else [])
+        smooth = ndimage.gaussian_filter(hist, sigma=sigma, mode=modes, truncate=4.0)
     smooth = np.maximum(smooth, 0.0)
     total = smooth.sum()
     if total <= 0:

@@ -19,7 +19,6 @@ import logging
 from collections.abc import Callable, Sequence
 
 import numpy as np
-from scipy.special import logsumexp
 
 from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
 
@@ -57,6 +56,20 @@ def residual_resample(weights: np.ndarray, rng: np.random.Generator, n: int | No
         extra = np.minimum(np.searchsorted(cdf, rng.uniform(size=rest), side="right"), w.size - 1)
         idx = np.concatenate([idx, extra])
     return idx
+
+
+def _logsumexp(a: np.ndarray) -> float:
+    """``scipy.special.logsumexp`` of a 1-D float64 array with a finite maximum, the same operations in the
+    same order (the maximal terms are taken out of the sum: ``log1p(sum exp(a - max) / m) + log(m) + max``
+    with m the number of maximal terms), without its array-API dispatch; bit-identical (tested)."""
+    a_max = a.max()
+    mask = a == a_max
+    m = float(np.count_nonzero(mask))
+    with np.errstate(under="ignore"):
+        s = np.exp(np.where(mask, -np.inf, a) - a_max).sum()
+    if s != 0:
+        s = s / m
+    return float(np.log1p(s) + np.log(m) + a_max)
 
 
 class ParticleFilter:
@@ -164,12 +177,13 @@ class ParticleFilter:
         ll = np.asarray(log_likelihood, dtype=np.float64).reshape(-1)
         if ll.shape != (self.n_particles,):
             raise ValueError(f"log_likelihood must have shape ({self.n_particles},), got {np.shape(log_likelihood)}")
-        ll = np.where(np.isnan(ll), -np.inf, ll)
-        if np.any(np.isposinf(ll)):
-            ll = np.where(np.isposinf(ll), 0.0, -np.inf)
+        if np.isnan(ll).any():
+            ll = np.where(np.isnan(ll), -np.inf, ll)
+        if (ll == np.inf).any():
+            ll = np.where(ll == np.inf, 0.0, -np.inf)
         with np.errstate(divide="ignore"):
             lw = np.log(self.weights) + ll
-        total = logsumexp(lw) if np.any(np.isfinite(lw)) else -np.inf
+        total = _logsumexp(lw) if np.any(np.isfinite(lw)) else -np.inf
         if not np.isfinite(total):
             self.last_update_informative = False
             self.n_uninformative_updates += 1

@@ -140,7 +140,7 @@ class KernelQPolicy:
                  n_mc: int = 64, floor_ratio: float = 1e-4, min_weight: float = 1e-12,
                  search_rounds: int = 3, search_candidates: int = 16, nm_maxfev: int = 40,
                  base_seed: int = 0, prior_weight: float = 0.0, refine: str = "auto",
-                 subgrid_step: float = 0.1, grid_stride: int = 1, single_precision: bool | None = None) -> None:
+                 subgrid_step: float = 0.1, grid_stride: int = 1, single_precision: bool = True) -> None:
         if experience.size == 0:
             raise ValueError("KernelQPolicy needs a non-empty experience base")
         if not (np.isfinite(kernel_width) and kernel_width > 0):
@@ -261,6 +261,8 @@ class KernelQPolicy:
         az_moves = wrap_move(ja[:, None] * g.az_step)[:, 0]
         if self.space.dims == 1:
             keep, frac, idx = self._grid_index_1d()
+            if profiles.dtype != keep.dtype:  # single precision: stay in float32 on the grid
+                keep, frac = keep.astype(profiles.dtype), frac.astype(profiles.dtype)
             exact = keep * profiles + frac * np.roll(profiles, -1, axis=1)  # value at shift i + frac
             dist = np.take(exact.reshape(-1), idx)
             cand = az_moves[::self.grid_stride, None]
@@ -355,7 +357,9 @@ class KernelQPolicy:
             log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
                      "falling back to a random move", float(wmax.max()), self.min_weight)
             return self._fallback.select(belief, rng)
-        best = pick_best(q, rng)
+        # ties: within 1e-9 of the best in double precision; single-precision Q-hat (float32 sums over the
+        # stored pairs) is good to a few 1e-7, so there ties are values within 1e-6
+        best = pick_best(q, rng, rel_tol=1e-9 if q.dtype == np.float64 else 1e-6)
         refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
         x, qx = refine(prepared, cand[best].copy(), lo, hi, scale)
         if qx < q[best]:
