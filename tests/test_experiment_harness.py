@@ -353,7 +353,7 @@ def test_memo_render_draws_each_exact_pose_once_and_returns_the_renderers_bytes(
     assert memo.misses == 4
 
 
-def test_tasks_run_class_and_episode_major_with_records_back_per_setting():
+def test_tasks_run_in_class_and_episode_blocks_with_records_back_per_setting():
     seen: list[tuple[str, int, int]] = []
 
     class Recording(FakeSource):
@@ -364,6 +364,6 @@ def test_tasks_run_class_and_episode_major_with_records_back_per_setting():
     src = Recording()
     settings = [Setting("rl"), Setting("random")]
     out = ex.run_episodes(SourceSpec(FAKE, {}), src, settings, 2, seed=0, workers=0, progress=False)
-    assert seen[:4] == [("rl", 0, 0), ("random", 0, 0), ("rl", 0, 1), ("random", 0, 1)]
+    assert seen[:4] == [("rl", 0, 0), ("rl", 0, 1), ("random", 0, 0), ("random", 0, 1)]  # a block: both settings
     for s in settings:
         assert [(r.class_index, r.episode) for r in out[s]] == [(c, e) for c in range(3) for e in range(2)]

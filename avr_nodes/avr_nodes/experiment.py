@@ -393,6 +393,7 @@ def episode_seed(seed: int, class_index: int, episode: int) -> np.random.SeedSeq
 
 
 _WORKER: dict[str, Any] = {}
+_BLOCK = 8  # episodes per setting run back to back (the task order of run_episodes; the worker chunk size)
 
 
 def _worker_init(spec: SourceSpec, log_level: int) -> None:
@@ -453,10 +454,13 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     if episodes_per_class < 1:
         raise ValueError(f"--episodes-per-class must be >= 1, got {episodes_per_class}")
     k = len(source.class_names)
-    # (class, episode) outermost and the settings innermost: consecutive tasks (one chunk) share their start
-    # pose and first image (common random numbers), which a deterministic renderer then draws once
-    # (``_MemoRender``); the records are put back per setting below, so the order changes no result.
-    triples = [(s, c, e) for c in range(k) for e in range(episodes_per_class) for s in settings]
+    # Task order (the records are put back per setting below, so it changes no result): per class, blocks of
+    # ``_BLOCK`` episodes, and in a block every setting runs its episodes one after the other. A chunk (one
+    # setting, consecutive episodes) then keeps that setting's stored states warm in the cache, and the
+    # settings of a block share their start poses and first images (common random numbers), which a
+    # deterministic renderer draws once per worker (``_MemoRender``).
+    triples = [(s, c, e) for c in range(k) for b in range(0, episodes_per_class, _BLOCK) for s in settings
+               for e in range(b, min(b + _BLOCK, episodes_per_class))]
     tasks = [(i, s, c, e, int(seed)) for i, (s, c, e) in enumerate(triples)]
     results: list[EpisodeRecord | None] = [None] * len(tasks)
     bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress, smoothing=0.05)
@@ -474,7 +478,7 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
                 raise ValueError(f"start_method must be 'spawn' or 'forkserver', got {start_method!r}")
             ctx = mp.get_context(start_method)
             # Chunks keep the scheduling overhead small; interleaving settings balances the load.
-            chunk = max(1, min(8, len(tasks) // (workers * 16)))
+            chunk = max(1, min(_BLOCK, len(tasks) // (workers * 16)))
             with _single_threaded_children():
                 pool = ctx.Pool(workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel()))
             with pool:
