@@ -11,6 +11,13 @@ Figures (median milliseconds):
 - wavelet_gibbs_ms_clutter64: one Gibbs likelihood evaluation (Eq. 4-5 with the 25-shift search, clipped
   block distances) at every model view of config/clutter.yaml: 10 classes x 80 x 21 views, 64x64 images
   (64 blocks of 8x8).
+- gaussian_many_ms_192x1440 / gaussian_loop_ms_192x1440 / gaussian_many_speedup: Eq. 6 at the 4 x 360 model
+  views (N_c = 10, full covariance) for 192 observations (the information-gain look-ahead's 12 candidates x
+  16 hypotheses): ``log_likelihood_at_views_many`` (one quadratic-form product) against 192 calls of
+  ``log_likelihood_at_views``, measured in the same run. The batched product is one BLAS matrix product:
+  with BLAS threads on a loaded machine it can lose most of its gain (measured 02:50 under load 5: 110 ms
+  with the default 2 threads, 28 ms with ``OPENBLAS_NUM_THREADS=1``, the loop 121-148 ms); the experiment
+  workers run single-threaded.
 """
 from __future__ import annotations
 
@@ -83,6 +90,11 @@ def run() -> dict[str, float]:
     out: dict[str, float] = {}
     out["belief_update_ms_m1440"] = _belief_update_ms(PoseSpace(1), 1440, None, 1.0, 200)
     out["belief_update_ms_m6720"] = _belief_update_ms(PoseSpace(2), 6720, np.arange(10.0, 81.0, 10.0), 5.0, 100)
+    gl = GaussianLikelihood(_synthetic_model(PoseSpace(1), np.arange(0.0, 360.0, 1.0), None, rng))
+    many = gl.mean[rng.integers(0, gl.mean.shape[0], 192)] + 0.1 * rng.standard_normal((192, N_C))
+    out["gaussian_many_ms_192x1440"] = _median_ms(lambda: gl.log_likelihood_at_views_many(many), 20)
+    out["gaussian_loop_ms_192x1440"] = _median_ms(lambda: [gl.log_likelihood_at_views(o) for o in many], 5, warmup=1)
+    out["gaussian_many_speedup"] = out["gaussian_loop_ms_192x1440"] / out["gaussian_many_ms_192x1440"]
     imgs = (rng.uniform(size=(200, 64, 64)) * 255).astype(np.uint8)
     pca = PCAFeatures().fit(imgs, N_C)
     img64 = imgs[5]
