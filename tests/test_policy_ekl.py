@@ -152,3 +152,18 @@ def test_1d_grid_mass_equals_the_wrapped_gaussian_filter(bandwidth, step):
     got = grid_mass(b, grid, bandwidth)
     assert got.shape == (4, grid.n_az) and got.sum() == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("dims", [1, 2])
+def test_prepare_many_equals_prepare_one_at_a_time(dims):
+    space = PoseSpace(dims)
+    fast = FastEKL(space, 20.0 if dims == 1 else 6.0, az_step=1.0 if dims == 1 else 5.0)
+    rng = np.random.default_rng(11)
+    beliefs = [cluster_belief(rng, space, m=int(rng.integers(300, 900))) for _ in range(7)]
+    many = fast.prepare_many(beliefs)
+    assert len(many) == len(beliefs) and fast.prepare_many([]) == []
+    for b, st in zip(beliefs, many):
+        one = fast.prepare(b)
+        for name in ("mass", "log_mass", "spec_mass", "spec_log"):
+            np.testing.assert_array_equal(getattr(st, name), getattr(one, name))
+        assert st.neg_entropy == one.neg_entropy

@@ -254,6 +254,35 @@ class FastEKL:
         return GridState(mass, log_mass, neg_entropy, scipy.fft.rfftn(mass, axes=axes),
                          scipy.fft.rfftn(log_mass, axes=axes))
 
+    def prepare_many(self, beliefs: list[Belief]) -> list[GridState]:
+        """``prepare`` for many beliefs (the stored states of an experience base). 1-D beliefs with the same
+        classes are gridded and transformed together (one histogram, one FFT product and two FFTs for all of
+        them; the same numbers as one at a time, tested); otherwise one after the other."""
+        if not beliefs:
+            return []
+        k = beliefs[0].n_classes
+        if self.space.dims != 1 or any(b.n_classes != k for b in beliefs):
+            return [self.prepare(b) for b in beliefs]
+        g = self.grid
+        n_az, nb = g.n_az, len(beliefs)
+        sizes = np.array([b.size for b in beliefs])
+        owner = np.repeat(np.arange(nb), sizes)
+        cells = g.cell_index(np.concatenate([b.poses for b in beliefs]))[0]
+        flat = (owner * k + np.concatenate([b.classes for b in beliefs])) * n_az + cells
+        weights = np.concatenate([b.weights for b in beliefs])
+        hist = np.bincount(flat, weights=weights, minlength=nb * k * n_az).reshape(nb, k, n_az)
+        spec = _wrapped_window_spectrum(n_az, self.bandwidth / g.az_step)
+        smooth = np.maximum(scipy.fft.irfft(scipy.fft.rfft(hist, axis=2) * spec, n=n_az, axis=2), 0.0)
+        total = smooth.reshape(nb, -1).sum(axis=1)
+        if np.any(total <= 0):
+            raise ValueError("belief has no mass on the pose grid (all weights zero?)")
+        mass = smooth / total[:, None, None]
+        log_mass = np.log(np.maximum(mass, self._floor(k)))
+        neg = (mass * log_mass).reshape(nb, -1).sum(axis=1)
+        spec_mass = scipy.fft.rfft(mass, axis=2)
+        spec_log = scipy.fft.rfft(log_mass, axis=2)
+        return [GridState(mass[i], log_mass[i], float(neg[i]), spec_mass[i], spec_log[i]) for i in range(nb)]
+
     def prepare_base(self, states: list[GridState]) -> GridBase:
         if not states:
             raise ValueError("cannot prepare an empty set of stored states")

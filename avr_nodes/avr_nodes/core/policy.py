@@ -188,7 +188,7 @@ class KernelQPolicy:
             key: tuple = ("fast", self.bandwidth, az_step, el_step, floor_ratio, self.backend.single)
             backend = self.backend
             self._base: Any = experience.prepared(
-                key, lambda e: backend.prepare_base([backend.prepare(b) for b in e.beliefs()]))
+                key, lambda e: backend.prepare_base(backend.prepare_many(e.beliefs())))
         else:
             self.backend = FaithfulEKL(self.space, self.bandwidth, n_mc=n_mc, floor_ratio=floor_ratio)
             key = ("faithful", self.bandwidth, n_mc, floor_ratio, base_seed)
