@@ -267,3 +267,24 @@ def test_interpolate_many_equals_interpolate(model_1d, model_2d):
         one = np.stack([lik.interpolate(a, cls, poses) for a in at])
         np.testing.assert_array_equal(many, one)
         assert not np.any(np.isnan(many))
+
+
+@pytest.mark.parametrize("which", ["gaussian", "gaussian_diag", "gibbs"])
+def test_log_likelihood_many_equals_log_likelihood_per_observation(model_1d, model_2d, which):
+    for m, poses in ((model_1d, np.array([[0.0], [4.0], [123.4], [355.0], [719.0], [4.0]])),
+                     (model_2d, np.array([[0.0, 10.0], [7.5, 33.0], [200.0, 80.0], [359.0, 12.0], [90.0, 45.0],
+                                          [7.5, 33.0]]))):
+        if which == "gaussian_diag":
+            m = build_model(RENDER, NAMES, m.space, m.azimuths, m.elevations, n_components=10, n_noisy=12,
+                            noise_sigma=0.02, max_shift=0, rng=0, progress=False, covariance="diag")
+        if which == "gibbs":
+            lik = GibbsLikelihood(m, mu=0.7)
+        else:
+            lik = GaussianLikelihood(m, temperature=1.5 if which == "gaussian_diag" else 1.0)
+        cls = np.array([0, 1, 2, 3, 2, 0])
+        obs = np.stack([lik.observe(RENDER(NAMES[i], p)) for i, p in ((1, [30.0] + [40.0] * (m.space.dims - 1)),
+                                                                       (2, [200.0] + [60.0] * (m.space.dims - 1)))])
+        many = lik.log_likelihood_many(obs, cls, poses)
+        one = np.stack([lik.log_likelihood(o, cls, poses) for o in obs])
+        assert many.shape == (2, 6)
+        np.testing.assert_allclose(many, one, rtol=1e-9, atol=1e-9)

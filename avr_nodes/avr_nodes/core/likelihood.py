@@ -122,6 +122,10 @@ class _ViewLikelihood:
         feats = np.asarray(features)
         return np.stack([self.log_likelihood_at_views(f) for f in feats])
 
+    def log_likelihood_many(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """``log_likelihood`` for S observations at the same M particles: (S, M)."""
+        return self.interpolate_many(self.log_likelihood_at_views_many(features), classes, poses)
+
     def interpolate_many(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """``interpolate`` for S sets of per-view values at once: (S, K, *view_shape) -> (S, M), each row
         exactly what ``interpolate`` gives for that set."""
@@ -227,10 +231,8 @@ class GaussianLikelihood(_ViewLikelihood):
                 self._quad = (c, iv, b, np.einsum("vi,vi->v", mc, b))
         return self._quad
 
-    def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
-        """``log_likelihood_at_views`` for S observations, (S, F) or (S, n_shifts, F) -> (S, K, *view_shape),
-        with one matrix product for all of them (the quadratic form of ``_quadratic_form``; equal to the
-        one-observation path to rounding, about 1e-12 relative)."""
+    def _many_at(self, features: np.ndarray, views: np.ndarray | None) -> np.ndarray:
+        """Eq. 6 for S observations at the flat views ``views`` (all when None): (S, V')."""
         obs = np.asarray(features, dtype=np.float64)
         if obs.ndim == 0 or obs[0].size % self.feature_dim:
             raise ValueError(f"features must be (S, F) or (S, n_shifts, F) with F = {self.feature_dim}, got {obs.shape}")
@@ -238,18 +240,41 @@ class GaussianLikelihood(_ViewLikelihood):
         o = obs.reshape(s, -1, self.feature_dim)  # (S, n_shifts, F)
         n_sh = o.shape[1]
         c, a, b, e = self._quadratic_form()
+        log_norm = self._log_norm
+        if views is not None:
+            a, b, e, log_norm = a[views], b[views], e[views], log_norm[views]
         oc = o.reshape(-1, self.feature_dim) - c  # (S * n_shifts, F)
         if self._whiten is not None:
             outer = (oc[:, :, None] * oc[:, None, :]).reshape(oc.shape[0], -1)
-            quad = outer @ a.T  # (S * n_shifts, V)
+            quad = outer @ a.T  # (S * n_shifts, V')
         else:
             quad = (oc * oc) @ a.T
         maha = quad - 2.0 * (oc @ b.T) + e[None, :]
-        ll = self._log_norm[None, :] - 0.5 * np.maximum(maha, 0.0)
+        ll = log_norm[None, :] - 0.5 * np.maximum(maha, 0.0)
         best = ll.reshape(s, n_sh, -1).max(axis=1)
         if self.temperature != 1.0:
             best = best / self.temperature
-        return best.reshape(s, self.n_classes, *self.model.view_shape)
+        return best
+
+    def log_likelihood_many(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """``log_likelihood`` for S observations at the same M particles, (S, M): Eq. 6 only at the model
+        views the particles interpolate between (their union), then Eq. 7 as ``interpolate``."""
+        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        idx, w = self.interpolator.weights(poses)
+        if idx.shape[0] != cls.shape[0]:
+            raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
+        flat = cls[:, None] * self.model.n_views + idx  # (M, n) flat view indices
+        views, inverse = np.unique(flat, return_inverse=True)
+        vals = self._many_at(features, views)[:, inverse.reshape(flat.shape)]  # (S, M, n)
+        safe = np.where(w > 0, vals, 0.0)
+        return np.sum(w * safe, axis=-1)
+
+    def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
+        """``log_likelihood_at_views`` for S observations, (S, F) or (S, n_shifts, F) -> (S, K, *view_shape),
+        with one matrix product for all of them (the quadratic form of ``_quadratic_form``; equal to the
+        one-observation path to rounding, about 1e-12 relative)."""
+        obs = np.asarray(features)
+        return self._many_at(obs, None).reshape(obs.shape[0], self.n_classes, *self.model.view_shape)
 
     def log_likelihood_at_views(self, features: np.ndarray) -> np.ndarray:
         obs = np.asarray(features, dtype=np.float64)

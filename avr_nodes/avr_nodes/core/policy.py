@@ -399,8 +399,8 @@ class InformationGainPolicy:
     (``observation_model.log_likelihood``) gives an entropy; its mean over the hypotheses is the
     expected entropy. ``target="class"``: entropy of the class probabilities (Eq. 16); ``"belief"``:
     entropy of the particle weights. Ties and near-ties (within 1e-9) go to the first candidate.
-    ``batched`` (default): all candidates x hypotheses in one ``log_likelihood_at_views_many`` call when
-    the observation model has it (the core likelihoods do), the same entropies to rounding (1e-9 tested);
+    ``batched`` (default): the hypotheses of a candidate in one ``log_likelihood_many`` call when the
+    observation model has it (the core likelihoods do), the same entropies to rounding (1e-9 tested);
     otherwise, or with ``batched=False``, one ``log_likelihood`` call per hypothesis.
     """
 
@@ -438,8 +438,7 @@ class InformationGainPolicy:
         sup = rng.choice(belief.size, size=self.n_support, p=w)
         hyp = rng.choice(belief.size, size=self.n_hypotheses, p=w)
         cands = self.candidates(belief)
-        if self.batched and hasattr(self.model, "log_likelihood_at_views_many") and hasattr(
-                self.model, "interpolate_many"):
+        if self.batched and hasattr(self.model, "log_likelihood_many"):
             return cands, self._expected_entropies_batched(belief, sup, hyp, cands)
         k = belief.n_classes
         out = np.empty(len(cands))
@@ -461,20 +460,20 @@ class InformationGainPolicy:
 
     def _expected_entropies_batched(self, belief: Belief, sup: np.ndarray, hyp: np.ndarray,
                                     cands: np.ndarray) -> np.ndarray:
-        """The same expected entropies with every (candidate, hypothesis) observation at once: one
-        ``log_likelihood_at_views_many`` call for the C x H predicted observations, one gather per candidate
-        to the support (``interpolate_many``), the entropies vectorised."""
+        """The same expected entropies with the observations batched: the C x H predicted observations in
+        one ``expected_features`` call, per candidate one ``log_likelihood_many`` call for its H observations
+        at the moved support (the Gaussian evaluates Eq. 6 only at the model views the support needs), the
+        entropies vectorised."""
         space = belief.space
         n_c, n_h = len(cands), self.n_hypotheses
         hyp_cls = belief.classes[hyp]
         sup_cls = belief.classes[sup]
         hyp_poses = space.wrap((belief.poses[hyp][None, :, :] + cands[:, None, :]).reshape(-1, space.dims))
         feats = np.asarray(self.model.expected_features(np.tile(hyp_cls, n_c), hyp_poses))
-        at_views = np.asarray(self.model.log_likelihood_at_views_many(feats), dtype=np.float64)  # (C*H, K, ...)
         ll = np.empty((n_c, n_h, sup.size))
         for c, a in enumerate(cands):
-            ll[c] = self.model.interpolate_many(at_views[c * n_h:(c + 1) * n_h], sup_cls,
-                                                space.wrap(belief.poses[sup] + a))
+            ll[c] = self.model.log_likelihood_many(feats[c * n_h:(c + 1) * n_h], sup_cls,
+                                                   space.wrap(belief.poses[sup] + a))
         with np.errstate(invalid="ignore"):
             p = np.exp(ll - ll.max(axis=-1, keepdims=True))
         p /= p.sum(axis=-1, keepdims=True)
