@@ -13,7 +13,8 @@ refinement), policy_decision_ms_1d_faithful (same 1-D inputs, Parzen + Monte Car
 jobs load the machine). Measured in the same run, the refinement before/after:
 policy_decision_ms_1d_nelder_mead (the former Nelder-Mead refinement, ``refine="nelder-mead"``),
 policy_refine_speedup_1d (Nelder-Mead / sub-grid median), policy_refine_agreement_1d (share of decisions
-within 0.5 degrees of each other).
+within 0.5 degrees of each other); policy_decision_ms_1d_before (the former rule as a whole: Nelder-Mead in
+double precision), policy_speedup_1d_vs_before and policy_agreement_1d_vs_before (moves within 0.5 degrees).
 
 Information gain (cups-shaped 1-D Gaussian model, 4 classes x 360 views, N_c = 10, full covariance, M = 1440,
 12 candidates x 16 hypotheses x 256 support particles): policy_info_gain_decision_ms_1d (batched look-ahead,
@@ -136,12 +137,15 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
     queries1 = [synthetic_belief(rng, s1, 1440)[0] for _ in range(n_fast)]
     fast1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast")
     nm1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast", refine="nelder-mead")
+    before1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast", refine="nelder-mead", single_precision=False)
     faith1 = KernelQPolicy(base1, kernel_width=10.0, ekl="faithful")
     _decide(fast1, queries1[:2], seed)  # warm-up
     _decide(nm1, queries1[:2], seed)
+    _decide(before1, queries1[:2], seed)
     cpu1: list[float] = []
     t_fast, m_fast = _decide(fast1, queries1, seed, cpu1)
     t_nm, m_nm = _decide(nm1, queries1, seed)
+    t_before, m_before = _decide(before1, queries1, seed)
     t_faith, m_faith = _decide(faith1, queries1[:n_faithful], seed)
     agree = [abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= 2.0 for a, b in zip(m_fast, m_faith)]
 
@@ -162,6 +166,10 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
         "policy_decision_ms_1d_nelder_mead": nm_ms,
         "policy_refine_speedup_1d": nm_ms / fast_ms,
         "policy_refine_agreement_1d": float(np.mean(near)),
+        "policy_decision_ms_1d_before": 1e3 * float(np.median(t_before)),
+        "policy_speedup_1d_vs_before": float(np.median(t_before)) / float(np.median(t_fast)),
+        "policy_agreement_1d_vs_before": float(np.mean([abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= 0.5
+                                                        for a, b in zip(m_fast, m_before)])),
         "policy_decision_ms_2d": 1e3 * float(np.median(t_fast2)),
         "policy_decision_ms_1d_faithful": faith_ms,
         "policy_speedup_1d": faith_ms / fast_ms,

@@ -288,3 +288,17 @@ def test_log_likelihood_many_equals_log_likelihood_per_observation(model_1d, mod
         one = np.stack([lik.log_likelihood(o, cls, poses) for o in obs])
         assert many.shape == (2, 6)
         np.testing.assert_allclose(many, one, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("single_threaded", [True, False])
+def test_batched_likelihood_same_with_one_product_or_per_row(model_1d, monkeypatch, single_threaded):
+    """The batched path multiplies once when BLAS is single-threaded, row by row otherwise: same numbers."""
+    from avr_nodes.core import likelihood as L
+
+    assert isinstance(L.numpy_blas_single_threaded(), bool)  # the real probe answers without error
+    monkeypatch.setattr(L, "numpy_blas_single_threaded", lambda: single_threaded)
+    lik = GaussianLikelihood(model_1d)
+    obs = _observations(lik, [3.0, 47.5, 200.0])
+    cls, poses = np.array([0, 1, 2, 3]), np.array([[5.0], [95.0], [182.5], [359.5]])
+    np.testing.assert_allclose(lik.log_likelihood_many(obs, cls, poses),
+                               np.stack([lik.log_likelihood(o, cls, poses) for o in obs]), rtol=1e-9, atol=1e-9)

@@ -44,6 +44,10 @@ from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
 
 EKL_BACKENDS = ("fast", "faithful")
 
+# Up to this many stored pairs the EKL profiles use one batched matrix product (measured fast with 1 and 2
+# BLAS threads for 181-1080 spectral cells); above it, multiply-adds (FastEKL.profiles).
+_BATCHED_PRODUCT_MAX_PAIRS = 512
+
 # Spacing of the discrete (group) coordinate in the k-d trees, in window widths: far beyond any cutoff.
 _GROUP_SPACING = 1.0e3
 
@@ -302,9 +306,20 @@ class FastEKL:
         spec_shape = state.spec_mass.shape[1:]
         q = np.concatenate([state.spec_mass, state.spec_log]).reshape(2 * state.spec_mass.shape[0], -1)
         q = q.astype(self._cdtype)  # (2K, F)
-        # per spectral cell f: cross[:, f] = q[:, f] @ by_cell[f] (2K -> N), one batched product for all cells
-        # (matmul of (F, 1, 2K) by (F, 2K, N); the workers run it single-threaded)
-        cross = np.matmul(q.T[:, None, :], base.by_cell)[:, 0, :].T
+        if base.size <= _BATCHED_PRODUCT_MAX_PAIRS:
+            # per spectral cell f: cross[:, f] = q[:, f] @ by_cell[f] (2K -> N), one batched product for all
+            # cells (matmul of (F, 1, 2K) by (F, 2K, N))
+            cross = np.matmul(q.T[:, None, :], base.by_cell)[:, 0, :].T
+        else:
+            # the sum over the 2K terms as plain multiply-adds over (F, N) planes (no BLAS): for many stored
+            # pairs the batched product lets OpenBLAS start its threads, which on a busy machine made one
+            # product take seconds instead of milliseconds (measured: 1080 cells x 700 pairs, 2 threads)
+            cross = np.multiply(q[0][:, None], base.by_cell[:, 0, :])
+            tmp = np.empty_like(cross)
+            for i in range(1, q.shape[0]):
+                np.multiply(q[i][:, None], base.by_cell[:, i, :], out=tmp)
+                cross += tmp
+            cross = cross.T
         cross = cross.reshape((base.size, *spec_shape))
         corr = scipy.fft.irfftn(cross, s=self.grid.padded_shape, axes=self._axes())
         offset = (state.neg_entropy + base.neg_entropy).astype(corr.dtype)

@@ -23,6 +23,7 @@ mu sets how sharp the likelihood is; ``estimate_gibbs_mu`` calibrates it on labe
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 
 import numpy as np
@@ -35,6 +36,37 @@ from .types import AZIMUTH, ELEVATION
 __all__ = ["GaussianLikelihood", "GibbsLikelihood", "ViewInterpolator", "estimate_gibbs_mu"]
 
 _LOG_2PI = np.log(2.0 * np.pi)
+
+
+@functools.lru_cache(maxsize=1)
+def numpy_blas_single_threaded() -> bool:
+    """Whether numpy's OpenBLAS runs one thread (the experiment workers set that). With more threads a
+    matrix product of a few rows by a few hundred columns can take milliseconds instead of microseconds on a
+    busy machine (thread wake-ups; measured 5-12 ms for 16 x 100 by 100 x 512 with 2 threads under load), so
+    the batched likelihood then uses one matrix-vector product per observation instead. Unknown: False."""
+    try:
+        import ctypes
+
+        with open("/proc/self/maps") as maps:
+            paths = sorted({line.split()[-1] for line in maps if "openblas" in line.lower() and "numpy" in line})
+        for path in paths:
+            lib = ctypes.CDLL(path)
+            for name in ("scipy_openblas_get_num_threads64_", "openblas_get_num_threads64_",
+                         "scipy_openblas_get_num_threads", "openblas_get_num_threads"):
+                fn = getattr(lib, name, None)
+                if fn is not None:
+                    fn.restype = ctypes.c_int
+                    return int(fn()) == 1
+    except (OSError, ValueError, AttributeError):
+        pass
+    return False
+
+
+def _rows_times(x: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """``x @ a.T`` for x (S, P), a (V, P): one product when BLAS is single-threaded, else per row."""
+    if numpy_blas_single_threaded() or x.shape[0] == 1:
+        return x @ a.T
+    return np.stack([a @ row for row in x])
 
 
 class ViewInterpolator:
@@ -246,10 +278,10 @@ class GaussianLikelihood(_ViewLikelihood):
         oc = o.reshape(-1, self.feature_dim) - c  # (S * n_shifts, F)
         if self._whiten is not None:
             outer = (oc[:, :, None] * oc[:, None, :]).reshape(oc.shape[0], -1)
-            quad = outer @ a.T  # (S * n_shifts, V')
+            quad = _rows_times(outer, a)  # (S * n_shifts, V')
         else:
-            quad = (oc * oc) @ a.T
-        maha = quad - 2.0 * (oc @ b.T) + e[None, :]
+            quad = _rows_times(oc * oc, a)
+        maha = quad - 2.0 * _rows_times(oc, b) + e[None, :]
         ll = log_norm[None, :] - 0.5 * np.maximum(maha, 0.0)
         best = ll.reshape(s, n_sh, -1).max(axis=1)
         if self.temperature != 1.0:

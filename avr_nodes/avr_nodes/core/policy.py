@@ -357,9 +357,10 @@ class KernelQPolicy:
             log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
                      "falling back to a random move", float(wmax.max()), self.min_weight)
             return self._fallback.select(belief, rng)
-        # ties: within 1e-9 of the best in double precision; single-precision Q-hat (float32 sums over the
-        # stored pairs) is good to a few 1e-7, so there ties are values within 1e-6
-        best = pick_best(q, rng, rel_tol=1e-9 if q.dtype == np.float64 else 1e-6)
+        # ties: within 1e-9 of the best; the 1-D single-precision grid Q-hat (float32 sums over the stored
+        # pairs) is good to a few 1e-7, so there ties are values within 1e-6 (2-D keeps 1e-9, its rule before)
+        one_d_single = self.space.dims == 1 and q.dtype != np.float64
+        best = pick_best(q, rng, rel_tol=1e-6 if one_d_single else 1e-9)
         refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
         x, qx = refine(prepared, cand[best].copy(), lo, hi, scale)
         if qx < q[best]:
