@@ -59,3 +59,17 @@ def test_store_experience_writes_where_the_scenario_loads_and_refuses_another_sc
         assert loaded is not base and float(loaded.q[0]) == 123.0 and loaded.config["trained_by"] == "test"
     finally:
         pipe.close()
+
+
+def test_a_float_parameter_given_as_an_int_gives_the_same_cache_key(tmp_path):
+    base = Scenario.load("cups").replace(**TINY)
+    as_int = base.replace(model_azimuth_step_deg=30, gamma=0, kernel_width_d=3)  # e.g. --set key=30
+    assert isinstance(as_int.model_azimuth_step_deg, float) and isinstance(as_int.kernel_width_d, float)
+    assert as_int == base.replace(kernel_width_d=3.0)
+    a = Pipeline(base, cache_dir=tmp_path, progress=False)
+    b = Pipeline(as_int, cache_dir=tmp_path, progress=False)
+    try:
+        assert a.model_path() == b.model_path()
+    finally:
+        a.close()
+        b.close()

@@ -123,6 +123,12 @@ class Scenario:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        # a float parameter given as an int (YAML 10, --set key=10, replace(key=10)) is stored as a float, so
+        # equal settings give equal cache keys (the model file name is a checksum of them)
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.type == "float" and isinstance(v, int) and not isinstance(v, bool):
+                object.__setattr__(self, f.name, float(v))
         self.validate()
 
     # ------------------------------------------------------------------------------ validation
@@ -222,11 +228,7 @@ class Scenario:
                              f"{', '.join(sorted(known - {'name'}))}")
         values = dict(params)
         values.setdefault("name", name)
-        for f in fields(cls):  # ints written as 1.0 in YAML stay ints; floats accept ints
-            if f.name in values and f.type == "float" and isinstance(values[f.name], int) \
-                    and not isinstance(values[f.name], bool):
-                values[f.name] = float(values[f.name])
-        try:
+        try:  # floats given as ints become floats in __post_init__
             return cls(**values)
         except ValueError as exc:
             raise ValueError(f"{source}: {exc}") from exc
