@@ -71,7 +71,7 @@ def arm_pictures(out: Path) -> list[Path]:
 
 # the figures' items show from their own side only (quiver: back, lamp: front): front, oblique, side,
 # oblique back, back, and the back from high up
-FIGURE_POSES = [[0, 20], [60, 20], [90, 20], [130, 20], [180, 20], [180, 65]]
+FIGURE_POSES: list[list[float]] = [[0, 20], [60, 20], [90, 20], [130, 20], [180, 20], [180, 65]]
 PICTURES = ("cups", "figures", "objects10", "arm")
 
 
