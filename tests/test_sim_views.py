@@ -62,6 +62,11 @@ def test_same_seed_same_bytes_with_noise_and_shift(cache):
     assert ia == ib
     with ModelViewRenderer("objects10", seed=4, **kw) as c:
         ic = [c.render("duck", q).tobytes() for q in poses]
+        # reseeding through the public rng (e.g. per episode) replays seed 3's bytes
+        c.rng = np.random.default_rng(3)
+        assert [c.render("duck", q).tobytes() for q in poses] == ia
+        with pytest.raises(TypeError, match="Generator"):
+            c.rng = 3  # type: ignore[assignment]
     assert ic != ia
 
 

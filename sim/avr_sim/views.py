@@ -133,6 +133,18 @@ class ModelViewRenderer:
 
     # ------------------------------------------------------------------ rendering
     @property
+    def rng(self) -> np.random.Generator:
+        """The Generator of ``render``'s noise and shifts (seeded by ``seed``); assign one to reseed, e.g. per
+        episode: the same Generator state gives the same bytes."""
+        return self._rng
+
+    @rng.setter
+    def rng(self, value: np.random.Generator) -> None:
+        if not isinstance(value, np.random.Generator):
+            raise TypeError(f"ModelViewRenderer.rng must be a numpy.random.Generator, got {type(value).__name__}")
+        self._rng = value
+
+    @property
     def max_shift(self) -> float:
         return self.object_shift_px * self.width / SHIFT_REFERENCE_PX
 
