@@ -1055,7 +1055,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
                 self._memo[key] = _MemoRender(renderer.render)
             env.render_fn = self._memo[key]
         return EpisodeParts(env, pipe.observation_model(), pipe.make_filter(0), policy, pipe.termination(),
-                            reseed=(_RendererSeed(renderer),))
+                            reseed=(renderer,))  # ModelViewRenderer.rng: noise and object shifts
 
 
 class _MemoRender:
@@ -1092,25 +1092,6 @@ class _MemoRender:
         if len(self._images) > self.size:
             self._images.popitem(last=False)
         return img
-
-
-class _RendererSeed:
-    """Reseeds a ``ModelViewRenderer``'s own Generator (object shifts, its image noise) per episode.
-
-    The renderer has no public reseed; its Generator is ``_rng``. (Requested: a public ``rng``.)
-    """
-
-    def __init__(self, renderer: Any) -> None:
-        self.renderer = renderer
-
-    @property
-    def rng(self) -> np.random.Generator:
-        return self.renderer._rng
-
-    @rng.setter
-    def rng(self, value: np.random.Generator) -> None:
-        if hasattr(self.renderer, "_rng"):
-            self.renderer._rng = value
 
 
 @functools.lru_cache(maxsize=1)
