@@ -29,3 +29,21 @@ class SyntheticRenderer:
         if pose.size == 2:
             img = img + 0.1 * (pose[1] - 45.0) / 35.0 * p[4]
         return np.clip(np.round(img * 255), 0, 255).astype(np.uint8)
+
+
+def clutter_scene() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Two objects on a uniform grey background (64 x 64, 8 x 8 blocks): A is a textured square in the
+    centre; B has another texture there and a textured side panel (one block column). Returns (A, B, the
+    observation of A on clutter -- texture everywhere else -- with slight noise, A with the same noise)."""
+    def tex(seed: int, shape: tuple[int, int]) -> np.ndarray:
+        return np.random.default_rng(seed).uniform(0.0, 1.0, shape)
+
+    a = np.full((64, 64), 0.5)
+    a[24:40, 24:40] = tex(1, (16, 16))
+    b = np.full((64, 64), 0.5)
+    b[24:40, 24:40] = tex(2, (16, 16))
+    b[:, :8] = tex(3, (64, 8))
+    noise = np.random.default_rng(5).normal(0.0, 0.01, a.shape)
+    cluttered = tex(4, (64, 64))
+    cluttered[24:40, 24:40] = a[24:40, 24:40]
+    return a, b, cluttered + noise, a + noise

@@ -17,6 +17,7 @@ from avr_nodes.core.features import (
     shift_image,
     to_grey,
 )
+from synthetic_views import clutter_scene
 
 
 def test_to_grey():
@@ -170,26 +171,8 @@ def test_wavelet_defaults_clip_blocks_and_old_configs_load_as_built():
         wf.distance(obs[:, :5], models)
 
 
-def _clutter_scene() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """Two objects on a uniform grey background (64 x 64, 8 x 8 blocks): A is a textured square in the
-    centre; B has another texture there and a textured side panel (one block column). The observation
-    is A on clutter (texture everywhere else) with slight noise; the clean one is A with the same noise."""
-    def tex(seed: int, shape: tuple[int, int]) -> np.ndarray:
-        return np.random.default_rng(seed).uniform(0.0, 1.0, shape)
-
-    a = np.full((64, 64), 0.5)
-    a[24:40, 24:40] = tex(1, (16, 16))
-    b = np.full((64, 64), 0.5)
-    b[24:40, 24:40] = tex(2, (16, 16))
-    b[:, :8] = tex(3, (64, 8))
-    noise = np.random.default_rng(5).normal(0.0, 0.01, a.shape)
-    cluttered = tex(4, (64, 64))
-    cluttered[24:40, 24:40] = a[24:40, 24:40]
-    return a, b, cluttered + noise, a + noise
-
-
 def test_cluttered_view_old_distances_pick_the_wrong_object_the_clipped_one_the_right():
-    a, b, cluttered, _ = _clutter_scene()
+    a, b, cluttered, _ = clutter_scene()
     for old in (WaveletFeatures(distance_floor=1e-12, distance_cap=None),
                 WaveletFeatures(distance_floor=0.05, distance_cap=None)):
         d = old.distance(old.observe(cluttered), np.stack([old.extract(a), old.extract(b)]))
@@ -200,7 +183,7 @@ def test_cluttered_view_old_distances_pick_the_wrong_object_the_clipped_one_the_
 
 
 def test_background_only_perturbation_changes_distances_by_a_bounded_factor():
-    a, b, cluttered, clean = _clutter_scene()
+    a, b, cluttered, clean = clutter_scene()
     centre = np.zeros(a.shape, bool)
     centre[24:40, 24:40] = True
     wf = WaveletFeatures()

@@ -9,7 +9,7 @@ from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
 from avr_nodes.core.model import build_model
 from avr_nodes.core.types import PoseSpace
-from synthetic_views import SyntheticRenderer
+from synthetic_views import SyntheticRenderer, clutter_scene
 
 NAMES = ("cup", "duck", "mug", "can")
 
@@ -159,20 +159,9 @@ def test_gaussian_variance_floor_and_temperature(model_1d):
 
 
 def _two_objects_on_clutter():
-    """A (textured centre) and B (another centre texture plus a textured side panel) on a plain grey
-    background, 64 x 64 floats; the observation of A with clutter in every background pixel, and clean."""
-    def tex(seed, shape):
-        return np.random.default_rng(seed).uniform(0.0, 1.0, shape)
-
-    a = np.full((64, 64), 0.5)
-    a[24:40, 24:40] = tex(1, (16, 16))
-    b = np.full((64, 64), 0.5)
-    b[24:40, 24:40] = tex(2, (16, 16))
-    b[:, :8] = tex(3, (64, 8))
-    noise = np.random.default_rng(5).normal(0.0, 0.01, a.shape)
-    cluttered = tex(4, (64, 64))
-    cluttered[24:40, 24:40] = a[24:40, 24:40]
-    return {"A": a, "B": b}, cluttered + noise, a + noise
+    """The scene of ``synthetic_views.clutter_scene``: images {A, B}, A on clutter, A clean."""
+    a, b, cluttered, clean = clutter_scene()
+    return {"A": a, "B": b}, cluttered, clean
 
 
 @pytest.mark.parametrize("mu", [0.01, 0.05])
