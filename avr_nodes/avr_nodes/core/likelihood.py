@@ -131,17 +131,24 @@ class _ViewLikelihood:
         """The observed features of an image, as ``log_likelihood`` takes them."""
         return self.extractor.observe(image)
 
-    def interpolate(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """Interpolate per-view values (K, *view_shape) to particles: (M,)."""
+    def _neighbours(self, classes: np.ndarray, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per particle: its class (M,), the flat indices of its neighbouring model views and their weights
+        (M, n) (Eq. 7)."""
         cls = np.asarray(classes, dtype=np.int64).reshape(-1)
-        flat = np.asarray(at_views).reshape(self.n_classes, -1)
         idx, w = self.interpolator.weights(poses)
         if idx.shape[0] != cls.shape[0]:
             raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
-        vals = flat[cls[:, None], idx]
-        # weights of exactly 0 must not turn a -inf neighbour into NaN
-        safe = np.where(w > 0, vals, 0.0)
-        return np.sum(w * safe, axis=1)
+        return cls, idx, w
+
+    @staticmethod
+    def _blend(vals: np.ndarray, w: np.ndarray) -> np.ndarray:
+        """The weighted sum over the last axis; weights of exactly 0 must not turn a -inf neighbour into NaN."""
+        return np.sum(w * np.where(w > 0, vals, 0.0), axis=-1)
+
+    def interpolate(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        """Interpolate per-view values (K, *view_shape) to particles: (M,)."""
+        cls, idx, w = self._neighbours(classes, poses)
+        return self._blend(np.asarray(at_views).reshape(self.n_classes, -1)[cls[:, None], idx], w)
 
     def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """log p(features | class, pose) for M particles (classes (M,), poses (M, D)): (M,)."""
@@ -161,23 +168,20 @@ class _ViewLikelihood:
     def interpolate_many(self, at_views: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """``interpolate`` for S sets of per-view values at once: (S, K, *view_shape) -> (S, M), each row
         exactly what ``interpolate`` gives for that set."""
-        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
+        cls, idx, w = self._neighbours(classes, poses)
         flat = np.asarray(at_views)
-        flat = flat.reshape(flat.shape[0], self.n_classes, -1)
-        idx, w = self.interpolator.weights(poses)
-        if idx.shape[0] != cls.shape[0]:
-            raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
-        vals = flat[:, cls[:, None], idx]  # (S, M, n)
-        safe = np.where(w > 0, vals, 0.0)
-        return np.sum(w * safe, axis=-1)
+        return self._blend(flat.reshape(flat.shape[0], self.n_classes, -1)[:, cls[:, None], idx], w)  # (S, M)
+
+    def _expected_table(self) -> tuple[np.ndarray, tuple[int, ...]]:
+        """What ``expected_features`` interpolates, (K, V, F'), and one result's shape: the model features."""
+        return self.model.features.reshape(self.n_classes, self.model.n_views, -1), tuple(self.model.feature_shape)
 
     def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """The model features interpolated to (class, pose): (M, *feature_shape)."""
-        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
-        f = self.model.features.reshape(self.n_classes, self.model.n_views, -1)
-        idx, w = self.interpolator.weights(poses)
-        out = np.einsum("mn,mnf->mf", w, f[cls[:, None], idx])
-        return out.reshape(cls.shape[0], *self.model.feature_shape)
+        """The model features interpolated to (class, pose) (Eq. 7): (M, *feature_shape); the Gaussian gives
+        its Eq. 6 means, (M, F)."""
+        cls, idx, w = self._neighbours(classes, poses)
+        table, shape = self._expected_table()
+        return np.einsum("mn,mnf->mf", w, table[cls[:, None], idx]).reshape(cls.shape[0], *shape)
 
 
 class GibbsLikelihood(_ViewLikelihood):
@@ -291,15 +295,10 @@ class GaussianLikelihood(_ViewLikelihood):
     def log_likelihood_many(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         """``log_likelihood`` for S observations at the same M particles, (S, M): Eq. 6 only at the model
         views the particles interpolate between (their union), then Eq. 7 as ``interpolate``."""
-        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
-        idx, w = self.interpolator.weights(poses)
-        if idx.shape[0] != cls.shape[0]:
-            raise ValueError(f"classes ({cls.shape[0]},) and poses ({idx.shape[0]}, D) must have the same length")
+        cls, idx, w = self._neighbours(classes, poses)
         flat = cls[:, None] * self.model.n_views + idx  # (M, n) flat view indices
         views, inverse = np.unique(flat, return_inverse=True)
-        vals = self._many_at(features, views)[:, inverse.reshape(flat.shape)]  # (S, M, n)
-        safe = np.where(w > 0, vals, 0.0)
-        return np.sum(w * safe, axis=-1)
+        return self._blend(self._many_at(features, views)[:, inverse.reshape(flat.shape)], w)  # (S, M)
 
     def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
         """``log_likelihood_at_views`` for S observations, (S, F) or (S, n_shifts, F) -> (S, K, *view_shape),
@@ -327,12 +326,9 @@ class GaussianLikelihood(_ViewLikelihood):
             best = best / self.temperature
         return best.reshape(self.n_classes, *self.model.view_shape)
 
-    def expected_features(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """The Eq. 7 mean feature at (class, pose), interpolated: (M, F)."""
-        cls = np.asarray(classes, dtype=np.int64).reshape(-1)
-        m = self.mean.reshape(self.n_classes, self.model.n_views, -1)
-        idx, w = self.interpolator.weights(poses)
-        return np.einsum("mn,mnf->mf", w, m[cls[:, None], idx])
+    def _expected_table(self) -> tuple[np.ndarray, tuple[int, ...]]:
+        """The Eq. 6 means (K, V, F): ``expected_features`` gives the mean feature at (class, pose), (M, F)."""
+        return self.mean.reshape(self.n_classes, self.model.n_views, -1), (self.feature_dim,)
 
 
 def estimate_gibbs_mu(model: ObjectModel, images: Sequence[np.ndarray] | np.ndarray, classes: Sequence[int] | np.ndarray,
