@@ -174,19 +174,27 @@ def grid_mass(belief: Belief, grid: PoseGridSpec, bandwidth: float) -> np.ndarra
     flat = np.ravel_multi_index((belief.classes, *idx), (k, *grid.shape))
     hist = np.bincount(flat, weights=belief.weights, minlength=k * int(np.prod(grid.shape))).reshape(k, *grid.shape)
     if grid.space.dims == 1:
-        # the circular Gaussian filter as one FFT product (the same window as scipy.ndimage.gaussian_filter
-        # with mode "wrap", truncate 4; equal to it to rounding, 1e-16)
-        spec = _wrapped_window_spectrum(grid.n_az, bandwidth / grid.az_step)
-        smooth = scipy.fft.irfft(scipy.fft.rfft(hist, axis=1) * spec[None, :], n=grid.n_az, axis=1)
-    else:
-        sigma = [0.0] + [bandwidth / s for s in grid.steps]
-        modes = ["constant", "wrap"] + (["constant"] if grid.space.dims == 2 else [])
-        smooth = ndimage.gaussian_filter(hist, sigma=sigma, mode=modes, truncate=4.0)
-    smooth = np.maximum(smooth, 0.0)
-    total = smooth.sum()
-    if total <= 0:
+        return _circular_mass(hist, grid, bandwidth)
+    sigma = [0.0] + [bandwidth / s for s in grid.steps]
+    modes = ["constant", "wrap"] + (["constant"] if grid.space.dims == 2 else [])
+    return _normalised(np.maximum(ndimage.gaussian_filter(hist, sigma=sigma, mode=modes, truncate=4.0), 0.0))
+
+
+def _normalised(smooth: np.ndarray, n_batch: int = 0) -> np.ndarray:
+    """``smooth`` (*batch, K, *grid) with each belief's block (K, *grid) divided by its sum."""
+    total = smooth.reshape(*smooth.shape[:n_batch], -1).sum(axis=-1)
+    if np.any(total <= 0):
         raise ValueError("belief has no mass on the pose grid (all weights zero?)")
-    return smooth / total
+    return smooth / total.reshape(total.shape + (1,) * (smooth.ndim - n_batch))
+
+
+def _circular_mass(hist: np.ndarray, grid: PoseGridSpec, bandwidth: float) -> np.ndarray:
+    """1-D: histograms (*batch, K, n_az) smoothed with the circular Gaussian window as one FFT product (the same
+    window as scipy.ndimage.gaussian_filter with mode "wrap", truncate 4; equal to it to rounding, 1e-16),
+    clipped at 0 and normalised per belief."""
+    spec = _wrapped_window_spectrum(grid.n_az, bandwidth / grid.az_step)
+    smooth = scipy.fft.irfft(scipy.fft.rfft(hist, axis=-1) * spec, n=grid.n_az, axis=-1)
+    return _normalised(np.maximum(smooth, 0.0), hist.ndim - 2)
 
 
 @dataclass
@@ -275,12 +283,7 @@ class FastEKL:
         flat = (owner * k + np.concatenate([b.classes for b in beliefs])) * n_az + cells
         weights = np.concatenate([b.weights for b in beliefs])
         hist = np.bincount(flat, weights=weights, minlength=nb * k * n_az).reshape(nb, k, n_az)
-        spec = _wrapped_window_spectrum(n_az, self.bandwidth / g.az_step)
-        smooth = np.maximum(scipy.fft.irfft(scipy.fft.rfft(hist, axis=2) * spec, n=n_az, axis=2), 0.0)
-        total = smooth.reshape(nb, -1).sum(axis=1)
-        if np.any(total <= 0):
-            raise ValueError("belief has no mass on the pose grid (all weights zero?)")
-        mass = smooth / total[:, None, None]
+        mass = _circular_mass(hist, g, self.bandwidth)
         log_mass = np.log(np.maximum(mass, self._floor(k)))
         neg = (mass * log_mass).reshape(nb, -1).sum(axis=1)
         spec_mass = scipy.fft.rfft(mass, axis=2)
