@@ -1066,13 +1066,19 @@ class _MemoRender:
     own image noise is added after this): the images are the renderer's own bytes, nothing is approximated."""
 
     def __init__(self, render: Callable[[str, np.ndarray], np.ndarray], size: int = 64) -> None:
-        from collections import OrderedDict
-
         self.render = render
-        self.size = int(size)
-        self._images: OrderedDict[tuple[str, bytes], np.ndarray] = OrderedDict()
-        self.hits = 0
-        self.misses = 0
+        self._cached = functools.lru_cache(maxsize=int(size))(self._draw)
+
+    def _draw(self, class_name: str, pose: bytes) -> np.ndarray:
+        return np.array(self.render(class_name, np.frombuffer(pose, dtype=np.float64).copy()))
+
+    @property
+    def hits(self) -> int:
+        return self._cached.cache_info().hits
+
+    @property
+    def misses(self) -> int:
+        return self._cached.cache_info().misses
 
     @staticmethod
     def applies(renderer: Any) -> bool:
@@ -1080,18 +1086,7 @@ class _MemoRender:
                 and float(getattr(renderer, "image_noise_sigma", 1.0)) == 0.0)
 
     def __call__(self, class_name: str, pose: np.ndarray) -> np.ndarray:
-        key = (str(class_name), np.asarray(pose, dtype=np.float64).tobytes())
-        img = self._images.get(key)
-        if img is not None:
-            self._images.move_to_end(key)
-            self.hits += 1
-            return img.copy()
-        self.misses += 1
-        img = np.asarray(self.render(class_name, pose))
-        self._images[key] = img.copy()
-        if len(self._images) > self.size:
-            self._images.popitem(last=False)
-        return img
+        return self._cached(str(class_name), np.asarray(pose, dtype=np.float64).tobytes()).copy()
 
 
 @functools.lru_cache(maxsize=1)
