@@ -75,6 +75,34 @@ def one_view(lik: GibbsLikelihood, feats: list[np.ndarray], cls: np.ndarray, mu:
             "right_certain": int(np.sum((post.max(axis=1) >= THRESHOLD) & (top == cls)))}
 
 
+
+def one_view_row(lik: Any, feats: dict[str, list], labels: dict[str, Any], label: str, mu: float, n_views: int,
+                 width: int) -> dict[str, Any]:
+    """``one_view`` on every background for one mu, printed as one line: {"mu": mu, background: result}."""
+    row: dict[str, Any] = {"mu": mu}
+    line = f"  mu {label:{width}s} {mu:8.4g}:"
+    for bg in BACKGROUNDS:
+        r = one_view(lik, feats[bg], labels[bg], mu)
+        row[bg] = r
+        line += (f" | {bg} rate {r['rate']:.2f} p_true {r['true_prob']:.2f} wrong>=.9 "
+                 f"{r['wrong_certain']:2d} right>=.9 {r['right_certain']:2d}")
+    print(line + f"  (of {n_views})", flush=True)
+    return row
+
+
+def episode_rows(lik: Any, renders: dict[str, Any], names: Any, space: Any, n_episodes: int, seed: int, t_max: int,
+                 n_particles: int) -> dict[str, Any]:
+    """``episodes`` (random moves) on every background, printed: {"<background>_episodes": result}."""
+    out: dict[str, Any] = {}
+    for bg in BACKGROUNDS:
+        e = episodes(lik, renders[bg], names, space, n_episodes, seed, t_max, n_particles)
+        out[f"{bg}_episodes"] = e
+        print(f"      {bg:7s} random moves: rate t=1..{t_max} {e['rate_at_t']}  views "
+              f"{e['mean_views']:.2f}  undecided {e['undecided']}  wrong-first-certain "
+              f"{e['wrong_first_certain']} / {e['episodes']}", flush=True)
+    return out
+
+
 def episodes(lik: GibbsLikelihood, render: Any, names: tuple[str, ...], space: PoseSpace, n: int, seed: int,
              t_max: int, particles: int) -> dict[str, Any]:
     rates = np.zeros(t_max)
@@ -186,22 +214,10 @@ def calibrate_scenario(args: argparse.Namespace) -> dict[str, Any]:
         out.update(eval_layout=eval_layout, cal_layouts=cal_layouts, check_layout=args.check_layout,
                    views=args.views, likelihood_s=t_view)
         for label, mu in mus.items():
-            row: dict[str, Any] = {"mu": mu}
-            line = f"  mu {label:10s} {mu:8.4g}:"
-            for bg in BACKGROUNDS:
-                r = one_view(lik, feats[bg], check_views[bg][0], mu)
-                row[bg] = r
-                line += (f" | {bg} rate {r['rate']:.2f} p_true {r['true_prob']:.2f} wrong>=.9 "
-                         f"{r['wrong_certain']:2d} right>=.9 {r['right_certain']:2d}")
-            print(line + f"  (of {args.views})", flush=True)
+            row = one_view_row(lik, feats, {bg: check_views[bg][0] for bg in BACKGROUNDS}, label, mu, args.views, 10)
             if args.episodes > 0 and label in args.episode_mus.split(","):
-                for bg in BACKGROUNDS:
-                    e = episodes(GibbsLikelihood(model, mu), checks[bg].render, names, space, args.episodes,
-                                 args.seed + 100, sc.t_max, sc.n_particles)
-                    row[f"{bg}_episodes"] = e
-                    print(f"      {bg:7s} random moves: rate t=1..{sc.t_max} {e['rate_at_t']}  views "
-                          f"{e['mean_views']:.2f}  undecided {e['undecided']}  wrong-first-certain "
-                          f"{e['wrong_first_certain']} / {e['episodes']}", flush=True)
+                row.update(episode_rows(GibbsLikelihood(model, mu), {bg: checks[bg].render for bg in BACKGROUNDS},
+                                        names, space, args.episodes, args.seed + 100, sc.t_max, sc.n_particles))
             out["results"][label] = row
     finally:
         for r in renderers:
@@ -310,22 +326,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                   f"{1e3 * t_obs:.1f} ms + likelihood {1e3 * t_view:.0f} ms per view ({model.n_views} views x {len(names)} classes, {len(shifts)} "
                   f"shifts); mu " + ", ".join(f"{k} {v:.4g}" for k, v in mus.items()))
             for label, mu in mus.items():
-                row: dict[str, Any] = {"mu": mu}
-                line = f"  mu {label:8s} {mu:8.4g}:"
-                for bg in BACKGROUNDS:
-                    r = one_view(lik, feats[bg], evals[bg][0], mu)
-                    row[bg] = r
-                    line += (f" | {bg} rate {r['rate']:.2f} p_true {r['true_prob']:.2f} wrong>=.9 "
-                             f"{r['wrong_certain']:2d} right>=.9 {r['right_certain']:2d}")
-                print(line + f"  (of {args.views})")
+                row = one_view_row(lik, feats, {bg: evals[bg][0] for bg in BACKGROUNDS}, label, mu, args.views, 8)
                 if args.episodes > 0 and label != "ml":
-                    for bg in BACKGROUNDS:
-                        e = episodes(GibbsLikelihood(model, mu), renderers[f"eval_{bg}"].render, names, space,
-                                     args.episodes, args.seed + 100, args.t_max, args.particles)
-                        row[f"{bg}_episodes"] = e
-                        print(f"      {bg:7s} random moves: rate t=1..{args.t_max} {e['rate_at_t']}  views "
-                              f"{e['mean_views']:.2f}  undecided {e['undecided']}  wrong-first-certain "
-                              f"{e['wrong_first_certain']} / {e['episodes']}", flush=True)
+                    row.update(episode_rows(GibbsLikelihood(model, mu),
+                                            {bg: renderers[f"eval_{bg}"].render for bg in BACKGROUNDS}, names, space,
+                                            args.episodes, args.seed + 100, args.t_max, args.particles))
                 out["results"][f"{variant}_{label}"] = dict(row, build_s=t_build, view_s=t_view, observe_s=t_obs)
     finally:
         for r in renderers.values():
