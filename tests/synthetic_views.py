@@ -47,3 +47,38 @@ def clutter_scene() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     cluttered = tex(4, (64, 64))
     cluttered[24:40, 24:40] = a[24:40, 24:40]
     return a, b, cluttered + noise, a + noise
+
+
+def wrap180(x):
+    """Angles (degrees) wrapped to [-180, 180)."""
+    return (np.asarray(x) + 180.0) % 360.0 - 180.0
+
+
+class MarkToy:
+    """A 1-D toy task for the policies: two classes A/B whose 'image' is the 3-vector (cos az, sin az,
+    +-v(az)), where the mark v is visible only within ``mark_width`` degrees (a Gaussian window) around
+    ``mark_at``; A shows +v, B -v. It is its own renderer and observation model (Gaussian, ``sigma``)."""
+
+    names = ("A", "B")
+
+    def __init__(self, sigma: float, mark_width: float, mark_at: float = 180.0) -> None:
+        self.sigma, self.mark_width, self.mark_at = float(sigma), float(mark_width), float(mark_at)
+
+    def mean(self, classes, poses):
+        az = np.deg2rad(np.asarray(poses, dtype=np.float64).reshape(-1, 1)[:, 0])
+        vis = np.exp(-0.5 * (wrap180(np.rad2deg(az) - self.mark_at) / self.mark_width) ** 2)
+        sign = np.where(np.asarray(classes).reshape(-1) == 0, 1.0, -1.0)
+        return np.column_stack([np.cos(az), np.sin(az), sign * vis])
+
+    def render(self, class_name, pose):
+        return self.mean(np.array([self.names.index(class_name)]), np.asarray(pose).reshape(1, -1))[0]
+
+    def observe(self, image):
+        return np.asarray(image, dtype=np.float64)
+
+    def log_likelihood(self, features, classes, poses):
+        d = self.mean(classes, poses) - features[None, :]
+        return -0.5 * np.sum(d * d, axis=1) / self.sigma**2
+
+    def expected_features(self, classes, poses):
+        return self.mean(classes, poses)

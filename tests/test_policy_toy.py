@@ -25,41 +25,13 @@ from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.training import train_experience
 from avr_nodes.core.types import Belief, PoseSpace
+from synthetic_views import MarkToy, wrap180
 
 NAMES = ("A", "B")
 SPACE = PoseSpace(1)
 SIGMA = 0.25
 MARK_AT = 180.0
-
-
-def wrap180(x):
-    return (np.asarray(x) + 180.0) % 360.0 - 180.0
-
-
-class ToyWorld:
-    """Renderer and observation model of the toy task (an 'image' is the 3-vector of features)."""
-
-    def mean(self, classes, poses):
-        az = np.deg2rad(np.asarray(poses, dtype=np.float64).reshape(-1, 1)[:, 0])
-        vis = np.exp(-0.5 * (wrap180(np.rad2deg(az) - MARK_AT) / 15.0) ** 2)
-        sign = np.where(np.asarray(classes).reshape(-1) == 0, 1.0, -1.0)
-        return np.column_stack([np.cos(az), np.sin(az), sign * vis])
-
-    def render(self, class_name, pose):
-        return self.mean(np.array([NAMES.index(class_name)]), np.asarray(pose).reshape(1, -1))[0]
-
-    def observe(self, image):
-        return np.asarray(image, dtype=np.float64)
-
-    def log_likelihood(self, features, classes, poses):
-        d = self.mean(classes, poses) - features[None, :]
-        return -0.5 * np.sum(d * d, axis=1) / SIGMA**2
-
-    def expected_features(self, classes, poses):
-        return self.mean(classes, poses)
-
-
-WORLD = ToyWorld()
+WORLD = MarkToy(sigma=SIGMA, mark_width=15.0, mark_at=MARK_AT)  # renderer and observation model of the toy task
 
 
 def make_filter(seed=0):
