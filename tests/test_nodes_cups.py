@@ -2,6 +2,8 @@
 scenario pipeline's model, likelihood, trained kernel-Q policy and termination in the nodes, one process."""
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from test_nodes_harness import spinning
@@ -38,6 +40,21 @@ def _core_simulator(parts):
                      fixed_elevation=st["fixed_elevation_deg"], background=st["background"],
                      object_shift_px=st["object_shift_px"],
                      elevation_range=(st["elevation_min_deg"], st["elevation_max_deg"]))
+
+
+
+def _installed(package: str, executable: str, **extra_env: str) -> tuple[dict[str, str], Any]:
+    """The workspace environment (this run's DDS domain, localhost only, ``extra_env``) and the installed
+    executable, as ``ros2 run`` finds it; skips when the workspace is not built."""
+    from conftest import TEST_DOMAIN_ID
+
+    ros2_run = pytest.importorskip("ros2_run")
+    try:
+        env = ros2_run.workspace_env()
+    except FileNotFoundError as err:
+        pytest.skip(str(err))
+    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", **extra_env)
+    return env, ros2_run.find_executable(package, executable, env)
 
 
 def test_full_cups_episodes_reach_the_true_class(cups, ros_context):
@@ -90,17 +107,9 @@ def test_simulator_executable_in_another_process_completes_an_episode(cups, ros_
     the rest of the graph here; localhost discovery on the run's ROS_DOMAIN_ID."""
     import subprocess
 
-    from conftest import TEST_DOMAIN_ID
 
-    ros2_run = pytest.importorskip("ros2_run")
     pipe, parts = cups
-    try:
-        env = ros2_run.workspace_env()
-    except FileNotFoundError as err:
-        pytest.skip(str(err))
-    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               AVR_CACHE_DIR=str(pipe.cache_dir))
-    exe = ros2_run.find_executable("avr_sim", "simulator", env)
+    env, exe = _installed("avr_sim", "simulator", AVR_CACHE_DIR=str(pipe.cache_dir))
     sim = subprocess.Popen([str(exe), *parts.simulator_ros_args()], env=env, stdout=subprocess.DEVNULL,
                            stderr=subprocess.PIPE, text=True)
     try:
@@ -126,17 +135,10 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     """``planner --coordinator-only`` (installed executable, own process) drives the nodes hosted here."""
     import subprocess
 
-    from conftest import TEST_DOMAIN_ID
 
-    ros2_run = pytest.importorskip("ros2_run")
     pipe, parts = cups
-    try:
-        env = ros2_run.workspace_env()
-    except FileNotFoundError as err:
-        pytest.skip(str(err))
-    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env, exe = _installed("avr_nodes", "planner")
     scenario_file = pipe.scenario.save(tmp_path / "cups.yaml")  # same name and settings: the cached model
-    exe = ros2_run.find_executable("avr_nodes", "planner", env)
     nodes = make_graph_nodes(parts, ros_context, "rl")
     with spinning(ros_context, nodes):
         out = subprocess.run([str(exe), "--coordinator-only", "--scenario", str(scenario_file), "--cache-dir",
@@ -159,17 +161,10 @@ def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tm
     import subprocess
 
     from avr_nodes.core.experience import ExperienceBase
-    from conftest import TEST_DOMAIN_ID
 
-    ros2_run = pytest.importorskip("ros2_run")
     pipe, _ = cups
-    try:
-        env = ros2_run.workspace_env()
-    except FileNotFoundError as err:
-        pytest.skip(str(err))
-    env.update(ROS_DOMAIN_ID=str(TEST_DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    env, exe = _installed("avr_nodes", "planner")
     scenario_file = pipe.scenario.save(tmp_path / "cups.yaml")
-    exe = ros2_run.find_executable("avr_nodes", "planner", env)
     experience = tmp_path / "graph_experience.npz"
     common = ["--scenario", str(scenario_file), "--cache-dir", str(pipe.cache_dir), "--experience-file",
               str(experience), "--no-plots"]
