@@ -3,7 +3,7 @@
 Before anything imports rclpy: DDS discovery is restricted to this machine and the run gets a
 ROS domain of its own, so parallel runs (and other users of the machine) never see each other.
 Every rclpy test gets a fresh ``rclpy.Context`` from the ``ros_context`` fixture and passes it to
-every node and executor; ``spin_until`` spins an executor until a condition holds or a timeout.
+every node and executor; ``support.ros.spin_until`` spins an executor until a condition holds or a timeout.
 """
 from __future__ import annotations
 
@@ -15,17 +15,11 @@ os.environ.setdefault("AVR_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
 os.environ["ROS_DOMAIN_ID"] = os.environ["AVR_TEST_DOMAIN_ID"]
 os.environ.setdefault("MPLBACKEND", "Agg")
 
-import time  # noqa: E402
 from collections.abc import Callable, Iterator  # noqa: E402
 
 import pytest  # noqa: E402
 
-TEST_DOMAIN_ID = int(os.environ["ROS_DOMAIN_ID"])
-
-
-def other_domain_id() -> int:
-    """A domain different from the run's, for isolation tests."""
-    return 1 + (TEST_DOMAIN_ID % 100)
+from support.ros import TEST_DOMAIN_ID, spin_until  # noqa: E402
 
 
 def _context(domain_id: int):
@@ -66,16 +60,6 @@ def ros_context_factory() -> Iterator[Callable[[int], object]]:
         for ctx in made:
             if ctx.ok():
                 rclpy.shutdown(context=ctx)
-
-
-def spin_until(executor, condition: Callable[[], bool], timeout: float = 10.0, step: float = 0.02) -> bool:
-    """Spin ``executor`` until ``condition()`` is true or ``timeout`` seconds pass; return the condition."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if condition():
-            return True
-        executor.spin_once(timeout_sec=step)
-    return bool(condition())
 
 
 @pytest.fixture

@@ -1,0 +1,1 @@
+"""Shared test support (no tests here): the ROS test environment, synthetic views, node and probe harnesses."""
