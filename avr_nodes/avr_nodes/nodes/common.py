@@ -6,15 +6,14 @@ and call ``avr_nodes.core``.
 from __future__ import annotations
 
 import logging
-import math
 import os
 from collections import Counter, OrderedDict
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.params import Param, ParameterError
 
 log = logging.getLogger(__name__)
 
@@ -27,62 +26,18 @@ def ensure_local_discovery() -> None:
     os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
 
 
-class ParameterError(ValueError):
-    """A node parameter is missing, of the wrong type or outside its allowed range."""
+def descriptor(param: Param) -> Any:
+    """The rcl_interfaces ParameterDescriptor of ``param`` (description, constraint text, numeric range)."""
+    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-
-@dataclass(frozen=True)
-class Param:
-    """A node parameter: default, description and the allowed values (range or choices)."""
-
-    name: str
-    default: Any
-    description: str
-    lo: float | None = None
-    hi: float | None = None
-    choices: tuple[Any, ...] | None = None
-
-    def allowed(self) -> str:
-        if self.choices is not None:
-            return "one of " + ", ".join(repr(c) for c in self.choices)
-        if self.lo is not None or self.hi is not None:
-            lo = "-inf" if self.lo is None else self.lo
-            hi = "inf" if self.hi is None else self.hi
-            return f"in [{lo}, {hi}]"
-        return f"of type {type(self.default).__name__}"
-
-    def descriptor(self) -> Any:
-        from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
-
-        d = ParameterDescriptor(description=self.description, additional_constraints=f"must be {self.allowed()}")
-        if self.lo is not None and self.hi is not None and not isinstance(self.default, bool):
-            if isinstance(self.default, int):
-                d.integer_range = [IntegerRange(from_value=int(self.lo), to_value=int(self.hi), step=0)]
-            elif isinstance(self.default, float):
-                d.floating_point_range = [FloatingPointRange(from_value=float(self.lo), to_value=float(self.hi), step=0.0)]
-        return d
-
-    def check(self, value: Any, node_name: str) -> Any:
-        where = f"{node_name}: parameter '{self.name}'"
-        expected = type(self.default)
-        if expected is float and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if expected is list:
-            if not isinstance(value, (list, tuple)):
-                raise ParameterError(f"{where} must be a list, got {value!r}")
-            value = list(value)
-        elif not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
-            raise ParameterError(f"{where} must be {expected.__name__}, got {value!r} ({type(value).__name__})")
-        if self.choices is not None and value not in self.choices:
-            raise ParameterError(f"{where} = {value!r} is not allowed: use {self.allowed()}")
-        values = value if isinstance(value, list) else [value]
-        for v in values:
-            if isinstance(v, (int, float)) and not isinstance(v, bool):
-                if isinstance(v, float) and not math.isfinite(v):
-                    raise ParameterError(f"{where} = {value!r} must be finite")
-                if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
-                    raise ParameterError(f"{where} = {value!r} is outside the allowed range: must be {self.allowed()}")
-        return value
+    d = ParameterDescriptor(description=param.description, additional_constraints=f"must be {param.allowed()}")
+    if param.lo is not None and param.hi is not None and not isinstance(param.default, bool):
+        if isinstance(param.default, int):
+            d.integer_range = [IntegerRange(from_value=int(param.lo), to_value=int(param.hi), step=0)]
+        elif isinstance(param.default, float):
+            d.floating_point_range = [FloatingPointRange(from_value=float(param.lo), to_value=float(param.hi),
+                                                         step=0.0)]
+    return d
 
 
 def declare(node: Any, params: Iterable[Param]) -> dict[str, Any]:
@@ -95,7 +50,7 @@ def declare(node: Any, params: Iterable[Param]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for p in params:
         try:
-            node.declare_parameter(p.name, p.default, p.descriptor())
+            node.declare_parameter(p.name, p.default, descriptor(p))
         except (InvalidParameterTypeException, InvalidParameterValueException) as err:
             raise ParameterError(f"{node.get_name()}: parameter '{p.name}' is invalid ({err}); it must be "
                                  f"{p.allowed()}") from None

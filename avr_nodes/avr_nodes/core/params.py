@@ -1,0 +1,66 @@
+"""Parameters as data: one ranged, typed specification for every setting a user gives.
+
+A :class:`Param` names a setting, its default (which fixes its type), a description and what is allowed
+(a closed range or a set of choices). ``check`` returns the value (ints given for floats become floats)
+or raises :class:`ParameterError` naming the setting, the value and what is allowed. The scenario
+schema, every node's ROS parameters and the simulator's are declared with it (the rclpy side, the
+``ParameterDescriptor``, is ``avr_nodes.nodes.params``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+__all__ = ["ParamValue", "Param", "ParameterError"]
+
+#: the value types a parameter can have (as ROS 2 parameters can: scalars and lists of them)
+ParamValue = bool | int | float | str | list
+
+
+class ParameterError(ValueError):
+    """A parameter is missing, of the wrong type or outside its allowed range."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """A parameter: default, description and the allowed values (range or choices)."""
+
+    name: str
+    default: ParamValue
+    description: str
+    lo: float | None = None
+    hi: float | None = None
+    choices: tuple[ParamValue, ...] | None = None
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(repr(c) for c in self.choices)
+        if self.lo is not None or self.hi is not None:
+            lo = "-inf" if self.lo is None else self.lo
+            hi = "inf" if self.hi is None else self.hi
+            return f"in [{lo}, {hi}]"
+        return f"of type {type(self.default).__name__}"
+
+    def check(self, value: object, owner: str) -> ParamValue:
+        """``value`` if it is allowed (an int given for a float parameter becomes a float), else
+        ParameterError naming ``owner``, the parameter and what it must be."""
+        where = f"{owner}: parameter '{self.name}'"
+        expected = type(self.default)
+        if expected is float and isinstance(value, int) and not isinstance(value, bool):
+            value = float(value)
+        if expected is list:
+            if not isinstance(value, (list, tuple)):
+                raise ParameterError(f"{where} must be a list, got {value!r}")
+            value = list(value)
+        elif not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
+            raise ParameterError(f"{where} must be {expected.__name__}, got {value!r} ({type(value).__name__})")
+        if self.choices is not None and value not in self.choices:
+            raise ParameterError(f"{where} = {value!r} is not allowed: use {self.allowed()}")
+        values = value if isinstance(value, list) else [value]
+        for v in values:
+            if isinstance(v, (int, float)) and not isinstance(v, bool):
+                if isinstance(v, float) and not math.isfinite(v):
+                    raise ParameterError(f"{where} = {value!r} must be finite")
+                if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
+                    raise ParameterError(f"{where} = {value!r} is outside the allowed range: must be {self.allowed()}")
+        return value  # type: ignore[return-value]  # checked above to be of the default's type
