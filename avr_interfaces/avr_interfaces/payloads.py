@@ -1,0 +1,316 @@
+"""The JSON payloads of the graph, carried in ``std_msgs/String``: one dataclass per topic, both directions.
+
+``sim/reset`` (:class:`ResetRequest`), ``sim/status`` (:class:`Status`), ``termination`` (:class:`Verdict`),
+``decision`` (:class:`Decision`), ``episode`` (:class:`EpisodeStart`) and ``errors`` (:class:`NodeError`).
+Every payload is a JSON object with a ``header`` (``{"stamp": {"sec", "nanosec"}, "frame_id"}``, see
+:func:`~avr_interfaces.convert.stamps.header_to_dict`). :func:`dump` is the one encoder, :meth:`Fields.load`
+the one decoder and :meth:`Fields.get` the one field reader; ``to_msg`` validates a payload on the way out,
+``from_msg`` on the way in, and both raise :class:`ConversionError` naming the field.
+"""
+from __future__ import annotations
+
+import enum
+import json
+import math
+from dataclasses import dataclass, field
+from typing import Any, ClassVar, Literal, TypeVar, cast, overload
+
+import numpy as np
+from std_msgs.msg import Header, String
+
+from .convert.checks import WEIGHT_SUM_TOLERANCE, ConversionError, finite, pose_components
+from .convert.stamps import Stamped, header_from_dict, header_to_dict, stamp_to_ns
+
+T = TypeVar("T")
+D = TypeVar("D")
+
+
+class _Required(enum.Enum):
+    REQUIRED = enum.auto()
+
+
+REQUIRED: Literal[_Required.REQUIRED] = _Required.REQUIRED
+"""The default of a field that must be present (and not null)."""
+
+
+def dump(d: dict[str, Any]) -> String:
+    """A payload as std_msgs/String: sorted-key JSON without NaN or inf."""
+    try:
+        return String(data=json.dumps(d, allow_nan=False, sort_keys=True))
+    except ValueError as err:
+        raise ConversionError("data", f"cannot encode as JSON (NaN or inf?): {err}") from None
+
+
+@dataclass(frozen=True)
+class Fields:
+    """The decoded JSON object of one payload; every error names the field and the payload ``kind``."""
+
+    data: dict[str, Any]
+    kind: str
+
+    @classmethod
+    def load(cls, msg: String, kind: str) -> Fields:
+        """The JSON object in ``msg.data`` (anything else, or no JSON, is a ConversionError on 'data')."""
+        try:
+            d = json.loads(msg.data)
+        except (json.JSONDecodeError, TypeError) as err:
+            raise ConversionError("data", f"{kind} must be a JSON object: {err}") from None
+        if not isinstance(d, dict):
+            raise ConversionError("data", f"{kind} must be a JSON object, got {type(d).__name__}")
+        return cls(d, kind)
+
+    def __contains__(self, key: str) -> bool:
+        return key in self.data
+
+    @overload
+    def get(self, key: str, types: type[T] | tuple[type[T], ...]) -> T: ...
+
+    @overload
+    def get(self, key: str, types: type[T] | tuple[type[T], ...], default: D) -> T | D: ...
+
+    def get(self, key: str, types: type[T] | tuple[type[T], ...], default: object = REQUIRED) -> object:
+        """The value of ``key`` if it is of ``types`` (a bool is no number); ``default`` when absent or null."""
+        if key not in self.data or self.data[key] is None:
+            if default is REQUIRED:
+                raise ConversionError(key, f"{self.kind} needs '{key}'")
+            return default
+        v = self.data[key]
+        allowed = types if isinstance(types, tuple) else (types,)
+        if (isinstance(v, bool) and bool not in allowed) or not isinstance(v, allowed):
+            raise ConversionError(key, f"{self.kind} '{key}' has the wrong type: got {v!r}")
+        return v
+
+    @overload
+    def number(self, key: str) -> float: ...
+
+    @overload
+    def number(self, key: str, default: D) -> float | D: ...
+
+    def number(self, key: str, default: object = REQUIRED) -> object:
+        """A finite number (int or float, not bool) as float."""
+        got = self.get(key, (int, float), default)
+        if got is None or got is default:
+            return got
+        v = cast(float, got)
+        if not math.isfinite(v):
+            raise ConversionError(key, f"{self.kind} '{key}' must be finite, got {v}")
+        return float(v)
+
+    @overload
+    def pose(self, key: str) -> np.ndarray: ...
+
+    @overload
+    def pose(self, key: str, default: D) -> np.ndarray | D: ...
+
+    def pose(self, key: str, default: object = REQUIRED) -> object:
+        """A list of 1 or 2 finite numbers (degrees) as a float64 array."""
+        got = self.get(key, list, default)
+        if got is default:
+            return got
+        v = cast(list[Any], got)
+        if len(v) not in (1, 2) or not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v):
+            raise ConversionError(key, f"{self.kind} '{key}' must be a list of 1 or 2 numbers (degrees), got {v!r}")
+        return finite(np.asarray(v, dtype=np.float64), key)
+
+    def header(self) -> Header:
+        """The payload's header (required)."""
+        return header_from_dict(self.get("header", dict))
+
+    def optional_header(self) -> Header:
+        """The payload's header if the key is there (then it must be valid), an empty Header otherwise."""
+        return header_from_dict(self.data["header"]) if "header" in self.data else Header()
+
+
+def stamp_of(msg: Stamped | String) -> int:
+    """The capture stamp (ns) of any graph message: its ``header``, or the JSON ``header`` of a std_msgs/String.
+
+    A message without either (e.g. class_probabilities) is a ConversionError on 'header'.
+    """
+    if isinstance(msg, String):
+        d = Fields.load(msg, "message")
+        if "header" not in d:
+            raise ConversionError("header", "JSON message has no header")
+        return stamp_to_ns(header_from_dict(d.data["header"]))
+    header = getattr(msg, "header", None)
+    if not isinstance(header, Header):
+        raise ConversionError("header", f"{type(msg).__name__} carries no std_msgs/Header")
+    return stamp_to_ns(header)
+
+
+@dataclass
+class ResetRequest:
+    """``sim/reset``: put ``object`` at ``pose_deg``; answered by an image with ``header``'s stamp."""
+
+    object: str
+    pose_deg: np.ndarray
+    seed: int | None = None
+    header: Header = field(default_factory=Header)
+
+    def to_msg(self) -> String:
+        if not isinstance(self.object, str) or not self.object:
+            raise ConversionError("object", f"reset request needs an object (class) name, got {self.object!r}")
+        pose = pose_components(self.pose_deg, "pose_deg", "1 or 2 components (degrees)")
+        if self.seed is not None and (not isinstance(self.seed, (int, np.integer)) or self.seed < 0):
+            raise ConversionError("seed", f"must be a non-negative int or None, got {self.seed!r}")
+        return dump({"header": header_to_dict(self.header), "object": self.object, "pose_deg": pose.tolist(),
+                     "seed": None if self.seed is None else int(self.seed)})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> ResetRequest:
+        d = Fields.load(msg, "reset request")
+        obj = d.get("object", str)
+        if not obj:
+            raise ConversionError("object", "reset request 'object' must be a non-empty class name")
+        seed = d.get("seed", int, None)
+        if seed is not None and seed < 0:
+            raise ConversionError("seed", f"must be non-negative, got {seed}")
+        header = d.optional_header()
+        return cls(obj, d.pose("pose_deg"), seed, header)
+
+
+@dataclass
+class Status:
+    """``sim/status``: ``level`` 'info' or 'error', a message saying what happened / what to do."""
+
+    level: str
+    message: str
+    header: Header = field(default_factory=Header)
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    LEVELS: ClassVar[tuple[str, ...]] = ("info", "error")
+    _OWN: ClassVar[tuple[str, ...]] = ("header", "level", "message")
+
+    def to_msg(self) -> String:
+        if self.level not in self.LEVELS:
+            raise ConversionError("level", f"must be one of {self.LEVELS}, got {self.level!r}")
+        clash = set(self._OWN) & set(self.extra)
+        if clash:
+            raise ConversionError("extra", f"must not redefine {sorted(clash)}")
+        return dump({"header": header_to_dict(self.header), "level": self.level, "message": str(self.message),
+                     **self.extra})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> Status:
+        d = Fields.load(msg, "status")
+        level = d.get("level", str)
+        if level not in cls.LEVELS:
+            raise ConversionError("level", f"must be one of {cls.LEVELS}, got {level!r}")
+        header = d.optional_header()
+        extra = {k: v for k, v in d.data.items() if k not in cls._OWN}
+        return cls(level, d.get("message", str), header, extra)
+
+
+@dataclass
+class Verdict:
+    """``termination``: the termination check of one belief."""
+
+    done: bool
+    reason: str  # 'certainty', 't_max' or '' (not done)
+    class_name: str
+    class_index: int
+    certainty: float
+    t: int  # views fused so far (1 after the first image)
+    header: Header = field(default_factory=Header)
+
+    REASONS: ClassVar[tuple[str, ...]] = ("certainty", "t_max", "")
+
+    def to_msg(self) -> String:
+        if self.reason not in self.REASONS or (self.reason == "") == bool(self.done):
+            raise ConversionError("reason", f"must be 'certainty' or 't_max' when done and '' otherwise, got "
+                                            f"done={self.done} reason={self.reason!r}")
+        if not 0.0 <= float(self.certainty) <= 1.0 + WEIGHT_SUM_TOLERANCE:
+            raise ConversionError("certainty", f"must lie in [0, 1], got {self.certainty}")
+        if int(self.t) < 1 or int(self.class_index) < 0:
+            raise ConversionError("t/class_index", f"t (views fused) must be >= 1 and class_index >= 0, got t={self.t} "
+                                                   f"class_index={self.class_index}")
+        return dump({"header": header_to_dict(self.header), "done": bool(self.done), "reason": self.reason,
+                     "class": self.class_name, "class_index": int(self.class_index),
+                     "certainty": float(self.certainty), "t": int(self.t)})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> Verdict:
+        d = Fields.load(msg, "termination verdict")
+        v = cls(d.get("done", bool), d.get("reason", str), d.get("class", str), d.get("class_index", int),
+                d.number("certainty"), d.get("t", int), d.header())
+        v.to_msg()  # the same validation as on the way out
+        return v
+
+
+@dataclass
+class Decision:
+    """``decision``: the result of one episode."""
+
+    episode: int
+    class_name: str
+    class_index: int
+    certainty: float
+    views: int
+    reason: str
+    pose_deg: np.ndarray | None = None
+    true_class: str | None = None
+    pose_error_deg: float | None = None
+    header: Header = field(default_factory=Header)
+
+    def to_msg(self) -> String:
+        if self.reason not in ("certainty", "t_max"):
+            raise ConversionError("reason", f"must be 'certainty' or 't_max', got {self.reason!r}")
+        if int(self.views) < 1:
+            raise ConversionError("views", f"must be >= 1, got {self.views}")
+        pose = None if self.pose_deg is None else finite(np.asarray(self.pose_deg, dtype=np.float64).reshape(-1), "pose_deg").tolist()
+        err = None if self.pose_error_deg is None else float(self.pose_error_deg)
+        return dump({"header": header_to_dict(self.header), "episode": int(self.episode), "class": self.class_name,
+                     "class_index": int(self.class_index), "certainty": float(self.certainty), "views": int(self.views),
+                     "reason": self.reason, "pose_deg": pose, "true_class": self.true_class, "pose_error_deg": err})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> Decision:
+        d = Fields.load(msg, "decision")
+        out = cls(d.get("episode", int), d.get("class", str), d.get("class_index", int), d.number("certainty"),
+                  d.get("views", int), d.get("reason", str), d.pose("pose_deg", None), d.get("true_class", str, None),
+                  d.number("pose_error_deg", None), d.header())
+        out.to_msg()
+        return out
+
+
+@dataclass
+class EpisodeStart:
+    """``episode``: an episode begins; its stamp is the first capture's."""
+
+    episode: int
+    seed: int
+    mode: str  # 'train' or 'recognize'
+    header: Header = field(default_factory=Header)
+
+    MODES: ClassVar[tuple[str, ...]] = ("train", "recognize")
+
+    def to_msg(self) -> String:
+        if self.mode not in self.MODES:
+            raise ConversionError("mode", f"must be one of {self.MODES}, got {self.mode!r}")
+        if int(self.seed) < 0 or int(self.episode) < 0:
+            raise ConversionError("seed/episode", f"must be non-negative, got seed={self.seed} episode={self.episode}")
+        return dump({"header": header_to_dict(self.header), "episode": int(self.episode), "seed": int(self.seed),
+                     "mode": self.mode})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> EpisodeStart:
+        d = Fields.load(msg, "episode start")
+        out = cls(d.get("episode", int), d.get("seed", int), d.get("mode", str), d.header())
+        out.to_msg()
+        return out
+
+
+@dataclass
+class NodeError:
+    """``errors``: node ``node`` could not process the message with ``header``'s stamp."""
+
+    node: str
+    message: str
+    header: Header = field(default_factory=Header)
+
+    def to_msg(self) -> String:
+        return dump({"header": header_to_dict(self.header), "node": str(self.node), "message": str(self.message)})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> NodeError:
+        d = Fields.load(msg, "node error")
+        return cls(d.get("node", str), d.get("message", str), d.header())
