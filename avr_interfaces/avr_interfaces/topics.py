@@ -16,8 +16,9 @@ latest belief; ``std_msgs/Float32MultiArray`` has no header).
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.qos import QoSProfile
@@ -26,15 +27,23 @@ from std_msgs.msg import Float32MultiArray, String
 
 from . import frames, qos
 
+if TYPE_CHECKING:
+    from rclpy.node import Node
+    from rclpy.publisher import Publisher
+    from rclpy.subscription import Subscription
+
 PREFIX = "avr/"
+
+M = TypeVar("M")
+"""The message type of a topic."""
 
 
 @dataclass(frozen=True)
-class Topic:
-    """One topic of the graph contract."""
+class Topic(Generic[M]):
+    """One topic of the graph contract, carrying messages of type ``M``."""
 
     name: str
-    msg_type: Any
+    msg_type: type[M]
     qos_name: str  # 'lockstep' or 'latched' (see avr_interfaces.qos)
     publishers: tuple[str, ...]
     subscribers: tuple[str, ...]
@@ -113,14 +122,14 @@ ERRORS = Topic(
     "JSON processing error {header, node, message}: a node could not handle the message with that stamp; the "
     "planner aborts the step at once instead of waiting for its timeout.")
 
-TOPICS: tuple[Topic, ...] = (
+TOPICS: tuple[Topic[Any], ...] = (
     MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
     NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS,
 )
-BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 
 
-def topic(name: str) -> Topic:
+def topic(name: str) -> Topic[Any]:
     """Look a topic up by name (with or without the ``avr/`` prefix)."""
     key = name if name.startswith(PREFIX) else PREFIX + name
     try:
@@ -129,11 +138,11 @@ def topic(name: str) -> Topic:
         raise ValueError(f"unknown avr topic '{name}': known topics are {sorted(BY_NAME)}") from None
 
 
-def create_publisher(node: Any, t: Topic, **kwargs: Any) -> Any:
-    """``node.create_publisher`` with the topic's type, name and QoS."""
+def create_publisher(node: Node, t: Topic[M], **kwargs: Any) -> Publisher:
+    """``node.create_publisher`` with the topic's type, name and QoS (``kwargs`` go to rclpy as they are)."""
     return node.create_publisher(t.msg_type, t.name, t.qos, **kwargs)
 
 
-def create_subscription(node: Any, t: Topic, callback: Any, **kwargs: Any) -> Any:
-    """``node.create_subscription`` with the topic's type, name and QoS."""
+def create_subscription(node: Node, t: Topic[M], callback: Callable[[M], None], **kwargs: Any) -> Subscription:
+    """``node.create_subscription`` with the topic's type, name and QoS; ``callback`` gets each ``M`` message."""
     return node.create_subscription(t.msg_type, t.name, callback, t.qos, **kwargs)
