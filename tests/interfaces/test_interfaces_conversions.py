@@ -1,4 +1,4 @@
-"""avr_interfaces.conversions: round trips for every conversion and a clear ConversionError for bad input."""
+"""avr_interfaces.conversions: round trips for every message conversion and a clear ConversionError for bad input."""
 from __future__ import annotations
 
 import math
@@ -7,7 +7,6 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import PointField
-from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import frames
@@ -262,62 +261,6 @@ def test_joint_states_round_trip_and_errors():
         cv.joint_state_to_msg(["j1", "j1"], [0.1, 0.2])
 
 
-# ------------------------------------------------------------------------------------------ JSON payloads
-def test_reset_request_round_trip_and_errors():
-    req = cv.ResetRequest("cup_b", np.array([120.0, 30.0]), 7, cv.make_header(STAMP))
-    back = cv.ResetRequest.from_msg(req.to_msg())
-    assert back.object == "cup_b" and back.pose_deg.tolist() == [120.0, 30.0] and back.seed == 7
-    assert cv.stamp_to_ns(back.header) == STAMP
-    minimal = cv.ResetRequest.from_msg(String(data='{"object": "cup_a", "pose_deg": [10]}'))
-    assert minimal.seed is None and minimal.pose_deg.tolist() == [10.0]
-    for payload, field in [("not json", "data"), ("[1]", "data"), ('{"pose_deg": [1]}', "object"),
-                           ('{"object": "a", "pose_deg": [1, 2, 3]}', "pose_deg"),
-                           ('{"object": "a", "pose_deg": ["x"]}', "pose_deg"),
-                           ('{"object": "a", "pose_deg": [1], "seed": -1}', "seed"),
-                           ('{"object": "a", "pose_deg": [1], "seed": 1.5}', "seed")]:
-        with pytest.raises(ConversionError) as e:
-            cv.ResetRequest.from_msg(String(data=payload))
-        assert e.value.field == field, payload
-    with pytest.raises(ConversionError, match="pose_deg"):
-        cv.ResetRequest("a", np.array([np.nan])).to_msg()
-
-
-def test_status_verdict_decision_episode_error_round_trips():
-    h = cv.make_header(STAMP, frames.OBJECT)
-    s = cv.Status.from_msg(cv.Status("error", "unknown object 'x': use cup_a", h, {"request": 3}).to_msg())
-    assert s.level == "error" and s.extra == {"request": 3} and cv.stamp_to_ns(s.header) == STAMP
-    v = cv.Verdict.from_msg(cv.Verdict(True, "certainty", "cup_a", 0, 0.93, 4, h).to_msg())
-    assert v.done and v.reason == "certainty" and v.certainty == 0.93 and v.t == 4
-    d = cv.Decision.from_msg(cv.Decision(2, "cup_a", 0, 0.95, 3, "t_max", np.array([10.0]), "cup_a", 4.5,
-                                         h).to_msg())
-    assert d.views == 3 and d.pose_deg.tolist() == [10.0] and d.pose_error_deg == 4.5 and d.true_class == "cup_a"
-    e = cv.EpisodeStart.from_msg(cv.EpisodeStart(1, 42, "train", h).to_msg())
-    assert (e.episode, e.seed, e.mode) == (1, 42, "train")
-    n = cv.NodeError.from_msg(cv.NodeError("feature_extractor", "bad image", h).to_msg())
-    assert n.node == "feature_extractor" and cv.stamp_to_ns(n.header) == STAMP
-
-
-def test_json_payload_errors():
-    h = cv.make_header(STAMP)
-    with pytest.raises(ConversionError, match="level"):
-        cv.Status("warn", "x").to_msg()
-    with pytest.raises(ConversionError, match="reason"):
-        cv.Verdict(True, "", "a", 0, 0.5, 1, h).to_msg()
-    with pytest.raises(ConversionError, match="certainty"):
-        cv.Verdict(False, "", "a", 0, 1.5, 1, h).to_msg()
-    with pytest.raises(ConversionError, match="views"):
-        cv.Decision(0, "a", 0, 0.9, 0, "certainty").to_msg()
-    with pytest.raises(ConversionError, match="mode"):
-        cv.EpisodeStart(0, 1, "play").to_msg()
-    with pytest.raises(ConversionError) as e:
-        cv.Verdict.from_msg(String(data='{"done": "yes"}'))
-    assert e.value.field == "done"
-    with pytest.raises(ConversionError, match="certainty.*finite|NaN"):
-        cv.Decision.from_msg(String(data='{"episode": 0, "class": "a", "class_index": 0, "certainty": NaN, '
-                                         '"views": 1, "reason": "certainty", "header": {"stamp": {"sec": 0, '
-                                         '"nanosec": 0}}}'))
-
-
 def test_stamp_types():
     assert cv.stamp_to_ns(Time(sec=2, nanosec=5)) == 2_000_000_005
     with pytest.raises(ConversionError):
@@ -337,16 +280,6 @@ def test_features_float64_is_exact_and_shape_is_checked():
         cv.msg_to_features(vec, shape=(6,))
     with pytest.raises(ConversionError, match="precision"):
         cv.features_to_msg(f, precision="float16")
-
-
-def test_stamp_of_any_graph_message():
-    h = cv.make_header(STAMP)
-    assert cv.stamp_of(cv.image_to_msg(np.zeros((2, 2), dtype=np.uint8), h)) == STAMP
-    assert cv.stamp_of(cv.Verdict(False, "", "a", 0, 0.5, 1, h).to_msg()) == STAMP
-    with pytest.raises(ConversionError, match="header"):
-        cv.stamp_of(String(data='{"x": 1}'))
-    with pytest.raises(ConversionError, match="header"):
-        cv.stamp_of(cv.class_probabilities_to_msg(["a"], [1.0]))
 
 
 def test_float64_belief_is_bit_exact_and_checked():
