@@ -19,124 +19,69 @@ import logging
 import os
 from collections import Counter, OrderedDict
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
+from std_msgs.msg import Header, String
 
 from avr_interfaces import conversions as cv  # type: ignore[attr-defined]
 from avr_interfaces import frames, topics  # type: ignore[attr-defined]
+from avr_nodes.core.params import Param, ParameterError, ParamValue
+from avr_nodes.nodes.common import LOG_THROTTLE_S, declare
 
 from .objects import BACKGROUNDS, OBJECT_SETS
 from .simulator import RADIUS_RANGE, Simulator, SimulatorError
 
 log = logging.getLogger(__name__)
 
-LOG_THROTTLE_S = 1.0
-ENCODINGS = ("mono8", "rgb8", "bgr8")
-
-# name: (default, description, allowed: (lo, hi) or tuple of choices or None)
-PARAMETERS: dict[str, tuple[Any, str, Any]] = {
-    "object_set": ("cups", "object set: cups, figures or objects10", tuple(OBJECT_SETS)),
-    "object": ("", "class put on the turntable at start ('' = the set's first class)", None),
-    "start_pose_deg": ([0.0, 45.0], "pose at start, degrees: [azimuth] or [azimuth, elevation] (only the first "
-                       "value is used in 1-D)", None),
-    "seed": (0, "seed of the motion noise, image noise and object shifts (a reset request's seed restarts it)",
-             (0, 2**31 - 1)),
-    "motion_sigma_deg": ([2.0], "motion noise sigma per axis, degrees (one value for all axes or one per axis; a "
-                         "single number is accepted too, as in a scenario file)", (0.0, 45.0)),
-    "image_noise_sigma": (0.0, "Gaussian image noise sigma, grey levels", (0.0, 128.0)),
-    "width": (64, "image width, pixels", (8, 2048)),
-    "height": (64, "image height, pixels", (8, 2048)),
-    "image_width": (0, "image width as a scenario file names it, pixels (0 = use width)", (0, 2048)),
-    "image_height": (0, "image height as a scenario file names it, pixels (0 = use height)", (0, 2048)),
-    "fov_deg": (30.0, "vertical field of view, degrees", (5.0, 120.0)),
-    "radius": (0.0, f"camera distance from the hemisphere centre, m (0 = the object set's default; allowed "
-                    f"{RADIUS_RANGE[0]}..{RADIUS_RANGE[1]})", (0.0, RADIUS_RANGE[1])),
-    "dims": (1, "pose space: 1 = [azimuth] at fixed_elevation_deg, 2 = [azimuth, elevation]", (1, 2)),
-    "fixed_elevation_deg": (30.0, "elevation of 1-D poses, degrees", (10.0, 80.0)),
-    "elevation_min_deg": (10.0, "lower edge of the elevation band, degrees", (10.0, 80.0)),
-    "elevation_max_deg": (80.0, "upper edge of the elevation band, degrees", (10.0, 80.0)),
-    "encoding": ("mono8", "image encoding: mono8, rgb8 or bgr8", ENCODINGS),
-    "background": ("uniform", "background: uniform, mild or heavy clutter", BACKGROUNDS),
-    "background_seed": (0, "seed of the clutter layout", (0, 2**31 - 1)),
-    "object_shift_px": (0.0, "maximum random object shift per axis, pixels at 256x256 (scaled with the width)",
-                        (0.0, 64.0)),
-    "cache_dir": ("", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, else "
-                  "~/.cache/avr)", None),
-}
-#: parameters that take a number where the default is a list (a scenario file gives one sigma)
-DYNAMIC = ("motion_sigma_deg",)
-
-
-class ParameterError(ValueError):
-    """A simulator parameter is of the wrong type or outside its allowed range."""
-
-
-def _descriptor(description: str, allowed: Any, dynamic: bool = False) -> Any:
-    from rcl_interfaces.msg import ParameterDescriptor
-
-    text = "" if allowed is None else (f"one of {list(allowed)}" if isinstance(allowed[0], str)
-                                       else f"in [{allowed[0]}, {allowed[1]}]")
-    return ParameterDescriptor(description=description, additional_constraints=text, read_only=True,
-                               dynamic_typing=dynamic)
-
-
-def _check(name: str, value: Any) -> Any:
-    default, _, allowed = PARAMETERS[name]
-    where = f"simulator: parameter '{name}'"
-    if isinstance(default, list):
-        if name in DYNAMIC and isinstance(value, int | float) and not isinstance(value, bool):
-            value = [value]
-        if not isinstance(value, list | tuple) or not value:
-            raise ParameterError(f"{where} must be a non-empty list of numbers, got {value!r}")
-        value = [float(v) for v in value]
-        values = value
-    elif isinstance(default, float):
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ParameterError(f"{where} must be a number, got {value!r}")
-        value = float(value)
-        values = [value]
-    elif isinstance(default, int):
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ParameterError(f"{where} must be an integer, got {value!r}")
-        values = [value]
-    else:
-        if not isinstance(value, str):
-            raise ParameterError(f"{where} must be a string, got {value!r}")
-        if allowed is not None and value not in allowed:
-            raise ParameterError(f"{where} = {value!r} is not allowed: use one of {list(allowed)}")
-        return value
-    if allowed is not None:
-        for v in values:
-            if not (np.isfinite(v) and allowed[0] <= v <= allowed[1]):
-                raise ParameterError(f"{where} = {value!r} is outside the allowed range [{allowed[0]}, {allowed[1]}]")
-    return value
+#: the simulator's parameters (read-only; a scenario file is a valid parameter file: see ``motion_sigma_deg``)
+PARAMETERS: tuple[Param, ...] = (
+    Param("object_set", "cups", "object set: cups, figures or objects10", choices=tuple(OBJECT_SETS)),
+    Param("object", "", "class put on the turntable at start ('' = the set's first class)"),
+    Param("start_pose_deg", [0.0, 45.0], "pose at start, degrees: [azimuth] or [azimuth, elevation] (only the first "
+          "value is used in 1-D)"),
+    Param("seed", 0, "seed of the motion noise, image noise and object shifts (a reset request's seed restarts it)",
+          lo=0, hi=2**31 - 1),
+    Param("motion_sigma_deg", [2.0], "motion noise sigma per axis, degrees (one value for all axes or one per axis; a "
+          "single number is accepted too, as in a scenario file)", lo=0.0, hi=45.0, dynamic=True),
+    Param("image_noise_sigma", 0.0, "Gaussian image noise sigma, grey levels", lo=0.0, hi=128.0),
+    Param("width", 64, "image width, pixels", lo=8, hi=2048),
+    Param("height", 64, "image height, pixels", lo=8, hi=2048),
+    Param("image_width", 0, "image width as a scenario file names it, pixels (0 = use width)", lo=0, hi=2048),
+    Param("image_height", 0, "image height as a scenario file names it, pixels (0 = use height)", lo=0, hi=2048),
+    Param("fov_deg", 30.0, "vertical field of view, degrees", lo=5.0, hi=120.0),
+    Param("radius", 0.0, f"camera distance from the hemisphere centre, m (0 = the object set's default; allowed "
+          f"{RADIUS_RANGE[0]}..{RADIUS_RANGE[1]})", lo=0.0, hi=RADIUS_RANGE[1]),
+    Param("dims", 1, "pose space: 1 = [azimuth] at fixed_elevation_deg, 2 = [azimuth, elevation]", lo=1, hi=2),
+    Param("fixed_elevation_deg", 30.0, "elevation of 1-D poses, degrees", lo=10.0, hi=80.0),
+    Param("elevation_min_deg", 10.0, "lower edge of the elevation band, degrees", lo=10.0, hi=80.0),
+    Param("elevation_max_deg", 80.0, "upper edge of the elevation band, degrees", lo=10.0, hi=80.0),
+    Param("encoding", "mono8", "image encoding: mono8, rgb8 or bgr8", choices=tuple(cv.IMAGE_ENCODINGS)),
+    Param("background", "uniform", "background: uniform, mild or heavy clutter", choices=tuple(BACKGROUNDS)),
+    Param("background_seed", 0, "seed of the clutter layout", lo=0, hi=2**31 - 1),
+    Param("object_shift_px", 0.0, "maximum random object shift per axis, pixels at 256x256 (scaled with the width)",
+          lo=0.0, hi=64.0),
+    Param("cache_dir", "", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, "
+          "else ~/.cache/avr)"),
+)
 
 
 class SimulatorNode(Node):
     """The simulator node. ``settings`` (optional) replaces parameter defaults (e.g. from a scenario)."""
 
-    def __init__(self, settings: dict[str, Any] | None = None, node_name: str = "simulator", **node_kwargs: Any) -> None:
+    def __init__(self, settings: dict[str, ParamValue] | None = None, node_name: str = "simulator", **node_kwargs: Any) -> None:
         super().__init__(node_name, **node_kwargs)
         settings = dict(settings or {})
-        unknown = set(settings) - set(PARAMETERS)
+        known = {p.name for p in PARAMETERS}
+        unknown = set(settings) - known
         if unknown:
-            raise ParameterError(f"simulator: unknown settings {sorted(unknown)}; known: {sorted(PARAMETERS)}")
-        self.params: dict[str, Any] = {}
-        from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-
-        for name, (default, description, allowed) in PARAMETERS.items():
-            try:
-                self.declare_parameter(name, settings.get(name, default),
-                                       _descriptor(description, allowed, name in DYNAMIC))
-            except (InvalidParameterTypeException, InvalidParameterValueException) as err:
-                raise ParameterError(f"simulator: parameter '{name}' must be of type {type(default).__name__} "
-                                     f"(default {default!r}): {err}") from None
-            value = self.get_parameter(name).value
-            if value is not None and type(value).__name__ == "array" or isinstance(value, tuple):
-                value = list(value)
-            self.params[name] = _check(name, value)
+            raise ParameterError(f"simulator: unknown settings {sorted(unknown)}; known: {sorted(known)}")
+        params = [replace(p, default=p.check(settings[p.name], "simulator")) if p.name in settings else p
+                  for p in PARAMETERS]
+        self.params: dict[str, Any] = declare(self, params, read_only=True)
         self.sim = self._make_simulator()
         self._start_pose = self._pose_param()
         self.sim.reset(self.params["object"] or self.sim.class_names[0], self._start_pose)
@@ -185,12 +130,10 @@ class SimulatorNode(Node):
         return pose[:dims]
 
     # ------------------------------------------------------------------ answers
-    def _status(self, level: str, message: str, header: Any, **extra: Any) -> None:
-        from std_msgs.msg import Header
-
+    def _status(self, level: str, message: str, header: Header | None, **extra: Any) -> None:
         self.pub_status.publish(cv.Status(level, message, header or Header(), extra).to_msg())
 
-    def _refuse(self, kind: str, header: Any, message: str) -> None:
+    def _refuse(self, kind: str, header: Header | None, message: str) -> None:
         self.requests_refused += 1
         self.dropped[f"refused {kind}"] += 1
         stamp = cv.stamp_to_ns(header) if header is not None else 0
@@ -217,13 +160,13 @@ class SimulatorNode(Node):
                                                encoding=self.params["encoding"]))
         self.requests_done += 1
 
-    def _answer(self, kind: str, header: Any, image: np.ndarray, stamp: int) -> None:
+    def _answer(self, kind: str, header: Header, image: np.ndarray, stamp: int) -> None:
         try:
             self._publish(image, stamp)
         except Exception as err:  # reading the state back failed (e.g. the client died just now)
             self._recover(kind, header, err)
 
-    def _recover(self, kind: str, header: Any, err: Exception) -> None:
+    def _recover(self, kind: str, header: Header, err: Exception) -> None:
         what = str(err) if isinstance(err, SimulatorError) else f"{type(err).__name__}: {err}"
         self._refuse(kind, header, f"{what}; restarting the simulation (send a reset)")
         try:
@@ -234,7 +177,7 @@ class SimulatorNode(Node):
             self.get_logger().error(f"simulator restart failed: {again}", throttle_duration_sec=LOG_THROTTLE_S)
 
     # ------------------------------------------------------------------ callbacks
-    def on_reset(self, msg: Any) -> None:
+    def on_reset(self, msg: String) -> None:
         try:
             req = cv.ResetRequest.from_msg(msg)
         except cv.ConversionError as err:
@@ -260,7 +203,7 @@ class SimulatorNode(Node):
             return
         self._answer("reset", req.header, image, stamp)
 
-    def on_move(self, msg: Any) -> None:
+    def on_move(self, msg: Vector3Stamped) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if not self._first_time("move", stamp):
             self.dropped["duplicate move"] += 1

@@ -31,6 +31,9 @@ class Param:
     lo: float | None = None
     hi: float | None = None
     choices: tuple[ParamValue, ...] | None = None
+    dynamic: bool = False
+    """A list parameter that also takes a single number (a one-element list), as a scenario file gives one
+    motion sigma; as a ROS parameter it is declared with dynamic typing."""
 
     def allowed(self) -> str:
         if self.choices is not None:
@@ -49,9 +52,15 @@ class Param:
         if expected is float and isinstance(value, int) and not isinstance(value, bool):
             value = float(value)
         if expected is list:
+            if self.dynamic and _is_number(value):
+                value = [value]
             if not isinstance(value, (list, tuple)):
                 raise ParameterError(f"{where} must be a list, got {value!r}")
             value = list(value)
+            if isinstance(self.default, list) and self.default and all(isinstance(v, float) for v in self.default):
+                if not value or not all(_is_number(v) for v in value):  # a list of floats: of numbers, as floats
+                    raise ParameterError(f"{where} must be a non-empty list of numbers, got {value!r}")
+                value = [float(v) for v in value]
         elif not isinstance(value, expected) or (expected is not bool and isinstance(value, bool)):
             raise ParameterError(f"{where} must be {expected.__name__}, got {value!r} ({type(value).__name__})")
         if self.choices is not None and value not in self.choices:
@@ -64,3 +73,7 @@ class Param:
                 if (self.lo is not None and v < self.lo) or (self.hi is not None and v > self.hi):
                     raise ParameterError(f"{where} = {value!r} is outside the allowed range: must be {self.allowed()}")
         return value  # type: ignore[return-value]  # checked above to be of the default's type
+
+
+def _is_number(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)

@@ -8,12 +8,17 @@ from __future__ import annotations
 import logging
 import os
 from collections import Counter, OrderedDict
-from collections.abc import Iterable, Sequence
-from typing import Any
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.params import Param, ParameterError
+
+if TYPE_CHECKING:
+    from rcl_interfaces.msg import ParameterDescriptor
+    from rclpy.node import Node
+    from std_msgs.msg import Header
 
 log = logging.getLogger(__name__)
 
@@ -26,11 +31,13 @@ def ensure_local_discovery() -> None:
     os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
 
 
-def descriptor(param: Param) -> Any:
-    """The rcl_interfaces ParameterDescriptor of ``param`` (description, constraint text, numeric range)."""
+def descriptor(param: Param, read_only: bool = False) -> ParameterDescriptor:
+    """The rcl_interfaces ParameterDescriptor of ``param`` (description, constraint text, numeric range; dynamic
+    typing for a :attr:`~avr_nodes.core.params.Param.dynamic` parameter)."""
     from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 
-    d = ParameterDescriptor(description=param.description, additional_constraints=f"must be {param.allowed()}")
+    d = ParameterDescriptor(description=param.description, additional_constraints=f"must be {param.allowed()}",
+                            read_only=read_only, dynamic_typing=param.dynamic)
     if param.lo is not None and param.hi is not None and not isinstance(param.default, bool):
         if isinstance(param.default, int):
             d.integer_range = [IntegerRange(from_value=int(param.lo), to_value=int(param.hi), step=0)]
@@ -40,17 +47,18 @@ def descriptor(param: Param) -> Any:
     return d
 
 
-def declare(node: Any, params: Iterable[Param]) -> dict[str, Any]:
-    """Declare ``params`` on ``node`` (with descriptions and constraints), read and validate them.
+def declare(node: Node, params: Iterable[Param], read_only: bool = False) -> dict[str, Any]:
+    """Declare ``params`` on ``node`` (with descriptions and constraints; ``read_only``: fixed at start-up), read
+    and validate them.
 
     Raises ParameterError naming the parameter and the allowed values.
     """
     from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {}  # name -> value, of the type of the parameter's default
     for p in params:
         try:
-            node.declare_parameter(p.name, p.default, descriptor(p))
+            node.declare_parameter(p.name, p.default, descriptor(p, read_only))
         except (InvalidParameterTypeException, InvalidParameterValueException) as err:
             raise ParameterError(f"{node.get_name()}: parameter '{p.name}' is invalid ({err}); it must be "
                                  f"{p.allowed()}") from None
@@ -94,13 +102,13 @@ class ErrorReporter:
     """Counts the node's dropped input messages (``node.dropped``: kind -> count) and reports refusals on
     ``avr/errors`` (and in the log, throttled), stamped with the refused message's stamp."""
 
-    def __init__(self, node: Any) -> None:
+    def __init__(self, node: Node) -> None:
         self.node = node
         if not hasattr(node, "dropped"):
             node.dropped = Counter()
         self.publisher = topics.create_publisher(node, topics.ERRORS)
 
-    def report(self, header: Any, message: str, kind: str = "refused") -> None:
+    def report(self, header: Header | None, message: str, kind: str = "refused") -> None:
         """Count, log and publish ``message`` for the message with ``header`` (None: not tied to a capture)."""
         from std_msgs.msg import Header
 
@@ -136,7 +144,7 @@ def precision_param() -> Param:
                  "(float64 keeps the core's values exactly)", choices=("float32", "float64"))
 
 
-def run_single(node_factory: Any, args: Sequence[str] | None = None) -> None:
+def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """``main()`` of a stand-alone node: local discovery default, init, spin until Ctrl-C, clean shutdown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
