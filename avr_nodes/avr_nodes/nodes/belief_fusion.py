@@ -13,10 +13,14 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
+from sensor_msgs.msg import Image
+from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.fusion import ParticleFilter
 
 from . import components
 from .common import ErrorReporter, StampBook, declare, describe, precision_param, run_single, scenario_param
@@ -30,11 +34,11 @@ class BeliefFusionNode(Node):
         self.params = declare(self, [scenario_param(), precision_param()])
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.errors = ErrorReporter(self)
-        self.filter: Any = None
+        self.filter: ParticleFilter | None = None
         self.start_stamp: int | None = None
         self.last_stamp = -1
         self.moves: dict[int, np.ndarray] = {}
-        self.pending: dict[int, Any] = {}
+        self.pending: dict[int, Image] = {}  # features waiting, by stamp
         self.seen = StampBook()
         self.pub_belief = topics.create_publisher(self, topics.BELIEF)
         self.pub_probs = topics.create_publisher(self, topics.CLASS_PROBABILITIES)
@@ -42,7 +46,7 @@ class BeliefFusionNode(Node):
                      topics.create_subscription(self, topics.MOVE, self.on_move),
                      topics.create_subscription(self, topics.FEATURES, self.on_features)]
 
-    def on_episode(self, msg: Any) -> None:
+    def on_episode(self, msg: String) -> None:
         try:
             ep = cv.EpisodeStart.from_msg(msg)
         except cv.ConversionError as err:
@@ -65,7 +69,7 @@ class BeliefFusionNode(Node):
             else:
                 self.errors.drop("stale", f"features for stamp {stamp} from before episode {ep.episode} dropped")
 
-    def on_move(self, msg: Any) -> None:
+    def on_move(self, msg: Vector3Stamped) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if self.start_stamp is not None and self.start_stamp <= stamp <= self.last_stamp:
             self.errors.drop("stale", f"move for stamp {stamp} (last fused {self.last_stamp}) ignored")
@@ -85,7 +89,7 @@ class BeliefFusionNode(Node):
         if stamp in self.pending:
             self.on_features(self.pending.pop(stamp))
 
-    def _hold(self, stamp: int, msg: Any) -> None:
+    def _hold(self, stamp: int, msg: Image) -> None:
         if stamp in self.pending:
             self.errors.drop("duplicate", f"duplicate features for stamp {stamp} (still waiting) ignored")
             return
@@ -95,7 +99,7 @@ class BeliefFusionNode(Node):
             del self.pending[dropped]
             self.errors.drop("orphan", f"features for stamp {dropped} never matched an episode start or a move")
 
-    def on_features(self, msg: Any) -> None:
+    def on_features(self, msg: Image) -> None:
         stamp = cv.stamp_to_ns(msg.header)
         if self.start_stamp is None or stamp < self.start_stamp:
             self._hold(stamp, msg)  # the episode start may still be on its way

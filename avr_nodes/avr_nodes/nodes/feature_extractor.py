@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from rclpy.node import Node
+from sensor_msgs.msg import Image
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
@@ -25,7 +26,7 @@ class FeatureExtractorNode(Node):
         self.pub = topics.create_publisher(self, topics.FEATURES)
         self.sub = topics.create_subscription(self, topics.IMAGE, self.on_image)
 
-    def on_image(self, msg: Any) -> None:
+    def on_image(self, msg: Image) -> None:
         if not self.seen.first_time(cv.stamp_to_ns(msg.header)):
             self.errors.drop("duplicate", f"duplicate image for stamp {cv.stamp_to_ns(msg.header)} ignored")
             return

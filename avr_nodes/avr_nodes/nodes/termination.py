@@ -8,6 +8,8 @@ from __future__ import annotations
 from typing import Any
 
 from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
@@ -31,7 +33,7 @@ class TerminationNode(Node):
         self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
                      topics.create_subscription(self, topics.BELIEF, self.on_belief)]
 
-    def on_episode(self, msg: Any) -> None:
+    def on_episode(self, msg: String) -> None:
         try:
             ep = cv.EpisodeStart.from_msg(msg)
         except cv.ConversionError as err:
@@ -41,7 +43,7 @@ class TerminationNode(Node):
         self.t = 0  # views fused in this episode
         self.seen.clear()
 
-    def on_belief(self, msg: Any) -> None:
+    def on_belief(self, msg: PointCloud2) -> None:
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:

@@ -7,15 +7,17 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
 from rclpy.node import Node
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.policy import POLICY_NAMES, Policy
 
 from . import components
 from .common import ErrorReporter, Param, StampBook, admit, declare, describe, run_single, scenario_param
-
-POLICIES = ("rl", "random", "info_gain")
 
 
 class ViewpointPolicyNode(Node):
@@ -24,26 +26,26 @@ class ViewpointPolicyNode(Node):
         self.params = declare(self, [
             scenario_param(),
             Param("policy", "rl", "viewpoint selection in recognize episodes: rl (the learned kernel-Q policy), "
-                  "random, info_gain (one-step information gain)", choices=POLICIES),
+                  "random, info_gain (one-step information gain)", choices=POLICY_NAMES),
         ])
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.errors = ErrorReporter(self)
-        self.policies: dict[str, Any] = {}
+        self.policies: dict[str, Policy] = {}
         self.policy_name = self.params["policy"]
         self.policy(self.policy_name)  # fail at start-up (e.g. no experience base for rl), not mid-episode
-        self.rng: Any = None
+        self.rng: np.random.Generator | None = None
         self.start_stamp: int | None = None
         self.seen = StampBook()
         self.pub = topics.create_publisher(self, topics.NEXT_MOVE)
         self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
                      topics.create_subscription(self, topics.BELIEF, self.on_belief)]
 
-    def policy(self, name: str) -> Any:
+    def policy(self, name: str) -> Policy:
         if name not in self.policies:
             self.policies[name] = self.parts.make_policy(name)
         return self.policies[name]
 
-    def on_episode(self, msg: Any) -> None:
+    def on_episode(self, msg: String) -> None:
         try:
             ep = cv.EpisodeStart.from_msg(msg)
         except cv.ConversionError as err:
@@ -54,7 +56,7 @@ class ViewpointPolicyNode(Node):
         self.start_stamp = cv.stamp_to_ns(ep.header)
         self.seen.clear()
 
-    def on_belief(self, msg: Any) -> None:
+    def on_belief(self, msg: PointCloud2) -> None:
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:
