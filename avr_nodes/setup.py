@@ -28,7 +28,7 @@ setup(
             'belief_fusion = avr_nodes.nodes.belief_fusion:main',
             'viewpoint_policy = avr_nodes.nodes.viewpoint_policy:main',
             'termination = avr_nodes.nodes.termination:main',
-            'replay = avr_nodes.nodes.replay:main',
+            'replay = avr_nodes.bags.replay:main',
             'experiment = avr_nodes.experiment:main',
         ],
     },

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from avr_nodes import recording as R
+from avr_nodes import bags as R
 
 STRING = "std_msgs/msg/String"
 IMAGE = "sensor_msgs/msg/Image"

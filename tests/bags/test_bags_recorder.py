@@ -28,8 +28,8 @@ from sensor_msgs.msg import Image, JointState, PointCloud2, PointField  # noqa: 
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String  # noqa: E402
 
 from avr_interfaces import topics as T  # noqa: E402
-from avr_nodes import recording as R  # noqa: E402
-from avr_nodes.nodes.recorder import Recorder  # noqa: E402
+from avr_nodes import bags as R  # noqa: E402
+from avr_nodes.bags.recorder import Recorder  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -172,7 +172,7 @@ CHILD = textwrap.dedent("""
     import os, sys, time
     sys.path[:0] = {paths!r}
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
-    from avr_nodes.nodes.recorder import Recorder, install_signal_handlers
+    from avr_nodes.bags.recorder import Recorder, install_signal_handlers
     install_signal_handlers()
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -342,7 +342,7 @@ def test_a_write_error_stops_recording_and_keeps_the_bag(ros_context, tmp_path: 
 
 
 def test_standalone_recorder_records_a_latched_decision(ros_context, tmp_path: Path) -> None:
-    """``python -m avr_nodes.nodes.recorder`` in another process gets the latched decision, closes on SIGINT."""
+    """``python -m avr_nodes.bags.recorder`` in another process gets the latched decision, closes on SIGINT."""
     ns = _ns()
     bag = tmp_path / "standalone"
     node = rclpy.create_node("planner", namespace=ns, context=ros_context)
@@ -350,7 +350,7 @@ def test_standalone_recorder_records_a_latched_decision(ros_context, tmp_path: P
     pub.publish(String(data='{"class": "A2"}'))  # before the recorder exists: transient local keeps it
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
                PYTHONPATH=os.pathsep.join([str(REPO / "avr_nodes"), str(REPO / "avr_interfaces")]))
-    proc = subprocess.Popen([sys.executable, "-m", "avr_nodes.nodes.recorder", "--output", str(bag),
+    proc = subprocess.Popen([sys.executable, "-m", "avr_nodes.bags.recorder", "--output", str(bag),
                              "--namespace", ns, "--scenario", "cups"], stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
     try:
@@ -378,7 +378,7 @@ def test_standalone_recorder_records_a_latched_decision(ros_context, tmp_path: P
 def test_run_recorder_names_the_bag_and_waits_for_publishers(ros_context, tmp_path: Path) -> None:
     import argparse
 
-    from avr_nodes.nodes.recorder import add_recording_arguments, run_recorder
+    from avr_nodes.bags.recorder import add_recording_arguments, run_recorder
 
     parser = argparse.ArgumentParser()
     add_recording_arguments(parser)

@@ -13,10 +13,10 @@ rclpy = pytest.importorskip("rclpy")
 
 from rclpy.parameter import Parameter  # noqa: E402
 
-from avr_nodes import recording as R  # noqa: E402
+from avr_nodes import bags as R  # noqa: E402
+from avr_nodes.bags.recorder import Recorder  # noqa: E402
+from avr_nodes.bags.replay import load_recording, main, replay  # noqa: E402
 from avr_nodes.nodes.planner import PlannerNode, run  # noqa: E402
-from avr_nodes.nodes.recorder import Recorder  # noqa: E402
-from avr_nodes.nodes.replay import load_recording, main, replay  # noqa: E402
 from support.nodes_harness import FakeSimulator, spinning, synthetic_components  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[2]
@@ -145,7 +145,7 @@ def test_a_node_error_during_replay_is_reported(ros_context, tmp_path: Path) -> 
     from sensor_msgs.msg import Image, PointCloud2
 
     from avr_interfaces import conversions as cv
-    from avr_nodes.nodes.replay import ReplayError
+    from avr_nodes.bags.replay import ReplayError
 
     stamp = 5_000_000_000
     header = cv.make_header(stamp, "avr_object")

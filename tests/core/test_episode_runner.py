@@ -127,8 +127,8 @@ def test_experience_from_recorded_episodes():
 
 def test_experience_from_sequences_is_the_one_builder_and_checks_lengths():
     from avr_nodes.core.training import experience_from_episodes, experience_from_sequences
-    from avr_nodes.nodes.planner import EpisodeResult as GraphEpisode
-    from avr_nodes.nodes.planner import StepError, StepRecord, experience_from_results
+    from avr_nodes.nodes.planner import GraphEpisode, StepError, experience_from_results
+    from avr_nodes.nodes.planner import GraphStep as StepRecord
 
     res = _run(strength=0.3, run_to_t_max=True, reward=make_reward("class_certainty"), keep=True)
     beliefs = [s.belief for s in res.steps[:-1]]

@@ -135,7 +135,7 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     assert (tmp_path / "png" / "episode_000.png").is_file()
     bags = list((tmp_path / "runs").iterdir())  # the run was recorded (docs/bags.md)
     assert len(bags) == 1 and f"bag: {bags[0]}" in out.stdout
-    from avr_nodes.recording import open_bag
+    from avr_nodes.bags import open_bag
 
     custom = open_bag(bags[0]).custom_data  # the effective settings, not the options left out
     assert custom["mode"] == "recognize" and custom["policy"] == "external", custom
@@ -156,7 +156,7 @@ def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tm
     train = subprocess.run([str(exe), "--mode", "train", "--episodes", "2", *common, "--runs-dir",
                             str(tmp_path / "runs")], env=env, capture_output=True, text=True, timeout=120)
     assert train.returncode == 0, train.stderr
-    from avr_nodes.recording import open_bag
+    from avr_nodes.bags import open_bag
 
     (bag,) = list((tmp_path / "runs").iterdir())
     custom = open_bag(bag).custom_data

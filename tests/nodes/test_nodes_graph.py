@@ -159,7 +159,7 @@ def test_a_refused_reset_stops_the_episode_with_the_simulator_message(ros_contex
 
 def test_plot_of_a_two_dimensional_belief(tmp_path):
     from avr_nodes.core.types import Belief, PoseSpace
-    from avr_nodes.nodes.planner import EpisodeResult, StepRecord, plot_episode
+    from avr_nodes.nodes.planner import GraphEpisode, GraphStep, plot_episode
 
     rng = np.random.default_rng(0)
     space = PoseSpace(dims=2)
@@ -168,9 +168,9 @@ def test_plot_of_a_two_dimensional_belief(tmp_path):
         poses = np.column_stack([rng.uniform(0, 360, 200), rng.uniform(10, 80, 200)])
         w = rng.uniform(size=200)
         b = Belief(("a", "b"), rng.integers(0, 2, 200), poses, w / w.sum(), space)
-        steps.append(StepRecord(t, None if t == 1 else np.array([10.0, 5.0]), "a", 0.6, b.class_probabilities(), b,
+        steps.append(GraphStep(t, None if t == 1 else np.array([10.0, 5.0]), "a", 0.6, b.class_probabilities(), b,
                                 np.array([30.0, 40.0]), np.array([31.0, 42.0]), 2.2, t))
-    res = EpisodeResult(0, 0, "recognize", "a", np.array([30.0, 40.0]), steps)
+    res = GraphEpisode(0, 0, "recognize", "a", np.array([30.0, 40.0]), steps)
     png = plot_episode(res, tmp_path / "p.png", ("a", "b"))
     assert png.stat().st_size > 1000
 

@@ -1,6 +1,6 @@
 """Reliability of recorded runs: a disk that fills up while the graph records, a truncated bag, a lost metadata.yaml.
 
-The recorder (avr_nodes.nodes.recorder) records a real graph run on the test's context (synthetic scenario,
+The recorder (avr_nodes.bags.recorder) records a real graph run on the test's context (synthetic scenario,
 stand-in simulator). A write error stops the recording, not the run; what was written before stays a
 readable bag; damaged bags give a BagError naming the file, and ``recover_bag`` rescues the complete prefix.
 """
@@ -10,9 +10,9 @@ import pytest
 from rclpy.parameter import Parameter
 
 from avr_interfaces import conversions as cv
-from avr_nodes import recording as R
+from avr_nodes import bags as R
+from avr_nodes.bags.recorder import Recorder
 from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
-from avr_nodes.nodes.recorder import Recorder
 from support.nodes_harness import FakeSimulator, spinning, synthetic_components
 
 pytestmark = pytest.mark.ros

@@ -111,10 +111,10 @@ def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory, 
             assert "decision:" not in out
             assert waited < STEP_TIMEOUT + 30  # it gave up after one step timeout, it did not hang
             # the planner's bag of the failed run is closed and readable: the first capture, no decision
-            from avr_nodes import recording
+            from avr_nodes import bags
 
             (bag,) = (tmp_path / "runs").iterdir()
-            counts = recording.message_counts(bag)
+            counts = bags.message_counts(bag)
             assert counts.get("/avr/image", 0) >= 1 and counts.get("/avr/episode") == 1, counts
             assert "/avr/decision" not in counts
 

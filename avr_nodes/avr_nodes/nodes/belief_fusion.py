@@ -23,7 +23,16 @@ from avr_interfaces import topics
 from avr_nodes.core.fusion import ParticleFilter
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, describe, precision_param, run_single, scenario_param
+from .common import (
+    ErrorReporter,
+    StampBook,
+    declare,
+    describe,
+    precision_param,
+    read_episode_start,
+    run_single,
+    scenario_param,
+)
 
 MAX_PENDING = 32  # features waiting for their move or episode start
 
@@ -47,10 +56,8 @@ class BeliefFusionNode(Node):
                      topics.create_subscription(self, topics.FEATURES, self.on_features)]
 
     def on_episode(self, msg: String) -> None:
-        try:
-            ep = cv.EpisodeStart.from_msg(msg)
-        except cv.ConversionError as err:
-            self.errors.report(None, f"bad episode start: {err}")
+        ep = read_episode_start(msg, self.errors)
+        if ep is None:
             return
         try:
             self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])

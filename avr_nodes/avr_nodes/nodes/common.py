@@ -18,7 +18,12 @@ from avr_nodes.core.params import Param, ParameterError
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
-    from std_msgs.msg import Header
+    from sensor_msgs.msg import PointCloud2
+    from std_msgs.msg import Header, String
+
+    from avr_nodes.core.types import Belief
+
+    from .components import Components
 
 log = logging.getLogger(__name__)
 
@@ -121,6 +126,20 @@ class ErrorReporter:
         self.node.dropped[kind] += 1
         self.node.get_logger().warning(f"{message} (dropped so far: {dict(self.node.dropped)})",
                                        throttle_duration_sec=LOG_THROTTLE_S)
+
+
+def read_episode_start(msg: String, errors: ErrorReporter) -> cv.EpisodeStart | None:
+    """The episode start in ``msg``, or None after reporting it as a bad episode start."""
+    try:
+        return cv.EpisodeStart.from_msg(msg)
+    except cv.ConversionError as err:
+        errors.report(None, f"bad episode start: {err}")
+        return None
+
+
+def cloud_belief(parts: Components, cloud: PointCloud2) -> Belief:
+    """The core Belief of a belief message (``avr/belief``) of the scenario ``parts``, validated."""
+    return parts.belief_from(cv.cloud_to_belief(cloud, parts.class_names))
 
 
 def admit(what: str, stamp: int, start_stamp: int | None, seen: StampBook, errors: ErrorReporter) -> bool:

@@ -16,7 +16,17 @@ from avr_interfaces import topics
 from avr_nodes.core.episode import top_pose_estimate
 
 from . import components
-from .common import ErrorReporter, StampBook, admit, declare, describe, run_single, scenario_param
+from .common import (
+    ErrorReporter,
+    StampBook,
+    admit,
+    cloud_belief,
+    declare,
+    describe,
+    read_episode_start,
+    run_single,
+    scenario_param,
+)
 
 
 class TerminationNode(Node):
@@ -34,10 +44,8 @@ class TerminationNode(Node):
                      topics.create_subscription(self, topics.BELIEF, self.on_belief)]
 
     def on_episode(self, msg: String) -> None:
-        try:
-            ep = cv.EpisodeStart.from_msg(msg)
-        except cv.ConversionError as err:
-            self.errors.report(None, f"bad episode start: {err}")
+        ep = read_episode_start(msg, self.errors)
+        if ep is None:
             return
         self.start_stamp = cv.stamp_to_ns(ep.header)
         self.t = 0  # views fused in this episode
@@ -47,7 +55,7 @@ class TerminationNode(Node):
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:
-            belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
+            belief = cloud_belief(self.parts, msg)
             t = self.t + 1
             d = self.parts.termination.check(belief, t)
             pose = top_pose_estimate(belief, d.top_class)

@@ -17,7 +17,18 @@ from avr_interfaces import topics
 from avr_nodes.core.policy import POLICY_NAMES, Policy
 
 from . import components
-from .common import ErrorReporter, Param, StampBook, admit, declare, describe, run_single, scenario_param
+from .common import (
+    ErrorReporter,
+    Param,
+    StampBook,
+    admit,
+    cloud_belief,
+    declare,
+    describe,
+    read_episode_start,
+    run_single,
+    scenario_param,
+)
 
 
 class ViewpointPolicyNode(Node):
@@ -46,10 +57,8 @@ class ViewpointPolicyNode(Node):
         return self.policies[name]
 
     def on_episode(self, msg: String) -> None:
-        try:
-            ep = cv.EpisodeStart.from_msg(msg)
-        except cv.ConversionError as err:
-            self.errors.report(None, f"bad episode start: {err}")
+        ep = read_episode_start(msg, self.errors)
+        if ep is None:
             return
         self.rng = self.parts.episode_rngs(ep.seed)["policy"]
         self.policy_name = "random" if ep.mode == "train" else self.params["policy"]
@@ -60,7 +69,7 @@ class ViewpointPolicyNode(Node):
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
         try:
-            belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
+            belief = cloud_belief(self.parts, msg)
             move = self.policy(self.policy_name).select(belief, self.rng)
             out = cv.move_to_msg(move, msg.header)
         except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen

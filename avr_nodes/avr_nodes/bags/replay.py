@@ -2,7 +2,7 @@
 
     replay BAG [--scenario cups] [--rate R] [--episode K]
 
-Reads a bag recorded by the planner (or ``python -m avr_nodes.nodes.recorder``), and for every episode
+Reads a bag recorded by the planner (or ``python -m avr_nodes.bags.recorder``), and for every episode
 in it republishes the recorded episode start, and per step the recorded move and image (the recorded
 CDR bytes, unchanged) to in-process ``feature_extractor``, ``belief_fusion`` and ``termination`` nodes,
 lock-step, without the simulator. It prints the planner's per-step table plus a ``match`` column: a step
@@ -25,144 +25,40 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from geometry_msgs.msg import PoseStamped
+from rclpy.context import Context
 from rclpy.duration import Duration
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import PointCloud2
+from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.nodes import components
+from avr_nodes.nodes.belief_fusion import BeliefFusionNode
+from avr_nodes.nodes.common import cloud_belief, ensure_local_discovery
+from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
+from avr_nodes.nodes.inbox import StepFailed, StepInbox, StepTimedOut
+from avr_nodes.nodes.planner.report import TABLE_HEADER, Printer, format_row
+from avr_nodes.nodes.termination import TerminationNode
 
-from ..recording import BagError, open_bag, read_messages
-from . import components
+from .layout import BagError
+from .reader import open_bag
+from .recorded import RecordedEpisode, RecordedStep, load_recording
 
 log = logging.getLogger(__name__)
 
 DEFAULT_ATOL = 1e-6
 """Tolerance on class probabilities and certainty (float32 on the wire is exact to ~1e-7)."""
-# the topics replay needs from a bag (moves only when an episode has more than one view)
-NEEDED = (topics.EPISODE, topics.IMAGE, topics.BELIEF, topics.TERMINATION)
 
 
 class ReplayError(RuntimeError):
     """Replay could not run a step (a node error or a silent topic)."""
-
-
-# --------------------------------------------------------------------------------------------- the bag
-@dataclass
-class RecordedStep:
-    stamp: int
-    bag_ns: int  # when the step was commanded (the move's receive time, the image's for the first view)
-    image: bytes  # serialized sensor_msgs/Image, as recorded
-    move: bytes | None  # serialized geometry_msgs/Vector3Stamped (None for the first view)
-    move_msg: Any  # the decoded move (None for the first view)
-    belief: Any  # recorded sensor_msgs/PointCloud2 (None when missing)
-    verdict: cv.Verdict | None
-    camera_pose: Any = None  # recorded geometry_msgs/PoseStamped (ground truth), if any
-
-
-@dataclass
-class RecordedEpisode:
-    start: cv.EpisodeStart
-    start_raw: bytes
-    steps: list[RecordedStep] = field(default_factory=list)
-    decision: cv.Decision | None = None
-    true_class: str | None = None
-
-
-def _find_prefix(path: Path, names: Sequence[str], namespace: str | None) -> str:
-    """The namespace prefix of the avr topics in the bag ('/' or '/r1/')."""
-    if namespace is not None:
-        ns = "/" + namespace.strip("/")
-        return ns + "/" if ns != "/" else "/"
-    suffix = "/" + topics.EPISODE.name
-    prefixes = sorted({n[: -len(topics.EPISODE.name)] for n in names if n.endswith(suffix) or n == suffix})
-    if not prefixes:
-        raise BagError(f"bag {path}: topic /{topics.EPISODE.name} missing (it has {sorted(names)}); replay needs a bag "
-                       f"recorded with every topic of the loop")
-    if len(prefixes) > 1:
-        raise BagError(f"bag {path} holds the avr topics of several namespaces {prefixes}: choose one with --namespace")
-    return prefixes[0]
-
-
-def load_recording(bag: str | Path, namespace: str | None = None) -> tuple[list[RecordedEpisode], dict[str, str]]:
-    """The episodes of a bag with their steps; raises BagError naming the file and the topic on a bad bag."""
-    path = Path(bag)
-    info = open_bag(path)
-    prefix = _find_prefix(path, list(info.topics), namespace)
-    name = {t.name: prefix + t.name for t in topics.TOPICS}
-    required = [name[t.name] for t in NEEDED]
-    open_bag(path, required)  # clear error naming the missing topic
-
-    episodes: list[tuple[cv.EpisodeStart, bytes]] = []
-    images: dict[int, tuple[int, bytes]] = {}
-    moves: dict[int, tuple[int, bytes, Any]] = {}
-    beliefs: dict[int, Any] = {}
-    verdicts: dict[int, cv.Verdict] = {}
-    poses: dict[int, Any] = {}
-    resets: dict[int, cv.ResetRequest] = {}
-    decisions: list[cv.Decision] = []
-    by_full = {prefix + t.name: t for t in topics.TOPICS}
-    for m in read_messages(path, topics=list(by_full), required_topics=required):
-        t = by_full[m.topic]
-        try:
-            msg = deserialize_message(m.data, t.msg_type)
-            if t is topics.EPISODE:
-                episodes.append((cv.EpisodeStart.from_msg(msg), m.data))
-            elif t is topics.IMAGE:
-                images[cv.stamp_to_ns(msg.header)] = (m.timestamp_ns, m.data)
-            elif t is topics.MOVE:
-                moves[cv.stamp_to_ns(msg.header)] = (m.timestamp_ns, m.data, msg)
-            elif t is topics.BELIEF:
-                beliefs[cv.stamp_to_ns(msg.header)] = msg
-            elif t is topics.TERMINATION:
-                v = cv.Verdict.from_msg(msg)
-                verdicts[cv.stamp_to_ns(v.header)] = v
-            elif t is topics.CAMERA_POSE:
-                poses[cv.stamp_to_ns(msg.header)] = msg
-            elif t is topics.SIM_RESET:
-                r = cv.ResetRequest.from_msg(msg)
-                resets[cv.stamp_to_ns(r.header)] = r
-            elif t is topics.DECISION:
-                decisions.append(cv.Decision.from_msg(msg))
-        except Exception as exc:  # a message that does not decode: the bag is corrupt
-            raise BagError(f"bag {path}: a message on {m.topic} (bag time {m.timestamp_ns}) cannot be decoded as "
-                           f"{t.type_name}: {type(exc).__name__}: {exc}") from exc
-
-    episodes.sort(key=lambda e: cv.stamp_to_ns(e[0].header))
-    starts = [cv.stamp_to_ns(e.header) for e, _ in episodes]
-    out: list[RecordedEpisode] = []
-    for k, (ep, raw) in enumerate(episodes):
-        lo, hi = starts[k], (starts[k + 1] if k + 1 < len(starts) else None)
-        stamps = sorted(s for s in images if s >= lo and (hi is None or s < hi))
-        rec = RecordedEpisode(ep, raw)
-        if not stamps or stamps[0] != lo:
-            raise BagError(f"bag {path}: episode {ep.episode} (stamp {lo}) has no image on {name[topics.IMAGE.name]} "
-                           f"for its first capture; the bag is incomplete")
-        for i, s in enumerate(stamps):
-            if i > 0 and s not in moves:
-                raise BagError(f"bag {path}: episode {ep.episode}, view {i + 1} (stamp {s}): no message on "
-                               f"{name[topics.MOVE.name]} with that stamp; the bag is incomplete")
-            bag_ns, image = images[s]
-            move = moves.get(s) if i > 0 else None
-            rec.steps.append(RecordedStep(
-                stamp=s, bag_ns=move[0] if move else bag_ns, image=image, move=move[1] if move else None,
-                move_msg=move[2] if move else None, belief=beliefs.get(s), verdict=verdicts.get(s),
-                camera_pose=poses.get(s)))
-        last = stamps[-1]
-        rec.decision = next((d for d in decisions if cv.stamp_to_ns(d.header) == last and d.episode == ep.episode), None)
-        if lo in resets:
-            rec.true_class = resets[lo].object
-        elif rec.decision is not None:
-            rec.true_class = rec.decision.true_class
-        out.append(rec)
-    if not out:
-        raise BagError(f"bag {path}: no episode start on {name[topics.EPISODE.name]}")
-    return out, name
 
 
 # --------------------------------------------------------------------------------------------- replaying
@@ -198,14 +94,11 @@ class ReplayedEpisode:
 
 
 class _Source(Node):
-    """Publishes the recorded messages and collects the replayed answers per stamp."""
+    """Publishes the recorded messages and collects the replayed answers of the open step."""
 
     def __init__(self, **kw: Any) -> None:
         super().__init__("replay", **kw)
-        self.cond = threading.Condition()
-        self.inbox: dict[int, dict[str, Any]] = {}
-        self.errors: dict[int, str] = {}
-        self.current = 0  # the stamp of the step being replayed (errors with stamp 0 belong to it)
+        self.inbox = StepInbox()
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_move = topics.create_publisher(self, topics.MOVE)
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
@@ -213,48 +106,37 @@ class _Source(Node):
                      for t in (topics.BELIEF, topics.TERMINATION, topics.POSE_ESTIMATE)]
         self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
 
-    def _store(self, name: str) -> Callable[[Any], None]:
-        def callback(msg: Any) -> None:
+    def _store(self, name: str) -> Callable[[object], None]:
+        def callback(msg: object) -> None:
             try:
                 stamp = cv.stamp_of(msg)
             except cv.ConversionError as err:
                 self.get_logger().error(f"message on {name} without a usable stamp ignored: {err}")
                 return
-            with self.cond:
-                self.inbox.setdefault(stamp, {})[name] = msg
-                self.cond.notify_all()
+            self.inbox.put(stamp, name, msg)
         return callback
 
-    def _on_error(self, msg: Any) -> None:
+    def _on_error(self, msg: String) -> None:
         try:
             err = cv.NodeError.from_msg(msg)
         except cv.ConversionError as bad:
             self.get_logger().error(f"unreadable message on {topics.ERRORS.name}: {bad}")
             return
-        with self.cond:
-            stamp = cv.stamp_to_ns(err.header) or self.current
-            self.errors[stamp] = f"{err.node}: {err.message}"
-            self.cond.notify_all()
+        self.inbox.fail(cv.stamp_to_ns(err.header), f"{err.node}: {err.message}")  # stamp 0: the open step
 
-    def wait(self, stamp: int, names: Sequence[str], timeout: float) -> dict[str, Any]:
-        deadline = time.monotonic() + timeout
-        with self.cond:
-            while True:
-                if stamp in self.errors:
-                    raise ReplayError(f"stamp {stamp}: {self.errors[stamp]}")
-                box = self.inbox.get(stamp, {})
-                if all(n in box for n in names):
-                    return dict(box)
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    missing = [n for n in names if n not in box]
-                    raise ReplayError(f"stamp {stamp}: no message on {', '.join(missing)} within {timeout:g} s "
-                                      f"(--step-timeout sets the limit)")
-                self.cond.wait(min(left, 0.5))
+    def wait(self, stamp: int, names: Sequence[str], timeout: float) -> dict[str, object]:
+        try:
+            return self.inbox.wait(stamp, names, timeout)
+        except StepFailed as failed:
+            raise ReplayError(f"stamp {stamp}: {failed.reason}") from None
+        except StepTimedOut as late:
+            missing = [n for n in names if n not in late.received]
+            raise ReplayError(f"stamp {stamp}: no message on {', '.join(missing)} within {timeout:g} s "
+                              f"(--step-timeout sets the limit)") from None
 
 
-def _probabilities(parts: components.Components, cloud: Any) -> np.ndarray:
-    return parts.belief_from(cv.cloud_to_belief(cloud, parts.class_names)).class_probabilities()
+def _probabilities(parts: components.Components, cloud: PointCloud2) -> np.ndarray:
+    return cloud_belief(parts, cloud).class_probabilities()
 
 
 def _compare(parts: components.Components, step: RecordedStep, probs: np.ndarray, verdict: cv.Verdict,
@@ -278,17 +160,31 @@ def _compare(parts: components.Components, step: RecordedStep, probs: np.ndarray
     return rec_p, not why, "; ".join(why)
 
 
-def replay(bag: str | Path, parts: components.Components, context: Any, *, rate: float | None = None,
+@dataclass(frozen=True)
+class _Pace:
+    """How one replay runs: the pace (``rate`` x the recorded one from the first step, None: as fast as
+    possible), the tolerance of the comparisons and the time each step may take."""
+
+    rate: float | None
+    atol: float
+    step_timeout: float
+    t0_wall: float = 0.0  # monotonic time of the first replayed step
+    t0_bag: int = 0  # bag time of the first recorded step (ns)
+
+    def wait_for(self, bag_ns: int) -> None:
+        """Sleep until the recorded step at bag time ``bag_ns`` is due (no-op as fast as possible)."""
+        if self.rate is not None:
+            wait = self.t0_wall + (bag_ns - self.t0_bag) / 1e9 / self.rate - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+
+
+def replay(bag: str | Path, parts: components.Components, context: Context, *, rate: float | None = None,
            episodes: Sequence[int] | None = None, namespace: str | None = None, atol: float = DEFAULT_ATOL,
-           step_timeout: float = 30.0, printer: Callable[[str], Any] = print,
+           step_timeout: float = 30.0, printer: Printer = print,
            graph_namespace: str | None = None) -> list[ReplayedEpisode]:
     """Replay the bag through in-process feature_extractor/belief_fusion/termination nodes on ``context``."""
     from rclpy.executors import MultiThreadedExecutor
-
-    from .belief_fusion import BeliefFusionNode
-    from .feature_extractor import FeatureExtractorNode
-    from .planner import TABLE_HEADER, StepRecord, format_step
-    from .termination import TerminationNode
 
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"replay: rate must be a positive factor (1 = recorded rate), got {rate}")
@@ -320,11 +216,9 @@ def replay(bag: str | Path, parts: components.Components, context: Any, *, rate:
             if time.monotonic() > deadline:
                 raise ReplayError(f"the replay nodes did not connect within {step_timeout:g} s")
             time.sleep(0.02)
-        t0_wall = time.monotonic()
-        t0_bag = recorded[0].steps[0].bag_ns
+        pace = _Pace(rate, atol, step_timeout, time.monotonic(), recorded[0].steps[0].bag_ns)
         for rec in recorded:
-            results.append(_replay_episode(rec, parts, source, rate, t0_wall, t0_bag, atol, step_timeout, printer,
-                                           TABLE_HEADER, StepRecord, format_step))
+            results.append(_replay_episode(rec, parts, source, pace, printer))
     finally:
         executor.shutdown()
         spinner.join(timeout=5)
@@ -336,45 +230,40 @@ def replay(bag: str | Path, parts: components.Components, context: Any, *, rate:
     return results
 
 
-def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: _Source, rate: float | None,
-                    t0_wall: float, t0_bag: int, atol: float, step_timeout: float, printer: Callable[[str], Any],
-                    table_header: str, step_record: Any, format_step: Any) -> ReplayedEpisode:
+def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: _Source, pace: _Pace,
+                    printer: Printer) -> ReplayedEpisode:
     space = parts.space
+    source.inbox.open(rec.steps[0].stamp)  # a node's error about the episode start is its first capture's
     source.pub_episode.publish(rec.start_raw)
-    if not source.pub_episode.wait_for_all_acked(Duration(seconds=step_timeout)):
+    if not source.pub_episode.wait_for_all_acked(Duration(seconds=pace.step_timeout)):
         raise ReplayError(f"episode {rec.start.episode}: the episode start was not acknowledged within "
-                          f"{step_timeout:g} s")
+                          f"{pace.step_timeout:g} s")
     true_class = rec.true_class or "?"
     printer(f"\nreplay of episode {rec.start.episode} (seed {rec.start.seed}, {rec.start.mode}): true class "
             f"{true_class}, {len(rec.steps)} recorded views")
-    printer(f"{table_header}  match")
+    printer(f"{TABLE_HEADER}  match")
     steps: list[ReplayedStep] = []
     verdict: cv.Verdict | None = None
     for i, step in enumerate(rec.steps):
-        if rate is not None:
-            wait = t0_wall + (step.bag_ns - t0_bag) / 1e9 / rate - time.monotonic()
-            if wait > 0:
-                time.sleep(wait)
+        pace.wait_for(step.bag_ns)
         move = cv.msg_to_move(step.move_msg, space.dims) if step.move_msg is not None else None
-        with source.cond:
-            source.current = step.stamp
+        if i > 0:
+            source.inbox.open(step.stamp)
         if step.move is not None:
             source.pub_move.publish(step.move)
         source.pub_image.publish(step.image)
         box = source.wait(step.stamp, [topics.BELIEF.name, topics.TERMINATION.name, topics.POSE_ESTIMATE.name],
-                          step_timeout)
-        verdict = cv.Verdict.from_msg(box[topics.TERMINATION.name])
-        probs = _probabilities(parts, box[topics.BELIEF.name])
-        rec_p, ok, why = _compare(parts, step, probs, verdict, atol)
-        est = cv.pose_msg_to_viewpoint(box[topics.POSE_ESTIMATE.name], space.dims)
+                          pace.step_timeout)
+        verdict = cv.Verdict.from_msg(cast(String, box[topics.TERMINATION.name]))
+        probs = _probabilities(parts, cast(PointCloud2, box[topics.BELIEF.name]))
+        rec_p, ok, why = _compare(parts, step, probs, verdict, pace.atol)
+        est = cv.pose_msg_to_viewpoint(cast(PoseStamped, box[topics.POSE_ESTIMATE.name]), space.dims)
         true = cv.pose_msg_to_viewpoint(step.camera_pose, space.dims) if step.camera_pose is not None else None
         err = float(np.linalg.norm(space.difference(est, true))) if true is not None else None
         steps.append(ReplayedStep(i + 1, step.stamp, move, probs, rec_p, verdict, step.verdict, est, true, err, ok,
                                   why))
-        row = step_record(t=i + 1, move=move, top_class=verdict.class_name, certainty=verdict.certainty,
-                          probabilities=probs, belief=None, pose_estimate=est, true_pose=true, pose_error=err,
-                          stamp=step.stamp)
-        printer(f"{format_step(row, true_class)}  {'yes' if ok else 'NO: ' + why}")
+        row = format_row(i + 1, move, verdict.class_name, verdict.certainty, true_class, err)
+        printer(f"{row}  {'yes' if ok else 'NO: ' + why}")
     assert verdict is not None
     d = rec.decision
     if d is None:
@@ -382,7 +271,7 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
         text = "no recorded decision"
     else:
         decision_ok = (d.class_name == verdict.class_name and d.views == len(steps) and d.reason == verdict.reason
-                       and abs(d.certainty - verdict.certainty) <= atol)
+                       and abs(d.certainty - verdict.certainty) <= pace.atol)
         text = f"recorded {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
     printer(f"decision: {verdict.class_name} (certainty {verdict.certainty:.3f}, {verdict.reason or 'not done'}) "
             f"after {len(steps)} views -- {text}: {'match' if decision_ok else 'MISMATCH'}")
@@ -414,8 +303,6 @@ def _parse(argv: Sequence[str]) -> argparse.Namespace:
 
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
-
-    from .common import ensure_local_discovery
 
     ns = _parse(list(sys.argv[1:] if argv is None else argv))
     ensure_local_discovery()

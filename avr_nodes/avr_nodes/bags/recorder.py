@@ -9,10 +9,10 @@ Use inside another process (the planner) or standalone::
     finally:
         recorder.close()          # idempotent; also runs at interpreter exit and context shutdown
 
-    python -m avr_nodes.nodes.recorder --runs-dir ./runs --scenario cups   # like `ros2 bag record`
+    python -m avr_nodes.bags.recorder --runs-dir ./runs --scenario cups   # like `ros2 bag record`
 
 It subscribes to every topic with ``raw=True``: the serialized CDR bytes go straight from rclpy into a
-:class:`avr_nodes.recording.BagWriter` (a queue drained by a writer thread), so the executor never waits
+:class:`avr_nodes.bags.writer.BagWriter` (a queue drained by a writer thread), so the executor never waits
 for the disk. Each subscription uses the topic's reliability and durability from ``avr_interfaces.qos``
 (latched topics deliver their last value to the recorder) and a keep-all history (``depth=None``, the
 default), so a burst of messages waits in the DDS reader until the executor takes it instead of being
@@ -38,23 +38,19 @@ import weakref
 from collections.abc import Iterable, Sequence
 from functools import partial
 from pathlib import Path
-from typing import Any
+from types import FrameType
+from typing import Any, Protocol
 
-from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.context import Context
+from rclpy.event_handler import QoSMessageLostInfo, SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.subscription import Subscription
 
 from avr_interfaces.topics import TOPICS, Topic
 
-from ..recording import (
-    DEFAULT_FLUSH_INTERVAL,
-    DEFAULT_MAX_QUEUE_BYTES,
-    DEFAULT_RUNS_DIR,
-    BagSummary,
-    BagWriter,
-    TopicSpec,
-    default_bag_path,
-)
+from .layout import DEFAULT_RUNS_DIR, default_bag_path
+from .writer import DEFAULT_FLUSH_INTERVAL, DEFAULT_MAX_QUEUE_BYTES, BagSummary, BagWriter, TopicSpec
 
 log = logging.getLogger(__name__)
 
@@ -63,6 +59,16 @@ DEFAULT_SETTLE = 0.1
 DEFAULT_DEPTH: int | None = None
 """History of the recorder's subscriptions: None keeps all (the DDS reader holds every message until the
 executor takes it, so a burst is never overwritten); an int is a keep-last depth (at least the topic's)."""
+
+
+class _Log(Protocol):
+    """What the recorder logs through: the node's logger, or Python's after the context went down."""
+
+    def info(self, message: str) -> object: ...
+
+    def warning(self, message: str) -> object: ...
+
+    def error(self, message: str) -> object: ...
 
 
 def recorder_qos(t: Topic, depth: int | None = DEFAULT_DEPTH) -> QoSProfile:
@@ -96,7 +102,7 @@ class Recorder(Node):
     ``enabled=False`` makes a node that subscribes to nothing and writes no bag (recording turned off).
     """
 
-    def __init__(self, *, context: Any = None, bag_path: str | Path | None = None,
+    def __init__(self, *, context: Context | None = None, bag_path: str | Path | None = None,
                  topics: Sequence[Topic] = TOPICS, namespace: str = "", node_name: str = "avr_recorder",
                  enabled: bool = True, depth: int | None = DEFAULT_DEPTH, max_queue_bytes: int = DEFAULT_MAX_QUEUE_BYTES,
                  flush_interval: float = DEFAULT_FLUSH_INTERVAL, custom_data: dict[str, str] | None = None,
@@ -115,13 +121,13 @@ class Recorder(Node):
         self._lost = 0
         self._summary: BagSummary | None = None
         self._writer: BagWriter | None = None
-        self._subscriptions_by_topic: dict[str, Any] = {}
+        self._subscriptions_by_topic: dict[str, Subscription] = {}
         if not self.enabled:
             self.get_logger().info("recording is off")
             return
         if self.bag_path is None:
             raise ValueError("Recorder: bag_path is required when recording is on "
-                             "(use avr_nodes.recording.default_bag_path(runs_dir, scenario)) or pass enabled=False")
+                             "(use avr_nodes.bags.default_bag_path(runs_dir, scenario)) or pass enabled=False")
         topics = list(topics)
         if not topics:
             raise ValueError("Recorder: give at least one topic to record")
@@ -150,7 +156,7 @@ class Recorder(Node):
         self.get_logger().info(f"recording {len(topics)} topics to {self.bag_path}")
 
     # -- callbacks ----------------------------------------------------------------------------------
-    def _on_message(self, topic: str, data: bytes, info: Any = None) -> None:
+    def _on_message(self, topic: str, data: bytes, info: object = None) -> None:
         stamp = 0
         if isinstance(info, dict):
             stamp = int(info.get("received_timestamp") or 0)
@@ -197,7 +203,7 @@ class Recorder(Node):
                 break
             time.sleep(0.005)
 
-    def _on_lost(self, topic: str, status: Any) -> None:
+    def _on_lost(self, topic: str, status: QoSMessageLostInfo) -> None:
         n = int(getattr(status, "total_count_change", 0) or 0)
         if n:
             with self._lock:
@@ -255,7 +261,7 @@ class Recorder(Node):
 
     @property
     def flushed(self) -> int:
-        """Messages already in the bag's file (what a killed process leaves for recording.recover_bag)."""
+        """Messages already in the bag's file (what a killed process leaves for avr_nodes.bags.recover_bag)."""
         return self._writer.flushed if self._writer is not None else 0
 
     @property
@@ -314,7 +320,7 @@ class Recorder(Node):
         with self._lock:
             summary.dropped += self._lost
             self._summary = summary
-        logger: Any = self.get_logger() if self._context_ok() else log  # rosout is gone after shutdown
+        logger: _Log = self.get_logger() if self._context_ok() else log  # rosout is gone after shutdown
         text = (f"bag {summary.path}: {summary.message_count} messages on "
                 f"{sum(1 for v in summary.written.values() if v)} topics, {summary.dropped} dropped")
         if summary.error:
@@ -337,7 +343,7 @@ def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-record", action="store_true", help="do not record the run into a bag")
 
 
-def run_recorder(context: Any, scenario: str, runs_dir: str | Path = DEFAULT_RUNS_DIR, enabled: bool = True,
+def run_recorder(context: Context, scenario: str, runs_dir: str | Path = DEFAULT_RUNS_DIR, enabled: bool = True,
                  custom_data: dict[str, str] | None = None, **kwargs: Any) -> Recorder:
     """The Recorder of one run: every avr topic into a new bag ``default_bag_path(runs_dir, scenario)``.
 
@@ -357,7 +363,7 @@ def _close_at_exit(ref: weakref.ReferenceType[Recorder]) -> None:
             sys.stderr.write(f"recorder: closing the bag at exit failed: {exc}\n")
 
 
-def _raise_terminated(signum: int, _frame: Any) -> None:
+def _raise_terminated(signum: int, _frame: FrameType | None) -> None:
     raise SystemExit(128 + signum)
 
 
@@ -378,7 +384,7 @@ def install_signal_handlers(signals: Iterable[int] = (signal.SIGTERM,)) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Record every avr topic until Ctrl-C / SIGTERM (the equivalent of ``ros2 bag record`` for avr)."""
-    parser = argparse.ArgumentParser(prog="python -m avr_nodes.nodes.recorder", description=main.__doc__)
+    parser = argparse.ArgumentParser(prog="python -m avr_nodes.bags.recorder", description=main.__doc__)
     parser.add_argument("--runs-dir", default=str(DEFAULT_RUNS_DIR),
                         help="directory for new bags (default ./runs); a bag is <UTC time>_<scenario>")
     parser.add_argument("--scenario", default="run", help="scenario name in the bag's name (default run)")

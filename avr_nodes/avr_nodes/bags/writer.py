@@ -1,95 +1,41 @@
-"""Recorded runs: rosbag2 bags with MCAP storage, written and read with the ``rosbags`` library.
+"""Writing a bag: :class:`BagWriter`, fed through a queue and written by a thread of its own.
 
-ROS-free (no rclpy, no message packages): the rclpy side is :mod:`avr_nodes.nodes.recorder`, which
+ROS-free (no rclpy, no message packages): the rclpy side is :mod:`avr_nodes.bags.recorder`, which
 subscribes with ``raw=True`` and hands the serialized CDR bytes to a :class:`BagWriter`.
-
-A bag is a directory ``<runs_dir>/<UTC time>_<scenario>/`` (see :func:`default_bag_path`) holding
-``metadata.yaml`` and one ``.mcap`` file: rosbag2 format version 9, storage identifier ``mcap``, message
-types and RIHS01 type hashes from the ROS 2 Jazzy typestore, so ``ros2 bag info`` / ``ros2 bag play`` on
-a ROS 2 install read it, and so do the ``mcap`` tools.
 
 Writing never blocks the caller: :meth:`BagWriter.put` appends to a queue that a writer thread drains.
 Every message that cannot be written is counted (``dropped``); a write error (disk full, I/O error)
 stops the writer, is reported (``error``) and the bag is closed so that everything written before it
 stays readable. The writer thread closes the pending MCAP chunk and flushes the file every
-``flush_interval`` seconds, so a run that dies without closing loses at most that much.
-
-Reading (:func:`open_bag`, :func:`read_messages`) checks the bag and raises :class:`BagError` naming the
-file and the topic when the bag is missing, truncated, corrupt or lacks a needed topic.
+``flush_interval`` seconds, so a run that dies without closing loses at most that much
+(:func:`avr_nodes.bags.recovery.recover_bag` rescues it).
 """
 from __future__ import annotations
 
 import logging
 import queue
-import re
 import threading
 import time
 from collections import Counter
-from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
-from datetime import UTC, datetime
-from functools import lru_cache
+from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Literal
 
 from rosbags.interfaces import Qos, QosDurability, QosHistory, QosLiveliness, QosReliability, QosTime
-from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
-from rosbags.typesys import Stores, get_typestore
+from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+
+from .layout import BAG_VERSION, TYPESTORE, BagError, typestore
 
 log = logging.getLogger(__name__)
 
-BAG_VERSION: Literal[9] = 9
-"""rosbag2 metadata version written (the version of ROS 2 Jazzy's rosbag2)."""
-STORAGE_ID = "mcap"
-TYPESTORE = Stores.ROS2_JAZZY
-DEFAULT_RUNS_DIR = Path("runs")
-"""Default runs directory (relative to the working directory): ``./runs``."""
 DEFAULT_MAX_QUEUE_BYTES = 512 * 2**20
 """Bytes the writer queue may hold before :meth:`BagWriter.put` drops (and counts) messages."""
 DEFAULT_FLUSH_INTERVAL = 1.0
 """Seconds between chunk flushes of the writer thread."""
 
-_STOP = object()
+_Item = tuple[str, int, bytes]  # topic, bag time (ns), serialized message
+_STOP: _Item = ("", -1, b"")  # the end of the queue (compared by identity)
 
-
-class BagError(RuntimeError):
-    """A bag cannot be read or written; the message names the file (and topic) and what to do."""
-
-
-@lru_cache(maxsize=1)
-def typestore() -> Any:
-    """The message typestore matching ROS 2 Jazzy (definitions and RIHS01 hashes)."""
-    return get_typestore(TYPESTORE)
-
-
-# --------------------------------------------------------------------------------------------- naming
-
-_SAFE = re.compile(r"[^A-Za-z0-9_.-]+")
-
-
-def default_bag_path(runs_dir: str | Path = DEFAULT_RUNS_DIR, scenario: str = "run",
-                     now: datetime | None = None) -> Path:
-    """``<runs_dir>/<YYYYmmddTHHMMSS_ffffffZ>_<scenario>``: one new bag directory per run.
-
-    The time is UTC; the scenario name (a scenario file: its stem) is reduced to ``[A-Za-z0-9_.-]``. If the directory exists
-    already (two runs in the same microsecond), a counter is appended. The directory is not created.
-    """
-    if not str(scenario).strip():
-        raise ValueError("default_bag_path: scenario must be a non-empty name, e.g. 'cups'")
-    stamp = (now or datetime.now(UTC)).astimezone(UTC).strftime("%Y%m%dT%H%M%S_%fZ")
-    label = str(scenario).strip()
-    if "/" in label or label.endswith((".yaml", ".yml")):  # a scenario file: its name without the suffix
-        label = Path(label).stem
-    name = f"{stamp}_{_SAFE.sub('-', label).strip('-') or 'run'}"
-    path = Path(runs_dir) / name
-    n = 2
-    while path.exists():
-        path = Path(runs_dir) / f"{name}_{n}"
-        n += 1
-    return path
-
-
-# ---------------------------------------------------------------------------------------------- writing
 
 @dataclass(frozen=True)
 class TopicSpec:
@@ -159,7 +105,7 @@ class BagWriter:
         self.max_queue_bytes = int(max_queue_bytes)
         self.flush_interval = float(flush_interval)
         self._lock = threading.Lock()
-        self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        self._queue: queue.SimpleQueue[_Item] = queue.SimpleQueue()
         self._queued_bytes = 0
         self._accepting = True
         self._closed = False
@@ -341,195 +287,3 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-# ---------------------------------------------------------------------------------------------- reading
-
-@dataclass(frozen=True)
-class BagTopic:
-    name: str
-    type_name: str
-    message_count: int
-
-
-@dataclass
-class BagInfo:
-    """The contents of a bag as its metadata describes them."""
-
-    path: Path
-    storage: str
-    message_count: int
-    start_ns: int
-    duration_ns: int
-    topics: dict[str, BagTopic] = field(default_factory=dict)
-    custom_data: dict[str, str] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class BagMessage:
-    """One recorded message: topic, ROS type name, bag (receive) time in ns and the CDR bytes."""
-
-    topic: str
-    type_name: str
-    timestamp_ns: int
-    data: bytes
-
-    def decode(self) -> Any:
-        """The message as a rosbags dataclass (ROS-free)."""
-        return typestore().deserialize_cdr(self.data, self.type_name)
-
-
-def _bag_files(path: Path) -> str:
-    files = sorted(str(p) for p in path.glob("*.mcap")) + sorted(str(p) for p in path.glob("*.db3"))
-    return "file " + ", ".join(files) if files else "no storage file"
-
-
-def _open_reader(path: str | Path) -> Reader:
-    path = Path(path)
-    if not path.exists():
-        raise BagError(f"bag {path} does not exist: give the bag directory (the one holding metadata.yaml)")
-    if path.is_file():
-        raise BagError(f"bag {path} is a file: give the bag directory that holds metadata.yaml and {path.name}")
-    if not (path / "metadata.yaml").is_file():
-        raise BagError(f"bag {path}: metadata.yaml is missing ({_bag_files(path)}); the run was not closed "
-                       f"properly (avr_nodes.recording.recover_bag rescues the messages it flushed) or this is not "
-                       f"a rosbag2 bag directory")
-    try:
-        reader = Reader(path)
-        reader.open()
-    except (ReaderError, OSError, ValueError, KeyError, IndexError, TypeError) as exc:
-        raise BagError(f"bag {path} cannot be opened ({_bag_files(path)}): {type(exc).__name__}: {exc}; the bag "
-                       f"is truncated or corrupt") from exc
-    except Exception as exc:  # rosbags raises various errors on garbage input
-        raise BagError(f"bag {path} cannot be opened ({_bag_files(path)}): {type(exc).__name__}: {exc}; the bag "
-                       f"is truncated or corrupt") from exc
-    return reader
-
-
-def open_bag(path: str | Path, required_topics: Iterable[str] = ()) -> BagInfo:
-    """Open a bag, check it holds every required topic (with messages) and return its :class:`BagInfo`."""
-    reader = _open_reader(path)
-    try:
-        topics = {name: BagTopic(name, t.msgtype or "", int(t.msgcount)) for name, t in reader.topics.items()}
-        meta = getattr(reader.storage, "metadata", None)
-        custom = dict(getattr(meta, "custom", None) or {})
-        storage = "mcap" if list(Path(path).glob("*.mcap")) else "sqlite3"
-        info = BagInfo(Path(path), storage, int(reader.message_count),
-                       int(reader.start_time) if reader.message_count else 0,
-                       int(reader.duration) if reader.message_count else 0, topics, custom)
-    finally:
-        reader.close()
-    check_topics(info, required_topics)
-    return info
-
-
-def check_topics(info: BagInfo, required_topics: Iterable[str]) -> None:
-    """Raise :class:`BagError` naming the bag and each required topic it lacks or holds no message of."""
-    missing = [t for t in required_topics if t not in info.topics]
-    empty = [t for t in required_topics if t in info.topics and info.topics[t].message_count == 0]
-    if missing or empty:
-        parts = []
-        if missing:
-            parts.append(f"topic(s) {', '.join(missing)} missing")
-        if empty:
-            parts.append(f"topic(s) {', '.join(empty)} hold no message")
-        raise BagError(f"bag {info.path}: {'; '.join(parts)} (it has {sorted(info.topics)}); record the run with "
-                       f"every topic of the loop")
-
-
-def read_messages(path: str | Path, topics: Iterable[str] | None = None,
-                  required_topics: Iterable[str] = ()) -> Iterator[BagMessage]:
-    """Every message of the bag (of ``topics``, all when None) in time order.
-
-    Raises :class:`BagError` when the bag is missing, truncated or corrupt (naming the file and the
-    topic being read) or lacks a required topic; at the end the count per topic is checked against
-    metadata.yaml, so silently lost data is an error too.
-    """
-    path = Path(path)
-    required = list(required_topics)
-    info = open_bag(path, required)
-    wanted = set(info.topics) if topics is None else set(topics)
-    reader = _open_reader(path)
-    counts: Counter[str] = Counter()
-    current = "(none)"
-    try:
-        conns = [c for c in reader.connections if c.topic in wanted]
-        it = reader.messages(connections=conns)
-        while True:
-            try:
-                conn, stamp, data = next(it)
-            except StopIteration:
-                break
-            except BagError:
-                raise
-            except Exception as exc:
-                raise BagError(f"bag {path} ({_bag_files(path)}) is truncated or corrupt: reading failed after "
-                               f"{sum(counts.values())} messages (last topic {current}): "
-                               f"{type(exc).__name__}: {exc}") from exc
-            current = conn.topic
-            counts[conn.topic] += 1
-            yield BagMessage(conn.topic, conn.msgtype, int(stamp), bytes(data))
-    finally:
-        reader.close()
-    for name in sorted(wanted & set(info.topics)):
-        if counts[name] != info.topics[name].message_count:
-            raise BagError(f"bag {path} ({_bag_files(path)}) is truncated or corrupt: topic {name} has "
-                           f"{counts[name]} messages but metadata.yaml says {info.topics[name].message_count}")
-
-
-def message_counts(path: str | Path) -> dict[str, int]:
-    """Messages per topic actually stored in the bag (reads every message)."""
-    counts: Counter[str] = Counter(m.topic for m in read_messages(path))
-    return dict(counts)
-
-
-def recover_bag(path: str | Path, output: str | Path | None = None) -> BagSummary:
-    """Rescue an unclosed bag (process killed, no metadata.yaml or MCAP summary) into a new, closed bag.
-
-    Reads the MCAP file record by record (chunk checksums checked) up to the first incomplete or corrupt
-    record and writes every complete message to ``output`` (default ``<path>_recovered``) with the same
-    topics, types and QoS. The original is left untouched.
-    """
-    from mcap.records import Channel, Message, Schema
-    from mcap.stream_reader import StreamReader
-    from rosbags.rosbag2.metadata import parse_qos
-
-    src = Path(path)
-    files = sorted(src.glob("*.mcap")) if src.is_dir() else [src]
-    if not files or not files[0].is_file():
-        raise BagError(f"recover_bag: no .mcap file in {src}")
-    dst = Path(output) if output is not None else src.with_name(src.name + "_recovered")
-    schemas: dict[int, str] = {}
-    channels: dict[int, TopicSpec] = {}
-    messages: list[tuple[int, int, bytes]] = []
-    stopped = ""
-    with files[0].open("rb") as f:
-        try:
-            for rec in StreamReader(f, validate_crcs=True).records:
-                if isinstance(rec, Schema):
-                    schemas[rec.id] = rec.name
-                elif isinstance(rec, Channel):
-                    qos = parse_qos(rec.metadata.get("offered_qos_profiles", ""))
-                    q = qos[0] if qos else None
-                    channels[rec.id] = TopicSpec(
-                        rec.topic, schemas.get(rec.schema_id, ""),
-                        "best_effort" if q is not None and q.reliability == QosReliability.BEST_EFFORT else "reliable",
-                        "transient_local" if q is not None and q.durability == QosDurability.TRANSIENT_LOCAL
-                        else "volatile",
-                        int(q.depth) if q is not None and q.depth else 10)
-                elif isinstance(rec, Message):
-                    messages.append((rec.channel_id, rec.log_time, bytes(rec.data)))
-        except Exception as exc:  # the end of what was flushed: truncated or torn record
-            stopped = f"{type(exc).__name__}: {exc}"
-    if not channels:
-        raise BagError(f"recover_bag: {files[0]} holds no complete channel record ({stopped or 'empty'}); "
-                       f"nothing to recover")
-    size = sum(len(m[2]) for m in messages) + 1
-    with BagWriter(dst, list(channels.values()), custom_data={"recovered_from": str(files[0])},
-                   max_queue_bytes=size) as w:
-        for cid, stamp, data in messages:
-            if cid in channels:
-                w.put(channels[cid].name, stamp, data)
-    summary = w.close()
-    log.info("recovered %d messages from %s into %s (%s)", summary.message_count, files[0], dst,
-             stopped or "file complete")
-    return summary

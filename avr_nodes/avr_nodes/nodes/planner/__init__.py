@@ -1,0 +1,32 @@
+"""``planner``: the coordinator of the active recognition loop, and the one command a user runs.
+
+Lock-step, per capture stamp: ``avr/episode`` + ``avr/sim/reset`` (first capture) or ``avr/move``
+-> ``avr/image`` -> ``avr/features`` -> ``avr/belief`` -> ``avr/termination`` -> (not done)
+``avr/next_move`` -> the next ``avr/move``. Each answer must arrive within ``step_timeout`` seconds,
+otherwise the episode stops with an error naming the topic that stayed silent; a message on
+``avr/errors`` (or an error on ``avr/sim/status``) for the step stops it at once.
+
+Modes: ``recognize`` (the viewpoint_policy node's policy: rl, random or info_gain) and ``train``
+(random moves; the collected episodes become the experience base, written through the pipeline).
+
+By default ``main()`` brings up the whole graph in this process (simulator, feature_extractor,
+belief_fusion, viewpoint_policy, termination and the planner, each its own Node on one
+MultiThreadedExecutor); ``--coordinator-only`` runs just the planner against nodes in other processes
+(same ROS_DOMAIN_ID). It prints a per-step table, the decision and the number of views, and writes a
+PNG per episode (belief over azimuth per class at each step, certainty curve).
+
+Modules: :mod:`.coordinator` (the PlannerNode and its step loop), :mod:`.records` (what it keeps of an
+episode), :mod:`.report` (console table and plot), :mod:`.bringup` (the whole graph in one process),
+:mod:`.cli` (command line, the run, training save).
+"""
+from .bringup import SimulatorFactory, effective_policy, make_graph_nodes
+from .cli import experience_from_results, main, run, save_training
+from .coordinator import MODES, PRODUCER, STEP_CHAIN, PlannerNode, StepError
+from .records import GraphEpisode, GraphStep
+from .report import TABLE_HEADER, format_row, format_step, plot_episode, print_episode, print_summary
+
+__all__ = [
+    "MODES", "PRODUCER", "STEP_CHAIN", "TABLE_HEADER", "GraphEpisode", "GraphStep", "PlannerNode",
+    "SimulatorFactory", "StepError", "effective_policy", "experience_from_results", "format_row", "format_step",
+    "main", "make_graph_nodes", "plot_episode", "print_episode", "print_summary", "run", "save_training",
+]

@@ -1,0 +1,198 @@
+"""``planner``: the coordinator of the active recognition loop, and the one command a user runs.
+
+The command line and the run: parse the options, bring up the graph (or only the coordinator), record the
+run into a bag, run the episodes and print their tables, and in train mode turn the episodes into the
+experience base (Eq. 19, ``core.training``) that recognize runs load.
+"""
+from __future__ import annotations
+
+import argparse
+import logging
+import os
+import sys
+import threading
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+from rclpy.node import Node
+
+from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
+from avr_nodes.core.experience import ExperienceBase
+from avr_nodes.core.policy import POLICY_NAMES
+
+from .. import components
+from ..common import ParameterError, describe, ensure_local_discovery
+from .bringup import effective_policy, make_graph_nodes
+from .coordinator import MODES, PlannerNode, StepError
+from .records import GraphEpisode
+from .report import Printer, plot_episode, print_episode, print_summary
+
+log = logging.getLogger(__name__)
+
+
+def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None,
+        printer: Printer = print) -> list[GraphEpisode]:
+    """Run ``episodes`` episodes, print the per-step table and decision, write PNGs into ``out``."""
+    results = []
+    planner.wait_for_graph()
+    for i in range(episodes):
+        res = planner.run_episode(i, seed + i, mode)
+        print_episode(res, printer)
+        if out is not None:
+            png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names)
+            printer(f"plot: {png}")
+        results.append(res)
+    if episodes > 1:
+        print_summary(results, printer)
+    if mode == "train":
+        printer(f"experience base written: {save_training(planner.parts, results)}")
+    return results
+
+
+def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
+                            config: dict[str, object]) -> ExperienceBase:
+    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.training)."""
+    from avr_nodes.core.training import experience_from_sequences
+
+    try:
+        return experience_from_sequences(
+            ((res.episode, [s.belief for s in res.steps[:-1]], [s.move for s in res.steps[1:]],
+              [np.nan if s.reward is None else s.reward for s in res.steps[1:]]) for res in results), gamma, config)
+    except ValueError as exc:
+        raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
+
+
+def save_training(parts: components.Components, results: list[GraphEpisode]) -> object:
+    """Turn train-mode episodes into the experience base and write it where recognize runs load it."""
+    if parts.save_experience is None:
+        raise StepError("this scenario's components cannot store an experience base")
+    return parts.save_experience(experience_from_results(results, parts.gamma, parts.experience_config))
+
+
+def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
+    p = argparse.ArgumentParser(
+        prog="planner", description=(__doc__ or "").splitlines()[0],
+        epilog="Arguments after --ros-args go to rclpy (e.g. --ros-args -p step_timeout:=60.0). Options left out "
+               "come from --params-file (its /** section applies to every node), else the defaults.")
+    p.add_argument("--scenario", help="scenario name (cups, figures, clutter) or parameter-file path; default: "
+                   "the --params-file, else cups")
+    p.add_argument("--policy", choices=POLICY_NAMES, help="viewpoint policy in recognize mode (default rl)")
+    p.add_argument("--mode", choices=MODES, help="recognize (default) or train")
+    p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
+    p.add_argument("--seed", type=int, help="seed of the first episode (default 0)")
+    p.add_argument("--params-file", type=Path, help="ROS 2 parameter file for every node (a scenario file is one)")
+    p.add_argument("--out", type=Path, default=Path("out") / "planner", help="directory for the PNG plots "
+                   "(default out/planner)")
+    p.add_argument("--no-plots", action="store_true", help="do not write PNGs")
+    p.add_argument("--step-timeout", type=float, help="seconds to wait for each answer (parameter step_timeout)")
+    p.add_argument("--cache-dir", help="cache of models and experience bases (default $AVR_CACHE_DIR, else "
+                   "$XDG_CACHE_HOME/avr, else ~/.cache/avr)")
+    p.add_argument("--experience-file", help="experience base to load (recognize) or write (train) instead of the "
+                   "cached one")
+    p.add_argument("--coordinator-only", action="store_true",
+                   help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
+    add_recording_arguments(p)  # --runs-dir, --no-record: every run is recorded into a bag (docs/bags.md)
+    ns, rest = p.parse_known_args(argv)
+    if ns.episodes is not None and ns.episodes < 1:
+        p.error(f"--episodes must be >= 1, got {ns.episodes}")
+    if ns.seed is not None and ns.seed < 0:
+        p.error(f"--seed must be >= 0, got {ns.seed}")
+    if ns.params_file is not None and not ns.params_file.is_file():
+        p.error(f"--params-file {ns.params_file} does not exist")
+    if ns.scenario is None:
+        ns.scenario = str(ns.params_file) if ns.params_file is not None else "cups"
+    unknown = [a for a in rest if a.startswith("--") and a != "--ros-args"]
+    if unknown and "--ros-args" not in rest[: rest.index(unknown[0])]:
+        p.error(f"unrecognized arguments: {' '.join(unknown)}")
+    return ns, rest
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    import rclpy
+    from rclpy.executors import MultiThreadedExecutor
+    from rclpy.parameter import Parameter
+
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ns, rest = _parse(argv)
+    ensure_local_discovery()
+    if ns.cache_dir is not None:  # the simulator node (assets) reads the cache directory from the environment
+        os.environ["AVR_CACHE_DIR"] = str(ns.cache_dir)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    ros_args = list(rest)
+    if ns.params_file is not None:
+        ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
+    print(f"planner: scenario {ns.scenario}; loading the object model (built on first use, then cached; a "
+          f"recognize run with policy rl also trains the experience base on first use)", flush=True)
+    try:
+        parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
+    except Exception as err:  # an unknown scenario, a model file it refuses or cannot read, ...
+        log.debug("loading scenario %s failed", ns.scenario, exc_info=True)
+        print(f"planner: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
+        return 2
+    install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still closes the bag
+    rclpy.init(args=["planner", *ros_args])
+    ctx = rclpy.get_default_context()
+    nodes: list[Node] = []
+    executor = MultiThreadedExecutor(context=ctx)
+    recorder: Recorder | None = None
+    spinner: threading.Thread | None = None
+    try:
+        # the recorder first, so that it hears everything the graph publishes
+        recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record)
+        executor.add_node(recorder)
+        overrides = [Parameter("scenario", value=ns.scenario)]
+        for name in ("mode", "episodes", "seed"):
+            if getattr(ns, name) is not None:
+                overrides.append(Parameter(name, value=getattr(ns, name)))
+        if ns.step_timeout is not None:
+            overrides.append(Parameter("step_timeout", value=float(ns.step_timeout)))
+        planner = PlannerNode(parts, context=ctx, parameter_overrides=overrides)
+        if not ns.coordinator_only:
+            # train episodes move at random: no experience base needed (nor trained) to start the policy node
+            policy = "random" if planner.params["mode"] == "train" else ns.policy
+            nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
+        # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
+        recorder.set_custom_data("mode", str(planner.params["mode"]))
+        recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))
+        nodes.append(planner)
+        for n in nodes:
+            executor.add_node(n)
+        spinner = threading.Thread(target=executor.spin, daemon=True)
+        spinner.start()
+        p = planner.params
+        planner.wait_for_graph()
+        if ns.coordinator_only and not recorder.wait_for_publishers():
+            print("planner: the recorder is not matched with every publisher yet; the bag may miss early messages",
+                  file=sys.stderr)
+        print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
+              + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
+              flush=True)
+        run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else ns.out)
+        return 0
+    except (StepError, ParameterError) as err:
+        print(f"planner: {err}", file=sys.stderr)
+        return 1
+    except ValueError as err:  # e.g. policy rl without an experience base, a scenario the nodes refuse
+        print(f"planner: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        return 130
+    finally:
+        if recorder is not None:
+            summary = recorder.close()
+            if summary is not None and getattr(summary, "path", None) is not None:
+                print(f"bag: {summary.path} ({summary.message_count} messages"
+                      + (f", {summary.dropped} dropped" if summary.dropped else "")
+                      + (f"; {summary.error}" if summary.error else "") + ")")
+        executor.shutdown()
+        if spinner is not None:
+            # Join the spin thread before nodes and context go: a thread still inside rclpy at interpreter
+            # exit aborts the process ("terminate called without an active exception") after a good run.
+            spinner.join(timeout=10.0)
+        for n in nodes:
+            n.destroy_node()
+        if recorder is not None:
+            recorder.destroy_node()
+        if rclpy.ok(context=ctx):
+            rclpy.shutdown(context=ctx)

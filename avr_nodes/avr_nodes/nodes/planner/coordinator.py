@@ -1,0 +1,239 @@
+"""The coordinator: the planner node and its lock-step episode loop.
+
+Per capture stamp: ``avr/episode`` + ``avr/sim/reset`` (first capture) or ``avr/move`` -> ``avr/image``
+-> ``avr/features`` -> ``avr/belief`` -> ``avr/termination`` -> (not done) ``avr/next_move`` -> the next
+``avr/move``. Each answer must arrive within ``step_timeout`` seconds, otherwise the episode stops with an
+error naming the topic that stayed silent; a message on ``avr/errors`` (or an error on ``avr/sim/status``)
+for the step stops it at once. The answers wait in a :class:`~avr_nodes.nodes.inbox.StepInbox`.
+"""
+from __future__ import annotations
+
+import os
+import time
+from collections import Counter
+from collections.abc import Callable, Sequence
+from typing import Any, cast
+
+import numpy as np
+from rclpy.duration import Duration
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames, topics
+from avr_nodes.core.types import Belief
+
+from .. import components
+from ..common import LOG_THROTTLE_S, Param, ParameterError, cloud_belief, declare, describe, scenario_param
+from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
+from .records import GraphEpisode, GraphStep
+
+#: the planner's modes, as the episode start carries them: ('recognize', 'train')
+MODES = tuple(sorted(cv.EpisodeStart.MODES))
+#: the order in which a step's answers arrive; the first one missing is the one to blame
+STEP_CHAIN = (topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION)
+#: the node that publishes each answer the planner waits for (named when the answer stays out)
+PRODUCER = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
+            topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
+            topics.NEXT_MOVE.name: "viewpoint_policy", topics.POSE_ESTIMATE.name: "termination",
+            topics.CAMERA_POSE.name: "simulator"}
+
+Decoder = Callable[[Any], object]  # a received ROS message -> the value the inbox keeps
+
+
+def _scenario_verdict(v: cv.Verdict, class_names: Sequence[str]) -> cv.Verdict:
+    """``v`` when its class is the scenario's class ``class_index``; else ValueError (a verdict of another graph)."""
+    names = tuple(class_names)
+    if not (0 <= v.class_index < len(names) and names[v.class_index] == v.class_name):
+        raise ValueError(f"verdict class {v.class_name!r} (index {v.class_index}) is not one of the scenario's "
+                         f"classes {list(names)}")
+    return v
+
+
+class StepError(RuntimeError):
+    """A step failed: a topic stayed silent past the timeout, or a node reported an error."""
+
+
+class PlannerNode(Node):
+    """The coordinator. ``run_episode`` blocks; spin the node on an executor in another thread."""
+
+    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
+        super().__init__("planner", **node_kwargs)
+        self.params = declare(self, [
+            scenario_param(),
+            Param("mode", "recognize", "recognize (use the policy) or train (random moves, write the experience "
+                  "base)", choices=MODES),
+            Param("episodes", 1, "number of episodes to run", lo=1, hi=100000),
+            Param("seed", 0, "seed of the first episode (episode i uses seed + i)", lo=0, hi=2**31 - 1),
+            Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
+            Param("startup_timeout", 30.0, "seconds to wait for the other nodes to appear", lo=0.1, hi=3600.0),
+        ])
+        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        self.inbox = StepInbox()
+        self._last_stamp = 0
+        self.pub_episode = topics.create_publisher(self, topics.EPISODE)
+        self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
+        self.pub_move = topics.create_publisher(self, topics.MOVE)
+        self.pub_decision = topics.create_publisher(self, topics.DECISION)
+        self.dropped: Counter[str] = Counter()  # input messages dropped, per kind
+        dims, names = self.parts.space.dims, self.parts.class_names
+        decoders: dict[topics.Topic, Decoder | None] = {
+            topics.IMAGE: None, topics.FEATURES: None,  # only to name a silent topic: not decoded
+            topics.BELIEF: lambda m: cloud_belief(self.parts, m),
+            topics.TERMINATION: lambda m: _scenario_verdict(cv.Verdict.from_msg(m), names),
+            topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
+            topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
+            topics.NEXT_MOVE: lambda m: cv.msg_to_move(m, dims),
+        }
+        self.subs = [topics.create_subscription(self, t, self._store(t.name, d)) for t, d in decoders.items()]
+        self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
+        self.subs.append(topics.create_subscription(self, topics.SIM_STATUS, self._on_status))
+
+    # -- inbox --------------------------------------------------------------------------------
+    def _drop(self, kind: str, message: str, error: bool = False) -> None:
+        self.dropped[kind] += 1
+        log = self.get_logger().error if error else self.get_logger().warning
+        log(f"{message} (dropped so far: {dict(self.dropped)})", throttle_duration_sec=LOG_THROTTLE_S)
+
+    def _store(self, name: str, decode: Decoder | None) -> Callable[[Any], None]:
+        """A callback keeping the first *valid* message of the current step on ``name``, decoded."""
+        def callback(msg: Any) -> None:
+            try:
+                stamp = cv.stamp_of(msg)
+            except cv.ConversionError as err:
+                self._drop("refused", f"message on {name} without a usable stamp ignored: {err}", error=True)
+                return
+            admission = self.inbox.admission(stamp, name)
+            if admission is Admission.STALE:
+                self.dropped["stale"] += 1  # an answer of an earlier step (or another planner's): normal
+                return
+            if admission is Admission.DUPLICATE:
+                self._drop("duplicate", f"duplicate message on {name} for stamp {stamp} ignored")
+                return
+            try:
+                value = msg if decode is None else decode(msg)
+            except Exception as err:  # ConversionError, the core's validation errors, anything unforeseen
+                self._drop("refused", f"invalid message on {name} for stamp {stamp} ignored: {describe(err)}",
+                           error=True)
+                return
+            self.inbox.put(stamp, name, value)
+        return callback
+
+    def _on_error(self, msg: String) -> None:
+        try:
+            err = cv.NodeError.from_msg(msg)
+        except cv.ConversionError as bad:
+            self._drop("refused", f"unreadable message on {topics.ERRORS.name} ignored: {bad}", error=True)
+            return
+        self.inbox.fail(cv.stamp_to_ns(err.header), f"{err.node}: {err.message}")
+
+    def _on_status(self, msg: String) -> None:
+        try:
+            status = cv.Status.from_msg(msg)
+        except cv.ConversionError as bad:
+            self._drop("refused", f"unreadable message on {topics.SIM_STATUS.name} ignored: {bad}", error=True)
+            return
+        if status.level != "error":
+            self.get_logger().info(f"simulator: {status.message}")
+            return
+        self.inbox.fail(cv.stamp_to_ns(status.header), f"simulator: {status.message}")
+
+    def _new_stamp(self) -> int:
+        now = self.get_clock().now().nanoseconds
+        self._last_stamp = max(now, self._last_stamp + 1)
+        self.inbox.open(self._last_stamp)
+        return self._last_stamp
+
+    def _wait(self, stamp: int, wanted: topics.Topic, chain: Sequence[topics.Topic], t: int) -> object:
+        timeout = self.params["step_timeout"]
+        try:
+            return self.inbox.wait(stamp, (wanted.name,), timeout)[wanted.name]
+        except StepFailed as failed:
+            raise StepError(f"view {t} (stamp {stamp}): {failed.reason}") from None
+        except StepTimedOut as late:
+            missing = next((c for c in chain if c.name not in late.received), wanted)
+            got = ", ".join(sorted(late.received)) or "nothing"
+            raise StepError(
+                f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
+                f"{timeout:g} s (received for this step: {got}): is the "
+                f"{PRODUCER.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
+                f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)") from None
+
+    # -- start-up -----------------------------------------------------------------------------
+    def wait_for_graph(self, timeout: float | None = None) -> None:
+        """Wait until every node of the graph is matched; raise StepError naming the missing ones."""
+        timeout = self.params["startup_timeout"] if timeout is None else timeout
+        need = [(self.pub_reset, topics.SIM_RESET, 1, "simulator"),
+                (self.pub_move, topics.MOVE, 2, "simulator and belief_fusion"),
+                (self.pub_episode, topics.EPISODE, 3, "belief_fusion, viewpoint_policy and termination")]
+        deadline = time.monotonic() + timeout
+        while True:
+            missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
+                       for p, t, n, who in need if p.get_subscription_count() < n]
+            missing += [f"nobody publishes '{name}' ({who})" for name, who in PRODUCER.items()
+                        if self.count_publishers(name) < 1]
+            if not missing:
+                return
+            if time.monotonic() > deadline:
+                raise StepError("the graph is incomplete after {:g} s: {}. Start the missing nodes on the same "
+                                "ROS_DOMAIN_ID (now {}).".format(timeout, "; ".join(missing),
+                                                                 os.environ.get("ROS_DOMAIN_ID", "0")))
+            time.sleep(0.05)
+
+    # -- episodes -----------------------------------------------------------------------------
+    def run_episode(self, episode: int, seed: int, mode: str = "recognize") -> GraphEpisode:
+        """One episode, lock-step; raises StepError on a timeout or a node's error."""
+        if mode not in MODES:
+            raise ParameterError(f"planner: mode must be one of {MODES}, got {mode!r}")
+        parts = self.parts
+        cls, start = parts.episode_start(seed, episode)
+        start = np.asarray(start, dtype=np.float64)
+        result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
+        stamp = self._new_stamp()
+        header = cv.make_header(stamp, frames.OBJECT)
+        self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header).to_msg())
+        # the episode start must be in every node's queue before the first capture's messages
+        if not self.pub_episode.wait_for_all_acked(Duration(seconds=self.params["step_timeout"])):
+            raise StepError(f"episode {episode}: the episode start on '{topics.EPISODE.name}' was not acknowledged "
+                            f"within {self.params['step_timeout']:g} s by belief_fusion, viewpoint_policy and "
+                            f"termination")
+        env_seed = int(parts.episode_rngs(seed).get("env_seed", seed))  # the simulator's noise stream
+        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header).to_msg())
+        move: np.ndarray | None = None
+        train = mode == "train"
+        if train and parts.reward is None:
+            raise StepError("train mode needs the scenario's reward function (components.reward)")
+        while True:
+            t = len(result.steps) + 1
+            verdict = cast(cv.Verdict, self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
+            step = self._record(stamp, t, move, verdict)
+            if train and move is not None:
+                step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
+            result.steps.append(step)
+            # training runs every episode to T_max (the paper's 5.1 / core.training), recognition stops when done
+            if (verdict.done and not train) or t >= parts.termination.t_max:
+                break
+            move = cast(np.ndarray, self._wait(stamp, topics.NEXT_MOVE, (topics.NEXT_MOVE,), t))
+            stamp = self._new_stamp()
+            self.pub_move.publish(cv.move_to_msg(move, cv.make_header(stamp, frames.OBJECT)))
+        last = result.steps[-1]
+        result.decision = cv.Decision(episode, last.top_class, parts.class_names.index(last.top_class),
+                                      last.certainty, len(result.steps), verdict.reason, last.pose_estimate,
+                                      result.true_class, last.pose_error, cv.make_header(stamp, frames.OBJECT))
+        self.pub_decision.publish(result.decision.to_msg())
+        return result
+
+    def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict) -> GraphStep:
+        space = self.parts.space
+        # different publishers, no order between them: wait for the rest of the step's messages too
+        self._wait(stamp, topics.BELIEF, (topics.BELIEF,), t)
+        self._wait(stamp, topics.POSE_ESTIMATE, (topics.POSE_ESTIMATE,), t)
+        if self.count_publishers(topics.CAMERA_POSE.name) > 0:  # ground truth, when someone provides it
+            self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
+        box = self.inbox.received(stamp)
+        belief = cast(Belief, box[topics.BELIEF.name])
+        est = cast("np.ndarray | None", box.get(topics.POSE_ESTIMATE.name))
+        true = cast("np.ndarray | None", box.get(topics.CAMERA_POSE.name))
+        err = None if est is None or true is None else float(np.linalg.norm(space.difference(est, true)))
+        return GraphStep(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
+                         est, true, err, stamp)

@@ -1,0 +1,100 @@
+"""The planner's report: the per-step console table, the decision line and the per-episode plot.
+
+The table is the one ``replay`` prints too (with a ``match`` column); the plot is a PNG (matplotlib's
+Agg backend): per step the belief over pose per class, and the certainty curve (Eq. 16's maximum).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from .records import GraphEpisode, GraphStep
+
+Printer = Callable[[str], object]
+
+TABLE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>9}  {'true class':>12}  {'pose err':>9}"
+
+
+def format_row(t: int, move: np.ndarray | None, top_class: str, certainty: float, true_class: str,
+               pose_error: float | None) -> str:
+    """One line of the table under :data:`TABLE_HEADER`."""
+    shown = "start" if move is None else "[" + ", ".join(f"{m:+7.1f}" for m in move) + "]"
+    err = "" if pose_error is None else f"{pose_error:6.1f}"
+    return f"{t:>3}  {shown:>18}  {top_class:>12}  {certainty:9.3f}  {true_class:>12}  {err:>9}"
+
+
+def format_step(step: GraphStep, true_class: str) -> str:
+    """The table line of a planner step."""
+    return format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
+
+
+def print_episode(res: GraphEpisode, printer: Printer = print) -> None:
+    """The episode's heading, its table and the decision line."""
+    printer(f"\nepisode {res.episode} (seed {res.seed}, {res.mode}): true class {res.true_class}, start pose "
+            f"{np.round(res.start_pose, 1).tolist()} deg")
+    printer(TABLE_HEADER)
+    for s in res.steps:
+        printer(format_step(s, res.true_class))
+    d = res.decision
+    assert d is not None
+    printer(f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
+            f" -- {'correct' if res.correct else 'WRONG, true ' + res.true_class}")
+
+
+def print_summary(results: Sequence[GraphEpisode], printer: Printer = print) -> None:
+    """Recognition rate and mean number of views of several episodes."""
+    rate = np.mean([r.correct for r in results])
+    views = np.mean([len(r.steps) for r in results])
+    printer(f"\nsummary: {len(results)} episodes, recognition rate {rate:.3f}, mean views {views:.2f}")
+
+
+def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -> Path:
+    """PNG: per step the belief over pose for every class (1-D: weighted histogram over azimuth; 2-D: particles
+    over azimuth x elevation, dot area ~ weight; x: the true pose), and the certainty curve."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
+
+    n = len(result.steps)
+    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5), squeeze=False)
+    bins = np.linspace(0.0, 360.0, 73)
+    for ax, step in zip(axes[:n, 0], result.steps):
+        b = step.belief
+        wmax = float(b.weights.max()) or 1.0
+        for k, name in enumerate(class_names):
+            sel = b.classes == k
+            lw = 1.2 if name == result.true_class else 0.8
+            if b.space.dims == 1:
+                hist, _ = np.histogram(b.poses[sel, 0], bins=bins, weights=b.weights[sel])
+                ax.plot(0.5 * (bins[1:] + bins[:-1]), hist, label=name, lw=lw)
+            else:  # azimuth x elevation: a dot per particle, its area in proportion to the weight
+                ax.scatter(b.poses[sel, 0], b.poses[sel, 1], s=0.5 + 40.0 * b.weights[sel] / wmax, label=name,
+                           alpha=0.6, linewidths=0)
+        if step.true_pose is not None:
+            if b.space.dims == 1:
+                ax.axvline(step.true_pose[0], color="k", ls=":", lw=0.8)
+            else:
+                ax.plot(step.true_pose[0], step.true_pose[1], "kx", ms=6)
+        if b.space.dims == 2:
+            ax.set_ylim(*b.space.elevation_range)
+        ax.set_xlim(0, 360)
+        ax.set_ylabel(f"t={step.t}" + ("" if b.space.dims == 1 else "\nelev."))
+    over = "azimuth" if result.steps[0].belief.space.dims == 1 else "azimuth x elevation"
+    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class (true: {result.true_class})")
+    axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 6), loc="upper right")
+    axes[n - 1, 0].set_xlabel("azimuth (deg)")
+    ax = axes[n, 0]
+    ax.plot([s.t for s in result.steps], [s.certainty for s in result.steps], "o-")
+    ax.set_ylim(0, 1.05)
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_xlabel("views")
+    ax.set_ylabel("certainty")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
