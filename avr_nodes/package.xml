@@ -10,12 +10,11 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
-  <exec_depend>std_srvs</exec_depend>
   <exec_depend>avr_interfaces</exec_depend>
-  <exec_depend>avr_sim</exec_depend>
+  <!-- avr_sim is used at run time (avr_nodes.assembly renders and simulates with it, the planner starts its
+       node) but not declared: avr_sim depends on avr_nodes' core, and colcon refuses a dependency cycle. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
-  <exec_depend>python3-opencv</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>

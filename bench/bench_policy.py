@@ -38,7 +38,7 @@ import numpy as np  # noqa: E402
 from avr_nodes.core.experience import ExperienceBase  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
-from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.model_build import build_model  # noqa: E402
 from avr_nodes.core.policy import InformationGainPolicy, KernelQPolicy  # noqa: E402
 from avr_nodes.core.types import Belief, PoseSpace  # noqa: E402
 

@@ -1091,7 +1091,7 @@ class _MemoRender:
 
 @functools.lru_cache(maxsize=1)
 def _shared_pipeline_class() -> type:
-    from .core.scenario import Pipeline
+    from .assembly import Pipeline
 
     class SharedPipeline(Pipeline):
         """A Pipeline whose renderers, models and observation models come from a pool shared by the

@@ -1,7 +1,8 @@
 """Generated assets: the cache directory, the textured cup mesh (OBJ with UVs) and textures (PNG).
 
-Everything here is made at run time with numpy/cv2 into the cache directory (``$AVR_CACHE_DIR``,
-else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr``); files are written atomically (temp file + rename)
+Everything here is made at run time with numpy/cv2 into the cache directory (the project's one rule,
+``avr_nodes.core.cache.default_cache_dir``: ``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else
+``~/.cache/avr``); files are written atomically (temp file + rename)
 so parallel processes never read half a file. ROS-free.
 """
 from __future__ import annotations
@@ -13,16 +14,9 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from avr_nodes.core.cache import default_cache_dir
+
 ASSET_VERSION = 1
-
-
-def default_cache_dir() -> Path:
-    """The project cache directory: ``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr``."""
-    if os.environ.get("AVR_CACHE_DIR"):
-        return Path(os.environ["AVR_CACHE_DIR"])
-    if os.environ.get("XDG_CACHE_HOME"):
-        return Path(os.environ["XDG_CACHE_HOME"]) / "avr"
-    return Path.home() / ".cache" / "avr"
 
 
 def resolve_cache_dir(cache_dir: str | os.PathLike[str] | None) -> Path:

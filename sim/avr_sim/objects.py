@@ -27,7 +27,6 @@ import pybullet_data
 
 from . import assets
 
-BACKGROUNDS = ("uniform", "mild", "heavy")
 CUP_WINDOW_DEG = 150.0  # each imprint is recognisable over this azimuth window (paper 6.1)
 # An imprint counts as visible (recognisable) when at least this fraction of its frontal pixel count shows.
 CUP_VISIBLE_FRACTION = 0.10

@@ -15,7 +15,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from .objects import BACKGROUNDS
+from avr_nodes.core.scenario import BACKGROUNDS
+
 from .simulator import Simulator
 from .views import ModelViewRenderer
 

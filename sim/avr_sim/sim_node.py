@@ -26,8 +26,9 @@ from rclpy.node import Node
 
 from avr_interfaces import conversions as cv  # type: ignore[attr-defined]
 from avr_interfaces import frames, topics  # type: ignore[attr-defined]
+from avr_nodes.core.scenario import BACKGROUNDS
 
-from .objects import BACKGROUNDS, OBJECT_SETS
+from .objects import OBJECT_SETS
 from .simulator import RADIUS_RANGE, Simulator, SimulatorError
 
 log = logging.getLogger(__name__)

@@ -14,22 +14,65 @@ from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
+from avr_nodes.core.types import PoseSpace
+
 from .ik import IKError
 from .objects import ObjectSet
 from .objects import object_set as _object_set
 from .scene import TURNTABLE_JOINT, Scene
-from .space import SimPoseSpace, check_vector
 from .stage import SHIFT_REFERENCE_PX, check_render_settings, finish_image
 
 log = logging.getLogger(__name__)
 
 RADIUS_RANGE = (0.25, 0.45)  # m: the arm reaches the whole band and stays out of view (see docs/simulation.md)
+
+
+def check_vector(value: object, dims: int, what: str, names: tuple[str, ...]) -> np.ndarray:
+    """A finite float vector of length ``dims``; ValueError naming ``what`` otherwise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be a numeric vector {list(names)} in degrees, got {value!r}") from exc
+    if arr.ndim > 1 or arr.size != dims:
+        raise ValueError(f"{what} must have {dims} component(s) {list(names)} in degrees, got shape {arr.shape}")
+    arr = arr.reshape(-1)
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def simulator_arguments(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``Simulator`` keyword arguments for settings named as the simulator node's parameters
+    (``avr_sim.sim_node.PARAMETERS``: ``width``/``image_width``, ``fixed_elevation_deg``, ``elevation_min_deg``,
+    ...): the one translation used by the node, the composition root (``avr_nodes.assembly``) and the tests that
+    run the core on the node's simulator. Absent settings keep the Simulator's defaults; the node's "unset"
+    values (``object: ''``, ``radius: 0``, ``image_width: 0``, ``cache_dir: ''``) become the Simulator's
+    ``None`` / the other name; the encodings bgr8 and rgb8 both render rgb8 (the node converts)."""
+    st = dict(settings)
+    out: dict[str, Any] = {}
+    same = ("object_set", "seed", "motion_sigma_deg", "image_noise_sigma", "fov_deg", "dims", "background",
+            "background_seed", "object_shift_px")
+    out.update({key: st[key] for key in same if key in st})
+    if "fixed_elevation_deg" in st:
+        out["fixed_elevation"] = st["fixed_elevation_deg"]
+    for key, arg in (("object", "object"), ("radius", "radius"), ("cache_dir", "cache_dir")):
+        if key in st:
+            out[arg] = st[key] or None
+    for size in ("width", "height"):
+        if st.get(f"image_{size}") or size in st:
+            out[size] = st.get(f"image_{size}") or st[size]
+    if "encoding" in st:
+        out["encoding"] = "mono8" if st["encoding"] == "mono8" else "rgb8"
+    if "elevation_min_deg" in st or "elevation_max_deg" in st:
+        out["elevation_range"] = (st.get("elevation_min_deg", 10.0), st.get("elevation_max_deg", 80.0))
+    return out
 
 
 class SimulatorError(RuntimeError):
@@ -44,8 +87,9 @@ class Simulator:
     axis), ``image_noise_sigma`` (grey levels), ``width``/``height``, ``fov_deg``, ``radius`` (m), ``dims``
     (1: pose [azimuth] at ``fixed_elevation``; 2: [azimuth, elevation]), ``fixed_elevation``, ``encoding``
     (mono8|rgb8), ``background`` (uniform|mild|heavy), ``background_seed``, ``object_shift_px`` (max random
-    shift per axis, pixels at 256x256), ``elevation_range``, ``space`` (a PoseSpace to use; overrides dims and
-    elevation_range), ``cache_dir``.
+    shift per axis, pixels at 256x256), ``elevation_range``, ``space`` (the core's ``PoseSpace`` to use;
+    overrides dims and elevation_range), ``cache_dir``. ``simulator_arguments`` maps the simulator node's
+    parameters to these arguments.
     """
 
     def __init__(self, object_set: str | ObjectSet = "cups", object: str | None = None, seed: int = 0,
@@ -53,17 +97,15 @@ class Simulator:
                  height: int = 64, fov_deg: float = 30.0, radius: float | None = None, dims: int = 1,
                  fixed_elevation: float = 30.0, encoding: str = "mono8", background: str = "uniform",
                  background_seed: int = 0, object_shift_px: float = 0.0,
-                 elevation_range: Sequence[float] = (10.0, 80.0), space: object | None = None,
-                 cache_dir: str | os.PathLike[str] | None = None, motion_sigma: float | Sequence[float] | None = None,
-                 rng: int | np.random.Generator | None = None, arm_meshes: str = "coarse") -> None:
-        if motion_sigma is not None:  # alias used by avr_nodes' scenario pipeline
-            motion_sigma_deg = motion_sigma
+                 elevation_range: Sequence[float] = (10.0, 80.0), space: PoseSpace | None = None,
+                 cache_dir: str | os.PathLike[str] | None = None, rng: int | np.random.Generator | None = None,
+                 arm_meshes: str = "coarse") -> None:
         self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
         check_render_settings(width, height, fov_deg, encoding, image_noise_sigma, background)
         lo_hi = (float(elevation_range[0]), float(elevation_range[1]))
-        self.space = space if space is not None else SimPoseSpace(int(dims), lo_hi)
-        self.dims = int(self.space.dims)  # type: ignore[attr-defined]
-        self.elevation_range = tuple(float(x) for x in self.space.elevation_range)  # type: ignore[attr-defined]
+        self.space = space if space is not None else PoseSpace(int(dims), lo_hi)
+        self.dims = int(self.space.dims)
+        self.elevation_range = tuple(float(x) for x in self.space.elevation_range)
         self.class_names = self.object_set.class_names
         self.width, self.height, self.fov_deg = int(width), int(height), float(fov_deg)
         self.encoding, self.image_noise_sigma = encoding, float(image_noise_sigma)
@@ -158,7 +200,7 @@ class Simulator:
                 raise ValueError(f"class_index must be an integer in [0, {len(self.class_names)}) for "
                                  f"{list(self.class_names)}, got {class_index!r}")
             name = self.class_names[int(class_index)]
-        pose = check_vector(start_pose, self.dims, "start_pose", self.space.axis_names)  # type: ignore[attr-defined]
+        pose = check_vector(start_pose, self.dims, "start_pose", self.space.axis_names)
         full = self._full_pose(pose)
         self._check_in_band(full[1], "start_pose")
         if seed is not None:
@@ -183,13 +225,13 @@ class Simulator:
 
     def _move(self, action: np.ndarray | Sequence[float], render: bool) -> np.ndarray:
         self._check_open()
-        a = check_vector(action, self.dims, "move", self.space.axis_names)  # type: ignore[attr-defined]
+        a = check_vector(action, self.dims, "move", self.space.axis_names)
         current = self._target[: self.dims]
         commanded = current + a
         if self.dims == 2:
             self._check_in_band(commanded[1], f"move {a.tolist()} from {np.round(current, 3).tolist()}")
         executed = a + self.rng.normal(0.0, 1.0, self.dims) * self.motion_sigma_deg
-        target = np.asarray(self.space.wrap(current + executed), np.float64)  # type: ignore[attr-defined]
+        target = np.asarray(self.space.wrap(current + executed), np.float64)
         self.last_executed_action = executed
         return self._go(self._full_pose(target), render)
 

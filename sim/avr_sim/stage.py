@@ -20,8 +20,10 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from avr_nodes.core.scenario import BACKGROUNDS
+
 from . import assets
-from .objects import BACKGROUNDS, ObjectSet
+from .objects import ObjectSet
 
 TABLE_RADIUS = 1.0  # m
 TABLE_THICKNESS = 0.03

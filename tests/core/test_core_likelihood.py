@@ -7,7 +7,7 @@ import pytest
 from avr_nodes.core.features import WaveletFeatures
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
-from avr_nodes.core.model import build_model
+from avr_nodes.core.model_build import build_model
 from avr_nodes.core.types import PoseSpace
 from support.synthetic_views import SyntheticRenderer, clutter_scene
 

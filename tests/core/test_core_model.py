@@ -10,10 +10,10 @@ from avr_nodes.core.model import (
     ModelFileError,
     ModelMismatchError,
     ObjectModel,
-    build_model,
     model_checksum,
     model_inputs,
 )
+from avr_nodes.core.model_build import ModelBuildSettings, build_inputs, build_model
 from avr_nodes.core.types import PoseSpace
 from support.synthetic_views import SyntheticRenderer
 
@@ -25,7 +25,7 @@ NAMES = ("cup", "duck", "mug")
 @pytest.fixture(scope="module")
 def model_1d():
     return build_model(SyntheticRenderer(NAMES), NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), n_components=6,
-                       n_noisy=8, noise_sigma=0.01, max_shift=1, rng=1, settings={"size": 32}, progress=False)
+                       n_noisy=8, noise_sigma=0.01, max_shift=1, rng=1, checksum_settings={"size": 32}, progress=False)
 
 
 def test_build_shapes_and_statistics(model_1d):
@@ -44,9 +44,22 @@ def test_build_shapes_and_statistics(model_1d):
 
 def test_same_seed_same_model(model_1d):
     again = build_model(SyntheticRenderer(NAMES), NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), n_components=6,
-                        n_noisy=8, noise_sigma=0.01, max_shift=1, rng=1, settings={"size": 32}, progress=False)
+                        n_noisy=8, noise_sigma=0.01, max_shift=1, rng=1, checksum_settings={"size": 32}, progress=False)
     assert np.array_equal(again.stat_cov, model_1d.stat_cov)
     assert again.checksum == model_1d.checksum
+
+
+def test_settings_object_builds_the_same_model_and_build_inputs_predicts_it(model_1d):
+    settings = ModelBuildSettings(n_components=6, n_noisy=8, noise_sigma=0.01, max_shift=1,
+                                  checksum_settings={"size": 32})
+    again = build_model(SyntheticRenderer(NAMES), NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), settings=settings, rng=1,
+                        progress=False)
+    assert np.array_equal(again.stat_cov, model_1d.stat_cov) and again.checksum == model_1d.checksum
+    assert build_inputs(NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), None, settings, seed=1) == model_1d.inputs
+    with pytest.raises(TypeError, match="unknown model build setting.*n_component"):
+        settings.with_changes(n_component=3)
+    with pytest.raises(ValueError, match="pooling"):
+        ModelBuildSettings(pooling=2.0)
 
 
 def test_save_load_roundtrip_and_checks(model_1d, tmp_path):
@@ -115,7 +128,7 @@ def test_inputs_checksum_is_deterministic():
 
 def test_noisy_copies_shift_like_shift_image():
     from avr_nodes.core.features import shift_image
-    from avr_nodes.core.model import _noisy_copies
+    from avr_nodes.core.model_build import _noisy_copies
 
     rng = np.random.default_rng(4)
     grey = rng.uniform(size=(12, 10))

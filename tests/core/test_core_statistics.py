@@ -9,7 +9,8 @@ import pytest
 
 from avr_nodes.core.features import PCAFeatures
 from avr_nodes.core.likelihood import GaussianLikelihood
-from avr_nodes.core.model import STATISTICS_VERSION, build_model, model_checksum, model_inputs
+from avr_nodes.core.model import STATISTICS_VERSION, model_checksum, model_inputs
+from avr_nodes.core.model_build import build_model
 from avr_nodes.core.types import PoseSpace
 
 SIZE = 32
@@ -233,7 +234,7 @@ def test_loading_a_model_with_old_statistics_warns(tmp_path, caplog):
 
 def test_common_perturbed_copies_shift_like_shift_image_for_every_class():
     from avr_nodes.core.features import shift_image
-    from avr_nodes.core.model import _grid_neighbours, _perturbed_copies
+    from avr_nodes.core.model_build import _grid_neighbours, _perturbed_copies
 
     rng = np.random.default_rng(4)
     grey = rng.uniform(size=(3, 5, 12, 10))  # K=3 classes, L=5 views

@@ -3,9 +3,10 @@ from __future__ import annotations
 
 import pytest
 
+from avr_nodes.assembly import Pipeline
 from avr_nodes.core import model as model_mod
 from avr_nodes.core.model import ModelMismatchError
-from avr_nodes.core.scenario import Pipeline, Scenario
+from avr_nodes.core.scenario import Scenario
 
 TINY = dict(model_azimuth_step_deg=30.0, n_noisy=4, n_components=3, image_width=32, image_height=32)
 

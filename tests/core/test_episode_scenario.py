@@ -6,8 +6,9 @@ import logging
 import numpy as np
 import pytest
 
+from avr_nodes.assembly import Pipeline
 from avr_nodes.core.episode import run_episode
-from avr_nodes.core.scenario import SCENARIO_NAMES, Pipeline, Scenario
+from avr_nodes.core.scenario import SCENARIO_NAMES, Scenario
 
 
 def test_paper_scenarios_load_with_the_paper_values():
@@ -48,9 +49,21 @@ def test_round_trip_through_a_parameter_file(tmp_path):
     ("model_azimuth_step_deg", 7.0, "divides 360"),
 ])
 def test_invalid_parameters_are_named_with_their_range(key, value, words):
+    """Checked when the scenario is made, or (what needs the number of classes k: cups has 4) by
+    ``check_classes``, which the composition root calls with the object set's classes before building."""
     with pytest.raises(ValueError) as err:
-        Scenario.load("cups").replace(**{key: value})
+        Scenario.load("cups").replace(**{key: value}).check_classes(("A1", "A2", "B1", "B2"))
     assert key in str(err.value) and words in str(err.value)
+
+
+def test_class_dependent_parameters_are_checked_with_the_object_sets_classes(tmp_path):
+    pytest.importorskip("pybullet")
+    few = Scenario.load("cups").replace(n_particles=3)  # 3 particles cannot hold 4 classes
+    assert Scenario.load("figures").replace(n_particles=3).check_classes(("a", "b")) is not None
+    with pytest.raises(ValueError, match=r"n_particles = 3 .*the number of classes \(4\)"):
+        Pipeline(few, cache_dir=tmp_path, progress=False)
+    with pytest.raises(ValueError, match="unknown object set 'mugs'"):
+        Pipeline(Scenario.load("cups").replace(object_set="mugs"), cache_dir=tmp_path, progress=False)
 
 
 def test_file_errors(tmp_path):
@@ -78,7 +91,7 @@ TINY = dict(name="tiny", image_width=32, image_height=32, model_azimuth_step_deg
 def test_pipeline_builds_caches_and_runs(tmp_path, caplog):
     pytest.importorskip("pybullet")
     scenario = Scenario.load("cups").replace(**TINY)
-    with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
+    with caplog.at_level(logging.INFO, logger="avr_nodes.assembly"):
         first = Pipeline(scenario, cache_dir=tmp_path, progress=False)
         model = first.model()
         base = first.experience()
@@ -87,7 +100,7 @@ def test_pipeline_builds_caches_and_runs(tmp_path, caplog):
     assert base.config["model_checksum"] == model.checksum
     # a second pipeline loads both from the cache
     caplog.clear()
-    with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
+    with caplog.at_level(logging.INFO, logger="avr_nodes.assembly"):
         again = Pipeline(scenario, cache_dir=tmp_path, progress=False)
         loaded = again.experience()
     # the trained base is the cached file's content: same particles, same decisions in either case
@@ -143,7 +156,7 @@ def test_pipeline_2d_gibbs_with_estimated_mu(tmp_path, caplog):
         name="tiny2d", image_width=32, image_height=32, model_azimuth_step_deg=30.0, model_elevation_step_deg=17.5,
         n_particles=400, n_train_episodes=1, t_max=3, gibbs_mu=0.0)  # 0: the automatic (calibrated) mu
     pipe = Pipeline(scenario, cache_dir=tmp_path, progress=False)
-    with caplog.at_level(logging.INFO, logger="avr_nodes.core.scenario"):
+    with caplog.at_level(logging.INFO, logger="avr_nodes.assembly"):
         mu = pipe.gibbs_mu(n_samples=24)
     assert 1e-4 < mu < 1e4 and "calibrated on 24 labelled training views" in caplog.text
     assert pipe.gibbs_mu() == mu  # estimated once, seeded

@@ -9,7 +9,7 @@ import pytest
 from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
-from avr_nodes.core.model import build_model
+from avr_nodes.core.model_build import build_model
 from avr_nodes.core.policy import InformationGainPolicy, KernelQPolicy, action_bounds, pick_best, wrap_move
 from avr_nodes.core.types import Belief, PoseSpace
 from support.synthetic_views import SyntheticRenderer

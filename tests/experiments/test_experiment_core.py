@@ -56,7 +56,7 @@ class TinyCupsSource(CoreEpisodeSource):
 
     def _obs(self):
         from avr_nodes.core.likelihood import GaussianLikelihood
-        from avr_nodes.core.model import build_model
+        from avr_nodes.core.model_build import build_model
 
         if self._model is None:
             self._model = build_model(render, NAMES, self.space, np.arange(0.0, 360.0, 5.0), n_components=6,

@@ -19,7 +19,8 @@ CORRECT_SEEDS = (0, 1, 2)
 @pytest.fixture(scope="module")
 def cups(tmp_path_factory):
     pytest.importorskip("pybullet")
-    from avr_nodes.core.scenario import Pipeline, Scenario
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
 
     # the cups scenario with model views every 3 degrees (not 1) and a short training (N_R = 2): 8 s to build
     scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)

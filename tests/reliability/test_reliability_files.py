@@ -12,8 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from avr_nodes.assembly import Pipeline
 from avr_nodes.core.model import ModelFileError, ModelMismatchError, ObjectModel
-from avr_nodes.core.scenario import Pipeline, Scenario
+from avr_nodes.core.scenario import Scenario
 
 pytestmark = pytest.mark.sim
 
@@ -111,7 +112,7 @@ def test_a_model_built_for_other_settings_is_refused_by_checksum(built, tmp_path
 
 
 def test_an_explicit_model_file_of_another_object_set_is_refused(built, tmp_path):
-    from avr_nodes.core.model import build_model
+    from avr_nodes.core.model_build import build_model
     from support.nodes_harness import CLASSES, SPACE, render
 
     other = build_model(render, CLASSES, SPACE, np.arange(0.0, 360.0, 30.0), extractor="pca", n_components=4,

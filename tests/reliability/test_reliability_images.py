@@ -120,7 +120,7 @@ def test_all_black_image_is_a_valid_view(extractor):
 def test_all_black_image_with_wavelet_features_is_finite():
     """The wavelet extractor (log of block distances) on a black frame: finite features, finite likelihood."""
     from avr_nodes.core.likelihood import GibbsLikelihood
-    from avr_nodes.core.model import build_model
+    from avr_nodes.core.model_build import build_model
     from avr_nodes.core.types import PoseSpace
 
     def render32(name, pose):

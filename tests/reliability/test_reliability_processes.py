@@ -32,7 +32,8 @@ DOMAIN_ID = 1 + (TEST_DOMAIN_ID + 49) % 100
 def tiny(tmp_path_factory):
     pytest.importorskip("pybullet")
     ros2_run = pytest.importorskip("ros2_run")
-    from avr_nodes.core.scenario import Pipeline, Scenario
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
     from avr_nodes.nodes import components
 
     try:

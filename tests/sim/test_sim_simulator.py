@@ -7,9 +7,10 @@ import pytest
 
 pytest.importorskip("pybullet")
 
+from avr_nodes.core.types import PoseSpace  # noqa: E402
 from avr_sim.ik import IKError  # noqa: E402
 from avr_sim.scene import look_at_rotation  # noqa: E402
-from avr_sim.simulator import Simulator, SimulatorError  # noqa: E402
+from avr_sim.simulator import Simulator, SimulatorError, simulator_arguments  # noqa: E402
 from avr_sim.views import ModelViewRenderer  # noqa: E402
 
 pytestmark = pytest.mark.sim
@@ -18,6 +19,25 @@ pytestmark = pytest.mark.sim
 @pytest.fixture
 def cache(tmp_path):
     return tmp_path / "cache"
+
+
+def test_node_parameters_become_simulator_arguments():
+    """One translation of the simulator node's parameters (the node's "unset" values become the defaults)."""
+    node = {"object_set": "figures", "object": "", "seed": 3, "motion_sigma_deg": [1.0], "width": 64,
+            "image_width": 32, "height": 48, "image_height": 0, "radius": 0.0, "dims": 2, "fixed_elevation_deg": 30.0,
+            "elevation_min_deg": 20.0, "elevation_max_deg": 70.0, "encoding": "bgr8", "cache_dir": ""}
+    assert simulator_arguments(node) == {
+        "object_set": "figures", "object": None, "seed": 3, "motion_sigma_deg": [1.0], "width": 32, "height": 48,
+        "radius": None, "dims": 2, "fixed_elevation": 30.0, "elevation_range": (20.0, 70.0), "encoding": "rgb8",
+        "cache_dir": None}
+    assert simulator_arguments({}) == {}
+
+
+def test_the_simulator_works_in_the_cores_pose_space(cache):
+    with Simulator("cups", dims=2, elevation_range=(20.0, 60.0), cache_dir=cache) as sim:
+        assert sim.space == PoseSpace(2, (20.0, 60.0))
+    with pytest.raises(TypeError):
+        Simulator("cups", motion_sigma=1.0, cache_dir=cache)  # the old alias is gone: motion_sigma_deg
 
 
 def test_same_seed_same_bytes(cache):

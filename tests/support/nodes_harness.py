@@ -21,7 +21,7 @@ from avr_nodes.core.episode import RenderEnvironment
 from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GibbsLikelihood
-from avr_nodes.core.model import build_model
+from avr_nodes.core.model_build import build_model
 from avr_nodes.core.policy import make_policy
 from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination

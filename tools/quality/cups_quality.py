@@ -34,7 +34,7 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
-from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.model_build import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402

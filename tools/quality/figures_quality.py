@@ -38,7 +38,7 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
-from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.model_build import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
@@ -100,7 +100,8 @@ def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_m
 
 def scenario_mu(ncs: list[int], n_views: int, seed: int, overrides: dict[str, Any]) -> dict[str, Any]:
     """Calibrated mu of the figures scenario's own model for each N_c (see the module docstring)."""
-    from avr_nodes.core.scenario import Pipeline, Scenario
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
     from avr_nodes.core.training import random_start_pose
 
     out: dict[str, Any] = {}

@@ -52,7 +52,7 @@ from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.features import WaveletFeatures  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
-from avr_nodes.core.model import build_model  # noqa: E402
+from avr_nodes.core.model_build import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
@@ -145,7 +145,9 @@ def _set_value(text: str) -> tuple[str, Any]:
 def calibrate_scenario(args: argparse.Namespace) -> dict[str, Any]:
     """mu for the scenario pipeline (its model, renderer settings, object shift), from views of clutter layouts
     the pipeline's evaluation never shows; checked on views of another layout (see the module docstring)."""
-    from avr_nodes.core.scenario import Pipeline, Scenario, default_cache_dir
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.cache import default_cache_dir
+    from avr_nodes.core.scenario import Scenario
     from avr_sim.views import ModelViewRenderer
 
     base = Scenario.load(args.scenario)

@@ -30,9 +30,10 @@ ROOT = Path(__file__).resolve().parents[2]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
     sys.path.insert(0, str(ROOT / sub))
 
+from avr_nodes.assembly import Pipeline  # noqa: E402
 from avr_nodes.core.density import PoseGrid  # noqa: E402
 from avr_nodes.core.rewards import grid_entropy  # noqa: E402
-from avr_nodes.core.scenario import Pipeline, Scenario  # noqa: E402
+from avr_nodes.core.scenario import Scenario  # noqa: E402
 from avr_nodes.core.types import Belief  # noqa: E402
 
 

@@ -1,4 +1,4 @@
-"""The core objects the nodes work with, in one bundle, built by the scenario pipeline.
+"""The core objects the nodes work with, in one bundle, built by the composition root (``avr_nodes.assembly``).
 
 Each node takes a :class:`Components` (the planner builds one and hands it to every node it hosts) or,
 started on its own, loads it from its ``scenario`` parameter. This is the only place where the nodes
@@ -10,11 +10,23 @@ import json
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from avr_nodes.core.experience import ExperienceBase
+from avr_nodes.core.features import FeatureExtractor
+from avr_nodes.core.fusion import ParticleFilter
+from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
+from avr_nodes.core.policy import Policy
+from avr_nodes.core.rewards import Reward
+from avr_nodes.core.seeds import episode_seeds
+from avr_nodes.core.termination import Termination
 from avr_nodes.core.types import Belief, PoseSpace
+
+if TYPE_CHECKING:
+    from avr_nodes.assembly import Pipeline
 
 log = logging.getLogger(__name__)
 
@@ -25,16 +37,16 @@ class Components:
 
     class_names: tuple[str, ...]
     space: PoseSpace
-    extractor: Any  # .observe(image) -> observed features
-    likelihood: Any  # .log_likelihood(features, classes, poses) -> (M,)
-    make_filter: Callable[[np.random.Generator], Any]  # -> ParticleFilter (reset, step, belief)
-    make_policy: Callable[[str], Any]  # policy name -> Policy (.select(belief, rng))
-    termination: Any  # core.termination.Termination: .check(belief, t) -> TerminationDecision
+    extractor: FeatureExtractor  # .observe(image) -> observed features
+    likelihood: GaussianLikelihood | GibbsLikelihood  # .log_likelihood(features, classes, poses) -> (M,)
+    make_filter: Callable[[np.random.Generator], ParticleFilter]  # (reset, step, belief)
+    make_policy: Callable[[str], Policy]  # policy name -> Policy (.select(belief, rng))
+    termination: Termination  # .check(belief, t) -> TerminationDecision
     episode_start: Callable[[int, int], tuple[int, np.ndarray]]  # (seed, episode) -> (true class, start pose)
     episode_rngs: Callable[[int], dict[str, Any]]  # seed -> generators per role (and the int "env_seed")
-    reward: Any = None  # core.rewards.Reward (belief, terminal, action) -> r, for train mode
+    reward: Reward | None = None  # (belief, terminal, action) -> r, for train mode
     gamma: float = 0.5  # discount of the returns (Eq. 19), for train mode
-    save_experience: Callable[[Any], Any] | None = None  # ExperienceBase -> the path recognize runs load it from
+    save_experience: Callable[[ExperienceBase], Path] | None = None  # -> the path recognize runs load it from
     experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
     simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
@@ -55,11 +67,11 @@ class Components:
 
 
 def episode_streams(seed: int) -> dict[str, Any]:
-    """The random streams of one episode from its seed (the split of ``avr_nodes.experiment``'s core source:
-    start, environment, filter, policy). The environment's is an int: it travels in the reset request."""
-    s_start, s_env, s_filter, s_policy = np.random.SeedSequence(int(seed)).spawn(4)
-    return {"start": np.random.default_rng(s_start), "env_seed": int(s_env.generate_state(1, np.uint32)[0]),
-            "fusion": np.random.default_rng(s_filter), "policy": np.random.default_rng(s_policy)}
+    """The random streams of one episode from its seed (``core.seeds.episode_seeds``, the split of
+    ``avr_nodes.experiment``'s core source too). The environment's is an int: it travels in the reset request."""
+    seeds = episode_seeds(seed)
+    return {"start": np.random.default_rng(seeds.start), "env_seed": seeds.environment_seed(),
+            "fusion": np.random.default_rng(seeds.filter), "policy": np.random.default_rng(seeds.policy)}
 
 
 def episode_start(space: PoseSpace, n_classes: int, seed: int) -> tuple[int, np.ndarray]:
@@ -75,35 +87,33 @@ _CACHE: dict[tuple[str, str | None, str | None], Components] = {}
 
 
 def load(scenario: str, cache_dir: str | None = None, experience_file: str | None = None) -> Components:
-    """Components for a scenario name or YAML path via the core pipeline (model and experience cached on disk)."""
+    """Components for a scenario name or YAML path via the composition root (model and experience cached on
+    disk). A parameter the object set's classes refuse is named with the scenario file."""
     key = (scenario, cache_dir, experience_file)
     if key not in _CACHE:
-        from avr_nodes.core.scenario import Pipeline, Scenario
+        from avr_nodes.assembly import Pipeline
+        from avr_nodes.core.scenario import Scenario, scenario_file
 
-        _CACHE[key] = from_pipeline(Pipeline(Scenario.load(scenario), cache_dir=cache_dir,
-                                             experience_file=experience_file))
+        loaded = Scenario.load(scenario)
+        try:
+            pipe = Pipeline(loaded, cache_dir=cache_dir, experience_file=experience_file)
+        except ValueError as exc:  # the class-dependent checks (Scenario.check_classes) or an unknown object set
+            raise ValueError(f"{scenario_file(scenario)}: {exc}") from exc
+        _CACHE[key] = from_pipeline(pipe)
     return _CACHE[key]
 
 
-def simulator_settings(s: Any) -> dict[str, Any]:
-    """The simulator node's parameters that make it render the scenario ``s`` (a core.scenario.Scenario)."""
-    return {"object_set": s.object_set, "dims": int(s.dims), "width": int(s.image_width),
-            "height": int(s.image_height), "fov_deg": float(s.fov_deg), "radius": float(s.radius),
-            "fixed_elevation_deg": float(s.fixed_elevation_deg), "elevation_min_deg": float(s.elevation_min_deg),
-            "elevation_max_deg": float(s.elevation_max_deg), "background": s.background,
-            "object_shift_px": float(s.object_shift_px), "image_noise_sigma": float(s.image_noise_sigma),
-            "motion_sigma_deg": [float(s.motion_sigma_deg)], "seed": int(s.seed)}
+def from_pipeline(pipe: Pipeline) -> Components:
+    """Components of an ``avr_nodes.assembly.Pipeline``: builds (or loads) the model now; the experience base
+    is trained (or loaded) when policy 'rl' is first asked for."""
+    from avr_nodes.assembly import simulator_settings
 
-
-def from_pipeline(pipe: Any) -> Components:
-    """Components of a ``core.scenario.Pipeline``: builds (or loads) the model now; the experience base is
-    trained (or loaded) when policy 'rl' is first asked for."""
     s = pipe.scenario
     obs = pipe.observation_model()
     space = s.space
     names = tuple(pipe.class_names)
 
-    def save_experience(base: Any) -> Any:
+    def save_experience(base: ExperienceBase) -> Path:
         return pipe.store_experience(base)  # the next 'rl' policy loads the new file
 
     return Components(

@@ -1,0 +1,360 @@
+"""The composition root: what a run of one scenario needs, built from the core and the simulator (cached).
+
+:class:`Pipeline` joins the ROS-free core (``avr_nodes.core``) and the simulator (``avr_sim``, imported only
+inside the functions that render or simulate; a clear error says how to build it when it is missing). It
+caches the expensive parts in the cache directory (``avr_nodes.core.cache.default_cache_dir``:
+``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr``):
+
+- ``model()``: the object model (``core.model``), rendered with ``avr_sim.views.ModelViewRenderer``
+  on a uniform background, or loaded from ``models/<scenario>_<key>.npz``; the key is a SHA-256 of every
+  setting that changes the model (render settings included), so other settings give another file.
+- ``experience()``: trained on first use (``core.training``, random moves on noise-added model views,
+  uniform background -- the paper trains on the plain images) and saved as
+  ``experience/<scenario>_<key>.npz``; the key covers the model checksum and every training setting,
+  and the file records them (a mismatched file is refused on load). An explicit ``experience_file`` is
+  loaded when it exists (and refused if it does not match) and written only when it does not exist.
+- ``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind="views"|"sim", seed)``,
+  ``observation_model()``, ``termination()``, ``reward()``.
+
+The object sets are the simulator's: the pipeline learns the class names from the object set (or, once
+built, from the model) and checks the scenario's class-dependent parameters with them
+(``Scenario.check_classes``). :func:`simulator_settings` is the one translation of a scenario into the
+simulator's parameters (the node's names; ``avr_sim.simulator.simulator_arguments`` turns them into
+``Simulator`` arguments).
+
+Each step says what it does through the ``avr_nodes.assembly`` logger.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+from collections.abc import Mapping
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .core.cache import default_cache_dir
+from .core.episode import RenderEnvironment
+from .core.experience import FORMAT_VERSION as EXPERIENCE_FORMAT_VERSION
+from .core.experience import ExperienceBase
+from .core.features import PCAFeatures, WaveletFeatures
+from .core.fusion import ParticleFilter
+from .core.likelihood import GaussianLikelihood, GibbsLikelihood
+from .core.model import ObjectModel
+from .core.model_build import ModelBuildSettings
+from .core.policy import Policy, make_policy
+from .core.rewards import Reward
+from .core.scenario import Scenario
+from .core.termination import Termination
+
+if TYPE_CHECKING:
+    from avr_sim.simulator import Simulator
+    from avr_sim.views import ModelViewRenderer
+
+__all__ = ["ENVIRONMENTS", "Likelihood", "Pipeline", "object_set_class_names", "simulator_settings"]
+
+log = logging.getLogger(__name__)
+
+ENVIRONMENTS = ("views", "sim")
+Likelihood = GaussianLikelihood | GibbsLikelihood
+
+
+def _simulator_missing(what: str, exc: ImportError) -> ImportError:
+    return ImportError(f"{what} needs the simulator package avr_sim, which cannot be imported ({exc}); build the "
+                       "workspace (cd ros2_ws && colcon build --symlink-install, then source install/setup.bash) "
+                       "or put sim/ on PYTHONPATH, and install pybullet (requirements/)")
+
+
+def object_set_class_names(name: str) -> tuple[str, ...]:
+    """The class names of the simulator's object set ``name`` (ValueError naming the known sets)."""
+    try:
+        from avr_sim.objects import object_set
+    except ImportError as exc:
+        raise _simulator_missing(f"the object set {name!r}", exc) from exc
+    return tuple(object_set(name).class_names)
+
+
+def simulator_settings(s: Scenario) -> dict[str, Any]:
+    """The simulator node's parameters (``avr_sim.sim_node``) that make it render the scenario ``s``."""
+    return {"object_set": s.object_set, "dims": int(s.dims), "width": int(s.image_width),
+            "height": int(s.image_height), "fov_deg": float(s.fov_deg), "radius": float(s.radius),
+            "fixed_elevation_deg": float(s.fixed_elevation_deg), "elevation_min_deg": float(s.elevation_min_deg),
+            "elevation_max_deg": float(s.elevation_max_deg), "background": s.background,
+            "object_shift_px": float(s.object_shift_px), "image_noise_sigma": float(s.image_noise_sigma),
+            "motion_sigma_deg": [float(s.motion_sigma_deg)], "seed": int(s.seed)}
+
+
+def _key(payload: Mapping[str, Any]) -> str:
+    return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
+
+
+class Pipeline:
+    """Model, experience base, filter, policies and environments of one scenario (cached).
+
+    The scenario's parameters that depend on the number of classes are checked here, against the object
+    set's classes, before anything is built (ValueError naming the parameter)."""
+
+    def __init__(self, scenario: Scenario, cache_dir: str | os.PathLike[str] | None = None, progress: bool = True,
+                 experience_file: str | os.PathLike[str] | None = None,
+                 model_file: str | os.PathLike[str] | None = None) -> None:
+        self.scenario = scenario
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        self.progress = progress
+        self.experience_file = Path(experience_file) if experience_file is not None else None
+        self.model_file = Path(model_file) if model_file is not None else None
+        self._object_set_classes = object_set_class_names(scenario.object_set)
+        scenario.check_classes(self._object_set_classes)
+        self._renderers: dict[tuple[str, float], ModelViewRenderer] = {}
+        self._model: ObjectModel | None = None
+        self._obs: Likelihood | None = None
+        self._experience: ExperienceBase | None = None
+        self._gibbs_mu: float | None = None
+
+    # ------------------------------------------------------------------------------ rendering
+    def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> ModelViewRenderer:
+        """A model-view renderer (one pybullet client per distinct setting, reused)."""
+        key = (background, float(object_shift_px))
+        if key not in self._renderers:
+            try:
+                from avr_sim.views import ModelViewRenderer
+            except ImportError as exc:
+                raise _simulator_missing("rendering the model views", exc) from exc
+
+            s = self.scenario
+            self._renderers[key] = ModelViewRenderer(
+                s.object_set, width=s.image_width, height=s.image_height, fov_deg=s.fov_deg, radius=s.radius,
+                background=background, cache_dir=self.cache_dir, fixed_elevation=s.fixed_elevation_deg,
+                elevation_range=(s.elevation_min_deg, s.elevation_max_deg), object_shift_px=object_shift_px,
+                seed=s.seed)
+        return self._renderers[key]
+
+    def close(self) -> None:
+        for r in self._renderers.values():
+            r.close()
+        self._renderers.clear()
+
+    @property
+    def class_names(self) -> tuple[str, ...]:
+        """The model's class names once it is built or loaded, else the object set's."""
+        if self._model is not None:
+            return tuple(self._model.class_names)
+        return self._object_set_classes
+
+    # ------------------------------------------------------------------------------ model
+    def model_settings(self) -> dict[str, Any]:
+        s = self.scenario
+        keys = ("object_set", "dims", "image_width", "image_height", "fov_deg", "radius", "fixed_elevation_deg",
+                "elevation_min_deg", "elevation_max_deg", "model_azimuth_step_deg", "model_elevation_step_deg",
+                "features", "n_components", "wavelet_shift_step_px", "n_noisy", "model_noise_sigma",
+                "model_max_shift_px", "seed")
+        out: dict[str, Any] = {k: getattr(s, k) for k in keys}
+        if s.features == "wavelet":
+            out.pop("n_components")
+        return out
+
+    def model_build_settings(self) -> ModelBuildSettings:
+        """How this scenario's model is built: one place for building the model and for checking a model file
+        against what would be built (a new extractor each time: the build fits it)."""
+        s = self.scenario
+        return ModelBuildSettings(extractor=self._new_extractor(), n_components=s.n_components, n_noisy=s.n_noisy,
+                                  noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
+                                  checksum_settings=dict(self.model_settings(), render=self.renderer().settings()))
+
+    def expected_model_inputs(self) -> dict[str, Any]:
+        """The inputs (``core.model.model_inputs``) of the model this scenario builds, code versions included."""
+        from .core.model_build import build_inputs
+
+        s = self.scenario
+        return build_inputs(self.renderer().class_names, s.space, s.model_azimuths(), s.model_elevations(),
+                            self.model_build_settings(), seed=s.seed)
+
+    def model_path(self) -> Path:
+        """The explicit ``model_file``, else the cache file keyed by the checksum of the expected inputs (so a
+        change of settings or of how the statistics are estimated builds a new file, never reuses a stale one)."""
+        if self.model_file is not None:
+            return self.model_file
+        from .core.model import model_checksum
+
+        key = model_checksum(self.expected_model_inputs())
+        return self.cache_dir / "models" / f"{self.scenario.name}_{key[:20]}.npz"
+
+    def model(self) -> ObjectModel:
+        """The object model: loaded from the cache when present, else built (and cached)."""
+        if self._model is not None:
+            return self._model
+        from .core.model_build import build_model
+
+        path = self.model_path()
+        s = self.scenario
+        renderer = self.renderer()
+        if path.is_file():
+            # The file must be what this scenario would build (object set, grid, features, statistics and
+            # render settings, code versions): another scenario's file is refused, never used or overwritten.
+            log.info("loading the object model of scenario %s from %s", s.name, path)
+            self._model = ObjectModel.load(path, expected_inputs=self.expected_model_inputs())
+            return self._model
+        log.info("building the object model of scenario %s (%s, %d classes, %s features); it will be cached in %s",
+                 s.name, s.object_set, len(renderer.class_names), s.features, path)
+        model = build_model(renderer.render, renderer.class_names, s.space, s.model_azimuths(), s.model_elevations(),
+                            settings=self.model_build_settings(), rng=s.seed, progress=self.progress)
+        model.save(path, overwrite=self.model_file is None)
+        self._model = model
+        return model
+
+    def _new_extractor(self) -> PCAFeatures | WaveletFeatures:
+        s = self.scenario
+        return PCAFeatures() if s.features == "pca" else WaveletFeatures(shifts=s.wavelet_shifts())
+
+    def gibbs_mu(self, n_samples: int = 80) -> float:
+        """The Gibbs parameter mu (Eq. 5): the scenario's, or (``gibbs_mu: 0``) calibrated on ``n_samples``
+        labelled training views at random poses (``estimate_gibbs_mu``, method ``"calibrated"``: the mu that
+        gives the true classes the highest mean one-view log posterior; the training views' background and
+        image noise, seeded by the scenario seed). A scenario whose observations differ from its training views
+        (e.g. cluttered backgrounds) should set a mu calibrated on such views instead (tools/quality/)."""
+        if self.scenario.gibbs_mu > 0:
+            return float(self.scenario.gibbs_mu)
+        if self._gibbs_mu is not None:
+            return self._gibbs_mu
+        from .core.likelihood import estimate_gibbs_mu
+        from .core.training import random_start_pose
+
+        s = self.scenario
+        model = self.model()
+        env = self.make_environment("views", np.random.default_rng([s.seed, 7]), training=True)
+        rng = np.random.default_rng([s.seed, 8])
+        classes = [i % model.n_classes for i in range(int(n_samples))]
+        images = [env.reset(c, random_start_pose(s.space, rng)) for c in classes]
+        mu = estimate_gibbs_mu(model, images, classes, method="calibrated")
+        log.info("Gibbs mu for scenario %s: %.4g (calibrated on %d labelled training views; set gibbs_mu to fix it)",
+                 s.name, mu, n_samples)
+        self._gibbs_mu = mu
+        return mu
+
+    def observation_model(self) -> Likelihood:
+        """The likelihood (it owns the feature extractor): observe(image), log_likelihood, expected_features."""
+        if self._obs is None:
+            model = self.model()
+            if self.scenario.likelihood == "gaussian":
+                self._obs = GaussianLikelihood(model)
+            else:
+                self._obs = GibbsLikelihood(model, self.gibbs_mu())
+        return self._obs
+
+    # ------------------------------------------------------------------------------ run-time objects
+    def make_filter(self, seed: int | np.random.Generator | None = None) -> ParticleFilter:
+        s = self.scenario
+        return ParticleFilter(self.class_names, s.space, s.n_particles, motion_sigma=s.motion_sigma_deg,
+                              rng=s.seed if seed is None else seed)
+
+    def termination(self) -> Termination:
+        s = self.scenario
+        return Termination(s.certainty_threshold, s.t_max, n_classes=len(self.class_names))
+
+    def reward(self) -> Reward:
+        from .core.rewards import make_reward
+
+        s = self.scenario
+        params: dict[str, Any] = {}
+        if s.reward == "entropy":
+            params = {"azimuth_step": s.ekl_azimuth_step_deg,
+                      "elevation_step": s.ekl_elevation_step_deg if s.dims == 2 else None}
+        return make_reward(s.reward, action_cost=s.action_cost, **params)
+
+    def make_environment(self, kind: str = "views", seed: int | np.random.Generator | None = None,
+                         training: bool = False) -> RenderEnvironment | Simulator:
+        """``views``: model views (uniform background for training, the scenario's otherwise) with motion
+        and image noise; ``sim``: the pybullet arm simulator (``avr_sim.simulator.Simulator``) with the
+        simulator node's settings of this scenario (:func:`simulator_settings`)."""
+        s = self.scenario
+        rng = s.seed if seed is None else seed
+        if kind == "views":
+            bg = "uniform" if training else s.background
+            shift = 0.0 if training else s.object_shift_px
+            return RenderEnvironment(self.renderer(bg, shift).render, self.class_names, s.space,
+                                     motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma)
+        if kind == "sim":
+            try:
+                from avr_sim.simulator import Simulator, simulator_arguments
+            except ImportError as exc:
+                raise _simulator_missing("the 'sim' environment", exc) from exc
+
+            return Simulator(**simulator_arguments(simulator_settings(s)), cache_dir=self.cache_dir, rng=rng)
+        raise ValueError(f"unknown environment kind {kind!r}; known: {', '.join(ENVIRONMENTS)}")
+
+    # ------------------------------------------------------------------------------ experience
+    def experience_config(self) -> dict[str, Any]:
+        s = self.scenario
+        return {"format_version": EXPERIENCE_FORMAT_VERSION, "model_checksum": self.model().checksum,
+                "likelihood": s.likelihood, "gibbs_mu": s.gibbs_mu, "reward": s.reward,
+                "action_cost": s.action_cost, "gamma": s.gamma, "n_train_episodes": s.n_train_episodes,
+                "t_max": s.t_max, "certainty_threshold": s.certainty_threshold, "n_particles": s.n_particles,
+                "motion_sigma_deg": s.motion_sigma_deg, "image_noise_sigma": s.image_noise_sigma,
+                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed}
+
+    def experience_path(self) -> Path:
+        if self.experience_file is not None:
+            return self.experience_file
+        return self.cache_dir / "experience" / f"{self.scenario.name}_{_key(self.experience_config())[:20]}.npz"
+
+    def experience(self) -> ExperienceBase:
+        """The experience base: loaded when cached (refused if it does not match), else trained and saved."""
+        if self._experience is not None:
+            return self._experience
+        config = self.experience_config()
+        path = self.experience_path()
+        if path.is_file():
+            log.info("loading the experience base of scenario %s from %s", self.scenario.name, path)
+            self._experience = ExperienceBase.load(path, expected_config=config)
+            return self._experience
+        from .core.training import train_experience
+
+        s = self.scenario
+        log.info("training the experience base of scenario %s: %d episodes per class x %d classes, T_max=%d, "
+                 "reward %s, gamma %g; it will be saved to %s", s.name, s.n_train_episodes, len(self.class_names),
+                 s.t_max, s.reward, s.gamma, path)
+        seeds = np.random.SeedSequence([s.seed, 1]).spawn(3)
+        base = train_experience(self.make_environment("views", np.random.default_rng(seeds[0]), training=True),
+                                self.observation_model(), self.make_filter(np.random.default_rng(seeds[1])),
+                                self.reward(), self.termination(), s.n_train_episodes, s.gamma,
+                                np.random.default_rng(seeds[2]), config=config, progress=self.progress)
+        base.save(path)
+        # use the saved file's contents (float32 particles), so a run that trains and a run that loads the
+        # cache make the same decisions
+        self._experience = ExperienceBase.load(path, expected_config=config)
+        return self._experience
+
+    def store_experience(self, base: ExperienceBase) -> Path:
+        """Write an experience base trained elsewhere (e.g. ``planner --mode train``) where this scenario loads
+        it from (refused, before anything is written, if its configuration is not this scenario's); the next
+        ``experience()`` loads the file. Returns the path."""
+        want = json.loads(json.dumps(self.experience_config(), sort_keys=True))
+        have = json.loads(json.dumps(dict(base.config), sort_keys=True))
+        diffs = [f"{k}: base has {have.get(k, '<missing>')!r}, scenario {want[k]!r}" for k in sorted(want)
+                 if have.get(k, "<missing>") != want[k]]
+        if diffs:
+            raise ValueError(f"the experience base does not match scenario {self.scenario.name} ("
+                             + "; ".join(diffs) + "); train it with this scenario's parameters")
+        path = self.experience_path()
+        if path.exists():
+            log.warning("replacing the experience base %s", path)
+        out = base.save(path)
+        self._experience = None
+        return out
+
+    def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:
+        """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``."""
+        s = self.scenario
+        name = s.policy if name is None else name
+        if name == "rl":
+            kwargs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl,
+                                      "bandwidth": s.bandwidth(len(self.class_names)),
+                                      "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
+                                      "prior_weight": s.q_prior_weight}
+            kwargs.update(overrides)
+            return make_policy("rl", experience=self.experience(), **kwargs)
+        if name == "info_gain":
+            return make_policy("info_gain", observation_model=self.observation_model(), **overrides)
+        return make_policy(name, **overrides)
