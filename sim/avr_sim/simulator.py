@@ -23,6 +23,7 @@ from scipy.spatial.transform import Rotation
 
 from avr_nodes.core.types import PoseSpace
 
+from .client import PybulletClientOwner
 from .ik import IKError
 from .objects import ObjectSet
 from .objects import object_set as _object_set
@@ -79,7 +80,7 @@ class SimulatorError(RuntimeError):
     """The simulation cannot go on (e.g. its pybullet client is gone)."""
 
 
-class Simulator:
+class Simulator(PybulletClientOwner):
     """A Franka Panda carries the camera around an object on a turntable.
 
     Parameters: ``object_set`` (name or ObjectSet), ``object`` (class name loaded first; default the first
@@ -284,22 +285,3 @@ class Simulator:
         """Body ids of the arm and the camera housing (for checking segmentation masks)."""
         return self.scene.robot, self.scene.camera_body
 
-    def close(self) -> None:
-        if self.client >= 0:
-            try:
-                p.disconnect(self.client)
-            except p.error:
-                pass
-            self.client = -1
-
-    def __enter__(self) -> Simulator:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:
-        try:
-            self.close()
-        except Exception:
-            pass

@@ -22,6 +22,7 @@ import numpy as np
 import pybullet as p
 
 from . import assets
+from .client import PybulletClientOwner
 from .objects import ObjectSet
 from .objects import object_set as _object_set
 from .stage import SHIFT_REFERENCE_PX, Stage, check_render_settings, finish_image
@@ -56,7 +57,7 @@ def pose_to_az_el(pose: np.ndarray | Sequence[float], fixed_elevation: float,
     return az, el
 
 
-class ModelViewRenderer:
+class ModelViewRenderer(PybulletClientOwner):
     """Render the object alone from a virtual camera on the viewing hemisphere.
 
     Parameters: ``object_set`` (name or ObjectSet), ``width``/``height`` (pixels), ``fov_deg`` (vertical
@@ -106,26 +107,6 @@ class ModelViewRenderer:
     @property
     def class_names(self) -> tuple[str, ...]:
         return self.object_set.class_names
-
-    def close(self) -> None:
-        if self.client is not None and self.client >= 0:
-            try:
-                p.disconnect(self.client)
-            except p.error:
-                pass
-            self.client = -1
-
-    def __enter__(self) -> ModelViewRenderer:
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
-
-    def __del__(self) -> None:  # best effort; close() is the contract
-        try:
-            self.close()
-        except Exception:
-            pass
 
     def _check_open(self) -> None:
         if self.client is None or self.client < 0 or not p.isConnected(self.client):
