@@ -34,14 +34,9 @@ SEEDS = tuple(range(8))
 
 
 def _core_simulator(st: dict):
-    from avr_sim.simulator import Simulator
+    from avr_sim.simulator import Simulator, simulator_arguments
 
-    return Simulator(st["object_set"], seed=st["seed"], motion_sigma_deg=st["motion_sigma_deg"],
-                     image_noise_sigma=st["image_noise_sigma"], width=st["width"], height=st["height"],
-                     fov_deg=st["fov_deg"], radius=st["radius"], dims=st["dims"],
-                     fixed_elevation=st["fixed_elevation_deg"], background=st["background"],
-                     object_shift_px=st["object_shift_px"],
-                     elevation_range=(st["elevation_min_deg"], st["elevation_max_deg"]))
+    return Simulator(**simulator_arguments(st))
 
 
 def run() -> dict[str, float]:

@@ -30,10 +30,11 @@ from std_msgs.msg import Header, String
 from avr_interfaces import conversions as cv  # type: ignore[attr-defined]
 from avr_interfaces import frames, topics  # type: ignore[attr-defined]
 from avr_nodes.core.params import Param, ParameterError, ParamValue
+from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.nodes.common import LOG_THROTTLE_S, declare
 
-from .objects import BACKGROUNDS, OBJECT_SETS
-from .simulator import RADIUS_RANGE, Simulator, SimulatorError
+from .objects import OBJECT_SETS
+from .simulator import RADIUS_RANGE, Simulator, SimulatorError, simulator_arguments
 
 log = logging.getLogger(__name__)
 
@@ -109,16 +110,7 @@ class SimulatorNode(Node):
         if len(sigma) not in (1, pr["dims"]):
             raise ParameterError(f"simulator: motion_sigma_deg must have 1 or {pr['dims']} values, got {sigma}")
         try:
-            return Simulator(
-                pr["object_set"], object=pr["object"] or None, seed=pr["seed"], motion_sigma_deg=sigma,
-                image_noise_sigma=pr["image_noise_sigma"], width=pr["image_width"] or pr["width"],
-                height=pr["image_height"] or pr["height"],
-                fov_deg=pr["fov_deg"], radius=pr["radius"] or None, dims=pr["dims"],
-                fixed_elevation=pr["fixed_elevation_deg"], encoding="mono8" if pr["encoding"] == "mono8" else "rgb8",
-                background=pr["background"], background_seed=pr["background_seed"],
-                object_shift_px=pr["object_shift_px"],
-                elevation_range=(pr["elevation_min_deg"], pr["elevation_max_deg"]),
-                cache_dir=pr["cache_dir"] or os.environ.get("AVR_CACHE_DIR") or None)
+            return Simulator(**simulator_arguments(pr))
         except ValueError as err:
             raise ParameterError(f"simulator: {err}") from None
 

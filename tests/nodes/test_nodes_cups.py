@@ -19,7 +19,8 @@ CORRECT_SEEDS = (0, 1, 2)
 @pytest.fixture(scope="module")
 def cups(tmp_path_factory):
     pytest.importorskip("pybullet")
-    from avr_nodes.core.scenario import Pipeline, Scenario
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
 
     # the cups scenario with model views every 3 degrees (not 1) and a short training (N_R = 2): 8 s to build
     scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
@@ -30,15 +31,9 @@ def cups(tmp_path_factory):
 
 def _core_simulator(parts):
     """A ROS-free Simulator with exactly the simulator node's settings."""
-    from avr_sim.simulator import Simulator
+    from avr_sim.simulator import Simulator, simulator_arguments
 
-    st = parts.simulator_settings
-    return Simulator(st["object_set"], seed=st["seed"], motion_sigma_deg=st["motion_sigma_deg"],
-                     image_noise_sigma=st["image_noise_sigma"], width=st["width"], height=st["height"],
-                     fov_deg=st["fov_deg"], radius=st["radius"], dims=st["dims"],
-                     fixed_elevation=st["fixed_elevation_deg"], background=st["background"],
-                     object_shift_px=st["object_shift_px"],
-                     elevation_range=(st["elevation_min_deg"], st["elevation_max_deg"]))
+    return Simulator(**simulator_arguments(parts.simulator_settings))
 
 
 
