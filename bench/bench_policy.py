@@ -39,7 +39,7 @@ from avr_nodes.core.experience import ExperienceBase  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GaussianLikelihood  # noqa: E402
 from avr_nodes.core.model import build_model  # noqa: E402
-from avr_nodes.core.policy import InformationGainPolicy, KernelQPolicy  # noqa: E402
+from avr_nodes.core.policy import InformationGainPolicy, KernelQConfig, KernelQPolicy  # noqa: E402
 from avr_nodes.core.types import Belief, PoseSpace  # noqa: E402
 
 CLASSES = ("c0", "c1", "c2", "c3")
@@ -135,10 +135,11 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
     s1 = PoseSpace(1)
     base1 = synthetic_base(rng, s1, 1440, 280)
     queries1 = [synthetic_belief(rng, s1, 1440)[0] for _ in range(n_fast)]
-    fast1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast")
-    nm1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast", refine="nelder-mead")
-    before1 = KernelQPolicy(base1, kernel_width=10.0, ekl="fast", refine="nelder-mead", single_precision=False)
-    faith1 = KernelQPolicy(base1, kernel_width=10.0, ekl="faithful")
+    fast1 = KernelQPolicy(base1, KernelQConfig(kernel_width=10.0, ekl="fast"))
+    nm1 = KernelQPolicy(base1, KernelQConfig(kernel_width=10.0, ekl="fast", refine="nelder-mead"))
+    before1 = KernelQPolicy(base1, KernelQConfig(kernel_width=10.0, ekl="fast", refine="nelder-mead",
+                                                 single_precision=False))
+    faith1 = KernelQPolicy(base1, KernelQConfig(kernel_width=10.0, ekl="faithful"))
     _decide(fast1, queries1[:2], seed)  # warm-up
     _decide(nm1, queries1[:2], seed)
     _decide(before1, queries1[:2], seed)
@@ -152,7 +153,7 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
     s2 = PoseSpace(2)
     base2 = synthetic_base(rng, s2, 6720, 700)
     queries2 = [synthetic_belief(rng, s2, 6720)[0] for _ in range(max(5, n_fast // 2))]
-    fast2 = KernelQPolicy(base2, kernel_width=10.0, ekl="fast")
+    fast2 = KernelQPolicy(base2, KernelQConfig(kernel_width=10.0, ekl="fast"))
     _decide(fast2, queries2[:1], seed)
     cpu2: list[float] = []
     t_fast2, _ = _decide(fast2, queries2, seed, cpu2)

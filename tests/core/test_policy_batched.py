@@ -10,7 +10,7 @@ from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.likelihood import GaussianLikelihood, GibbsLikelihood
 from avr_nodes.core.model import build_model
-from avr_nodes.core.policy import InformationGainPolicy, KernelQPolicy, action_bounds, pick_best, wrap_move
+from avr_nodes.core.policy import InformationGainPolicy, KernelQConfig, KernelQPolicy, pick_best, wrap_move
 from avr_nodes.core.types import Belief, PoseSpace
 from support.synthetic_views import SyntheticRenderer
 
@@ -98,9 +98,9 @@ def base():
 
 
 def test_subgrid_refinement_maximises_q_hat_at_its_resolution(base):
-    pol = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0)
+    pol = KernelQPolicy(base, KernelQConfig(kernel_width=5.0, bandwidth=20.0))
     assert pol.refine == "subgrid"
-    nm = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0, refine="nelder-mead")
+    nm = KernelQPolicy(base, KernelQConfig(kernel_width=5.0, bandwidth=20.0, refine="nelder-mead"))
     rng = np.random.default_rng(1)
     for i in range(6):
         b, _ = _cluster_belief(rng)
@@ -119,10 +119,9 @@ def test_subgrid_refinement_maximises_q_hat_at_its_resolution(base):
 @pytest.mark.parametrize("single", [False, True])
 def test_flat_q_hat_does_not_always_move_zero_and_is_seeded(single):
     flat = _base(np.random.default_rng(2), n_pairs=20, flat=True)  # every stored Q equal: Q-hat is flat
-    pol = KernelQPolicy(flat, kernel_width=50.0, bandwidth=20.0, single_precision=single)
+    pol = KernelQPolicy(flat, KernelQConfig(kernel_width=50.0, bandwidth=20.0, single_precision=single))
     b, _ = _cluster_belief(np.random.default_rng(3))
-    lo, hi = action_bounds(b)
-    cand, q, _ = pol._grid_q_hat(pol._prepare(b, np.random.default_rng(0)), lo, hi)
+    q = pol.explain(b).q_hat  # the whole action grid, as select sees it
     # a real tie over all 360 grid moves, to the arithmetic's rounding (float32 sums: a few 1e-7; tie tolerance 1e-6)
     assert np.ptp(q) <= (1e-6 if single else 1e-12)
     moves = np.array([pol.select(b, np.random.default_rng(s))[0] for s in range(12)])
@@ -144,17 +143,17 @@ def test_pick_best_draws_only_on_ties():
 
 def test_refine_option_is_checked(base):
     with pytest.raises(ValueError, match="refine"):
-        KernelQPolicy(base, refine="simplex")
+        KernelQPolicy(base, KernelQConfig(refine="simplex"))
     with pytest.raises(ValueError, match="subgrid"):
-        KernelQPolicy(base, ekl="faithful", refine="subgrid")
+        KernelQPolicy(base, KernelQConfig(ekl="faithful", refine="subgrid"))
     with pytest.raises(ValueError, match="subgrid_step"):
-        KernelQPolicy(base, subgrid_step=0.0)
+        KernelQPolicy(base, KernelQConfig(subgrid_step=0.0))
 
 
 def test_coarser_candidate_grid_and_single_precision_still_maximise_q_hat(base):
-    ref = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0)
+    ref = KernelQPolicy(base, KernelQConfig(kernel_width=5.0, bandwidth=20.0))
     for kw in ({"grid_stride": 2}, {"single_precision": True}):
-        pol = KernelQPolicy(base, kernel_width=5.0, bandwidth=20.0, **kw)
+        pol = KernelQPolicy(base, KernelQConfig(kernel_width=5.0, bandwidth=20.0, **kw))
         rng = np.random.default_rng(8)
         for i in range(4):
             b, _ = _cluster_belief(rng)
@@ -163,4 +162,4 @@ def test_coarser_candidate_grid_and_single_precision_still_maximise_q_hat(base):
             grid = ref.q_hat(b, np.arange(-180.0, 180.0, 1.0)[:, None])
             assert qa >= grid.max() - 1e-4 * max(1.0, abs(grid.max())), kw
     with pytest.raises(ValueError, match="grid_stride"):
-        KernelQPolicy(base, grid_stride=0)
+        KernelQPolicy(base, KernelQConfig(grid_stride=0))

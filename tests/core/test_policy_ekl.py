@@ -139,10 +139,11 @@ def test_1d_grid_mass_equals_the_wrapped_gaussian_filter(bandwidth, step):
     window wider than the circle, 150 x 4 > 360 cells, and one narrower than a cell)."""
     from scipy import ndimage
 
-    from avr_nodes.core.ekl import PoseGridSpec, grid_mass
+    from avr_nodes.core.ekl import grid_mass
+    from avr_nodes.core.grid import PoseGrid
 
     space = PoseSpace(1)
-    grid = PoseGridSpec(space, step)
+    grid = PoseGrid(space, step, centred=False)
     b = cluster_belief(np.random.default_rng(int(bandwidth * 10)), space, m=1440)
     hist = np.zeros((4, grid.n_az))
     np.add.at(hist, (b.classes, *grid.cell_index(b.poses)), b.weights)

@@ -19,7 +19,7 @@ import pytest
 
 from avr_nodes.core.episode import RenderEnvironment
 from avr_nodes.core.fusion import ParticleFilter
-from avr_nodes.core.policy import KernelQPolicy
+from avr_nodes.core.policy import KernelQConfig, KernelQPolicy
 from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.training import train_experience
@@ -69,7 +69,7 @@ def test_the_belief_after_one_view_is_a_sharp_peak():
 
 
 def test_entropy_q_ranks_the_informative_move_first_with_a_wide_ekl_window(experience):
-    policy = KernelQPolicy(experience, kernel_width=3.0, bandwidth=20.0, prior_weight=0.01)
+    policy = KernelQPolicy(experience, KernelQConfig(kernel_width=3.0, bandwidth=20.0, prior_weight=0.01))
     for pose in START_POSES:
         b = first_view_belief(pose)
         q = policy.q_hat(b, MOVES)
@@ -83,12 +83,12 @@ def test_entropy_q_ranks_the_informative_move_first_with_a_wide_ekl_window(exper
 
 def test_a_window_at_the_particle_spacing_leaves_most_moves_without_a_near_pair(experience):
     """The diagnosed failure: at the 1-degree window the kernel reaches no stored pair for most moves."""
-    narrow = KernelQPolicy(experience, kernel_width=3.0, bandwidth=1.0, prior_weight=0.01)
-    wide = KernelQPolicy(experience, kernel_width=3.0, bandwidth=20.0, prior_weight=0.01)
+    narrow = KernelQPolicy(experience, KernelQConfig(kernel_width=3.0, bandwidth=1.0, prior_weight=0.01))
+    wide = KernelQPolicy(experience, KernelQConfig(kernel_width=3.0, bandwidth=20.0, prior_weight=0.01))
     b = first_view_belief(60.0)
     reached = {}
     for name, pol in (("narrow", narrow), ("wide", wide)):
-        dist = pol._distances(pol._prepare(b, np.random.default_rng(0)), MOVES)
+        dist = pol.explain(b, MOVES).distances
         reached[name] = float(np.mean(np.exp(-(dist.min(axis=1) / 3.0) ** 2) > 0.1))
     assert reached["narrow"] < 0.7
     assert reached["wide"] > 0.95

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from avr_nodes.core.experience import ExperienceBase
-from avr_nodes.core.policy import KernelQPolicy, action_bounds
+from avr_nodes.core.policy import KernelQConfig, KernelQPolicy, action_bounds
 from avr_nodes.core.types import Belief, PoseSpace
 
 SPACE = PoseSpace(2, (10.0, 80.0))
@@ -37,7 +37,7 @@ def base():
 
 @pytest.mark.parametrize("ekl", ["fast", "faithful"])
 def test_q_hat_is_the_stored_q_at_a_stored_pair(base, ekl):
-    policy = KernelQPolicy(base, kernel_width=1e-3, ekl=ekl, bandwidth=4.0)
+    policy = KernelQPolicy(base, KernelQConfig(kernel_width=1e-3, ekl=ekl, bandwidth=4.0))
     for i in (0, 5, 17):
         q = policy.q_hat(base.belief(i), base.actions[i][None, :], np.random.default_rng(i))
         assert q[0] == pytest.approx(base.q[i], abs=1e-9)
@@ -45,7 +45,7 @@ def test_q_hat_is_the_stored_q_at_a_stored_pair(base, ekl):
 
 @pytest.mark.parametrize("ekl", ["fast", "faithful"])
 def test_moves_stay_in_the_band_and_maximise_q_hat(base, ekl):
-    policy = KernelQPolicy(base, kernel_width=8.0, ekl=ekl, bandwidth=4.0, search_candidates=12)
+    policy = KernelQPolicy(base, KernelQConfig(kernel_width=8.0, ekl=ekl, bandwidth=4.0, search_candidates=12))
     rng = np.random.default_rng(7)
     for _ in range(2):
         b, mu_az, mu_el = state(rng)

@@ -16,6 +16,7 @@ from avr_nodes.core.episode import RenderEnvironment, run_episode
 from avr_nodes.core.fusion import ParticleFilter
 from avr_nodes.core.policy import (
     InformationGainPolicy,
+    KernelQConfig,
     KernelQPolicy,
     Policy,
     RandomPolicy,
@@ -66,7 +67,7 @@ START_POSES = (0.0, 70.0, 250.0, 320.0)
 
 @pytest.mark.parametrize("ekl", ["fast", "faithful"])
 def test_trained_policy_picks_the_informative_move(experience, ekl):
-    policy = KernelQPolicy(experience, kernel_width=2.0, ekl=ekl)
+    policy = KernelQPolicy(experience, KernelQConfig(kernel_width=2.0, ekl=ekl))
     for pose in START_POSES[: 4 if ekl == "fast" else 2]:
         a = policy.select(first_view_belief(pose), np.random.default_rng(0))
         assert abs(wrap180(pose + a[0] - MARK_AT)) <= 30.0, (ekl, pose, a)
@@ -82,7 +83,7 @@ def test_information_gain_policy_picks_the_informative_move():
 
 def test_q_hat_equals_stored_q_at_stored_pair_when_kernel_is_narrow(experience):
     for ekl in ("fast", "faithful"):
-        policy = KernelQPolicy(experience, kernel_width=1e-3, ekl=ekl)
+        policy = KernelQPolicy(experience, KernelQConfig(kernel_width=1e-3, ekl=ekl))
         for i in (0, 7, 33, 61):
             q = policy.q_hat(experience.belief(i), experience.actions[i][None, :], np.random.default_rng(i))
             assert q[0] == pytest.approx(experience.q[i], abs=1e-9), (ekl, i)
@@ -90,7 +91,8 @@ def test_q_hat_equals_stored_q_at_stored_pair_when_kernel_is_narrow(experience):
 
 def test_same_seed_same_decisions(experience):
     b = first_view_belief(40.0)
-    policies = [KernelQPolicy(experience, 2.0, ekl="fast"), KernelQPolicy(experience, 2.0, ekl="faithful"),
+    policies = [KernelQPolicy(experience, KernelQConfig(kernel_width=2.0, ekl="fast")),
+                KernelQPolicy(experience, KernelQConfig(kernel_width=2.0, ekl="faithful")),
                 InformationGainPolicy(WORLD), RandomPolicy()]
     for p in policies:
         assert isinstance(p, Policy)
@@ -110,7 +112,7 @@ def test_same_seed_same_decisions(experience):
 
 
 def test_planned_episodes_resolve_the_class_sooner_than_random(experience):
-    planned = KernelQPolicy(experience, 2.0, ekl="fast")
+    planned = KernelQPolicy(experience, KernelQConfig(kernel_width=2.0, ekl="fast"))
     views = {"rl": [], "random": []}
     for name, pol in (("rl", planned), ("random", RandomPolicy())):
         for i, pose in enumerate(np.linspace(0, 330, 6)):
@@ -123,7 +125,7 @@ def test_planned_episodes_resolve_the_class_sooner_than_random(experience):
 
 
 def test_fallback_when_no_stored_state_is_near(experience, caplog):
-    policy = KernelQPolicy(experience, kernel_width=1e-6, ekl="fast")
+    policy = KernelQPolicy(experience, KernelQConfig(kernel_width=1e-6, ekl="fast"))
     # a belief unlike any stored one: all mass on class B spread uniformly
     far = Belief(NAMES, np.ones(360, dtype=int), np.arange(360.0)[:, None], np.full(360, 1 / 360), SPACE)
     with caplog.at_level(logging.INFO, logger="avr_nodes.core.policy"):
@@ -142,10 +144,10 @@ def test_make_policy_names_and_errors(experience):
     with pytest.raises(ValueError, match="experience base"):
         make_policy("rl")
     with pytest.raises(ValueError, match="kernel_width"):
-        KernelQPolicy(experience, kernel_width=0.0)
+        KernelQPolicy(experience, KernelQConfig(kernel_width=0.0))
     other = Belief(("X", "Y"), np.zeros(4, dtype=int), np.zeros((4, 1)), np.full(4, 0.25), SPACE)
     with pytest.raises(ValueError, match="does not match the experience base"):
-        KernelQPolicy(experience, kernel_width=1.0).select(other, np.random.default_rng(0))
+        KernelQPolicy(experience, KernelQConfig(kernel_width=1.0)).select(other, np.random.default_rng(0))
 
 
 def test_near_ties_resolve_to_the_first_candidate():
@@ -173,8 +175,8 @@ def test_prior_pseudo_pair_stops_extrapolation_to_unexplored_moves():
     base = ExperienceBase.from_triples([ambiguous, ambiguous, certain_elsewhere],
                                        np.array([[90.0], [-90.0], [0.0]]), np.array([0.6, 0.2, 1.0]))
     query = _cluster([0.5, 0.5], 0.0, 8.0, seed=2)
-    paper = KernelQPolicy(base, kernel_width=2.0, bandwidth=2.0)
-    guarded = KernelQPolicy(base, kernel_width=2.0, bandwidth=2.0, prior_weight=0.01)
+    paper = KernelQPolicy(base, KernelQConfig(kernel_width=2.0, bandwidth=2.0))
+    guarded = KernelQPolicy(base, KernelQConfig(kernel_width=2.0, bandwidth=2.0, prior_weight=0.01))
     a_paper = paper.select(query, np.random.default_rng(0))[0]
     a_guarded = guarded.select(query, np.random.default_rng(0))[0]
     # Eq. 22 alone: a move near no stored pair takes the far pair's Q = 1 and wins
@@ -184,4 +186,4 @@ def test_prior_pseudo_pair_stops_extrapolation_to_unexplored_moves():
     assert abs(wrap180(a_guarded - 90.0)) <= 5.0
     assert guarded.q_hat(query, np.array([[a_paper]]))[0] < 0.3
     with pytest.raises(ValueError, match="prior_weight"):
-        KernelQPolicy(base, prior_weight=-1.0)
+        KernelQPolicy(base, KernelQConfig(prior_weight=-1.0))

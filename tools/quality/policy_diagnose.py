@@ -30,7 +30,7 @@ ROOT = Path(__file__).resolve().parents[2]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
     sys.path.insert(0, str(ROOT / sub))
 
-from avr_nodes.core.density import PoseGrid  # noqa: E402
+from avr_nodes.core.grid import PoseGrid  # noqa: E402
 from avr_nodes.core.rewards import grid_entropy  # noqa: E402
 from avr_nodes.core.scenario import Pipeline, Scenario  # noqa: E402
 from avr_nodes.core.types import Belief  # noqa: E402
@@ -109,15 +109,13 @@ def main() -> None:
         print(f"  stored step {t}: n {q.size}, Q mean {q.mean():.3f} sd {q.std():.3f} "
               f"min {q.min():.3f} max {q.max():.3f}")
     # distance scale among the stored states (no shift)
-    backend = policy.backend
     beliefs = exp.beliefs()[:: max(1, exp.size // 150)]  # a sample of the stored states as queries
-    prep = [backend.prepare(b) for b in beliefs]
-    base = policy._base
+    no_shift = np.zeros((exp.size, exp.space.dims))
     nn = []
     allq = []
-    for j, st in enumerate(prep):
+    for j, st in enumerate(beliefs):
         i = j * max(1, exp.size // 150)
-        prof = backend.profiles(st, base).reshape(exp.size, -1)[:, 0]
+        prof = np.array(policy.query(st, np.random.default_rng(0)).at_shifts(no_shift), dtype=np.float64)
         prof[i] = np.inf
         nn.append(prof.min())
         allq.append(np.sort(prof)[:-1])
@@ -138,10 +136,8 @@ def main() -> None:
         print(f"\nbelief after one view of {cname} at {az} deg: class probabilities "
               f"{np.round(b.class_probabilities(), 3).tolist()}, H_class {hc:.3f}, "
               f"H_total {grid_entropy(b, PoseGrid(b.space, sc.ekl_azimuth_step_deg)):.3f}")
-        prepared = policy._prepare(b, np.random.default_rng(0))
-        dist = policy._distances(prepared, moves)
-        qh, wmax = policy._q_hat(dist)
-        lk = np.exp(-(dist / policy.kernel_width) ** 2)
+        diag = policy.explain(b, moves, np.random.default_rng(0))
+        dist, qh, wmax, lk = diag.distances, diag.q_hat, diag.max_weight, diag.weights
         neff = lk.sum(axis=1) ** 2 / np.maximum((lk ** 2).sum(axis=1), 1e-300)
         orc = oracle(pipe, b, moves, args.sims, 5, reward)
         chosen = policy.select(b, np.random.default_rng(0))

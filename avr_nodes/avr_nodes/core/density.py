@@ -16,7 +16,7 @@ it integrates to 1 over all classes and the pose space.
 
 The window width comes from the mean minimal distance of the samples (Ref. 5 of the paper):
 ``parzen_bandwidth``. ``grid_density`` evaluates the same density as probability mass per cell of a
-regular ``PoseGrid`` (histogram + Gaussian smoothing), which is what the exact entropy reward and the
+regular ``grid.PoseGrid`` (histogram + Gaussian smoothing), which is what the exact entropy reward and the
 fast extended-KL distance use.
 """
 from __future__ import annotations
@@ -26,7 +26,9 @@ from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 from scipy.special import logsumexp
 
-from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
+from .angles import AZIMUTH, ELEVATION, wrap_azimuth, wrap_signed
+from .grid import PoseGrid
+from .types import Belief, PoseSpace
 
 __all__ = ["MIN_BANDWIDTH_DEG", "ParzenDensity", "PoseGrid", "grid_density", "parzen_bandwidth"]
 
@@ -38,12 +40,6 @@ MAX_AZIMUTH_BANDWIDTH_DEG = 90.0
 
 _LOG_SQRT_2PI = 0.5 * np.log(2.0 * np.pi)
 _CHUNK_ENTRIES = 1 << 21  # query x particle entries evaluated at once in ParzenDensity.logpdf
-
-
-def _wrapped_azimuth(az: np.ndarray) -> np.ndarray:
-    a = np.mod(np.asarray(az, dtype=np.float64), 360.0)
-    a[a >= 360.0] = 0.0  # np.mod(-1e-20, 360) == 360.0
-    return a
 
 
 def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np.ndarray:
@@ -68,7 +64,7 @@ def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np
     poses = np.asarray(belief.poses, dtype=np.float64).reshape(belief.size, d)[keep]
     classes = np.asarray(belief.classes)[keep]
     data = poses.copy()
-    data[:, AZIMUTH] = _wrapped_azimuth(data[:, AZIMUTH])
+    data[:, AZIMUTH] = wrap_azimuth(data[:, AZIMUTH], strict=True)
     boxsize = [360.0]
     if d == 2:
         lo, hi = space.elevation_range
@@ -134,7 +130,7 @@ class ParzenDensity:
         """log g(q - x) for queries q (n, D) and particles x (m, D): (n, m)."""
         s = self.bandwidth
         diff = q[:, None, AZIMUTH] - x[None, :, AZIMUTH]
-        diff = np.mod(diff + 180.0, 360.0) - 180.0  # nearest image, in [-180, 180)
+        diff = wrap_signed(diff, lower_closed=True)  # nearest image, in [-180, 180)
         z0 = diff / s[AZIMUTH]
         zp = (diff + 360.0) / s[AZIMUTH]
         zm = (diff - 360.0) / s[AZIMUTH]
@@ -181,7 +177,7 @@ class ParzenDensity:
 
     def _tree_coords(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
         s = self.bandwidth
-        cols = [_wrapped_azimuth(poses[:, AZIMUTH]) / s[AZIMUTH]]
+        cols = [wrap_azimuth(poses[:, AZIMUTH], strict=True) / s[AZIMUTH]]
         cols[0][cols[0] >= self._box[0]] = 0.0
         if self.space.dims == 2:
             lo, _ = self.space.elevation_range
@@ -250,87 +246,6 @@ class ParzenDensity:
         idx = rng.choice(self._weights.size, size=int(n), p=self._weights)
         noise = rng.standard_normal((int(n), self.space.dims)) * self.bandwidth[None, :]
         return self._classes[idx].copy(), self.space.wrap(self._poses[idx] + noise)
-
-
-class PoseGrid:
-    """A regular grid of cells over the pose space.
-
-    Azimuth: ``n_az = 360 / azimuth_step`` cells centred on ``0, step, 2 step, ...`` (cell i covers
-    ``[i step - step/2, i step + step/2)`` modulo 360). Elevation (2-D): ``n_el`` cells tiling the band
-    exactly, centred on ``lo + (j + 1/2) step``. ``shape`` is ``(n_az,)`` or ``(n_az, n_el)``. The
-    steps must divide 360 and the band width (within 1e-6) so the cells tile the space.
-    """
-
-    def __init__(self, space: PoseSpace, azimuth_step: float = 1.0, elevation_step: float | None = None) -> None:
-        self.space = space
-        self.azimuth_step = float(azimuth_step)
-        if not (np.isfinite(self.azimuth_step) and 0 < self.azimuth_step <= 360.0):
-            raise ValueError(f"azimuth_step must be in (0, 360] degrees, got {azimuth_step}")
-        n_az = 360.0 / self.azimuth_step
-        if abs(n_az - round(n_az)) > 1e-6:
-            raise ValueError(f"azimuth_step must divide 360 degrees, got {azimuth_step}")
-        self.n_az = int(round(n_az))
-        self.azimuths = np.arange(self.n_az, dtype=np.float64) * self.azimuth_step
-        if space.dims == 2:
-            lo, hi = space.elevation_range
-            width = hi - lo
-            step = self.azimuth_step if elevation_step is None else float(elevation_step)
-            if elevation_step is None:
-                step = width / max(1, int(round(width / step)))
-            if not (np.isfinite(step) and 0 < step <= width):
-                raise ValueError(f"elevation_step must be in (0, {width}] degrees, got {elevation_step}")
-            n_el = width / step
-            if abs(n_el - round(n_el)) > 1e-6:
-                raise ValueError(f"elevation_step must divide the elevation band width {width} degrees, got {step}")
-            self.elevation_step = float(step)
-            self.n_el = int(round(n_el))
-            self.elevations = lo + (np.arange(self.n_el, dtype=np.float64) + 0.5) * self.elevation_step
-        else:
-            self.elevation_step = 0.0
-            self.n_el = 0
-            self.elevations = np.zeros(0)
-
-    @property
-    def dims(self) -> int:
-        return self.space.dims
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return (self.n_az,) if self.space.dims == 1 else (self.n_az, self.n_el)
-
-    @property
-    def size(self) -> int:
-        return int(np.prod(self.shape))
-
-    @property
-    def steps(self) -> np.ndarray:
-        """Cell size per axis in degrees, shape (D,)."""
-        return np.array([self.azimuth_step] if self.space.dims == 1 else [self.azimuth_step, self.elevation_step])
-
-    @property
-    def cell_volume(self) -> float:
-        """Cell size in degrees^D."""
-        return float(np.prod(self.steps))
-
-    def centres(self) -> np.ndarray:
-        """Cell centres, shape (*shape, D), in C order of ``shape``."""
-        if self.space.dims == 1:
-            return self.azimuths[:, None].copy()
-        az, el = np.meshgrid(self.azimuths, self.elevations, indexing="ij")
-        return np.stack([az, el], axis=-1)
-
-    def index(self, poses: np.ndarray) -> np.ndarray:
-        """Flat cell index (C order of ``shape``) of each pose (n, D), poses wrapped into the space first."""
-        p = self.space.wrap(np.asarray(poses, dtype=np.float64).reshape(-1, self.space.dims))
-        ia = np.floor(p[:, AZIMUTH] / self.azimuth_step + 0.5).astype(np.int64) % self.n_az
-        if self.space.dims == 1:
-            return ia
-        lo, _ = self.space.elevation_range
-        ie = np.clip(np.floor((p[:, ELEVATION] - lo) / self.elevation_step).astype(np.int64), 0, self.n_el - 1)
-        return ia * self.n_el + ie
-
-    def __repr__(self) -> str:
-        return f"PoseGrid(shape={self.shape}, steps={self.steps.tolist()})"
 
 
 def grid_density(belief: Belief, grid: PoseGrid, bandwidth: np.ndarray | float | None = None) -> np.ndarray:

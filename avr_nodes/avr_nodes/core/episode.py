@@ -8,7 +8,8 @@ motion noise), and repeats. No ROS.
   ``observe(image) -> features`` and ``log_likelihood(features, classes, poses) -> (M,)`` -- the core's
   ``GibbsLikelihood`` / ``GaussianLikelihood`` are such objects (they own the feature extractor).
   The information-gain policy additionally uses ``expected_features(classes, poses)``.
-- The *environment* follows the Environment protocol of docs/architecture.md;
+- The *environment* follows the Environment protocol of docs/architecture.md (``core.protocols``, with the
+  observation model's, the filter's, the termination's and the reward's);
   :class:`RenderEnvironment` implements it from any ``render(class_name, pose) -> image`` function
   (a view database, the simulator's model-view renderer, a synthetic renderer in tests).
 
@@ -22,33 +23,17 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from .fusion import pose_estimates
+from .policy.base import Policy
+from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
 from .types import Belief, PoseSpace
 
+__all__ = ["EpisodeResult", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
+
 log = logging.getLogger(__name__)
-
-
-@runtime_checkable
-class Environment(Protocol):
-    space: PoseSpace
-    class_names: tuple[str, ...]
-
-    def reset(self, class_index: int, start_pose: np.ndarray) -> np.ndarray: ...
-
-    def move(self, action: np.ndarray) -> np.ndarray: ...
-
-    @property
-    def true_pose(self) -> np.ndarray: ...
-
-
-@runtime_checkable
-class ObservationModel(Protocol):
-    def observe(self, image: np.ndarray) -> np.ndarray: ...
-
-    def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray: ...
 
 
 class RenderEnvironment:
@@ -68,13 +53,7 @@ class RenderEnvironment:
         if not self.class_names:
             raise ValueError("RenderEnvironment needs at least one class name")
         self.space = space
-        sig = np.asarray(motion_sigma, dtype=np.float64).reshape(-1)
-        if sig.size == 1:
-            sig = np.full(space.dims, float(sig[0]))
-        if sig.shape != (space.dims,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
-            raise ValueError(f"motion_sigma must be a non-negative scalar or {space.dims} values (degrees), "
-                             f"got {np.asarray(motion_sigma).tolist()}")
-        self.motion_sigma = sig
+        self.motion_sigma = space.per_axis(motion_sigma, "motion_sigma")
         if not (np.isfinite(image_noise_sigma) and image_noise_sigma >= 0):
             raise ValueError(f"image_noise_sigma must be >= 0, got {image_noise_sigma}")
         self.image_noise_sigma = float(image_noise_sigma)
@@ -156,24 +135,9 @@ class EpisodeResult:
         return np.array([np.nan if s.reward is None else s.reward for s in self.steps[1:]], dtype=np.float64)
 
 
-def top_pose_estimate(belief: Belief, top: int) -> np.ndarray:
-    """Weighted circular mean azimuth (and mean elevation) of the particles of class ``top``."""
-    sel = belief.classes == top
-    w = belief.weights[sel]
-    p = belief.poses[sel]
-    if w.sum() <= 0:
-        return np.full(belief.space.dims, np.nan)
-    w = w / w.sum()
-    rad = np.deg2rad(p[:, 0])
-    az = np.rad2deg(np.arctan2(np.dot(w, np.sin(rad)), np.dot(w, np.cos(rad)))) % 360.0
-    if belief.space.dims == 1:
-        return np.array([az])
-    return np.array([az, float(np.dot(w, p[:, 1]))])
-
-
-def run_episode(env: Any, observation_model: Any, filter: Any, policy: Any, termination: Any,
-                class_index: int, start_pose: np.ndarray, rng: np.random.Generator,
-                run_to_t_max: bool = False, reward: Callable[..., float] | None = None,
+def run_episode(env: Environment, observation_model: ObservationModel, filter: BeliefFilter, policy: Policy,
+                termination: TerminationRule, class_index: int, start_pose: np.ndarray, rng: np.random.Generator,
+                run_to_t_max: bool = False, reward: RewardFunction | None = None,
                 keep_beliefs: bool = False) -> EpisodeResult:
     """Run one episode; see the module docstring. ``filter`` is reset first.
 
@@ -204,7 +168,7 @@ def run_episode(env: Any, observation_model: Any, filter: Any, policy: Any, term
             t=t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
             true_pose=np.asarray(env.true_pose, dtype=np.float64).copy(),
             class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
-            certainty=decision.certainty, pose_estimate=top_pose_estimate(belief, decision.top_class),
+            certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
             reward=r, informative=bool(informative), belief=belief if keep_beliefs else None))
         if t >= termination.t_max or (decision.done and not run_to_t_max):
             result.reason = decision.reason or "t_max"

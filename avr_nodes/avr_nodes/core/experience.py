@@ -18,13 +18,15 @@ import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar, cast
 
 import numpy as np
 
 from .types import Belief, PoseSpace
 
 FORMAT_VERSION = 1
+
+_Derived = TypeVar("_Derived")
 
 log = logging.getLogger(__name__)
 
@@ -59,7 +61,7 @@ class ExperienceBase:
     episode: np.ndarray  # (N,)
     step: np.ndarray  # (N,)
     config: dict[str, Any] = field(default_factory=dict)
-    _prepared: dict[tuple, Any] = field(default_factory=dict, repr=False, compare=False)
+    _prepared: dict[tuple[object, ...], object] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         self.class_names = tuple(self.class_names)
@@ -107,11 +109,11 @@ class ExperienceBase:
     def beliefs(self) -> list[Belief]:
         return [self.belief(i) for i in range(self.size)]
 
-    def prepared(self, key: tuple, build: Callable[[ExperienceBase], Any]) -> Any:
+    def prepared(self, key: tuple[object, ...], build: Callable[[ExperienceBase], _Derived]) -> _Derived:
         """Cache of derived data (gridded densities and spectra, MC samples) keyed by backend settings."""
         if key not in self._prepared:
             self._prepared[key] = build(self)
-        return self._prepared[key]
+        return cast(_Derived, self._prepared[key])
 
     # ---------------------------------------------------------------------------------------- files
 

@@ -43,12 +43,16 @@ def to_grey(image: np.ndarray) -> np.ndarray:
     """float64 (H, W) intensities: uint8 scaled to [0, 1]; RGB by ITU-R 601 luma; floats kept as they are."""
     a = np.asarray(image)
     if a.ndim == 3 and a.shape[2] in (3, 4):
-        a = a[..., :3]
-        g = a.astype(np.float64) @ _LUMA
-    elif a.ndim == 2:
-        g = a.astype(np.float64)
-    else:
-        raise ValueError(f"image must have shape (H, W) or (H, W, 3), got {a.shape}")
+        return _intensities(a, colour=True)
+    if a.ndim == 2:
+        return _intensities(a, colour=False)
+    raise ValueError(f"image must have shape (H, W) or (H, W, 3), got {a.shape}")
+
+
+def _intensities(a: np.ndarray, colour: bool) -> np.ndarray:
+    """float64 intensities of image(s) ``a``: the luma of the first three channels (``colour``) or the values,
+    uint8 scaled to [0, 1]."""
+    g = a[..., :3].astype(np.float64) @ _LUMA if colour else a.astype(np.float64)
     if a.dtype == np.uint8:
         g /= 255.0
     return g
@@ -56,15 +60,9 @@ def to_grey(image: np.ndarray) -> np.ndarray:
 
 def _grey_batch(images: np.ndarray | Sequence[np.ndarray]) -> np.ndarray:
     arr = np.asarray(images)
-    if arr.ndim == 4:
-        g = arr[..., :3].astype(np.float64) @ _LUMA
-    elif arr.ndim == 3:
-        g = arr.astype(np.float64)
-    else:
+    if arr.ndim not in (3, 4):
         raise ValueError(f"images must have shape (N, H, W) or (N, H, W, 3), got {arr.shape}")
-    if arr.dtype == np.uint8:
-        g /= 255.0
-    return g
+    return _intensities(arr, colour=arr.ndim == 4)
 
 
 def shift_image(grey: np.ndarray, dy: int, dx: int) -> np.ndarray:

@@ -20,7 +20,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .types import AZIMUTH, ELEVATION, Belief, PoseSpace
+from .angles import AZIMUTH, ELEVATION, circular_mean
+from .types import Belief, PoseSpace
 
 __all__ = ["RESAMPLING_METHODS", "ParticleFilter", "residual_resample", "systematic_resample"]
 
@@ -90,13 +91,7 @@ class ParticleFilter:
         if int(n_particles) < k:
             raise ValueError(f"n_particles must be >= the number of classes ({k}), got {n_particles}")
         self.n_particles = int(n_particles)
-        sig = np.asarray(motion_sigma, dtype=np.float64).reshape(-1)
-        if sig.size == 1:
-            sig = np.full(space.dims, float(sig[0]))
-        if sig.shape != (space.dims,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
-            raise ValueError(f"motion_sigma must be a non-negative scalar or {space.dims} values in degrees "
-                             f"{space.axis_names}, got {np.asarray(motion_sigma).tolist()}")
-        self.motion_sigma = sig
+        self.motion_sigma = space.per_axis(motion_sigma, "motion_sigma")
         if resampling not in RESAMPLING_METHODS:
             raise ValueError(f"resampling must be one of {RESAMPLING_METHODS}, got {resampling!r}")
         self.resampling = resampling
@@ -213,12 +208,31 @@ class ParticleFilter:
     def pose_estimates(self) -> np.ndarray:
         """Per-class pose estimate, shape (K, D): weighted circular mean of azimuth (degrees in
         [0, 360)), weighted mean of elevation. A class whose particles all have weight 0 uses equal
-        weights; a class without particles gives NaN."""
+        weights; a class without particles gives NaN (``pose_estimates``)."""
         return pose_estimates(self.belief)
 
 
-def pose_estimates(belief: Belief) -> np.ndarray:
-    """Per-class pose estimate of a belief, shape (K, D); see ``ParticleFilter.pose_estimates``."""
+def pose_estimates(belief: Belief, of_class: int | None = None) -> np.ndarray:
+    """Pose estimates of a belief: the weighted circular mean of the azimuth (degrees in [0, 360)) and the
+    weighted mean of the elevation of a class's particles.
+
+    ``of_class=None``: every class, shape (K, D); a class whose particles all have weight 0 uses equal
+    weights, a class without particles gives NaN. ``of_class=c``: class c's estimate, shape (D,), from its
+    normalised weights -- the pose the system reports for the most probable class (``episode.StepRecord``,
+    the termination node); NaN when its particles have no weight.
+    """
+    if of_class is not None:
+        sel = belief.classes == of_class
+        w = belief.weights[sel]
+        p = belief.poses[sel]
+        if w.sum() <= 0:
+            return np.full(belief.space.dims, np.nan)
+        w = w / w.sum()
+        rad = np.deg2rad(p[:, AZIMUTH])
+        az = circular_mean(np.dot(w, np.sin(rad)), np.dot(w, np.cos(rad)))
+        if belief.space.dims == 1:
+            return np.array([az])
+        return np.array([az, float(np.dot(w, p[:, ELEVATION]))])
     k, d = belief.n_classes, belief.space.dims
     w = np.asarray(belief.weights, dtype=np.float64)
     cls = belief.classes
@@ -230,7 +244,7 @@ def pose_estimates(belief: Belief) -> np.ndarray:
     c = np.bincount(cls, weights=w_eff * np.cos(rad), minlength=k)
     out = np.full((k, d), np.nan)
     has = count > 0
-    out[has, AZIMUTH] = np.mod(np.rad2deg(np.arctan2(s[has], c[has])), 360.0)
+    out[has, AZIMUTH] = circular_mean(s[has], c[has])
     if d == 2:
         tot = np.bincount(cls, weights=w_eff, minlength=k)
         e = np.bincount(cls, weights=w_eff * belief.poses[:, ELEVATION], minlength=k)

@@ -30,8 +30,8 @@ import numpy as np
 from scipy.optimize import minimize_scalar
 from scipy.special import logsumexp
 
+from .angles import AZIMUTH, ELEVATION, wrap_azimuth
 from .model import ObjectModel
-from .types import AZIMUTH, ELEVATION
 
 __all__ = ["GaussianLikelihood", "GibbsLikelihood", "ViewInterpolator", "estimate_gibbs_mu"]
 
@@ -82,14 +82,14 @@ class ViewInterpolator:
         self.el = model.elevations
         self.view_shape = model.view_shape
         self._az_next = np.roll(self.az, -1)
-        gap = np.mod(self._az_next - self.az, 360.0)
+        gap = wrap_azimuth(self._az_next - self.az)
         self._az_gap = np.where(gap > 0, gap, 360.0)  # a single view: no interpolation partner
 
     def _axis_az(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        a = np.mod(a, 360.0)
+        a = wrap_azimuth(a)
         i0 = np.searchsorted(self.az, a, side="right") - 1
         i0 = np.where(i0 < 0, self.az.size - 1, i0)
-        t = np.mod(a - self.az[i0], 360.0) / self._az_gap[i0]
+        t = wrap_azimuth(a - self.az[i0]) / self._az_gap[i0]
         i1 = (i0 + 1) % self.az.size
         return i0, i1, np.clip(t, 0.0, 1.0)
 

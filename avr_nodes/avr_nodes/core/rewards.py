@@ -24,13 +24,17 @@ from typing import Any
 
 import numpy as np
 
+from .angles import wrap_move
 from .density import ParzenDensity, PoseGrid, grid_density
 from .types import Belief, PoseSpace
+
+#: a Parzen window sigma in degrees (scalar or per axis), None: ``density.parzen_bandwidth``
+Bandwidth = np.ndarray | float | None
 
 __all__ = ["REWARDS", "Reward", "grid_entropy", "make_reward", "mc_entropy"]
 
 
-def grid_entropy(belief: Belief, grid: PoseGrid | None = None, bandwidth: Any = None) -> float:
+def grid_entropy(belief: Belief, grid: PoseGrid | None = None, bandwidth: Bandwidth = None) -> float:
     """Differential entropy (nats) of the belief's Parzen density on a pose grid (Eq. 35)."""
     g = grid if grid is not None else PoseGrid(belief.space, 1.0)
     m = grid_density(belief, g, bandwidth)
@@ -38,7 +42,7 @@ def grid_entropy(belief: Belief, grid: PoseGrid | None = None, bandwidth: Any = 
     return float(-np.sum(m * (np.log(m) - np.log(g.cell_volume))))
 
 
-def mc_entropy(belief: Belief, n_samples: int, rng: np.random.Generator, bandwidth: Any = None) -> float:
+def mc_entropy(belief: Belief, n_samples: int, rng: np.random.Generator, bandwidth: Bandwidth = None) -> float:
     """Monte Carlo entropy (nats) of the belief's Parzen density, Eq. 36."""
     dens = ParzenDensity(belief, bandwidth)
     c, p = dens.sample(n_samples, rng)
@@ -46,9 +50,7 @@ def mc_entropy(belief: Belief, n_samples: int, rng: np.random.Generator, bandwid
 
 
 def _move_length(action: np.ndarray) -> float:
-    a = np.asarray(action, dtype=np.float64).reshape(-1).copy()
-    a[0] = -np.mod(-a[0] + 180.0, 360.0) + 180.0
-    return float(np.linalg.norm(a))
+    return float(np.linalg.norm(wrap_move(np.asarray(action, dtype=np.float64).reshape(-1))))
 
 
 class Reward:
@@ -77,7 +79,7 @@ class Reward:
         return f"Reward({self.config()})"
 
 
-def _entropy(azimuth_step: float = 1.0, elevation_step: float | None = None, bandwidth: Any = None
+def _entropy(azimuth_step: float = 1.0, elevation_step: float | None = None, bandwidth: Bandwidth = None
              ) -> Callable[[Belief, bool], float]:
     grids: dict[PoseSpace, PoseGrid] = {}
 
@@ -89,7 +91,7 @@ def _entropy(azimuth_step: float = 1.0, elevation_step: float | None = None, ban
 
 
 def _entropy_mc(n_samples: int = 1000, seed: int = 0, rng: np.random.Generator | None = None,
-                bandwidth: Any = None) -> Callable[[Belief, bool], float]:
+                bandwidth: Bandwidth = None) -> Callable[[Belief, bool], float]:
     if int(n_samples) < 1:
         raise ValueError(f"n_samples must be >= 1, got {n_samples}")
     gen = rng if rng is not None else np.random.default_rng(seed)

@@ -20,6 +20,7 @@ from tqdm import tqdm
 from .episode import EpisodeResult, run_episode
 from .experience import ExperienceBase, discounted_returns
 from .policy import RandomPolicy
+from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
 from .types import Belief, PoseSpace
 
 log = logging.getLogger(__name__)
@@ -33,7 +34,8 @@ def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
     return np.array([az, rng.uniform(lo, hi)])
 
 
-def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any, termination: Any,
+def train_experience(env: Environment, observation_model: ObservationModel, filter: BeliefFilter,
+                     reward: RewardFunction, termination: TerminationRule,
                      n_episodes_per_class: int, gamma: float, rng: np.random.Generator,
                      config: Mapping[str, Any] | None = None, run_to_t_max: bool = True,
                      progress: bool = True) -> ExperienceBase:
@@ -58,7 +60,10 @@ def train_experience(env: Any, observation_model: Any, filter: Any, reward: Any,
     return base
 
 
-def experience_from_sequences(episodes: Iterable[tuple[int, Sequence[Belief | None], Sequence[Any], Sequence[float] | np.ndarray]],
+Episode = tuple[int, Sequence[Belief | None], Sequence[np.ndarray | None], Sequence[float] | np.ndarray]
+
+
+def experience_from_sequences(episodes: Iterable[Episode],
                               gamma: float, config: Mapping[str, Any] | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 

@@ -13,12 +13,14 @@ Nothing here imports rclpy.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 
-AZIMUTH = 0
-ELEVATION = 1
+from .angles import AZIMUTH, ELEVATION, reflect_into_band, wrap_azimuth, wrap_move
+
+__all__ = ["AZIMUTH", "ELEVATION", "Belief", "PoseSpace"]
 
 
 @dataclass(frozen=True)
@@ -41,27 +43,39 @@ class PoseSpace:
         Reflection (not clipping) keeps a Gaussian motion model unbiased near the band edges.
         """
         out = np.array(poses, dtype=np.float64, copy=True)
-        out[..., AZIMUTH] = np.mod(out[..., AZIMUTH], 360.0)
+        out[..., AZIMUTH] = wrap_azimuth(out[..., AZIMUTH])
         if self.dims == 2:
             lo, hi = self.elevation_range
-            width = hi - lo
-            e = np.mod(out[..., ELEVATION] - lo, 2.0 * width)
-            out[..., ELEVATION] = lo + np.where(e > width, 2.0 * width - e, e)
+            out[..., ELEVATION] = reflect_into_band(out[..., ELEVATION], lo, hi)
         return out
 
     def difference(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Signed pose difference a - b, azimuth in (-180, 180]."""
-        d = np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64)
-        d[..., AZIMUTH] = -np.mod(-d[..., AZIMUTH] + 180.0, 360.0) + 180.0
-        return d
+        """Signed pose difference a - b, azimuth in (-180, 180] (``angles.wrap_move``)."""
+        return wrap_move(np.asarray(a, dtype=np.float64) - np.asarray(b, dtype=np.float64))
+
+    def _vector(self, value: np.ndarray, what: str) -> np.ndarray:
+        """A finite float64 vector of ``dims`` components; ValueError naming ``what`` otherwise."""
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+        if v.shape != (self.dims,):
+            raise ValueError(f"{what} must have {self.dims} component(s) {self.axis_names}, got shape {np.shape(value)}")
+        if not np.all(np.isfinite(v)):
+            raise ValueError(f"{what} must be finite, got {v.tolist()}")
+        return v
+
+    def per_axis(self, value: float | Sequence[float] | np.ndarray, what: str) -> np.ndarray:
+        """A non-negative scalar (every axis) or one value per axis as (D,) float64, e.g. a motion sigma in
+        degrees; ValueError naming ``what`` otherwise."""
+        sig = np.asarray(value, dtype=np.float64).reshape(-1)
+        if sig.size == 1:
+            sig = np.full(self.dims, float(sig[0]))
+        if sig.shape != (self.dims,) or not np.all(np.isfinite(sig)) or np.any(sig < 0):
+            raise ValueError(f"{what} must be a non-negative scalar or {self.dims} values in degrees "
+                             f"{self.axis_names}, got {np.asarray(value).tolist()}")
+        return sig
 
     def check_pose(self, pose: np.ndarray) -> np.ndarray:
         """Validate one pose vector; raise ValueError saying what is wrong."""
-        p = np.asarray(pose, dtype=np.float64).reshape(-1)
-        if p.shape != (self.dims,):
-            raise ValueError(f"pose must have {self.dims} component(s) {self.axis_names}, got shape {np.shape(pose)}")
-        if not np.all(np.isfinite(p)):
-            raise ValueError(f"pose must be finite, got {p.tolist()}")
+        p = self._vector(pose, "pose")
         if self.dims == 2:
             lo, hi = self.elevation_range
             if not lo - 1e-9 <= p[ELEVATION] <= hi + 1e-9:
@@ -70,12 +84,7 @@ class PoseSpace:
 
     def check_action(self, action: np.ndarray) -> np.ndarray:
         """Validate one move vector; raise ValueError saying what is wrong."""
-        a = np.asarray(action, dtype=np.float64).reshape(-1)
-        if a.shape != (self.dims,):
-            raise ValueError(f"move must have {self.dims} component(s) {self.axis_names}, got shape {np.shape(action)}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"move must be finite, got {a.tolist()}")
-        return a
+        return self._vector(action, "move")
 
     @property
     def axis_names(self) -> tuple[str, ...]:

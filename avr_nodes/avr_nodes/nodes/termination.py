@@ -11,7 +11,7 @@ from rclpy.node import Node
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
-from avr_nodes.core.episode import top_pose_estimate
+from avr_nodes.core.fusion import pose_estimates
 
 from . import components
 from .common import ErrorReporter, StampBook, admit, declare, describe, run_single, scenario_param
@@ -48,7 +48,7 @@ class TerminationNode(Node):
             belief = self.parts.belief_from(cv.cloud_to_belief(msg, self.parts.class_names))
             t = self.t + 1
             d = self.parts.termination.check(belief, t)
-            pose = top_pose_estimate(belief, d.top_class)
+            pose = pose_estimates(belief, d.top_class)
             verdict = cv.Verdict(bool(d.done), d.reason, self.parts.class_names[d.top_class], int(d.top_class),
                                  float(d.certainty), t, msg.header).to_msg()
             pose_msg = cv.viewpoint_to_pose_msg(pose, msg.header, radius=self.parts.view_radius)

@@ -1,0 +1,88 @@
+"""What every viewpoint-selection policy shares: the interface, the move wrap, the action bounds and the
+tie rules.
+
+``Policy.select(belief, rng) -> action`` returns a move ``[d_azimuth]`` or ``[d_azimuth, d_elevation]`` in
+degrees; ``d_azimuth`` lies in (-180, 180] (``wrap_move``).
+
+Action bounds (2-D): the move keeps the camera in the elevation band *for the belief's pose estimate*:
+``d_elevation`` is limited to ``[lo - e, hi - e]`` where ``e`` is the weighted mean elevation of the
+particles (the robot commands relative moves; the environment reflects any residual excursion back into
+the band).
+
+Ties: ``first_best`` (the first of the near-best values) and ``pick_best`` (one of them, drawn with the
+policy's generator only when there is more than one), both within a relative tolerance of the best.
+Nothing here imports rclpy.
+"""
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+from ..angles import ELEVATION, wrap_move
+from ..types import Belief
+
+__all__ = ["Policy", "action_bounds", "best_indices", "first_best", "pick_best", "uniform_moves", "wrap_move"]
+
+
+@runtime_checkable
+class Policy(Protocol):
+    name: str
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray: ...
+
+
+def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of a move (see the module docstring for the elevation rule)."""
+    if belief.space.dims == 1:
+        return np.array([-180.0]), np.array([180.0])
+    lo, hi = belief.space.elevation_range
+    w = belief.weights / belief.weights.sum()
+    e = float(np.clip(np.dot(w, belief.poses[:, ELEVATION]), lo, hi))
+    return np.array([-180.0, lo - e]), np.array([180.0, hi - e])
+
+
+def _near_best(values: np.ndarray, maximise: bool, rel_tol: float) -> np.ndarray | None:
+    """Mask of the finite values within ``rel_tol`` (relative to max(1, |best|)) of the best one; None when
+    no value is finite."""
+    v = np.asarray(values, dtype=np.float64)
+    finite = np.isfinite(v)
+    if not finite.any():
+        return None
+    best = np.max(v[finite]) if maximise else np.min(v[finite])
+    tol = rel_tol * max(1.0, abs(float(best)))
+    return finite & ((v >= best - tol) if maximise else (v <= best + tol))
+
+
+def first_best(values: np.ndarray, maximise: bool = True, rel_tol: float = 1e-9) -> int:
+    """Index of the first value within ``rel_tol`` (relative to max(1, |best|)) of the best one.
+
+    Ties and near-ties (last-bit differences, e.g. from another BLAS thread count in a worker process)
+    then resolve the same way everywhere: same seed, same decisions.
+    """
+    ok = _near_best(values, maximise, rel_tol)
+    return 0 if ok is None else int(np.argmax(ok))
+
+
+def best_indices(values: np.ndarray, maximise: bool = True, rel_tol: float = 1e-9) -> np.ndarray:
+    """Indices of every value within ``rel_tol`` (relative to max(1, |best|)) of the best one, ascending."""
+    ok = _near_best(values, maximise, rel_tol)
+    return np.arange(np.asarray(values).size) if ok is None else np.flatnonzero(ok)
+
+
+def pick_best(values: np.ndarray, rng: np.random.Generator, maximise: bool = True, rel_tol: float = 1e-9) -> int:
+    """The best value's index; ties and near-ties (``best_indices``) are broken uniformly with ``rng``.
+
+    The generator is drawn from only when there is more than one candidate, so decisions without ties
+    consume no randomness (same seed, same decisions; no tie, the same as ``first_best``).
+    """
+    idx = best_indices(values, maximise, rel_tol)
+    if idx.size == 1:
+        return int(idx[0])
+    return int(idx[int(rng.integers(idx.size))])
+
+
+def uniform_moves(belief: Belief, rng: np.random.Generator, n: int) -> np.ndarray:
+    """``n`` moves drawn uniformly within the action bounds, (n, D) (not yet wrapped)."""
+    lo, hi = action_bounds(belief)
+    return lo + (hi - lo) * rng.random((n, belief.space.dims))

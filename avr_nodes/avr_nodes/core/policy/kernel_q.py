@@ -1,0 +1,307 @@
+"""The learned viewpoint policy (paper 5.2, Eq. 21-23, 31): maximise the kernel-weighted Q approximation.
+
+Q-hat (Eq. 22, kernel Eq. 31 of width D) over continuous moves, from the distances of an EKL backend
+(``core.ekl``, one interface for both) between the moved state and every stored (state, move) pair.
+
+Search: ``search="grid"`` (the default with ``ekl="fast"``) evaluates Q-hat on the whole action grid at once
+(the fast backend reads the distances off its FFT profiles); ``"random"`` (the default with
+``ekl="faithful"``) runs an adaptive random search (uniform candidates, then Gaussian candidates around the
+best with a halving spread). The argmax's exact and near ties (within 1e-9) are broken with the policy's
+rng (``pick_best``). Then a refinement: ``refine="subgrid"`` (the 1-D fast default) evaluates Q-hat on a
+``subgrid_step`` (0.1 degree) sub-grid within +-1 grid cell at once; ``"nelder-mead"`` (otherwise) runs
+scipy.optimize.minimize. The kernel-weighted mean is computed in log space.
+
+``prior_weight`` (default 0: the paper's Eq. 22 exactly) adds one pessimistic pseudo-pair of that kernel
+weight with the smallest stored Q: ``(sum K Q + w0 Q_min) / (sum K + w0)``. Without it the normalised kernel
+extrapolates: a move that no stored pair is near still takes the Q of the nearest far-away pair (often a
+late, already certain state with a high Q), so unexplored moves win; measured on the cups scenario
+(class-certainty reward, D = 3): 7.2 views / 52 % correct without, 2.05 views / 100 % with w0 = 0.01. That
+extrapolation came from the EKL's Parzen window (``bandwidth``) at the 1-degree particle spacing; with the
+cups' 30-degree window (config/cups.yaml, docs/policy.md) Eq. 22 alone does as well and the cups ship w0 = 0.
+
+**Fallback**: when no stored pair is near (the largest kernel weight over all candidate actions is below
+``min_weight``), Q-hat is 0/0 in the paper's formula; the policy then makes a uniform random move (the
+training distribution), logs it at INFO level and counts it in ``n_fallbacks``.
+
+:meth:`KernelQPolicy.explain` returns what a decision is made of (:class:`QDiagnostics`).
+"""
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields
+
+import numpy as np
+from scipy.optimize import minimize
+
+from ..ekl import EKL_BACKENDS, EKLBackend, PairDistances, StoredPairs, default_bandwidth, make_ekl
+from ..experience import ExperienceBase
+from ..types import AZIMUTH, Belief, PoseSpace
+from .base import action_bounds, first_best, pick_best, wrap_move
+from .random import RandomPolicy
+
+__all__ = ["REFINE_METHODS", "SEARCH_METHODS", "KernelQConfig", "KernelQPolicy", "QDiagnostics"]
+
+log = logging.getLogger(__name__)
+
+REFINE_METHODS = ("auto", "subgrid", "nelder-mead")
+SEARCH_METHODS = ("auto", "grid", "random")
+
+
+@dataclass(frozen=True)
+class KernelQConfig:
+    """The kernel-Q policy's settings (every field a keyword of ``make_policy("rl", ...)``).
+
+    ``kernel_width``: D of Eq. 31. ``ekl``: the distance backend; ``bandwidth``: its Parzen window (degrees,
+    None: ``ekl.default_bandwidth`` of the experience base); ``az_step`` (None: 1 degree in 1-D, 5 in 2-D) and
+    ``el_step``: the action grid (and the fast backend's density grid); ``n_mc``, ``base_seed``: the faithful
+    backend's Monte Carlo samples and the seed of the stored states' draws; ``floor_ratio``: the density
+    floor; ``single_precision``: the fast backend's complex64 spectra. ``min_weight``: the fallback threshold;
+    ``prior_weight``: the pessimistic pseudo-pair (0: Eq. 22 exactly; the one default of it). ``search``,
+    ``search_rounds``, ``search_candidates``: the global search; ``refine``, ``subgrid_step``, ``nm_maxfev``:
+    the refinement; ``grid_stride``: 1-D grid cells per candidate move.
+    """
+
+    kernel_width: float = 10.0
+    ekl: str = "fast"
+    bandwidth: float | None = None
+    az_step: float | None = None
+    el_step: float = 5.0
+    n_mc: int = 64
+    floor_ratio: float = 1e-4
+    min_weight: float = 1e-12
+    search: str = "auto"
+    search_rounds: int = 3
+    search_candidates: int = 16
+    nm_maxfev: int = 40
+    base_seed: int = 0
+    prior_weight: float = 0.0
+    refine: str = "auto"
+    subgrid_step: float = 0.1
+    grid_stride: int = 1
+    single_precision: bool = True
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.kernel_width) and self.kernel_width > 0):
+            raise ValueError(f"kernel_width (D of Eq. 31) must be > 0, got {self.kernel_width}")
+        if self.ekl not in EKL_BACKENDS:
+            raise ValueError(f"unknown EKL backend {self.ekl!r}; known: {', '.join(EKL_BACKENDS)}")
+        if not (np.isfinite(self.prior_weight) and self.prior_weight >= 0):
+            raise ValueError(f"prior_weight must be >= 0 (0: the paper's Eq. 22), got {self.prior_weight}")
+        if self.search not in SEARCH_METHODS:
+            raise ValueError(f"search must be one of {SEARCH_METHODS}, got {self.search!r}")
+        if self.refine not in REFINE_METHODS:
+            raise ValueError(f"refine must be one of {REFINE_METHODS}, got {self.refine!r}")
+        if self.refine == "subgrid" and self.ekl != "fast":
+            raise ValueError('refine="subgrid" needs ekl="fast" (the faithful backend refines with Nelder-Mead)')
+        if not (np.isfinite(self.subgrid_step) and self.subgrid_step > 0):
+            raise ValueError(f"subgrid_step (degrees) must be > 0, got {self.subgrid_step}")
+        if int(self.grid_stride) < 1 or int(self.grid_stride) != self.grid_stride:
+            raise ValueError(f"grid_stride must be an integer >= 1 (EKL grid cells per candidate move), "
+                             f"got {self.grid_stride}")
+
+    @classmethod
+    def from_knobs(cls, **knobs: object) -> KernelQConfig:
+        """The config from keyword knobs; TypeError naming any unknown one."""
+        known = [f.name for f in fields(cls)]
+        unknown = sorted(set(knobs) - set(known))
+        if unknown:
+            raise TypeError(f"unknown kernel-Q policy setting(s) {unknown}; known: {', '.join(known)}")
+        return cls(**knobs)  # type: ignore[arg-type]
+
+
+@dataclass(frozen=True)
+class QDiagnostics:
+    """What a kernel-Q decision is made of, for candidate moves (C, D) against the N stored pairs:
+    ``q_hat`` (C,) (Eq. 22), ``max_weight`` (C,) the largest kernel weight, ``distances`` (C, N) the EKL
+    distances of Eq. 29 between the moved state and the moved stored states, ``weights`` (C, N) the kernel
+    weights ``exp(-(d / D)^2)`` (Eq. 31)."""
+
+    moves: np.ndarray
+    q_hat: np.ndarray
+    max_weight: np.ndarray
+    distances: np.ndarray
+    weights: np.ndarray
+
+
+class KernelQPolicy:
+    """Eq. 22-23: maximise the kernel-weighted Q approximation over continuous moves (module docstring)."""
+
+    name = "rl"
+
+    def __init__(self, experience: ExperienceBase, config: KernelQConfig | None = None) -> None:
+        if experience.size == 0:
+            raise ValueError("KernelQPolicy needs a non-empty experience base")
+        cfg = KernelQConfig() if config is None else config
+        self.config = cfg
+        self.experience = experience
+        self.space: PoseSpace = experience.space
+        self.kernel_width = float(cfg.kernel_width)
+        self.ekl_name = cfg.ekl
+        self.bandwidth = float(cfg.bandwidth) if cfg.bandwidth is not None else default_bandwidth(
+            self.space, experience.n_particles, len(experience.class_names))
+        az_step = cfg.az_step if cfg.az_step is not None else (1.0 if self.space.dims == 1 else 5.0)
+        self.min_weight = float(cfg.min_weight)
+        self.prior_weight = float(cfg.prior_weight)
+        self.prior_q = float(np.min(experience.q))
+        fast = cfg.ekl == "fast"
+        self.refine = cfg.refine if cfg.refine != "auto" else (
+            "subgrid" if (fast and self.space.dims == 1) else "nelder-mead")
+        self.search = cfg.search if cfg.search != "auto" else ("grid" if fast else "random")
+        self.subgrid_step = float(cfg.subgrid_step)
+        self.grid_stride = int(cfg.grid_stride)
+        self.n_fallbacks = 0
+        self._fallback = RandomPolicy()
+        self._q = experience.q
+        self.backend: EKLBackend = make_ekl(cfg.ekl, self.space, self.bandwidth, az_step=az_step, el_step=cfg.el_step,
+                                            n_mc=cfg.n_mc, floor_ratio=cfg.floor_ratio,
+                                            single_precision=cfg.single_precision)
+        self.pairs: StoredPairs = self.backend.prepare_pairs(experience, int(cfg.base_seed))
+
+    # ------------------------------------------------------------------------------ Q approximation
+
+    def _log_kernel(self, dist: np.ndarray) -> np.ndarray:
+        return -(dist / self.kernel_width) ** 2
+
+    def _q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 22 for distances (C, N): Q-hat (C,) and the largest kernel weight (C,)."""
+        lk = self._log_kernel(dist)
+        top = lk.max(axis=-1, keepdims=True)
+        if self.prior_weight > 0:
+            w = np.exp(lk)
+            q = ((w * self._q).sum(axis=-1) + self.prior_weight * self.prior_q) / (w.sum(axis=-1) + self.prior_weight)
+            return q, np.exp(top[..., 0])
+        w = np.exp(lk - top)
+        q = (w * self._q).sum(axis=-1) / w.sum(axis=-1)
+        return q, np.exp(top[..., 0])
+
+    def _grid_q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 22 on the action grid's distances (J, N), overwritten in place by the kernel weights: (Q-hat (J,),
+        the largest kernel weight (J,), the weights (J, N)). No stored pair within reach: Q-hat -inf."""
+        # w = exp(-(dist / D)^2), in place (dist is a fresh array)
+        w = np.divide(dist, self.kernel_width, out=dist)
+        np.square(w, out=w)
+        np.negative(w, out=w)
+        np.exp(w, out=w)
+        total = w.sum(axis=1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            # einsum, not a BLAS product: OpenBLAS worker threads spinning after the call slow the
+            # rest of the decision down several-fold on a busy 2-core machine
+            num = np.einsum("jn,n->j", w, self._q.astype(w.dtype))
+            if self.prior_weight > 0:
+                q = (num + self.prior_weight * self.prior_q) / (total + self.prior_weight)
+            else:
+                q = np.where(total > 0, num / total, -np.inf)
+        return q, w.max(axis=1), w
+
+    def query(self, belief: Belief, rng: np.random.Generator) -> PairDistances:
+        """The belief prepared against the stored pairs (the faithful backend draws its MC samples from ``rng``)."""
+        belief.validate()
+        if tuple(belief.class_names) != tuple(self.experience.class_names) or belief.space != self.space:
+            raise ValueError(f"belief over classes {belief.class_names} in {belief.space} does not match the experience "
+                             f"base ({self.experience.class_names} in {self.space}); use the scenario's own base")
+        return self.pairs.query(belief, rng)
+
+    def q_hat(self, belief: Belief, actions: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """Q-hat(s, a) for candidate moves (C, D); the faithful backend draws its MC samples from ``rng``."""
+        actions = np.asarray(actions, dtype=np.float64).reshape(-1, self.space.dims)
+        return self._q_hat(self.query(belief, rng or np.random.default_rng(0)).at_moves(actions))[0]
+
+    def explain(self, belief: Belief, moves: np.ndarray | None = None,
+                rng: np.random.Generator | None = None) -> QDiagnostics:
+        """The decision's ingredients (:class:`QDiagnostics`) at ``moves`` (C, D), or, with ``moves=None``, at every
+        move of the action grid within the bounds (the values ``select`` compares first with ``search="grid"``)."""
+        query = self.query(belief, rng or np.random.default_rng(0))
+        if moves is None:
+            lo, hi = action_bounds(belief)
+            cand, dist = query.on_grid(lo, hi, self.grid_stride)
+            kept = dist.copy()
+            q, wmax, w = self._grid_q_hat(dist)
+            return QDiagnostics(cand, q, wmax, kept, w)
+        cand = np.asarray(moves, dtype=np.float64).reshape(-1, self.space.dims)
+        dist = query.at_moves(cand)
+        q, wmax = self._q_hat(dist)
+        return QDiagnostics(cand, q, wmax, dist, np.exp(self._log_kernel(dist)))
+
+    # ---------------------------------------------------------------------------------- selection
+
+    def _refine_subgrid(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                        scale: np.ndarray) -> tuple[np.ndarray, float]:
+        """Q-hat at every point of a sub-grid of ``subgrid_step`` degrees within +-1 grid cell of ``start``
+        (one vectorised evaluation); the best point (the centre first: it wins near-ties)."""
+        axes = []
+        for i in range(start.size):
+            half = int(round(float(scale[i]) / self.subgrid_step))
+            k = np.arange(-half, half + 1)
+            off = np.concatenate([[0], k[k != 0]]) * self.subgrid_step
+            axes.append(off)
+        grids = np.meshgrid(*axes, indexing="ij")
+        cands = start[None, :] + np.column_stack([gr.ravel() for gr in grids])
+        inside = np.all((cands >= lo - 1e-12) & (cands <= hi + 1e-12), axis=1)
+        cands = cands[inside]
+        q = self._q_hat(query.at_moves(cands))[0]
+        j = first_best(q)
+        return cands[j].copy(), float(q[j])
+
+    def _refine(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                scale: np.ndarray) -> tuple[np.ndarray, float]:
+        def objective(x: np.ndarray) -> float:
+            return -float(self._q_hat(query.at_moves(x[None, :]))[0][0])
+
+        simplex = [start]
+        for i in range(start.size):
+            v = start.copy()
+            v[i] = np.clip(v[i] + scale[i], lo[i], hi[i]) if start[i] + scale[i] <= hi[i] else start[i] - scale[i]
+            simplex.append(v)
+        res = minimize(objective, start, method="Nelder-Mead", bounds=list(zip(lo, hi)),
+                       options={"initial_simplex": np.array(simplex), "maxfev": int(self.config.nm_maxfev),
+                                "xatol": 0.1, "fatol": 1e-7})
+        return np.asarray(res.x, dtype=np.float64), -float(res.fun)
+
+    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
+        lo, hi = action_bounds(belief)
+        query = self.query(belief, rng)
+        if self.search == "grid":
+            cand, dist = query.on_grid(lo, hi, self.grid_stride)
+            q, wmax, _ = self._grid_q_hat(dist)
+            scale = self.backend.grid.steps * (self.grid_stride if self.space.dims == 1 else 1)
+        else:
+            cand, q, wmax = self._random_search(query, lo, hi, rng)
+            scale = np.maximum((hi - lo) / 64.0, 0.5)
+        if float(wmax.max()) < self.min_weight:
+            self.n_fallbacks += 1
+            log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
+                     "falling back to a random move", float(wmax.max()), self.min_weight)
+            return self._fallback.select(belief, rng)
+        # ties: within 1e-9 of the best; the 1-D single-precision grid Q-hat (float32 sums over the stored
+        # pairs) is good to a few 1e-7, so there ties are values within 1e-6 (2-D keeps 1e-9, its rule before)
+        one_d_single = self.space.dims == 1 and q.dtype != np.float64
+        best = pick_best(q, rng, rel_tol=1e-6 if one_d_single else 1e-9)
+        refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
+        x, qx = refine(query, cand[best].copy(), lo, hi, scale)
+        if qx < q[best]:
+            x = cand[best]
+        return wrap_move(x)
+
+    def _random_search(self, query: PairDistances, lo: np.ndarray, hi: np.ndarray,
+                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Adaptive random search: uniform candidates, then Gaussian around the best, spread halving."""
+        d = self.space.dims
+        n_cand = int(self.config.search_candidates)
+        spread = (hi - lo) / 4.0
+        all_c, all_q, all_w = [], [], []
+        best = 0.5 * (lo + hi)
+        for r in range(max(1, int(self.config.search_rounds))):
+            if r == 0:
+                c = lo + (hi - lo) * rng.random((n_cand, d))
+            else:
+                c = best[None, :] + spread * rng.normal(size=(n_cand, d))
+                c[:, AZIMUTH] = wrap_move(c)[:, AZIMUTH]
+                c = np.clip(c, lo, hi)
+                spread = spread / 2.0
+            q, w = self._q_hat(query.at_moves(c))
+            all_c.append(c)
+            all_q.append(q)
+            all_w.append(w)
+            cc, qq = np.concatenate(all_c), np.concatenate(all_q)
+            best = cc[first_best(qq)]
+        return np.concatenate(all_c), np.concatenate(all_q), np.concatenate(all_w)
