@@ -13,7 +13,7 @@ from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
-from avr_nodes.core.episode import top_pose_estimate
+from avr_nodes.core.fusion import pose_estimates
 
 from . import components
 from .common import (
@@ -58,7 +58,7 @@ class TerminationNode(Node):
             belief = cloud_belief(self.parts, msg)
             t = self.t + 1
             d = self.parts.termination.check(belief, t)
-            pose = top_pose_estimate(belief, d.top_class)
+            pose = pose_estimates(belief, d.top_class)
             verdict = cv.Verdict(bool(d.done), d.reason, self.parts.class_names[d.top_class], int(d.top_class),
                                  float(d.certainty), t, msg.header).to_msg()
             pose_msg = cv.viewpoint_to_pose_msg(pose, msg.header, radius=self.parts.view_radius)
