@@ -29,7 +29,7 @@ setup(
             'viewpoint_policy = avr_nodes.nodes.viewpoint_policy:main',
             'termination = avr_nodes.nodes.termination:main',
             'replay = avr_nodes.nodes.replay:main',
-            'experiment = avr_nodes.experiment:main',
+            'experiment = avr_nodes.experiments.cli:main',
         ],
     },
 )

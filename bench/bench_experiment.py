@@ -1,6 +1,6 @@
 """Benchmark of the experiment harness (issue 8); not a test.
 
-Runs the cups scenario through ``avr_nodes.experiment`` (the core episode runner, model and experience
+Runs the cups scenario through ``avr_nodes.experiments`` (the core episode runner, model and experience
 from the pipeline cache; the first run builds them) with a few episodes per class on every core.
 
 Figures:
@@ -27,14 +27,15 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 import numpy as np  # noqa: E402
 
-from avr_nodes import experiment as ex  # noqa: E402
+from avr_nodes import experiments as ex  # noqa: E402
+from avr_nodes.experiments.cli import DEFAULT_SOURCE  # noqa: E402
 
 EPISODES_PER_CLASS = 4
 
 
 def run() -> dict[str, float]:
     workers = min(2, os.cpu_count() or 1)
-    spec = ex.SourceSpec("avr_nodes.experiment:PipelineEpisodeSource", {"scenario": "cups"})
+    spec = ex.SourceSpec(DEFAULT_SOURCE, {"scenario": "cups"})
     settings = ex.default_settings("cups")
     source = spec.build()
     for s in settings:  # model and experience: cached (built on the first run), not timed

@@ -11,8 +11,8 @@ import json
 import numpy as np
 import pytest
 
-from avr_nodes import experiment as ex
-from avr_nodes.experiment import CoreEpisodeSource, EpisodeParts, Setting, SourceSpec
+from avr_nodes import experiments as ex
+from avr_nodes.experiments import CoreEpisodeSource, EpisodeParts, Setting, SourceSpec
 
 TINY = "test_experiment_core:TinyCupsSource"
 NAMES = ("A1", "A2", "B1", "B2")

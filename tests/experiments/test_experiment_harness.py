@@ -1,4 +1,4 @@
-"""The experiment harness (avr_nodes.experiment) on constructed episodes and a small fake source.
+"""The experiment harness (avr_nodes.experiments) on constructed episodes and a small fake source.
 
 Statistics are checked against analytic expectations; the parallel runner against the serial one.
 The fake source (``FakeSource``) is module level so spawned workers can import it by name.
@@ -11,8 +11,8 @@ import math
 import numpy as np
 import pytest
 
-from avr_nodes import experiment as ex
-from avr_nodes.experiment import EpisodeRecord, Setting, SourceSpec
+from avr_nodes import experiments as ex
+from avr_nodes.experiments import EpisodeRecord, Setting, SourceSpec
 
 FAKE = "test_experiment_harness:FakeSource"
 
@@ -335,10 +335,10 @@ class _CountingRenderer:
 
 def test_memo_render_draws_each_exact_pose_once_and_returns_the_renderers_bytes():
     r = _CountingRenderer()
-    assert ex._MemoRender.applies(r)
-    assert not ex._MemoRender.applies(_CountingRenderer(max_shift=1.0))
-    assert not ex._MemoRender.applies(_CountingRenderer(image_noise_sigma=2.0))
-    memo = ex._MemoRender(r.render, size=2)
+    assert ex.MemoRender.applies(r)
+    assert not ex.MemoRender.applies(_CountingRenderer(max_shift=1.0))
+    assert not ex.MemoRender.applies(_CountingRenderer(image_noise_sigma=2.0))
+    memo = ex.MemoRender(r.render, size=2)
     first = memo("a", np.array([12.3]))
     again = memo("a", np.array([12.3]))
     np.testing.assert_array_equal(first, r.render("a", np.array([12.3])))

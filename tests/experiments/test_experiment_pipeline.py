@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from avr_nodes import experiment as ex
+from avr_nodes import experiments as ex
 
 pytest.importorskip("pybullet")
 pytestmark = pytest.mark.sim
@@ -41,9 +41,11 @@ def test_settings_map_to_scenario_parameters(tmp_path, monkeypatch):
     sc = src.scenario_for(ex.Setting("rl", gamma=0.5, kernel_width=20.0, n_train=2))
     assert (sc.gamma, sc.kernel_width_d, sc.n_train_episodes, sc.n_particles) == (0.5, 20.0, 2, 144)
     # baselines ignore rl parameters; settings that differ only in D share one pipeline (one experience base)
-    a = src._pipeline(ex.Setting("rl", gamma=0.0, kernel_width=2.0))
-    b = src._pipeline(ex.Setting("rl", gamma=0.0, kernel_width=50.0))
-    assert a.experience_path() == b.experience_path()
-    assert a.renderer() is b.renderer()
+    with src.pipeline(ex.Setting("rl", gamma=0.0, kernel_width=2.0)) as a:
+        path_a, renderer_a, model_a = a.experience_path(), a.renderer(), a.model()
+    with src.pipeline(ex.Setting("rl", gamma=0.0, kernel_width=50.0)) as b:
+        assert b.experience_path() == path_a
+        # the pool shares the renderer and the model between the settings' pipelines
+        assert b.renderer() is renderer_a and b.model() is model_a
     with pytest.raises(ValueError, match="--set"):
         ex.PipelineEpisodeSource("cups", overrides={"no_such_parameter": 1})

@@ -1,0 +1,297 @@
+"""Episode sources on the core episode runner (``core.episode.run_episode``): ``CoreEpisodeSource`` runs the
+parts of a setting, ``PipelineEpisodeSource`` builds them from the scenario pipeline (``core.scenario``), one
+pipeline per setting, the pipelines sharing their renderers, models and observation models (``PipelinePool``)."""
+from __future__ import annotations
+
+import contextlib
+import functools
+import json
+from collections.abc import Callable, Hashable, Iterator
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from avr_nodes.core.episode import Environment, EpisodeResult, ObservationModel, run_episode
+from avr_nodes.core.fusion import ParticleFilter, pose_estimates
+from avr_nodes.core.policy import Policy
+from avr_nodes.core.scenario import Pipeline, Scenario
+from avr_nodes.core.termination import Termination
+from avr_nodes.core.training import random_start_pose
+from avr_nodes.core.types import PoseSpace
+
+from .records import EpisodeRecord
+from .settings import Setting
+
+__all__ = [
+    "SCENARIO_KEYS",
+    "CoreEpisodeSource",
+    "EpisodeParts",
+    "MemoRender",
+    "PipelineEpisodeSource",
+    "PipelinePool",
+    "record_from_result",
+]
+
+
+class Seeded(Protocol):
+    """An object that draws its randomness from its ``rng`` attribute (reseeded per episode)."""
+
+    rng: np.random.Generator
+
+
+class SeededEnvironment(Environment, Protocol):
+    rng: np.random.Generator
+
+
+@dataclass
+class EpisodeParts:
+    """What ``core.episode.run_episode`` needs for one setting (built once per worker and reused).
+
+    ``env`` and ``filter`` are reseeded per episode through their ``rng`` attribute (both core classes
+    keep their Generator there); ``reseed`` lists further objects with an ``rng`` attribute to reseed
+    (e.g. a renderer that draws image noise).
+    """
+
+    env: SeededEnvironment
+    observation_model: ObservationModel
+    filter: ParticleFilter
+    policy: Policy
+    termination: Termination
+    reseed: tuple[Seeded, ...] = ()
+
+
+def _pose_error(est: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    d = np.abs(np.asarray(est, dtype=np.float64).reshape(-1) - np.asarray(truth, dtype=np.float64).reshape(-1))
+    d[0] = np.minimum(np.mod(d[0], 360.0), 360.0 - np.mod(d[0], 360.0))
+    return d
+
+
+def record_from_result(result: EpisodeResult, episode: int, t_max: int) -> EpisodeRecord:
+    """An ``EpisodeRecord`` from a ``core.episode.EpisodeResult`` run to T_max.
+
+    ``pose_error``: the error of the pose estimate the system reports (the most probable class's,
+    ``StepRecord.pose_estimate``) against the reached pose. ``pose_error_true_class``: that of the
+    true class's estimate (``core.fusion.pose_estimates``; needs belief snapshots; NaN once the true
+    class has no particles left).
+    """
+    steps = list(result.steps)
+    if len(steps) != t_max:
+        raise RuntimeError(f"episode ran {len(steps)} views, expected T_max = {t_max} (run_to_t_max must be set)")
+    c = int(result.class_index)
+    probs = np.stack([np.asarray(st.class_probabilities, dtype=np.float64) for st in steps])
+    probs = probs / probs.sum(axis=1, keepdims=True)
+    err = np.stack([_pose_error(st.pose_estimate, st.true_pose) for st in steps])
+    err_true = None
+    if all(st.belief is not None for st in steps):
+        err_true = np.stack([_pose_error(pose_estimates(st.belief)[c], st.true_pose) for st in steps
+                             if st.belief is not None])
+    moves = np.array([np.asarray(st.action, dtype=np.float64) for st in steps[1:]]).reshape(len(steps) - 1, -1)
+    return EpisodeRecord(c, int(episode), probs, pose_error=err, moves=moves, pose_error_true_class=err_true)
+
+
+class CoreEpisodeSource:
+    """Episodes from ``core.episode.run_episode``; subclasses say how to build the parts of a setting.
+
+    Per episode the ``SeedSequence`` is split into four streams: start pose, environment (motion and
+    image noise), particle filter, policy.
+    """
+
+    class_names: tuple[str, ...] = ()
+    t_max: int = 0
+    threshold: float = 0.9
+    pose_dims: int = 1
+    space: PoseSpace | None = None
+
+    def __init__(self) -> None:
+        self._parts: dict[Hashable, EpisodeParts] = {}
+
+    # -- for subclasses
+    def build_parts(self, setting: Setting) -> EpisodeParts:
+        raise NotImplementedError
+
+    def config(self) -> dict[str, Any]:
+        return {}
+
+    def prepare(self, setting: Setting) -> None:
+        self.parts(setting)
+
+    # -- the runner
+    def parts(self, setting: Setting) -> EpisodeParts:
+        key = setting.identity
+        if key not in self._parts:
+            self._parts[key] = self.build_parts(setting)
+        return self._parts[key]
+
+    def start_pose(self, rng: np.random.Generator) -> np.ndarray:
+        if self.space is None:
+            raise RuntimeError(f"{type(self).__name__} has no pose space: set its 'space' before running episodes")
+        return random_start_pose(self.space, rng)
+
+    def run(self, setting: Setting, class_index: int, episode: int, seed: np.random.SeedSequence) -> EpisodeRecord:
+        parts = self.parts(setting)
+        s_start, s_env, s_filter, s_policy, *s_extra = seed.spawn(4 + len(parts.reseed))
+        start = self.start_pose(np.random.default_rng(s_start))
+        parts.env.rng = np.random.default_rng(s_env)
+        parts.filter.rng = np.random.default_rng(s_filter)
+        for obj, ss in zip(parts.reseed, s_extra):
+            obj.rng = np.random.default_rng(ss)
+        result = run_episode(parts.env, parts.observation_model, parts.filter, parts.policy, parts.termination,
+                             class_index, start, np.random.default_rng(s_policy), run_to_t_max=True,
+                             keep_beliefs=True)
+        return record_from_result(result, episode, self.t_max)
+
+
+#: Setting fields -> scenario parameters (core.scenario.Scenario).
+SCENARIO_KEYS = {"gamma": "gamma", "kernel_width": "kernel_width_d", "n_train": "n_train_episodes",
+                 "n_components": "n_components", "reward": "reward", "background": "background"}
+#: The scenario parameters the model-view renderer depends on (besides background and object shift).
+_RENDER_KEYS = ("object_set", "image_width", "image_height", "fov_deg", "radius", "fixed_elevation_deg",
+                "elevation_min_deg", "elevation_max_deg", "seed")
+
+
+class PipelinePool:
+    """The pipelines of one experiment, one per resolved scenario, sharing renderers, object models and
+    observation models where their scenarios agree (the settings differ in learning parameters, not in the
+    views): one pybullet client per renderer setting and one model in memory per worker.
+
+    ``Pipeline`` builds its parts lazily into its own caches and has no way to be handed them, so the pool
+    fills those caches before each use and takes what the pipeline built after it (``use``); pipelines with
+    the same renderer settings hold one renderer dictionary.
+    """
+
+    def __init__(self, cache_dir: str | None = None) -> None:
+        self.cache_dir = cache_dir
+        self._pipelines: dict[Hashable, Pipeline] = {}
+        self._renderers: dict[str, dict[tuple[str, float], Any]] = {}
+        self._models: dict[str, Any] = {}
+        self._observation_models: dict[str, Any] = {}
+
+    def pipeline(self, scenario: Scenario) -> Pipeline:
+        key = tuple(sorted(scenario.to_params().items()))
+        if key not in self._pipelines:
+            pipe = Pipeline(scenario, cache_dir=self.cache_dir, progress=False)
+            render_key = json.dumps({k: getattr(scenario, k) for k in _RENDER_KEYS})
+            pipe._renderers = self._renderers.setdefault(render_key, pipe._renderers)
+            self._pipelines[key] = pipe
+        return self._pipelines[key]
+
+    @contextlib.contextmanager
+    def use(self, scenario: Scenario) -> Iterator[Pipeline]:
+        """The scenario's pipeline with the shared model and observation model; what it builds is shared after."""
+        pipe = self.pipeline(scenario)
+        model_key = json.dumps(pipe.model_settings(), sort_keys=True, default=str)
+        obs_key = json.dumps([pipe.model_settings(), scenario.likelihood, scenario.gibbs_mu], sort_keys=True,
+                             default=str)
+        if pipe._model is None and model_key in self._models:
+            pipe._model = self._models[model_key]
+        if pipe._obs is None and obs_key in self._observation_models:
+            pipe._obs = self._observation_models[obs_key]
+        try:
+            yield pipe
+        finally:
+            if pipe._model is not None:
+                self._models.setdefault(model_key, pipe._model)
+            if pipe._obs is not None:
+                self._observation_models.setdefault(obs_key, pipe._obs)
+
+
+class PipelineEpisodeSource(CoreEpisodeSource):
+    """The scenario pipeline (``core.scenario.Scenario`` / ``Pipeline``): each setting is the scenario with
+    its parameters replaced (``Scenario.replace``); model and experience bases come from the pipeline's
+    cache (built in the main process by ``prepare``). Renderers, models and observation models are shared
+    between the settings' pipelines when their settings agree (``PipelinePool``). Evaluation uses the ``views``
+    environment (model-view renderer with the scenario's motion noise, image noise, background and object shift).
+    """
+
+    def __init__(self, scenario: str, overrides: dict[str, Any] | None = None, cache_dir: str | None = None) -> None:
+        super().__init__()
+        base = Scenario.load(scenario)
+        self.overrides = dict(overrides or {})
+        try:
+            self.scenario = base.replace(**self.overrides) if self.overrides else base
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"--set: {exc}") from exc
+        self.cache_dir = cache_dir
+        self.space = self.scenario.space
+        self.t_max = int(self.scenario.t_max)
+        self.threshold = float(self.scenario.certainty_threshold)
+        self.pose_dims = int(self.scenario.dims)
+        self.pool = PipelinePool(cache_dir)
+        self._memo: dict[int, MemoRender] = {}
+        with self.pipeline(Setting("random")) as pipe:
+            self.class_names = tuple(pipe.class_names)
+
+    def config(self) -> dict[str, Any]:
+        return {"scenario": self.scenario.name, "parameters": self.scenario.to_params(),
+                "overrides": self.overrides, "environment": "views",
+                "setting_to_parameter": dict(SCENARIO_KEYS)}
+
+    def canonical(self, setting: Setting) -> Hashable:
+        """Settings with the same policy and resolved scenario parameters are the same run."""
+        params = self.scenario_for(setting).to_params()
+        if setting.policy != "rl":  # learning parameters do not change a baseline
+            for k in ("gamma", "kernel_width_d", "n_train_episodes", "reward", "action_cost"):
+                params.pop(k, None)
+        return (setting.policy, tuple(sorted(params.items())))
+
+    def scenario_for(self, setting: Setting) -> Scenario:
+        changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
+        return self.scenario.replace(**changes) if changes else self.scenario
+
+    def pipeline(self, setting: Setting) -> contextlib.AbstractContextManager[Pipeline]:
+        """The setting's pipeline (``with source.pipeline(setting) as pipe``), its parts shared with the others'."""
+        return self.pool.use(self.scenario_for(setting))
+
+    def prepare(self, setting: Setting) -> None:
+        """Build (or load) the model and, for rl, the experience base, so the workers only load them."""
+        with self.pipeline(setting) as pipe:
+            pipe.observation_model()
+            if setting.policy == "rl":
+                pipe.experience()
+
+    def build_parts(self, setting: Setting) -> EpisodeParts:
+        with self.pipeline(setting) as pipe:
+            sc = pipe.scenario
+            env = pipe.make_environment("views", 0)
+            policy = pipe.make_policy(setting.policy, **({"kernel_width": sc.kernel_width_d}
+                                                         if setting.policy == "rl" else {}))
+            renderer = pipe.renderer(sc.background, sc.object_shift_px)
+            if MemoRender.applies(renderer) and getattr(env, "render_fn", None) == renderer.render:
+                key = id(renderer)
+                if key not in self._memo:
+                    self._memo[key] = MemoRender(renderer.render)
+                env.render_fn = self._memo[key]
+            return EpisodeParts(env, pipe.observation_model(), pipe.make_filter(0), policy, pipe.termination(),
+                                reseed=(renderer,))  # ModelViewRenderer.rng: noise and object shifts
+
+
+class MemoRender:
+    """The last ``size`` images of a deterministic renderer by (class, exact pose): every setting's episode
+    (class c, episode e) starts at the same pose (common random numbers), so its first image is drawn once
+    per worker, not once per setting. Only exact pose matches hit (later views follow each policy's own
+    moves), and only for a renderer without randomness (no object shift, no image noise; the environment's
+    own image noise is added after this): the images are the renderer's own bytes, nothing is approximated."""
+
+    def __init__(self, render: Callable[[str, np.ndarray], np.ndarray], size: int = 64) -> None:
+        self.render = render
+        self._cached = functools.lru_cache(maxsize=int(size))(self._draw)
+
+    def _draw(self, class_name: str, pose: bytes) -> np.ndarray:
+        return np.array(self.render(class_name, np.frombuffer(pose, dtype=np.float64).copy()))
+
+    @property
+    def hits(self) -> int:
+        return self._cached.cache_info().hits
+
+    @property
+    def misses(self) -> int:
+        return self._cached.cache_info().misses
+
+    @staticmethod
+    def applies(renderer: object) -> bool:
+        return (float(getattr(renderer, "max_shift", 1.0)) == 0.0
+                and float(getattr(renderer, "image_noise_sigma", 1.0)) == 0.0)
+
+    def __call__(self, class_name: str, pose: np.ndarray) -> np.ndarray:
+        return self._cached(str(class_name), np.asarray(pose, dtype=np.float64).tobytes()).copy()

@@ -1,0 +1,185 @@
+"""The paper-style Markdown tables of a summary (``tables.md``): rate [%] after t views, the mean views
+mu_VP with its 95 % confidence interval and the undecided episodes, per table of the paper (Tables 1-4,
+the data of Fig. 5 and Fig. 11), and the best planned setting against the baselines."""
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .settings import fmt_num
+
+__all__ = ["best_planned", "fig5_series", "markdown_tables", "row_label", "table_groups"]
+
+#: A summary (``summary.json``) as a dict; its schema is in docs/results/README.md.
+Summary = dict[str, Any]
+
+
+def _pct(v: float | None) -> str:
+    return "-" if v is None else f"{100.0 * v:.1f}"
+
+
+def _views_cell(entry: dict[str, Any]) -> str:
+    m = entry.get("mean_views")
+    if m is None:
+        return "-"
+    ci = entry.get("mean_views_ci95")
+    return f"{m:.2f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
+
+
+def _rate_row(entry: dict[str, Any]) -> str:
+    """One table row: the setting, the rate [%] after t = 1..T_max views, mu_VP [95 % CI], undecided, episodes."""
+    cells = [_pct(v) for v in entry["rate_at_t"]]
+    return (f"| {row_label(entry)} | " + " | ".join(cells) + f" | {_views_cell(entry)} | {entry['undecided']} | "
+            f"{entry['episodes']} |")
+
+
+def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
+    names = {"random": "Unplanned (random)", "info_gain": "Information gain"}
+    if entry["policy"] in names:
+        label = names[entry["policy"]]
+        extra = {k: v for k, v in entry["setting"].items() if k not in drop}
+        return label + (" " + ", ".join(f"{k}={fmt_num(v)}" for k, v in extra.items()) if extra else "")
+    short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "reward": "reward",
+             "background": "background"}
+    parts = [f"{short[k]}={fmt_num(v)}" for k, v in entry["setting"].items() if k not in drop]
+    return "planned (rl)" + (" " + ", ".join(parts) if parts else " (scenario defaults)")
+
+
+def markdown_tables(summary: Summary) -> str:
+    """Paper-style tables of a summary: rate [%] after t views, mean views with 95 % CI, undecided."""
+    t_max = summary["t_max"]
+    pols = summary["policies"]
+    lines = [f"# Results: scenario `{summary['scenario']}`", ""]
+    lines.append(f"Seed {summary['seed']}, {summary['episodes_per_class']} evaluation episodes per class and setting "
+                 f"(paper: {summary['paper_episodes_per_class']}), classes {', '.join(summary['class_names'])}, "
+                 f"T_max = {t_max}, certainty threshold {summary['certainty_threshold']}. "
+                 f"Run time {summary['run_time_seconds']['total']:.0f} s on {summary['workers']} worker(s) "
+                 f"(prepare {summary['run_time_seconds']['prepare']:.0f} s, "
+                 f"evaluate {summary['run_time_seconds']['evaluate']:.0f} s).")
+    if summary.get("command"):
+        lines += ["", f"Command: `{summary['command']}`"]
+    overrides = (summary.get("config") or {}).get("overrides")
+    if overrides:
+        lines += ["", "Scenario parameters changed for this run (`--set`): "
+                  + ", ".join(f"{k} = {v}" for k, v in overrides.items()) + "."]
+    if "theoretical_min_views" in summary:
+        lines += ["", f"Theoretical minimum of the mean views (paper 6.1.1): {summary['theoretical_min_views']:.4f}."]
+    lines.append("")
+    titles = {
+        "table1": "Table 1: classification rate [%] after t views, mean views μ_VP to certainty >= threshold",
+        "table2": "Table 2: extreme kernel widths D (γ = 0)",
+        "fig5": "Fig. 5 data: mean views against N_R",
+        "table3": "Table 3: 2-D figures, class-certainty reward (Eq. 37)",
+        "table4": "Table 4: 2-D figures, entropy reward (Eq. 33)",
+        "fig11": "Fig. 11 data: clutter, rate [%] after t views per background",
+        "pooled": "Pooled over all backgrounds",
+    }
+    groups = table_groups(pols)
+    head = "| setting | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " | μ_VP [95 % CI] | undecided | n |"
+    sep = "|---|" + "---:|" * t_max + "---|---:|---:|"
+    for g in [g for g in titles if g in groups]:
+        names = groups[g]
+        # baselines first, like the paper's "Unplanned" row
+        names = sorted(names, key=lambda n: (pols[n]["policy"] == "rl", names.index(n)))
+        lines += [f"## {titles[g]}", "", head, sep]
+        lines += [_rate_row(pols[n]) for n in names]
+        lines.append("")
+        if g == "fig11":
+            lines += _pose_error_table(pols, names, t_max)
+        if g == "fig5":
+            lines += _fig5_table(summary, names)
+    best = best_planned(summary)
+    if best is not None:
+        lines += ["## Best planned setting against the baselines", ""]
+        lines += [f"Best planned setting by rate at t=2 (ties: t=3, then fewer views): `{best}`.", ""]
+        lines += [head, sep]
+        lines += [_rate_row(pols[n]) for n in [best] + [n for n in pols if pols[n]["policy"] != "rl"
+                                                        and n in _comparable(pols, best)]]
+        lines.append("")
+    return "\n".join(lines) + "\n"
+
+
+def table_groups(pols: dict[str, Any]) -> dict[str, list[str]]:
+    """Table/figure group -> policy names, in summary order; groups without a planned row are dropped
+    (the baselines belong to every table, but a table of baselines alone repeats another one)."""
+    groups: dict[str, list[str]] = {}
+    for name, e in pols.items():
+        for g in e.get("groups", []):
+            groups.setdefault(g, []).append(name)
+    return {g: names for g, names in groups.items() if any(pols[n]["policy"] == "rl" for n in names)}
+
+
+def _pose_error_table(pols: dict[str, Any], names: Sequence[str], t_max: int) -> list[str]:
+    rows = [n for n in names if "pose_error_at_t" in pols[n]]
+    if not rows:
+        return []
+    out = ["Mean absolute pose error [degrees] after t views of the reported pose estimate (that of the most "
+           "probable class; horizontal = azimuth, vertical = elevation):", "",
+           "| setting | axis | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " |",
+           "|---|---|" + "---:|" * t_max]
+    for n in rows:
+        for axis, vals in pols[n]["pose_error_at_t"].items():
+            out.append(f"| {row_label(pols[n])} | {axis} | " +
+                       " | ".join("-" if v is None else f"{v:.1f}" for v in vals) + " |")
+    return out + [""]
+
+
+def _fig5_table(summary: Summary, names: Sequence[str]) -> list[str]:
+    out: list[str] = []
+    for key, title, fmt in (("mean_views", "Mean views μ_VP of the decided episodes", "{:.2f}"),
+                            ("mean_views_undecided_as_t_max", "Mean views, undecided episodes counted as T_max",
+                             "{:.2f}"),
+                            ("undecided_share", "Share of undecided episodes", "{:.1%}")):
+        series = fig5_series(summary, names, key)
+        if not series:
+            continue
+        nrs = sorted({nr for pts in series.values() for nr, _ in pts})
+        out += [f"{title}, averaged over D, against N_R (Fig. 5):", "",
+                "| γ | " + " | ".join(f"N_R={nr}" for nr in nrs) + " |", "|---|" + "---:|" * len(nrs)]
+        for g, pts in series.items():
+            d = dict(pts)
+            out.append(f"| {g:g} | " + " | ".join(fmt.format(d[nr]) if nr in d else "-" for nr in nrs) + " |")
+        out.append("")
+    return out
+
+
+def _comparable(pols: dict[str, Any], name: str) -> list[str]:
+    """Baselines evaluated under the same conditions (N_c, background) as the setting ``name``."""
+    ref = pols[name]["setting"]
+    return [n for n, e in pols.items() if e["policy"] != "rl" and all(
+        e["setting"].get(k) == ref.get(k) for k in ("n_components", "background"))]
+
+
+def best_planned(summary: Summary) -> str | None:
+    """The rl setting with the highest rate at t=2 (then t=3, then the fewest mean views)."""
+    cands = [n for n, e in summary["policies"].items() if e["policy"] == "rl" and "pooled" not in e.get("groups", [])]
+    if not cands:
+        return None
+
+    def key(n: str) -> tuple:
+        r = summary["policies"][n]["rate_at_t"]
+        mv = summary["policies"][n]["mean_views"]
+        return (-(r[1] or 0.0) if len(r) > 1 else 0.0, -(r[2] or 0.0) if len(r) > 2 else 0.0,
+                mv if mv is not None else math.inf)
+
+    return min(cands, key=key)
+
+
+def fig5_series(summary: Summary, names: Sequence[str],
+                key: str = "mean_views") -> dict[float, list[tuple[int, float]]]:
+    """``key`` (default the mean views) averaged over D, per gamma, against N_R (the paper's Fig. 5).
+    ``undecided_share`` is the share of undecided episodes."""
+    pols = summary["policies"]
+    acc: dict[float, dict[int, list[float]]] = {}
+    for n in names:
+        e = pols[n]
+        s = e["setting"]
+        value = e["undecided"] / e["episodes"] if key == "undecided_share" else e.get(key)
+        if e["policy"] != "rl" or "n_train" not in s or value is None:
+            continue
+        acc.setdefault(float(s.get("gamma", float("nan"))), {}).setdefault(int(s["n_train"]), []).append(value)
+    return {g: sorted((nr, float(np.mean(v))) for nr, v in d.items()) for g, d in sorted(acc.items())}
+
