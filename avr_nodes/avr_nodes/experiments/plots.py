@@ -22,51 +22,53 @@ def write_plots(summary: Summary, out: Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    pols = summary["policies"]
-    t = np.arange(1, summary["t_max"] + 1)
     written: list[Path] = []
-    groups = table_groups(pols)
-    scen = summary["scenario"] or "experiment"
+    groups = table_groups(summary["policies"])
     for g, names in groups.items():
         if g in ("fig5", "pooled"):
             continue
         if g == "fig11":
             written.append(_plot_fig11(summary, names, out, plt))
             continue
-        fig, ax = plt.subplots(figsize=(7, 4.5))
-        rl_names = [n for n in names if pols[n]["policy"] == "rl"]
-        many = len(rl_names) > 6
-        for n in names:
-            e = pols[n]
-            style: dict[str, Any] = {"marker": "o", "lw": 2.0}
-            if e["policy"] == "random":
-                style.update(color="black", ls="--")
-            elif e["policy"] == "info_gain":
-                style.update(color="tab:red", ls=":")
-            elif many:
-                style.update(lw=0.8, marker=None, alpha=0.6)
-            label = row_label(e) if not (many and e["policy"] == "rl") else None
-            ax.plot(t, 100.0 * np.array([np.nan if v is None else v for v in e["rate_at_t"]]), label=label, **style)
-        if many:
-            best = best_planned({**summary, "policies": {n: pols[n] for n in rl_names}})
-            if best:
-                ax.plot(t, 100.0 * np.array([np.nan if v is None else v for v in pols[best]["rate_at_t"]]),
-                        color="tab:blue", lw=2.5, marker="o", label=f"best planned: {row_label(pols[best])}")
-            ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names) - 1})")
-        ax.set_xlabel("views t")
-        ax.set_ylabel("classification rate [%]")
-        ax.set_title(f"{scen}: rate after t views ({g})")
-        ax.set_xticks(t)
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7, loc="lower right")
-        fig.tight_layout()
-        path = out / f"{scen}_{g}_rate.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_plot_rates(summary, g, names, out, plt))
     if "fig5" in groups:
         written.append(_plot_fig5(summary, groups["fig5"], out, plt))
     return written
+
+
+def _plot_rates(summary: Summary, g: str, names: Sequence[str], out: Path, plt: ModuleType) -> Path:
+    """The rate against t of the settings of table ``g``; with more than six planned settings only the best
+    planned one stands out (the others thin and grey)."""
+    pols = summary["policies"]
+    t = np.arange(1, summary["t_max"] + 1)
+    scen = summary["scenario"] or "experiment"
+    fig, ax = plt.subplots(figsize=(7, 4.5))
+    rl_names = [n for n in names if pols[n]["policy"] == "rl"]
+    many = len(rl_names) > 6
+    for n in names:
+        e = pols[n]
+        style: dict[str, Any] = {"marker": "o", "lw": 2.0}
+        if e["policy"] == "random":
+            style.update(color="black", ls="--")
+        elif e["policy"] == "info_gain":
+            style.update(color="tab:red", ls=":")
+        elif many:
+            style.update(lw=0.8, marker=None, alpha=0.6)
+        label = row_label(e) if not (many and e["policy"] == "rl") else None
+        ax.plot(t, _percent(e["rate_at_t"]), label=label, **style)
+    if many:
+        best = best_planned({**summary, "policies": {n: pols[n] for n in rl_names}})
+        if best:
+            ax.plot(t, _percent(pols[best]["rate_at_t"]),
+                    color="tab:blue", lw=2.5, marker="o", label=f"best planned: {row_label(pols[best])}")
+        ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names) - 1})")
+    ax.set_xlabel("views t")
+    ax.set_ylabel("classification rate [%]")
+    ax.set_title(f"{scen}: rate after t views ({g})")
+    ax.set_xticks(t)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    return _save(plt, fig, out / f"{scen}_{g}_rate.png")
 
 
 def _plot_fig5(summary: Summary, names: Sequence[str], out: Path, plt: ModuleType) -> Path:
@@ -83,12 +85,8 @@ def _plot_fig5(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTyp
         ax.set_ylabel(label + " (mean over D)")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
-    fig.suptitle(f"{summary['scenario']}: Fig. 5, views against training")
-    fig.tight_layout()
-    path = out / f"{summary['scenario']}_fig5_views_vs_nr.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(plt, fig, out / f"{summary['scenario']}_fig5_views_vs_nr.png",
+                 f"{summary['scenario']}: Fig. 5, views against training")
 
 
 def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleType) -> Path:
@@ -104,7 +102,7 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
                 continue
             c = colors[e["policy"]]
             lab = {"rl": "planned", "random": "random", "info_gain": "info gain"}[e["policy"]]
-            axes[0, j].plot(t, 100.0 * np.array([np.nan if v is None else v for v in e["rate_at_t"]]),
+            axes[0, j].plot(t, _percent(e["rate_at_t"]),
                             color=c, marker="o", label=lab)
             pe = e.get("pose_error_at_t", {})
             for axis, ls in (("azimuth", "-"), ("elevation", "--")):
@@ -120,11 +118,22 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
             a.set_xticks(t)
         axes[0, j].legend(fontsize=7)
         axes[1, j].legend(fontsize=6)
-    fig.suptitle(f"{summary['scenario']}: Fig. 11, planned against random")
+    return _save(plt, fig, out / f"{summary['scenario']}_fig11.png",
+                 f"{summary['scenario']}: Fig. 11, planned against random")
+
+
+def _save(plt: ModuleType, fig: Any, path: Path, title: str | None = None) -> Path:
+    """Title (optional), tight layout, the PNG at 110 dpi; the figure closed."""
+    if title is not None:
+        fig.suptitle(title)
     fig.tight_layout()
-    path = out / f"{summary['scenario']}_fig11.png"
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def _percent(values: Sequence[float | None]) -> np.ndarray:
+    """Rates in percent, None (no value) as NaN (a gap in the line)."""
+    return 100.0 * np.array([np.nan if v is None else v for v in values])
 
 
