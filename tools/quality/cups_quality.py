@@ -38,6 +38,8 @@ from avr_nodes.core.model import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
+from avr_nodes.experiments import quality_summary, record_from_result  # noqa: E402
+from avr_nodes.experiments.statistics import certain_on_wrong_class, stack_records  # noqa: E402
 
 T_MAX = 8
 THRESHOLD = 0.9
@@ -121,9 +123,7 @@ def run_policy(lik: Any, renderer: Any, policy_name: str, episodes: int, seed: i
     names = renderer.class_names
     space = PoseSpace(1)
     ss = np.random.SeedSequence(seed)
-    rates = np.zeros(T_MAX)
-    views: list[int] = []
-    undecided = wrong_first = wrong_99 = 0
+    records = []
     for e, child in enumerate(ss.spawn(episodes)):
         rng_env, rng_pf, rng_pol, rng_start = (np.random.default_rng(s) for s in child.spawn(4))
         env = RenderEnvironment(renderer.render, names, space, motion_sigma=1.0, rng=rng_env)
@@ -133,22 +133,10 @@ def run_policy(lik: Any, renderer: Any, policy_name: str, episodes: int, seed: i
         start = rng_start.uniform(0.0, 360.0, 1)
         res = run_episode(env, lik, pf, policy, Termination(THRESHOLD, T_MAX, len(names)), cls, start, rng_pol,
                           run_to_t_max=True)
-        first = None
-        for s in res.steps:
-            rates[s.t - 1] += s.top_class == cls
-            if first is None and s.certainty >= THRESHOLD:
-                first = s
-            if s.certainty >= 0.99 and s.top_class != cls:
-                wrong_99 += 1
-                break
-        if first is None:
-            undecided += 1
-        else:
-            views.append(first.t)
-            wrong_first += first.top_class != cls
-    return {"rate_at_t": (rates / episodes).round(3).tolist(),
-            "mean_views": float(np.mean(views)) if views else float("nan"), "undecided": undecided,
-            "wrong_first_certain": wrong_first, "wrong_certain_099_episodes": wrong_99, "episodes": episodes}
+        records.append(record_from_result(res, e, T_MAX))
+    out = quality_summary(records, THRESHOLD)
+    out["wrong_certain_099_episodes"] = int(np.sum(certain_on_wrong_class(*stack_records(records), 0.99)))
+    return out
 
 
 def one_view_checks(lik: Any, renderer: Any, seed: int) -> dict[str, float]:

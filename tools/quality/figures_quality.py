@@ -42,6 +42,7 @@ from avr_nodes.core.model import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
+from avr_nodes.experiments import quality_summary, record_from_result  # noqa: E402
 
 THRESHOLD = 0.9
 
@@ -71,9 +72,7 @@ def noisy(img: np.ndarray, sigma: float, rng: np.random.Generator) -> np.ndarray
 def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_max: int, noise: float,
         n_particles: int, policy: str = "random") -> dict[str, Any]:
     names = renderer.class_names
-    rates = np.zeros(t_max)
-    views: list[int] = []
-    undecided = wrong_first = 0
+    records = []
     for e, child in enumerate(np.random.SeedSequence(seed).spawn(episodes)):
         r_env, r_pf, r_pol, r_start = (np.random.default_rng(s) for s in child.spawn(4))
         env = RenderEnvironment(renderer.render, names, space, motion_sigma=1.0, rng=r_env, image_noise_sigma=noise)
@@ -83,19 +82,8 @@ def run(lik: Any, renderer: Any, space: PoseSpace, episodes: int, seed: int, t_m
         start = np.array([r_start.uniform(0, 360), r_start.uniform(lo, hi)])
         res = run_episode(env, lik, pf, POLICIES[policy](), Termination(THRESHOLD, t_max, len(names)), cls, start, r_pol,
                           run_to_t_max=True)
-        first = None
-        for s in res.steps:
-            rates[s.t - 1] += s.top_class == cls
-            if first is None and s.certainty >= THRESHOLD:
-                first = s
-        if first is None:
-            undecided += 1
-        else:
-            views.append(first.t)
-            wrong_first += first.top_class != cls
-    return {"rate_at_t": (rates / episodes).round(3).tolist(),
-            "mean_views": float(np.mean(views)) if views else float("nan"),
-            "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": episodes}
+        records.append(record_from_result(res, e, t_max))
+    return quality_summary(records, THRESHOLD)
 
 
 def scenario_mu(ncs: list[int], n_views: int, seed: int, overrides: dict[str, Any]) -> dict[str, Any]:

@@ -54,10 +54,11 @@ from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
 from avr_nodes.core.model import build_model  # noqa: E402
 from avr_nodes.core.policy import RandomPolicy  # noqa: E402
+from avr_nodes.core.scenario import BACKGROUNDS  # noqa: E402
 from avr_nodes.core.termination import Termination  # noqa: E402
 from avr_nodes.core.types import PoseSpace  # noqa: E402
+from avr_nodes.experiments import quality_summary, record_from_result  # noqa: E402
 
-BACKGROUNDS = ("uniform", "mild", "heavy")
 VARIANTS = {"paper": {"distance_floor": 1e-12, "distance_cap": None},
             "floor": {"distance_floor": 0.05, "distance_cap": None},
             "clipped": {}}  # the WaveletFeatures defaults
@@ -105,9 +106,7 @@ def episode_rows(lik: Any, renders: dict[str, Any], names: Any, space: Any, n_ep
 
 def episodes(lik: GibbsLikelihood, render: Any, names: tuple[str, ...], space: PoseSpace, n: int, seed: int,
              t_max: int, particles: int) -> dict[str, Any]:
-    rates = np.zeros(t_max)
-    views: list[int] = []
-    undecided = wrong_first = 0
+    records = []
     for e, child in enumerate(np.random.SeedSequence(seed).spawn(n)):
         r_env, r_pf, r_pol, r_start = (np.random.default_rng(s) for s in child.spawn(4))
         env = RenderEnvironment(render, names, space, motion_sigma=1.0, rng=r_env)
@@ -117,18 +116,8 @@ def episodes(lik: GibbsLikelihood, render: Any, names: tuple[str, ...], space: P
         start = np.array([r_start.uniform(0, 360), r_start.uniform(lo, hi)])
         res = run_episode(env, lik, pf, RandomPolicy(), Termination(THRESHOLD, t_max, len(names)), cls, start,
                           r_pol, run_to_t_max=True)
-        first = None
-        for s in res.steps:
-            rates[s.t - 1] += s.top_class == cls
-            if first is None and s.certainty >= THRESHOLD:
-                first = s
-        if first is None:
-            undecided += 1
-        else:
-            views.append(first.t)
-            wrong_first += first.top_class != cls
-    return {"rate_at_t": (rates / n).round(3).tolist(), "mean_views": float(np.mean(views)) if views else float("nan"),
-            "undecided": undecided, "wrong_first_certain": wrong_first, "episodes": n}
+        records.append(record_from_result(res, e, t_max))
+    return quality_summary(records, THRESHOLD)
 
 
 def _set_value(text: str) -> tuple[str, Any]:
