@@ -35,6 +35,8 @@ ROOT = Path(__file__).resolve().parents[2]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
     sys.path.insert(0, str(ROOT / sub))
 
+from model_grid import model_grid  # noqa: E402
+
 from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
 from avr_nodes.core.likelihood import GibbsLikelihood, estimate_gibbs_mu  # noqa: E402
@@ -150,10 +152,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     space = PoseSpace(2)
     lo, hi = space.elevation_range
-    az = np.arange(0.0, 360.0, args.az_step)
-    el = np.arange(lo, hi + 1e-9, args.el_step)
-    a2, e2 = np.meshgrid(az, el, indexing="ij")
-    grid = np.column_stack([a2.ravel(), e2.ravel()])
+    az, el, grid = model_grid(space, args.az_step, args.el_step)
     out: dict[str, Any] = {"grid": [args.az_step, args.el_step], "noise": args.noise, "results": {}}
     with ModelViewRenderer("figures", 64, 64, cache_dir=args.cache) as renderer:
         t0 = time.perf_counter()

@@ -48,6 +48,8 @@ ROOT = Path(__file__).resolve().parents[2]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
     sys.path.insert(0, str(ROOT / sub))
 
+from model_grid import model_grid  # noqa: E402
+
 from avr_nodes.core.episode import RenderEnvironment, run_episode  # noqa: E402
 from avr_nodes.core.features import WaveletFeatures  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
@@ -249,10 +251,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
     space = PoseSpace(2)
     lo, hi = space.elevation_range
-    az = np.arange(0.0, 360.0, args.az_step)
-    el = np.arange(lo, hi + 1e-9, args.el_step)
-    a2, e2 = np.meshgrid(az, el, indexing="ij")
-    grid = np.column_stack([a2.ravel(), e2.ravel()])
+    az, el, grid = model_grid(space, args.az_step, args.el_step)
     shifts = [(dy * args.shift_step, dx * args.shift_step) for dy in range(-2, 3) for dx in range(-2, 3)]
     out: dict[str, Any] = {"size": args.size, "grid": [args.az_step, args.el_step], "shift_step": args.shift_step,
                            "results": {}}
