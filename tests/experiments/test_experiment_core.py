@@ -13,6 +13,7 @@ import pytest
 
 from avr_nodes import experiments as ex
 from avr_nodes.experiments import CoreEpisodeSource, EpisodeParts, Setting, SourceSpec
+from avr_nodes.experiments.records import without_volatile
 
 TINY = "test_experiment_core:TinyCupsSource"
 NAMES = ("A1", "A2", "B1", "B2")
@@ -90,16 +91,6 @@ class TinyCupsSource(CoreEpisodeSource):
         return EpisodeParts(env, obs, pf, policy, term)
 
 
-def _strip(obj):
-    if isinstance(obj, dict):
-        return {k: _strip(v) for k, v in obj.items()
-                if k not in ("run_time_seconds", "date_utc", "workers", "prepare_seconds", "evaluate_cpu_seconds",
-                             "episode_seconds_mean", "command")}
-    if isinstance(obj, list):
-        return [_strip(v) for v in obj]
-    return obj
-
-
 SETTINGS = [Setting("rl", gamma=0.0, kernel_width=10.0).with_groups("table1"),
             Setting("random").with_groups("table1"), Setting("info_gain").with_groups("table1")]
 
@@ -145,7 +136,7 @@ def test_tiny_end_to_end_on_the_core_runner_same_with_one_and_two_workers(tmp_pa
     spec = SourceSpec(TINY)
     one = ex.run_experiment(spec, SETTINGS, 2, seed=5, workers=1, progress=False, scenario="tiny")
     two = ex.run_experiment(spec, SETTINGS, 2, seed=5, workers=2, progress=False, scenario="tiny")
-    assert _strip(one) == _strip(two)
+    assert without_volatile(one) == without_volatile(two)
     pols = one["policies"]
     assert set(pols) == {"rl(gamma=0,D=10)", "random", "info_gain"}
     for e in pols.values():

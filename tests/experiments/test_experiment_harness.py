@@ -13,6 +13,7 @@ import pytest
 
 from avr_nodes import experiments as ex
 from avr_nodes.experiments import EpisodeRecord, Setting, SourceSpec
+from avr_nodes.experiments.records import without_volatile
 
 FAKE = "test_experiment_harness:FakeSource"
 
@@ -53,17 +54,6 @@ class FakeSource:
             probs[t] = p / p.sum()
             err[t] = np.abs(rng.normal(0.0, 20.0 / (t + 1), 2))
         return EpisodeRecord(class_index, episode, probs, pose_error=err)
-
-
-def _strip_timing(obj):
-    """The summary without wall-clock fields (they differ between runs by nature)."""
-    if isinstance(obj, dict):
-        return {k: _strip_timing(v) for k, v in obj.items()
-                if k not in ("run_time_seconds", "date_utc", "workers", "prepare_seconds", "evaluate_cpu_seconds",
-                             "episode_seconds_mean", "command")}
-    if isinstance(obj, list):
-        return [_strip_timing(v) for v in obj]
-    return obj
 
 
 def _probs(*rows):
@@ -216,8 +206,8 @@ def test_same_seed_same_summary_and_other_seed_differs():
     a = ex.run_experiment(spec, SETTINGS, 6, seed=3, workers=0, progress=False, scenario="fake")
     b = ex.run_experiment(spec, SETTINGS, 6, seed=3, workers=1, progress=False, scenario="fake")
     c = ex.run_experiment(spec, SETTINGS, 6, seed=4, workers=0, progress=False, scenario="fake")
-    assert _strip_timing(a) == _strip_timing(b)
-    assert _strip_timing(a)["policies"] != _strip_timing(c)["policies"]
+    assert without_volatile(a) == without_volatile(b)
+    assert without_volatile(a)["policies"] != without_volatile(c)["policies"]
     assert a["policies"]["random"]["episodes"] == 18
     # the fake's rl has stronger evidence: the harness must show it
     assert a["policies"]["rl(gamma=0,D=50)"]["rate_at_t"][1] > a["policies"]["random"]["rate_at_t"][1]
@@ -228,7 +218,7 @@ def test_one_and_two_workers_give_the_same_summary():
     one = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=1, progress=False, scenario="fake")
     zero = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=0, progress=False, scenario="fake")
     two = ex.run_experiment(spec, SETTINGS, 5, seed=11, workers=2, progress=False, scenario="fake")
-    assert _strip_timing(one) == _strip_timing(two) == _strip_timing(zero)
+    assert without_volatile(one) == without_volatile(two) == without_volatile(zero)
     assert two["workers"] == 2
 
 
@@ -255,7 +245,7 @@ def test_settings_that_resolve_to_the_same_run_are_run_once():
     assert sorted(set(CanonicalFakeSource.calls)) == ["rl(gamma=0,D=2)", "rl(gamma=0,D=2,N_R=20)"]
     assert len(CanonicalFakeSource.calls) == 2 * 3 * 2
     a, b = s["policies"]["rl(gamma=0,D=2)"], s["policies"]["rl(gamma=0,D=2,N_R=10)"]
-    assert _strip_timing(a)["rate_at_t"] == _strip_timing(b)["rate_at_t"]
+    assert without_volatile(a)["rate_at_t"] == without_volatile(b)["rate_at_t"]
     assert b["groups"] == ["fig5"] and a["groups"] == ["table1"]
     assert len(s["policies"]) == 3
 

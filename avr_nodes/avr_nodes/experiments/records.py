@@ -9,10 +9,24 @@ import numpy as np
 
 from .settings import Setting
 
-__all__ = ["FORMAT_VERSION", "EpisodeRecord", "EpisodeSource"]
+__all__ = ["FORMAT_VERSION", "VOLATILE_FIELDS", "EpisodeRecord", "EpisodeSource", "without_volatile"]
 
 #: The version of the ``summary.json`` schema (docs/results/README.md).
 FORMAT_VERSION = 1
+#: The fields of a summary that a re-run changes by itself: run times (of the run, of preparing and evaluating a
+#: setting, of an episode), the date, the machine, the worker count and the command line.
+VOLATILE_FIELDS = frozenset({"run_time_seconds", "date_utc", "machine", "workers", "command", "prepare_seconds",
+                             "evaluate_cpu_seconds", "episode_seconds_mean"})
+
+
+def without_volatile(summary: object) -> object:
+    """A summary (or any part of one) without ``VOLATILE_FIELDS`` at any depth: what must be the same for the
+    same seed, whatever the machine, the load and the number of workers."""
+    if isinstance(summary, dict):
+        return {k: without_volatile(v) for k, v in summary.items() if k not in VOLATILE_FIELDS}
+    if isinstance(summary, list):
+        return [without_volatile(v) for v in summary]
+    return summary
 
 
 @dataclass
