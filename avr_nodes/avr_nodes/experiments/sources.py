@@ -8,7 +8,7 @@ import functools
 import json
 from collections.abc import Callable, Hashable, Iterator
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -22,6 +22,10 @@ from avr_nodes.core.types import PoseSpace
 
 from .records import EpisodeRecord
 from .settings import Setting
+
+if TYPE_CHECKING:
+    from avr_nodes.core.model import ObjectModel
+    from avr_sim.views import ModelViewRenderer
 
 __all__ = [
     "SCENARIO_KEYS",
@@ -163,9 +167,9 @@ class PipelinePool:
     def __init__(self, cache_dir: str | None = None) -> None:
         self.cache_dir = cache_dir
         self._pipelines: dict[Hashable, Pipeline] = {}
-        self._renderers: dict[str, dict[tuple[str, float], Any]] = {}
-        self._models: dict[str, Any] = {}
-        self._observation_models: dict[str, Any] = {}
+        self._renderers: dict[str, dict[tuple[str, float], ModelViewRenderer]] = {}
+        self._models: dict[str, ObjectModel] = {}
+        self._observation_models: dict[str, ObservationModel] = {}
 
     def pipeline(self, scenario: Scenario) -> Pipeline:
         key = tuple(sorted(scenario.to_params().items()))
