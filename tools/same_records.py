@@ -2,8 +2,8 @@
 
 Usage: ``python tools/same_records.py BEFORE_DIR AFTER_DIR`` where each directory holds one
 ``<name>/summary.json`` per run (as written by ``tools/records.sh``). Everything is compared except
-what a re-run changes by itself: run times, the date, the machine, the worker count and the command
-line. Exit 0 when every pair is identical, 1 with the differing keys listed otherwise.
+what a re-run changes by itself (``avr_nodes.experiments.records.VOLATILE_FIELDS``, at any depth): run
+times, the date, the machine, the worker count and the command line. Exit 0 when every pair is identical, 1 with the differing keys listed otherwise.
 """
 from __future__ import annotations
 
@@ -12,11 +12,10 @@ import sys
 from pathlib import Path
 from typing import Any
 
-VOLATILE = ("run_time_seconds", "date_utc", "machine", "workers", "command")
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "avr_nodes"))
 
-
-def _strip(summary: dict[str, Any]) -> dict[str, Any]:
-    return {k: v for k, v in summary.items() if k not in VOLATILE}
+from avr_nodes.experiments.records import without_volatile as _strip  # noqa: E402  (run times, date, machine at any depth)
 
 
 def _diff(a: Any, b: Any, path: str, out: list[str]) -> None:

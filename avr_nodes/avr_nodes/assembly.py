@@ -31,8 +31,9 @@ import json
 import logging
 import os
 from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
@@ -91,6 +92,33 @@ def _key(payload: Mapping[str, Any]) -> str:
     return hashlib.sha256(json.dumps(payload, sort_keys=True, default=str).encode()).hexdigest()
 
 
+#: The scenario parameters a model-view renderer depends on (besides background and object shift).
+RENDER_KEYS = ("object_set", "image_width", "image_height", "fov_deg", "radius", "fixed_elevation_deg",
+               "elevation_min_deg", "elevation_max_deg", "seed")
+
+
+def _json_key(value: object) -> str:
+    return json.dumps(value, sort_keys=True, default=str)
+
+
+@dataclass
+class SharedParts:
+    """Renderers, object models and observation models that pipelines of scenarios agreeing in the relevant
+    settings share (e.g. the settings of one experiment, which differ in learning parameters, not in the
+    views): one pybullet client per render setting and one model in memory. Keys are the JSON of the settings
+    each part depends on; a pipeline without one given gets its own."""
+
+    renderers: dict[str, ModelViewRenderer] = field(default_factory=dict)
+    models: dict[str, ObjectModel] = field(default_factory=dict)
+    observation_models: dict[str, Likelihood] = field(default_factory=dict)
+
+    def close(self) -> None:
+        """Close every renderer (their pybullet clients)."""
+        for r in self.renderers.values():
+            r.close()
+        self.renderers.clear()
+
+
 class Pipeline:
     """Model, experience base, filter, policies and environments of one scenario (cached).
 
@@ -99,7 +127,7 @@ class Pipeline:
 
     def __init__(self, scenario: Scenario, cache_dir: str | os.PathLike[str] | None = None, progress: bool = True,
                  experience_file: str | os.PathLike[str] | None = None,
-                 model_file: str | os.PathLike[str] | None = None) -> None:
+                 model_file: str | os.PathLike[str] | None = None, shared: SharedParts | None = None) -> None:
         self.scenario = scenario
         self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         self.progress = progress
@@ -107,40 +135,38 @@ class Pipeline:
         self.model_file = Path(model_file) if model_file is not None else None
         self._object_set_classes = object_set_class_names(scenario.object_set)
         scenario.check_classes(self._object_set_classes)
-        self._renderers: dict[tuple[str, float], ModelViewRenderer] = {}
-        self._model: ObjectModel | None = None
-        self._obs: Likelihood | None = None
+        self.shared = shared if shared is not None else SharedParts()
         self._experience: ExperienceBase | None = None
         self._gibbs_mu: float | None = None
 
     # ------------------------------------------------------------------------------ rendering
     def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> ModelViewRenderer:
         """A model-view renderer (one pybullet client per distinct setting, reused)."""
-        key = (background, float(object_shift_px))
-        if key not in self._renderers:
+        key = _json_key([{k: getattr(self.scenario, k) for k in RENDER_KEYS}, background, float(object_shift_px)])
+        if key not in self.shared.renderers:
             try:
                 from avr_sim.views import ModelViewRenderer
             except ImportError as exc:
                 raise _simulator_missing("rendering the model views", exc) from exc
 
             s = self.scenario
-            self._renderers[key] = ModelViewRenderer(
+            self.shared.renderers[key] = ModelViewRenderer(
                 s.object_set, width=s.image_width, height=s.image_height, fov_deg=s.fov_deg, radius=s.radius,
                 background=background, cache_dir=self.cache_dir, fixed_elevation=s.fixed_elevation_deg,
                 elevation_range=(s.elevation_min_deg, s.elevation_max_deg), object_shift_px=object_shift_px,
                 seed=s.seed)
-        return self._renderers[key]
+        return self.shared.renderers[key]
 
     def close(self) -> None:
-        for r in self._renderers.values():
-            r.close()
-        self._renderers.clear()
+        """Close the renderers (shared ones too: close a shared pipeline set once, at the end)."""
+        self.shared.close()
 
     @property
     def class_names(self) -> tuple[str, ...]:
         """The model's class names once it is built or loaded, else the object set's."""
-        if self._model is not None:
-            return tuple(self._model.class_names)
+        model = self.shared.models.get(self._model_key())
+        if model is not None:
+            return tuple(model.class_names)
         return self._object_set_classes
 
     # ------------------------------------------------------------------------------ model
@@ -154,6 +180,9 @@ class Pipeline:
         if s.features == "wavelet":
             out.pop("n_components")
         return out
+
+    def _model_key(self) -> str:
+        return _json_key(self.model_settings())
 
     def model_build_settings(self) -> ModelBuildSettings:
         """How this scenario's model is built: one place for building the model and for checking a model file
@@ -183,8 +212,9 @@ class Pipeline:
 
     def model(self) -> ObjectModel:
         """The object model: loaded from the cache when present, else built (and cached)."""
-        if self._model is not None:
-            return self._model
+        key = self._model_key()
+        if key in self.shared.models:
+            return self.shared.models[key]
         from .core.model_build import build_model
 
         path = self.model_path()
@@ -194,14 +224,15 @@ class Pipeline:
             # The file must be what this scenario would build (object set, grid, features, statistics and
             # render settings, code versions): another scenario's file is refused, never used or overwritten.
             log.info("loading the object model of scenario %s from %s", s.name, path)
-            self._model = ObjectModel.load(path, expected_inputs=self.expected_model_inputs())
-            return self._model
+            loaded = ObjectModel.load(path, expected_inputs=self.expected_model_inputs())
+            self.shared.models[key] = loaded
+            return loaded
         log.info("building the object model of scenario %s (%s, %d classes, %s features); it will be cached in %s",
                  s.name, s.object_set, len(renderer.class_names), s.features, path)
         model = build_model(renderer.render, renderer.class_names, s.space, s.model_azimuths(), s.model_elevations(),
                             settings=self.model_build_settings(), rng=s.seed, progress=self.progress)
         model.save(path, overwrite=self.model_file is None)
-        self._model = model
+        self.shared.models[key] = model
         return model
 
     def _new_extractor(self) -> PCAFeatures | WaveletFeatures:
@@ -235,13 +266,14 @@ class Pipeline:
 
     def observation_model(self) -> Likelihood:
         """The likelihood (it owns the feature extractor): observe(image), log_likelihood, expected_features."""
-        if self._obs is None:
+        s = self.scenario
+        key = _json_key([self.model_settings(), s.likelihood, s.gibbs_mu])
+        if key not in self.shared.observation_models:
             model = self.model()
-            if self.scenario.likelihood == "gaussian":
-                self._obs = GaussianLikelihood(model)
-            else:
-                self._obs = GibbsLikelihood(model, self.gibbs_mu())
-        return self._obs
+            obs: Likelihood = GaussianLikelihood(model) if s.likelihood == "gaussian" else GibbsLikelihood(
+                model, self.gibbs_mu())
+            self.shared.observation_models[key] = obs
+        return self.shared.observation_models[key]
 
     # ------------------------------------------------------------------------------ run-time objects
     def make_filter(self, seed: int | np.random.Generator | None = None) -> ParticleFilter:
@@ -262,6 +294,14 @@ class Pipeline:
             params = {"azimuth_step": s.ekl_azimuth_step_deg,
                       "elevation_step": s.ekl_elevation_step_deg if s.dims == 2 else None}
         return make_reward(s.reward, action_cost=s.action_cost, **params)
+
+    @overload
+    def make_environment(self, kind: Literal["views"] = "views", seed: int | np.random.Generator | None = None,
+                         training: bool = False) -> RenderEnvironment: ...
+
+    @overload
+    def make_environment(self, kind: Literal["sim"], seed: int | np.random.Generator | None = None,
+                         training: bool = False) -> Simulator: ...
 
     def make_environment(self, kind: str = "views", seed: int | np.random.Generator | None = None,
                          training: bool = False) -> RenderEnvironment | Simulator:

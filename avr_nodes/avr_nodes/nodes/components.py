@@ -68,7 +68,7 @@ class Components:
 
 def episode_streams(seed: int) -> dict[str, Any]:
     """The random streams of one episode from its seed (``core.seeds.episode_seeds``, the split of
-    ``avr_nodes.experiment``'s core source too). The environment's is an int: it travels in the reset request."""
+    ``avr_nodes.experiments.sources``' core source too). The environment's is an int: it travels in the reset request."""
     seeds = episode_seeds(seed)
     return {"start": np.random.default_rng(seeds.start), "env_seed": seeds.environment_seed(),
             "fusion": np.random.default_rng(seeds.filter), "policy": np.random.default_rng(seeds.policy)}
