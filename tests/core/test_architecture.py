@@ -3,6 +3,7 @@
 Two checks: every module under ``avr_nodes.core`` imports in a fresh interpreter in which rclpy, the
 simulator, pybullet and the graph contract cannot be imported at all (a meta-path finder refuses them),
 and no ``import`` statement anywhere in a core file (inside functions included) names one of them.
+Also: no package source file is over 500 lines.
 """
 from __future__ import annotations
 
@@ -70,3 +71,9 @@ def test_the_blocker_itself_refuses_a_forbidden_import():
         "\nimport avr_nodes.nodes.common\n"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode != 0 and "must not import" in out.stderr
+
+
+def test_no_package_source_file_is_over_500_lines():
+    long = {str(p.relative_to(REPO)): n for root in PACKAGE_SOURCES for p in root.rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > MAX_LINES}
+    assert not long, f"split these modules by what they do (at most {MAX_LINES} lines): {long}"

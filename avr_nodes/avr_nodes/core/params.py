@@ -4,7 +4,7 @@ A :class:`Param` names a setting, its default (which fixes its type), a descript
 (a closed range or a set of choices). ``check`` returns the value (ints given for floats become floats)
 or raises :class:`ParameterError` naming the setting, the value and what is allowed. The scenario
 schema, every node's ROS parameters and the simulator's are declared with it (the rclpy side, the
-``ParameterDescriptor``, is ``avr_nodes.nodes.params``).
+``ParameterDescriptor``, is ``avr_nodes.nodes.common.descriptor`` / ``declare``).
 """
 from __future__ import annotations
 
