@@ -16,7 +16,6 @@ The logic lives in :class:`SimulatorNode`; tests spin it in-process on their own
 from __future__ import annotations
 
 import logging
-import os
 from collections import Counter, OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
@@ -27,11 +26,11 @@ from geometry_msgs.msg import Vector3Stamped
 from rclpy.node import Node
 from std_msgs.msg import Header, String
 
-from avr_interfaces import conversions as cv  # type: ignore[attr-defined]
-from avr_interfaces import frames, topics  # type: ignore[attr-defined]
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
 from avr_nodes.core.scenario import BACKGROUNDS
-from avr_nodes.nodes.common import LOG_THROTTLE_S, declare
+from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
 
 from .objects import OBJECT_SETS
 from .simulator import RADIUS_RANGE, Simulator, SimulatorError, simulator_arguments
@@ -218,26 +217,8 @@ class SimulatorNode(Node):
 
 
 def main(args: Sequence[str] | None = None) -> None:
-    """Entry point ``simulator``: local DDS discovery unless set, spin until Ctrl-C."""
-    import rclpy
-    from rclpy.executors import ExternalShutdownException
-
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    rclpy.init(args=list(args) if args is not None else None)
-    node = None
-    try:
-        node = SimulatorNode()
-        rclpy.spin(node)
-    except ParameterError as err:
-        raise SystemExit(str(err)) from None
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    finally:
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
+    """Entry point ``simulator``: local DDS discovery unless set, spin until Ctrl-C (``nodes.common.run_single``)."""
+    run_single(SimulatorNode, args)
 
 
 if __name__ == "__main__":
