@@ -28,6 +28,7 @@ import numpy as np
 import yaml
 
 from .params import Param
+from .policy.kernel_q import KernelQConfig
 from .types import PoseSpace
 
 SCENARIO_NAMES = ("cups", "figures", "clutter")
@@ -95,7 +96,8 @@ class Scenario:
     action_cost: float = 0.0
     gamma: float = 0.0
     kernel_width_d: float = 10.0
-    q_prior_weight: float = 0.01  # pessimistic pseudo-pair of Q-hat (core.policy.KernelQPolicy); 0: Eq. 22 exactly
+    # pessimistic pseudo-pair of Q-hat; 0: Eq. 22 exactly. The one default is the policy's (KernelQConfig)
+    q_prior_weight: float = KernelQConfig.prior_weight
     ekl: str = "fast"
     ekl_azimuth_step_deg: float = 1.0
     ekl_elevation_step_deg: float = 5.0
