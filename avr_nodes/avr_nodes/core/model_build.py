@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from .features import PCAFeatures, WaveletFeatures, to_grey
 from .model import ObjectModel, model_checksum, model_inputs
+from .progress import bar as progress_bar
 from .types import PoseSpace
 
 __all__ = ["ModelBuildSettings", "build_inputs", "build_model"]
@@ -237,7 +237,7 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
     inputs = build_inputs(names, space, az, el, s, seed, extractor=ext)
     view_shape = (az.size,) if space.dims == 1 else (az.size, el.size)  # type: ignore[union-attr]
     greys = []
-    for name in tqdm(names, desc="model views", disable=not progress, unit="class"):
+    for name in progress_bar(names, enabled=progress, desc="model views", unit="class"):
         greys.append(np.stack([to_grey(render(name, p)) for p in poses]))
     grey = np.stack(greys)  # (K, L, H, W)
     k, n_views = grey.shape[:2]
@@ -285,7 +285,7 @@ def _view_statistics(grey: np.ndarray, ext: Extractor, view_shape: tuple[int, ..
         covs[v] = xc.T @ xc / (n_noisy - 1) if cov_kind == "full" else (xc * xc).sum(axis=0) / (n_noisy - 1)
 
     if s.common_perturbations:
-        for u_view in tqdm(range(n_views), desc="view statistics", disable=not progress, unit="view"):
+        for u_view in progress_bar(range(n_views), enabled=progress, desc="view statistics", unit="view"):
             per_class = _perturbed_copies(grey, u_view, int(n_noisy), noise_sigma, max_shift, float(s.pose_jitter),
                                           nb, gen)
             feats_all = ext.extract_many(per_class.reshape(k * int(n_noisy), *per_class.shape[2:]))
@@ -293,7 +293,7 @@ def _view_statistics(grey: np.ndarray, ext: Extractor, view_shape: tuple[int, ..
             for c in range(k):
                 add(c * n_views + u_view, feats=feats_all[c])
     else:  # independent perturbations per class and view (the estimate of statistics_version 1)
-        for v in tqdm(range(k * n_views), desc="view statistics", disable=not progress, unit="view"):
+        for v in progress_bar(range(k * n_views), enabled=progress, desc="view statistics", unit="view"):
             if s.pose_jitter > 0:
                 u = gen.random((int(n_noisy), 2))
                 base = _pose_jittered(grey[v // n_views], v % n_views, float(s.pose_jitter), nb, u)

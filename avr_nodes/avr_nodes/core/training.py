@@ -15,11 +15,11 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from .episode import EpisodeResult, run_episode
 from .experience import ExperienceBase, discounted_returns
 from .policy import RandomPolicy
+from .progress import bar as progress_bar
 from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
 from .types import Belief, PoseSpace
 
@@ -50,7 +50,7 @@ def train_experience(env: Environment, observation_model: ObservationModel, filt
     k = len(env.class_names)
     jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
     results: list[EpisodeResult] = []
-    for c, _ in tqdm(jobs, desc="training episodes", unit="episode", disable=not progress):
+    for c, _ in progress_bar(jobs, enabled=progress, desc="training episodes", unit="episode"):
         results.append(run_episode(env, observation_model, filter, policy, termination, c,
                                    random_start_pose(env.space, rng), rng, run_to_t_max=run_to_t_max,
                                    reward=reward, keep_beliefs=True))

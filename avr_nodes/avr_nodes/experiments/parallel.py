@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from avr_nodes.core.progress import bar as progress_bar
+
 from .records import FORMAT_VERSION, EpisodeRecord, EpisodeSource
 from .settings import CUPS_THEORETICAL_MIN_VIEWS, PAPER_EPISODES_PER_CLASS, Setting, dedupe_settings
 from .statistics import summarize
@@ -107,8 +109,6 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     flip a decision). ``workers`` = 0 runs in this process with ``source`` (debugging; its BLAS thread
     count is this process's, so its results may differ in the last bits).
     """
-    from tqdm import tqdm
-
     if episodes_per_class < 1:
         raise ValueError(f"--episodes-per-class must be >= 1, got {episodes_per_class}")
     k = len(source.class_names)
@@ -121,7 +121,7 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
                for e in range(b, min(b + _BLOCK, episodes_per_class))]
     tasks: list[Task] = [(i, s, c, e, int(seed)) for i, (s, c, e) in enumerate(triples)]
     results: list[EpisodeRecord | None] = [None] * len(tasks)
-    bar = tqdm(total=len(tasks), desc="episodes", unit="ep", disable=not progress, smoothing=0.05)
+    bar = progress_bar(total=len(tasks), enabled=progress, desc="episodes", unit="ep", smoothing=0.05)
     try:
         if workers <= 0:
             for task in tasks:
@@ -152,8 +152,6 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
                    workers: int = 2, progress: bool = True, scenario: str = "",
                    command: str | None = None) -> dict[str, Any]:
     """Prepare (model, training) every setting, run the evaluation episodes, return the summary dict."""
-    from tqdm import tqdm
-
     t_start = time.perf_counter()
     settings = dedupe_settings(settings)
     source = spec.build()
@@ -167,7 +165,7 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
         same_as[s] = first.setdefault(key, s)
     unique = list(first.values())
     prepare_times: dict[str, float] = {}
-    for s in tqdm(unique, desc="prepare (model, training)", unit="setting", disable=not progress):
+    for s in progress_bar(unique, enabled=progress, desc="prepare (model, training)", unit="setting"):
         t0 = time.perf_counter()
         source.prepare(s)
         prepare_times[s.name] = time.perf_counter() - t0
