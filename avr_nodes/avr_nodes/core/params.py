@@ -8,10 +8,12 @@ schema, every node's ROS parameters and the simulator's are declared with it (th
 """
 from __future__ import annotations
 
+import difflib
 import math
+from collections.abc import Iterable
 from dataclasses import dataclass
 
-__all__ = ["ParamValue", "Param", "ParameterError"]
+__all__ = ["ParamValue", "Param", "ParameterError", "did_you_mean"]
 
 #: the value types a parameter can have (as ROS 2 parameters can: scalars and lists of them)
 ParamValue = bool | int | float | str | list
@@ -77,3 +79,9 @@ class Param:
 
 def _is_number(value: object) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def did_you_mean(name: str, known: Iterable[str]) -> str:
+    """`` (did you mean 'x'?)`` with the known name closest to a misspelt ``name`` (difflib), or ``""``."""
+    close = difflib.get_close_matches(name, sorted(known), n=1)
+    return f" (did you mean '{close[0]}'?)" if close else ""

@@ -9,8 +9,12 @@ import os
 import shlex
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import fields
 from pathlib import Path
 from typing import Any, TypeVar
+
+from avr_nodes.core.params import did_you_mean
+from avr_nodes.core.scenario import Scenario
 
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
@@ -57,7 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
         prog="experiment",
         description="Reproduce the paper's tables and figures (planned rl beside random and info_gain); writes "
                     "summary.json, tables.md and PNG plots into --out.")
-    p.add_argument("--scenario", choices=SCENARIOS, default="cups", help="scenario (avr_nodes/config/<name>.yaml)")
+    p.add_argument("--scenario", default="cups",
+                   help="scenario name (cups, figures, clutter: avr_nodes/config/<name>.yaml) or the path of a scenario "
+                        "file, as the planner takes; a file gets the tables and defaults of the paper's scenario with "
+                        "its object set")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--episodes-per-class", type=int, default=None,
                    help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
@@ -79,7 +86,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (they are drawn only on a terminal)")
     p.add_argument("--from-summary", type=Path, default=None, metavar="SUMMARY_JSON",
                    help="run nothing: rewrite tables.md and the plots of an existing summary.json into --out")
     p.add_argument("--source", default=DEFAULT_SOURCE, help=argparse.SUPPRESS)
@@ -87,7 +94,30 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
+def _scenario(text: str) -> tuple[str, str, str]:
+    """``--scenario``: (the paper's scenario whose tables and defaults apply, what the episode source loads: the
+    name or the file's absolute path, the name the summary gives it)."""
+    if text in SCENARIOS:
+        return text, text, text
+    path = Path(text)
+    if not path.is_file():
+        raise SystemExit(f"experiment: --scenario {text!r} is neither one of {', '.join(SCENARIOS)} nor a scenario "
+                         "file")
+    try:
+        loaded = Scenario.load(path)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"experiment: --scenario {text}: {exc}") from None
+    family = next((n for n in SCENARIOS if Scenario.load(n).object_set == loaded.object_set), None)
+    if family is None:
+        raise SystemExit(f"experiment: {path}: object set {loaded.object_set!r} is none of the paper's scenarios' "
+                         f"({', '.join(f'{n}: {Scenario.load(n).object_set}' for n in SCENARIOS)}), whose tables "
+                         "an experiment writes")
+    return family, str(path.resolve()), loaded.name
+
+
+def _parse_overrides(items: Sequence[str], scenario: str) -> dict[str, Any]:
+    """``--set KEY=VALUE`` items as scenario parameters, checked against the scenario schema (one line naming
+    the closest key for a misspelt one, or the allowed values)."""
     import yaml
 
     out: dict[str, Any] = {}
@@ -96,6 +126,15 @@ def _parse_overrides(items: Sequence[str]) -> dict[str, Any]:
         if not sep or not key:
             raise SystemExit(f"experiment: --set expects KEY=VALUE, got {item!r}")
         out[key.strip()] = yaml.safe_load(value)
+    known = [f.name for f in fields(Scenario) if f.name != "name"]
+    for key in out:
+        if key not in known:
+            raise SystemExit(f"experiment: --set {key}: unknown scenario parameter{did_you_mean(key, known)}; the "
+                             f"parameters are those of a scenario file (core.scenario)")
+    try:
+        Scenario.load(scenario).replace(**out)
+    except (TypeError, ValueError) as exc:
+        raise SystemExit(f"experiment: --set: {exc}") from None
     return out
 
 
@@ -119,26 +158,27 @@ def main(argv: Sequence[str] | None = None) -> int:
                         format="%(levelname)s %(name)s: %(message)s")
     if args.from_summary is not None:
         return _rewrite(args)
+    family, source_scenario, label = _scenario(args.scenario)
     if args.workers < 0:
         raise SystemExit(f"experiment: --workers must be >= 0, got {args.workers}")
-    epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[args.scenario]
+    epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[family]
     if epc < 1:
         raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
     try:
-        policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[args.scenario])
-        settings = default_settings(args.scenario, full=args.full, policies=policies, gammas=args.gammas,
+        policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[family])
+        settings = default_settings(family, full=args.full, policies=policies, gammas=args.gammas,
                                     kernel_widths=args.kernel_widths, n_train=args.n_train,
                                     n_components=args.n_components, backgrounds=args.backgrounds)
     except ValueError as exc:
         raise SystemExit(f"experiment: {exc}") from exc
-    kwargs: dict[str, Any] = {"scenario": args.scenario}
-    overrides = _parse_overrides(args.set)
+    kwargs: dict[str, Any] = {"scenario": source_scenario}
+    overrides = _parse_overrides(args.set, source_scenario)
     if overrides:
         kwargs["overrides"] = overrides
     spec = SourceSpec(args.source, kwargs)
     command = "experiment " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
     summary = run_experiment(spec, settings, epc, args.seed, workers=args.workers, progress=not args.no_progress,
-                             scenario=args.scenario, command=command)
+                             scenario=label, command=command)
     paths = write_outputs(summary, args.out, plots=not args.no_plots)
     print(markdown_tables(summary))
     print("wrote " + ", ".join(str(p) for p in paths))
