@@ -15,6 +15,8 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.params import Param, ParameterError
 
+from . import overrides
+
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
@@ -71,6 +73,7 @@ def declare(node: Node, params: Iterable[Param], read_only: bool = False) -> dic
         if isinstance(value, tuple) or (value is not None and type(value).__name__ == "array"):
             value = list(value)
         out[p.name] = p.check(value, node.get_name())
+    overrides.refuse_unknown(node)  # a -p / parameter-file name the node does not declare: refused, not ignored
     return out
 
 
