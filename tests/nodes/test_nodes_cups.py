@@ -127,9 +127,9 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
                              env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "decision: A1" in out.stdout and "correct" in out.stdout, out.stdout
-    assert (tmp_path / "png" / "episode_000.png").is_file()
     bags = list((tmp_path / "runs").iterdir())  # the run was recorded (docs/bags.md)
     assert len(bags) == 1 and f"bag: {bags[0]}" in out.stdout
+    assert (tmp_path / "png" / bags[0].name / "episode_000.png").is_file()  # the run's plots: named like its bag
     from avr_nodes.bags import open_bag
 
     custom = open_bag(bags[0]).custom_data  # the effective settings, not the options left out

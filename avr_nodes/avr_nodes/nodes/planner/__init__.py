@@ -12,21 +12,26 @@ Modes: ``recognize`` (the viewpoint_policy node's policy: rl, random or info_gai
 By default ``main()`` brings up the whole graph in this process (simulator, feature_extractor,
 belief_fusion, viewpoint_policy, termination and the planner, each its own Node on one
 MultiThreadedExecutor); ``--coordinator-only`` runs just the planner against nodes in other processes
-(same ROS_DOMAIN_ID). It prints a per-step table, the decision and the number of views, and writes a
-PNG per episode (belief over azimuth per class at each step, certainty curve).
+(same ROS_DOMAIN_ID). It prints a per-step table as the steps happen, the decision and the number of views,
+and writes a PNG per episode (belief over azimuth per class at each step, certainty curve) into a folder of
+its own per run, named like the run's bag. A failed episode is reported with its reason and the run goes on;
+the command exits non-zero if any failed.
 
 Modules: :mod:`.coordinator` (the PlannerNode and its step loop), :mod:`.records` (what it keeps of an
-episode), :mod:`.report` (console table and plot), :mod:`.bringup` (the whole graph in one process),
+episode), :mod:`.outcome` (completed and failed episodes of a run), :mod:`.report` (console table
+as the steps happen, and plot), :mod:`.bringup` (the whole graph in one process),
 :mod:`.cli` (command line, the run, training save).
 """
 from .bringup import SimulatorFactory, effective_policy, make_graph_nodes
 from .cli import experience_from_results, main, run, save_training
-from .coordinator import MODES, PRODUCER, STEP_CHAIN, PlannerNode, StepError
+from .coordinator import MODES, PRODUCER, STEP_CHAIN, EpisodeObserver, PlannerNode, StepError
+from .outcome import EpisodeList, FailedEpisode
 from .records import GraphEpisode, GraphStep
-from .report import TABLE_HEADER, format_row, format_step, plot_episode, print_episode, print_summary
+from .report import TABLE_HEADER, StepPrinter, format_row, format_step, plot_episode, print_episode, print_summary
 
 __all__ = [
-    "MODES", "PRODUCER", "STEP_CHAIN", "TABLE_HEADER", "GraphEpisode", "GraphStep", "PlannerNode",
+    "MODES", "PRODUCER", "STEP_CHAIN", "TABLE_HEADER", "EpisodeList", "EpisodeObserver", "FailedEpisode",
+    "GraphEpisode", "GraphStep", "PlannerNode", "StepPrinter",
     "SimulatorFactory", "StepError", "effective_policy", "experience_from_results", "format_row", "format_step",
     "main", "make_graph_nodes", "plot_episode", "print_episode", "print_summary", "run", "save_training",
 ]

@@ -17,37 +17,70 @@ from pathlib import Path
 import numpy as np
 from rclpy.node import Node
 
+from avr_nodes.bags.layout import default_bag_path
 from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
+from avr_nodes.core import progress
 from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.policy import POLICY_NAMES
 
-from .. import components
+from .. import components, overrides
 from ..common import ParameterError, describe, ensure_local_discovery
 from .bringup import effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
+from .outcome import EpisodeList, FailedEpisode
 from .records import GraphEpisode
-from .report import Printer, plot_episode, print_episode, print_summary
+from .report import Printer, StepPrinter, console, plot_episode, print_decision, print_failure, print_summary
 
 log = logging.getLogger(__name__)
 
 
 def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None,
-        printer: Printer = print) -> list[GraphEpisode]:
-    """Run ``episodes`` episodes, print the per-step table and decision, write PNGs into ``out``."""
-    results = []
+        printer: Printer = console) -> EpisodeList:
+    """Run ``episodes`` episodes, print each step as it happens and the decision, write PNGs into ``out``.
+
+    A failed episode (StepError: a timeout, a node's error) is printed with its reason after the steps it had,
+    and the run goes on with the next one, once the graph is complete again (if it is not, the remaining
+    episodes are not run). Returns the completed episodes; ``.failures`` the failed ones.
+    """
+    results = EpisodeList()
     planner.wait_for_graph()
+    table = StepPrinter(printer)
     for i in range(episodes):
-        res = planner.run_episode(i, seed + i, mode)
-        print_episode(res, printer)
+        table.current = None
+        try:
+            res = planner.run_episode(i, seed + i, mode, observer=table)
+        except StepError as err:
+            steps = () if table.current is None else tuple(table.current.steps)
+            failed = FailedEpisode(i, seed + i, str(err), steps)
+            results.failures.append(failed)
+            print_failure(failed, printer)
+            if i + 1 < episodes and not _graph_complete(planner, printer):
+                results.not_run = episodes - i - 1
+                break
+            continue
+        print_decision(res, printer)
         if out is not None:
             png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names)
             printer(f"plot: {png}")
         results.append(res)
     if episodes > 1:
-        print_summary(results, printer)
+        print_summary(results, printer, results.failures, results.not_run)
     if mode == "train":
-        printer(f"experience base written: {save_training(planner.parts, results)}")
+        if results:
+            printer(f"experience base written: {save_training(planner.parts, results)}")
+        else:
+            printer("no experience base written: no training episode completed")
     return results
+
+
+def _graph_complete(planner: PlannerNode, printer: Printer) -> bool:
+    """After a failed episode: is every node of the graph still there (waits up to ``startup_timeout``)?"""
+    try:
+        planner.wait_for_graph()
+    except StepError as err:
+        printer(f"stopping the run: {err}")
+        return False
+    return True
 
 
 def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
@@ -82,9 +115,10 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
     p.add_argument("--seed", type=int, help="seed of the first episode (default 0)")
     p.add_argument("--params-file", type=Path, help="ROS 2 parameter file for every node (a scenario file is one)")
-    p.add_argument("--out", type=Path, default=Path("out") / "planner", help="directory for the PNG plots "
-                   "(default out/planner)")
+    p.add_argument("--out", type=Path, default=Path("out") / "planner", help="parent directory of the run's PNG "
+                   "plots: each run writes into a new folder named like its bag (default out/planner)")
     p.add_argument("--no-plots", action="store_true", help="do not write PNGs")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (they are drawn only on a terminal)")
     p.add_argument("--step-timeout", type=float, help="seconds to wait for each answer (parameter step_timeout)")
     p.add_argument("--cache-dir", help="cache of models and experience bases (default $AVR_CACHE_DIR, else "
                    "$XDG_CACHE_HOME/avr, else ~/.cache/avr)")
@@ -108,6 +142,13 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     return ns, rest
 
 
+def plot_folder(ns: argparse.Namespace, recorder: Recorder) -> Path:
+    """The run's own folder of plots under ``--out``: named like its bag (with ``--no-record``: a new name of
+    the same form), so that no run overwrites another's."""
+    bag = recorder.bag_path
+    return ns.out / bag.name if bag is not None else default_bag_path(ns.out, ns.scenario)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
     from rclpy.executors import MultiThreadedExecutor
@@ -116,6 +157,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ns, rest = _parse(argv)
     ensure_local_discovery()
+    if ns.no_progress:
+        progress.hide()
     if ns.cache_dir is not None:  # the simulator node (assets) reads the cache directory from the environment
         os.environ["AVR_CACHE_DIR"] = str(ns.cache_dir)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -141,21 +184,23 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the recorder first, so that it hears everything the graph publishes
         recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record)
         executor.add_node(recorder)
-        overrides = [Parameter("scenario", value=ns.scenario)]
+        planner_params = [Parameter("scenario", value=ns.scenario)]
         for name in ("mode", "episodes", "seed"):
             if getattr(ns, name) is not None:
-                overrides.append(Parameter(name, value=getattr(ns, name)))
+                planner_params.append(Parameter(name, value=getattr(ns, name)))
         if ns.step_timeout is not None:
-            overrides.append(Parameter("step_timeout", value=float(ns.step_timeout)))
-        planner = PlannerNode(parts, context=ctx, parameter_overrides=overrides)
-        if not ns.coordinator_only:
-            # train episodes move at random: no experience base needed (nor trained) to start the policy node
-            policy = "random" if planner.params["mode"] == "train" else ns.policy
-            nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
+            planner_params.append(Parameter("step_timeout", value=float(ns.step_timeout)))
+        # the nodes of this process share its --ros-args: a name is unknown when none of them declares it
+        with overrides.together():
+            planner = PlannerNode(parts, context=ctx, parameter_overrides=planner_params)
+            nodes.append(planner)
+            if not ns.coordinator_only:
+                # train episodes move at random: no experience base needed (nor trained) to start the policy node
+                policy = "random" if planner.params["mode"] == "train" else ns.policy
+                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
         # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
         recorder.set_custom_data("mode", str(planner.params["mode"]))
         recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))
-        nodes.append(planner)
         for n in nodes:
             executor.add_node(n)
         spinner = threading.Thread(target=executor.spin, daemon=True)
@@ -168,9 +213,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
               + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
               flush=True)
-        run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else ns.out)
-        return 0
-    except (StepError, ParameterError) as err:
+        results = run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else plot_folder(ns, recorder))
+        return 0 if results.ok else 1
+    except ParameterError as err:  # a value out of range, a name no node declares: one line, no traceback
+        text = str(err)
+        print(text if text.startswith("planner") else f"planner: {text}", file=sys.stderr)
+        return 1
+    except StepError as err:
         print(f"planner: {err}", file=sys.stderr)
         return 1
     except ValueError as err:  # e.g. policy rl without an experience base, a scenario the nodes refuse
@@ -195,4 +244,4 @@ def main(argv: Sequence[str] | None = None) -> int:
         if recorder is not None:
             recorder.destroy_node()
         if rclpy.ok(context=ctx):
-            rclpy.shutdown(context=ctx)
+            rclpy.shutdown()  # ctx is the default context: so shut down, rclpy makes a new one for a next main()

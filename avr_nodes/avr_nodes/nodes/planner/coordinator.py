@@ -12,7 +12,7 @@ import os
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
-from typing import Any, cast
+from typing import Any, Protocol, cast
 
 import numpy as np
 from rclpy.duration import Duration
@@ -52,6 +52,14 @@ def _scenario_verdict(v: cv.Verdict, class_names: Sequence[str]) -> cv.Verdict:
 
 class StepError(RuntimeError):
     """A step failed: a topic stayed silent past the timeout, or a node reported an error."""
+
+
+class EpisodeObserver(Protocol):
+    """Told of an episode while it runs (the planner prints each step as it happens)."""
+
+    def started(self, episode: GraphEpisode) -> None: ...  # before the episode start is published
+
+    def stepped(self, episode: GraphEpisode, step: GraphStep) -> None: ...  # each view, once recorded
 
 
 class PlannerNode(Node):
@@ -181,14 +189,18 @@ class PlannerNode(Node):
             time.sleep(0.05)
 
     # -- episodes -----------------------------------------------------------------------------
-    def run_episode(self, episode: int, seed: int, mode: str = "recognize") -> GraphEpisode:
-        """One episode, lock-step; raises StepError on a timeout or a node's error."""
+    def run_episode(self, episode: int, seed: int, mode: str = "recognize",
+                    observer: EpisodeObserver | None = None) -> GraphEpisode:
+        """One episode, lock-step; raises StepError on a timeout or a node's error (``observer`` has seen the
+        steps before it)."""
         if mode not in MODES:
             raise ParameterError(f"planner: mode must be one of {MODES}, got {mode!r}")
         parts = self.parts
         cls, start = parts.episode_start(seed, episode)
         start = np.asarray(start, dtype=np.float64)
         result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
+        if observer is not None:
+            observer.started(result)
         stamp = self._new_stamp()
         header = cv.make_header(stamp, frames.OBJECT)
         self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header).to_msg())
@@ -210,6 +222,8 @@ class PlannerNode(Node):
             if train and move is not None:
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
             result.steps.append(step)
+            if observer is not None:
+                observer.stepped(result, step)
             # training runs every episode to T_max (the paper's 5.1 / core.training), recognition stops when done
             if (verdict.done and not train) or t >= parts.termination.t_max:
                 break

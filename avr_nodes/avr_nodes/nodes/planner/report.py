@@ -1,4 +1,5 @@
-"""The planner's report: the per-step console table, the decision line and the per-episode plot.
+"""The planner's report: the per-step console table (printed as the steps happen), the decision or failure
+line, the summary and the per-episode plot.
 
 The table is the one ``replay`` prints too (with a ``match`` column); the plot is a PNG (matplotlib's
 Agg backend): per step the belief over pose per class, and the certainty curve (Eq. 16's maximum).
@@ -10,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .outcome import FailedEpisode
 from .records import GraphEpisode, GraphStep
 
 Printer = Callable[[str], object]
@@ -30,24 +32,72 @@ def format_step(step: GraphStep, true_class: str) -> str:
     return format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
 
 
-def print_episode(res: GraphEpisode, printer: Printer = print) -> None:
-    """The episode's heading, its table and the decision line."""
+def console(line: str) -> None:
+    """The default printer: standard output, flushed per line (a log file or pipe sees each step as it happens)."""
+    print(line, flush=True)
+
+
+def print_heading(res: GraphEpisode, printer: Printer = console) -> None:
+    """The episode's heading and the table header."""
     printer(f"\nepisode {res.episode} (seed {res.seed}, {res.mode}): true class {res.true_class}, start pose "
             f"{np.round(res.start_pose, 1).tolist()} deg")
     printer(TABLE_HEADER)
-    for s in res.steps:
-        printer(format_step(s, res.true_class))
+
+
+def print_decision(res: GraphEpisode, printer: Printer = console) -> None:
+    """The decision line of a completed episode."""
     d = res.decision
     assert d is not None
     printer(f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
             f" -- {'correct' if res.correct else 'WRONG, true ' + res.true_class}")
 
 
-def print_summary(results: Sequence[GraphEpisode], printer: Printer = print) -> None:
-    """Recognition rate and mean number of views of several episodes."""
+def print_episode(res: GraphEpisode, printer: Printer = console) -> None:
+    """The episode's heading, its table and the decision line, at once (a finished episode)."""
+    print_heading(res, printer)
+    for s in res.steps:
+        printer(format_step(s, res.true_class))
+    print_decision(res, printer)
+
+
+class StepPrinter:
+    """An ``EpisodeObserver`` printing the table while the episode runs: the heading when it starts, each row
+    when its view is recorded. ``current`` is the episode being printed (its steps so far)."""
+
+    def __init__(self, printer: Printer = console) -> None:
+        self.printer = printer
+        self.current: GraphEpisode | None = None
+
+    def started(self, episode: GraphEpisode) -> None:
+        self.current = episode
+        print_heading(episode, self.printer)
+
+    def stepped(self, episode: GraphEpisode, step: GraphStep) -> None:
+        self.printer(format_step(step, episode.true_class))
+
+
+def print_failure(failed: FailedEpisode, printer: Printer = console) -> None:
+    """The line of a failed episode (its table so far is printed already): the reason."""
+    views = len(failed.steps)
+    printer(f"episode {failed.episode} (seed {failed.seed}) FAILED after {views} view{'' if views == 1 else 's'}: "
+            f"{failed.reason}")
+
+
+def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
+                  failures: Sequence[FailedEpisode] = (), not_run: int = 0) -> None:
+    """Recognition rate and mean number of views of the completed episodes; the failed ones counted apart."""
+    head = f"\nsummary: {len(results) + len(failures) + not_run} episodes"
+    if failures:
+        head += f", {len(failures)} failed (episode {', '.join(str(f.episode) for f in failures)})"
+    if not_run:
+        head += f", {not_run} not run"
+    if not results:
+        printer(head + ", none completed")
+        return
     rate = np.mean([r.correct for r in results])
     views = np.mean([len(r.steps) for r in results])
-    printer(f"\nsummary: {len(results)} episodes, recognition rate {rate:.3f}, mean views {views:.2f}")
+    of = f" of the {len(results)} completed" if failures or not_run else ""
+    printer(f"{head}, recognition rate {rate:.3f}, mean views {views:.2f}{of}")
 
 
 def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -> Path:
