@@ -99,8 +99,9 @@ def test_the_command_exits_non_zero_after_a_failed_episode_and_plots_per_run(pla
     out = tmp_path / "plots"
     common = ["--episodes", "3", "--seed", "3", "--step-timeout", "10", "--out", str(out)]
     assert planner_main([*common, "--runs-dir", str(tmp_path / "runs")]) == 1
-    text = capsys.readouterr().out
-    assert "FAILED after 1 view" in text and "summary: 3 episodes, 1 failed" in text
+    captured = capsys.readouterr()
+    assert "FAILED after 1 view" in captured.out and "summary: 3 episodes, 1 failed" in captured.out
+    assert "failed: view 2" in captured.err and "simulator: arm stuck (test)" in captured.err  # the error on stderr
     (bag,) = list((tmp_path / "runs").iterdir())
     (folder,) = list(out.iterdir())
     assert folder.name == bag.name  # the plots of the run sit in a folder named like its bag

@@ -214,6 +214,8 @@ def main(argv: Sequence[str] | None = None) -> int:
               + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
               flush=True)
         results = run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else plot_folder(ns, recorder))
+        for failed in results.failures:  # on stdout beside the table; the errors of the run on stderr too
+            print(f"planner: episode {failed.episode} (seed {failed.seed}) failed: {failed.reason}", file=sys.stderr)
         return 0 if results.ok else 1
     except ParameterError as err:  # a value out of range, a name no node declares: one line, no traceback
         text = str(err)
