@@ -40,10 +40,11 @@ from .convert.stamps import (
     ns_to_stamp,
     stamp_to_ns,
 )
-from .payloads import Decision, EpisodeStart, NodeError, ResetRequest, Status, Verdict, stamp_of
+from .payloads import Decision, EpisodeStart, NodeError, NodeInfo, ResetRequest, Status, Verdict, stamp_of
 
 __all__ = [
     "ConversionError", "BeliefData", "ResetRequest", "Status", "Verdict", "Decision", "EpisodeStart", "NodeError",
+    "NodeInfo",
     "stamp_to_ns", "ns_to_stamp", "stamp_of", "make_header", "header_to_dict", "header_from_dict",
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",
     "viewpoint_to_pose_msg", "pose_msg_to_viewpoint", "belief_to_cloud", "cloud_to_belief",

@@ -1,7 +1,8 @@
 """The JSON payloads of the graph, carried in ``std_msgs/String``: one dataclass per topic, both directions.
 
 ``sim/reset`` (:class:`ResetRequest`), ``sim/status`` (:class:`Status`), ``termination`` (:class:`Verdict`),
-``decision`` (:class:`Decision`), ``episode`` (:class:`EpisodeStart`) and ``errors`` (:class:`NodeError`).
+``decision`` (:class:`Decision`), ``episode`` (:class:`EpisodeStart`), ``errors`` (:class:`NodeError`) and
+``node_info`` (:class:`NodeInfo`).
 Every payload is a JSON object with a ``header`` (``{"stamp": {"sec", "nanosec"}, "frame_id"}``, see
 :func:`~avr_interfaces.convert.stamps.header_to_dict`). :func:`dump` is the one encoder, :meth:`Fields.load`
 the one decoder and :meth:`Fields.get` the one field reader; ``to_msg`` validates a payload on the way out,
@@ -272,14 +273,29 @@ class Decision:
         return out
 
 
+def _fingerprints(value: object, key: str, kind: str) -> dict[str, str]:
+    """A JSON object of node role -> fingerprint (non-empty strings), else a ConversionError on ``key``."""
+    if not isinstance(value, dict) or not all(isinstance(k, str) and isinstance(v, str) and k and v
+                                              for k, v in value.items()):
+        raise ConversionError(key, f"{kind} '{key}' must map node roles to fingerprints (non-empty strings), "
+                                   f"got {value!r}")
+    return dict(value)
+
+
 @dataclass
 class EpisodeStart:
-    """``episode``: an episode begins; its stamp is the first capture's."""
+    """``episode``: an episode begins; its stamp is the first capture's.
+
+    ``scenario`` and ``fingerprints`` (node role -> the fingerprint of the settings the planner expects that
+    node to run with, :class:`NodeInfo`) say what the planner runs; a node whose own fingerprint differs refuses
+    the episode. Both are left out of the JSON when empty (an episode start of an older planner or bag)."""
 
     episode: int
     seed: int
     mode: str  # 'train' or 'recognize'
     header: Header = field(default_factory=Header)
+    scenario: str = ""
+    fingerprints: dict[str, str] = field(default_factory=dict)
 
     MODES: ClassVar[tuple[str, ...]] = ("train", "recognize")
 
@@ -288,13 +304,20 @@ class EpisodeStart:
             raise ConversionError("mode", f"must be one of {self.MODES}, got {self.mode!r}")
         if int(self.seed) < 0 or int(self.episode) < 0:
             raise ConversionError("seed/episode", f"must be non-negative, got seed={self.seed} episode={self.episode}")
-        return dump({"header": header_to_dict(self.header), "episode": int(self.episode), "seed": int(self.seed),
-                     "mode": self.mode})
+        d: dict[str, Any] = {"header": header_to_dict(self.header), "episode": int(self.episode),
+                             "seed": int(self.seed), "mode": self.mode}
+        if self.scenario:
+            d["scenario"] = str(self.scenario)
+        if self.fingerprints:
+            d["fingerprints"] = _fingerprints(self.fingerprints, "fingerprints", "episode start")
+        return dump(d)
 
     @classmethod
     def from_msg(cls, msg: String) -> EpisodeStart:
         d = Fields.load(msg, "episode start")
-        out = cls(d.get("episode", int), d.get("seed", int), d.get("mode", str), d.header())
+        prints = d.get("fingerprints", dict, {})
+        out = cls(d.get("episode", int), d.get("seed", int), d.get("mode", str), d.header(), d.get("scenario", str, ""),
+                  _fingerprints(prints, "fingerprints", "episode start"))
         out.to_msg()
         return out
 
@@ -314,3 +337,44 @@ class NodeError:
     def from_msg(cls, msg: String) -> NodeError:
         d = Fields.load(msg, "node error")
         return cls(d.get("node", str), d.get("message", str), d.header())
+
+
+@dataclass
+class NodeInfo:
+    """``node_info``: what node ``node`` (of ``role``: simulator, feature_extractor, belief_fusion,
+    viewpoint_policy, termination) runs with, announced once at start-up on a latched topic.
+
+    ``scenario``: the scenario name ('' for the simulator, which takes render settings, not a scenario);
+    ``settings``: the scenario settings the node uses (JSON), ``fingerprint`` a hash of them (equal settings,
+    equal fingerprint); ``parameters``: the node's own parameters that are no scenario setting (e.g. the policy),
+    for the log and the bag, not compared."""
+
+    node: str
+    role: str
+    scenario: str
+    fingerprint: str
+    settings: dict[str, Any]
+    parameters: dict[str, Any] = field(default_factory=dict)
+    header: Header = field(default_factory=Header)
+
+    def to_msg(self) -> String:
+        for key in ("node", "role", "fingerprint"):
+            value = getattr(self, key)
+            if not isinstance(value, str) or not value:
+                raise ConversionError(key, f"node info needs a non-empty '{key}', got {value!r}")
+        if not isinstance(self.scenario, str):
+            raise ConversionError("scenario", f"node info 'scenario' must be a string, got {self.scenario!r}")
+        for key in ("settings", "parameters"):
+            if not isinstance(getattr(self, key), dict):
+                raise ConversionError(key, f"node info '{key}' must be a JSON object, got {getattr(self, key)!r}")
+        return dump({"header": header_to_dict(self.header), "node": self.node, "role": self.role,
+                     "scenario": self.scenario, "fingerprint": self.fingerprint, "settings": self.settings,
+                     "parameters": self.parameters})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> NodeInfo:
+        d = Fields.load(msg, "node info")
+        out = cls(d.get("node", str), d.get("role", str), d.get("scenario", str, ""), d.get("fingerprint", str),
+                  d.get("settings", dict), d.get("parameters", dict, {}), d.optional_header())
+        out.to_msg()
+        return out

@@ -49,6 +49,7 @@ class Topic(Generic[M]):
     subscribers: tuple[str, ...]
     frame_id: str
     meaning: str
+    reader_depth: int = 0  # > 0: subscribers keep this many messages (a latched topic with many publishers)
 
     @property
     def type_name(self) -> str:
@@ -58,7 +59,18 @@ class Topic(Generic[M]):
 
     @property
     def qos(self) -> QoSProfile:
+        """The profile publishers offer."""
         return qos.profile(self.qos_name)
+
+    @property
+    def reader_qos(self) -> QoSProfile:
+        """The profile subscribers request: the topic's, with a deeper history if ``reader_depth`` says so (on a
+        latched topic every publisher's last message reaches a late subscriber, all at once)."""
+        q = self.qos
+        if self.reader_depth <= q.depth:
+            return q
+        return QoSProfile(history=q.history, depth=self.reader_depth, reliability=q.reliability,
+                          durability=q.durability)
 
 
 MOVE = Topic(
@@ -105,9 +117,12 @@ DECISION = Topic(
     "JSON final decision of an episode: {header, episode, class, class_index, certainty, views, reason, "
     "pose_deg, true_class, pose_error_deg}; the header is the last capture's. Latched.")
 EPISODE = Topic(
-    "avr/episode", String, "lockstep", ("planner",), ("belief_fusion", "viewpoint_policy", "termination"), "",
-    "JSON start of an episode: {header, episode, seed, mode}; the stamp is the first capture's. Nodes reset "
-    "their state (a fresh particle set, the step counter) and seed their generators from it.")
+    "avr/episode", String, "lockstep", ("planner",),
+    ("feature_extractor", "belief_fusion", "viewpoint_policy", "termination"), "",
+    "JSON start of an episode: {header, episode, seed, mode, scenario, fingerprints}; the stamp is the first "
+    "capture's. Nodes reset their state (a fresh particle set, the step counter) and seed their generators from "
+    "it; a node whose fingerprint differs from the one the planner expects of it refuses the episode (avr/errors) "
+    "and drops its captures.")
 SIM_RESET = Topic(
     "avr/sim/reset", String, "lockstep", ("planner",), ("simulator",), "",
     "JSON reset request {header, object, pose_deg, seed}: put the object of that class in front of the camera "
@@ -121,10 +136,17 @@ ERRORS = Topic(
     ("planner",), "",
     "JSON processing error {header, node, message}: a node could not handle the message with that stamp; the "
     "planner aborts the step at once instead of waiting for its timeout.")
+NODE_INFO = Topic(
+    "avr/node_info", String, "latched",
+    ("simulator", "feature_extractor", "belief_fusion", "viewpoint_policy", "termination"), ("planner",), "",
+    "JSON announcement of what a node runs with, published once at start-up: {header, node, role, scenario, "
+    "fingerprint, settings, parameters}. Latched (transient local): every publisher's last message reaches a "
+    "late subscriber; the planner refuses to start an episode while a node's settings differ from its scenario's.",
+    reader_depth=64)
 
 TOPICS: tuple[Topic[Any], ...] = (
     MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
-    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS,
+    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 
@@ -144,5 +166,6 @@ def create_publisher(node: Node, t: Topic[M], **kwargs: Any) -> Publisher:
 
 
 def create_subscription(node: Node, t: Topic[M], callback: Callable[[M], None], **kwargs: Any) -> Subscription:
-    """``node.create_subscription`` with the topic's type, name and QoS; ``callback`` gets each ``M`` message."""
-    return node.create_subscription(t.msg_type, t.name, callback, t.qos, **kwargs)
+    """``node.create_subscription`` with the topic's type, name and subscriber QoS (:attr:`Topic.reader_qos`);
+    ``callback`` gets each ``M`` message."""
+    return node.create_subscription(t.msg_type, t.name, callback, t.reader_qos, **kwargs)

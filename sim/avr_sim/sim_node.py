@@ -3,7 +3,9 @@
 Subscribes ``avr/sim/reset`` (JSON ``{header, object, pose_deg, seed}``) and ``avr/move``
 (Vector3Stamped, radians); answers each with ``avr/camera_pose`` (PoseStamped, the viewpoint actually
 reached, ground truth), ``avr/joint_states`` (JointState) and ``avr/image`` (Image, encoding per
-parameter), all stamped with the request's stamp. A request that cannot be executed (unknown object,
+parameter), all stamped with the request's stamp. At start-up it announces its render and motion settings on the latched
+``avr/node_info`` (the planner compares them with its scenario's) and, started on its own, logs them in one
+"ready" line. A request that cannot be executed (unknown object,
 elevation outside the band, NaN, wrong shape, unreadable JSON) is refused: a throttled error in the log
 and a JSON ``{header, level: "error", message, request}`` on the latched ``avr/sim/status``; the node
 keeps running and its state is unchanged. Every request it does not execute is counted in ``dropped``
@@ -31,6 +33,7 @@ from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
 from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
+from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
 from .objects import OBJECT_SETS
 from .simulator import RADIUS_RANGE, Simulator, SimulatorError, simulator_arguments
@@ -68,6 +71,9 @@ PARAMETERS: tuple[Param, ...] = (
           "else ~/.cache/avr)"),
 )
 
+#: parameters that are no render or motion setting (or are announced under their effective name)
+NOT_ANNOUNCED = frozenset({"object", "start_pose_deg", "cache_dir", "image_width", "image_height"})
+
 
 class SimulatorNode(Node):
     """The simulator node. ``settings`` (optional) replaces parameter defaults (e.g. from a scenario)."""
@@ -95,6 +101,10 @@ class SimulatorNode(Node):
         self.requests_done = 0
         self.requests_refused = 0
         self.dropped: Counter[str] = Counter()  # requests not executed, by kind (docs/reliability.md)
+        settings = self.render_settings()
+        self.node_info = cv.NodeInfo(self.get_name(), SIMULATOR, "", fingerprint(settings), settings)
+        self.pub_info = topics.create_publisher(self, topics.NODE_INFO)
+        self.pub_info.publish(self.node_info.to_msg())
         self._status("info", f"simulator ready: object set {self.params['object_set']!r} "
                      f"({', '.join(self.sim.class_names)}), dims {self.sim.dims}, "
                      f"{self.sim.width}x{self.sim.height} {self.params['encoding']}", None)
@@ -112,6 +122,16 @@ class SimulatorNode(Node):
             return Simulator(**simulator_arguments(pr))
         except ValueError as err:
             raise ParameterError(f"simulator: {err}") from None
+
+    def render_settings(self) -> dict[str, Any]:
+        """What the simulator runs with, named as ``avr_nodes.assembly.simulator_settings`` names a scenario's
+        (effective values: the image size, the radius and the motion noise per axis the simulation uses), for
+        the announcement on ``avr/node_info`` that the planner compares with its scenario."""
+        pr, sim = self.params, self.sim
+        out = {k: v for k, v in pr.items() if k not in NOT_ANNOUNCED}
+        out.update(width=int(sim.width), height=int(sim.height), radius=float(sim.radius),
+                   motion_sigma_deg=[float(v) for v in sim.motion_sigma_deg])
+        return out
 
     def _pose_param(self) -> np.ndarray:
         pose = np.asarray(self.params["start_pose_deg"], np.float64)

@@ -25,7 +25,7 @@ import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, cast
 
@@ -234,7 +234,10 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
                     printer: Printer) -> ReplayedEpisode:
     space = parts.space
     source.inbox.open(rec.steps[0].stamp)  # a node's error about the episode start is its first capture's
-    source.pub_episode.publish(rec.start_raw)
+    # without the recorded planner's fingerprints: a replay compares nodes of other settings with the recording
+    # instead of having them refuse the episode (an old bag's start has none: its bytes go out unchanged)
+    source.pub_episode.publish(replace(rec.start, fingerprints={}).to_msg() if rec.start.fingerprints
+                               else rec.start_raw)
     if not source.pub_episode.wait_for_all_acked(Duration(seconds=pace.step_timeout)):
         raise ReplayError(f"episode {rec.start.episode}: the episode start was not acknowledged within "
                           f"{pace.step_timeout:g} s")

@@ -1,7 +1,7 @@
 """``belief_fusion``: the particle filter (core ``fusion``) fed by features and moves.
 
 Subscribes ``avr/episode`` (a fresh particle set, seeded), ``avr/move`` and ``avr/features``; publishes
-``avr/belief`` and ``avr/class_probabilities`` with the features' stamp. The features of the episode's
+``avr/belief`` (in the object frame, ``avr_object``) and ``avr/class_probabilities`` with the features' stamp. The features of the episode's
 first capture are fused without a move; any later capture needs the move with the same stamp (features
 that arrive before their move wait for it, at most ``MAX_PENDING`` of them). Input that cannot be fused is
 dropped and counted in ``dropped``: duplicates, stale captures (older than the last fused one), orphans
@@ -10,65 +10,41 @@ dropped and counted in ``dropped``: duplicates, stale captures (older than the l
 """
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
-from rclpy.node import Node
 from sensor_msgs.msg import Image
-from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.fusion import ParticleFilter
 
-from . import components
-from .common import (
-    ErrorReporter,
-    StampBook,
-    declare,
-    describe,
-    precision_param,
-    read_episode_start,
-    run_single,
-    scenario_param,
-)
+from .base import RecognitionNode, object_header
+from .common import describe, precision_param, run_single
 
 MAX_PENDING = 32  # features waiting for their move or episode start
 
 
-class BeliefFusionNode(Node):
-    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
-        super().__init__("belief_fusion", **node_kwargs)
-        self.params = declare(self, [scenario_param(), precision_param()])
-        self.parts = parts if parts is not None else components.load(self.params["scenario"])
-        self.errors = ErrorReporter(self)
+class BeliefFusionNode(RecognitionNode):
+    role = "belief_fusion"
+    extra_params = (precision_param(),)
+    announced_params = ("wire_precision",)
+
+    def setup(self) -> None:
         self.filter: ParticleFilter | None = None
-        self.start_stamp: int | None = None
         self.last_stamp = -1
         self.moves: dict[int, np.ndarray] = {}
         self.pending: dict[int, Image] = {}  # features waiting, by stamp
-        self.seen = StampBook()
         self.pub_belief = topics.create_publisher(self, topics.BELIEF)
         self.pub_probs = topics.create_publisher(self, topics.CLASS_PROBABILITIES)
-        self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
-                     topics.create_subscription(self, topics.MOVE, self.on_move),
+        self.subs = [topics.create_subscription(self, topics.MOVE, self.on_move),
                      topics.create_subscription(self, topics.FEATURES, self.on_features)]
 
-    def on_episode(self, msg: String) -> None:
-        ep = read_episode_start(msg, self.errors)
-        if ep is None:
-            return
-        try:
-            self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])
-        except Exception as err:  # no filter, no fusion: the episode's captures wait (bounded) and are dropped
-            self.filter, self.start_stamp = None, None
-            self.errors.report(ep.header, f"cannot start episode {ep.episode}: {describe(err)}")
-            return
-        self.start_stamp = cv.stamp_to_ns(ep.header)
+    def begin_episode(self, ep: cv.EpisodeStart) -> None:
+        assert self.start_stamp is not None
+        self.filter = None  # no filter, no fusion: the episode's captures wait (bounded) and are dropped
+        self.filter = self.parts.make_filter(self.parts.episode_rngs(ep.seed)["fusion"])
         self.last_stamp = self.start_stamp - 1
         self.moves.clear()
-        self.seen.clear()
         early, self.pending = self.pending, {}
         for stamp in sorted(early):
             if stamp >= self.start_stamp:
@@ -108,6 +84,8 @@ class BeliefFusionNode(Node):
 
     def on_features(self, msg: Image) -> None:
         stamp = cv.stamp_to_ns(msg.header)
+        if self.refused(stamp):
+            return
         if self.start_stamp is None or stamp < self.start_stamp:
             self._hold(stamp, msg)  # the episode start may still be on its way
             return
@@ -123,11 +101,12 @@ class BeliefFusionNode(Node):
         self.seen.first_time(stamp)
         move = None if stamp == self.start_stamp else self.moves.pop(stamp)
         try:
+            assert self.filter is not None  # set by the episode start that opened start_stamp
             observed = cv.msg_to_features(msg)
             lik = self.parts.likelihood
             self.filter.step(move, lambda classes, poses: lik.log_likelihood(observed, classes, poses))
             belief = self.filter.belief
-            cloud = cv.belief_to_cloud(belief, msg.header, precision=self.params["wire_precision"])
+            cloud = cv.belief_to_cloud(belief, object_header(msg.header), precision=self.params["wire_precision"])
             probs = cv.class_probabilities_to_msg(belief.class_names, belief.class_probabilities())
         except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
             self.errors.report(msg.header, f"cannot fuse the features: {describe(err)}")

@@ -1,4 +1,5 @@
-"""What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping.
+"""What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping, the
+stand-alone entry point (``run_single``). The recognition nodes' scaffold is ``base.RecognitionNode``.
 
 Nothing here computes anything of the recognition: the nodes convert messages with ``avr_interfaces``
 and call ``avr_nodes.core``.
@@ -14,6 +15,8 @@ from typing import TYPE_CHECKING, Any
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.params import Param, ParameterError
+
+from .consistency import ready_line
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
@@ -164,7 +167,8 @@ def precision_param() -> Param:
 
 
 def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
-    """``main()`` of a stand-alone node: local discovery default, init, spin until Ctrl-C, clean shutdown."""
+    """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
+    scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
 
@@ -181,6 +185,9 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
         except Exception as err:  # e.g. an unknown scenario, a model or experience file it refuses (or cannot read)
             log.debug("start-up of %s failed", name, exc_info=True)
             raise SystemExit(f"{name}: cannot start: {describe(err)}") from None
+        info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, avr_sim's SimulatorNode)
+        if isinstance(info, cv.NodeInfo):
+            node.get_logger().info(ready_line(info))
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass

@@ -50,7 +50,7 @@ class Components:
     experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
     simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
-    settings: dict[str, Any] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)  # "scenario": name; per node role: its scenario settings
 
     def simulator_ros_args(self) -> list[str]:
         """``--ros-args -p name:=value ...`` that start avr_sim's ``simulator`` for this scenario elsewhere."""
@@ -59,11 +59,48 @@ class Components:
             out += ["-p", f"{k}:={json.dumps(v) if isinstance(v, (list, str)) else v}"]
         return out
 
+    @property
+    def scenario(self) -> str:
+        """The scenario's name ('' when the components were put together by hand, e.g. in a test)."""
+        return str(self.settings.get("scenario", ""))
+
+    def node_settings(self, role: str) -> dict[str, Any]:
+        """The settings the node of ``role`` (``consistency.ROLES``) runs with, as JSON: what can be read off the
+        objects it uses (the classes, the pose space, the model's checksum, the likelihood's parameters, the
+        termination's threshold and T_max, the experience base's configuration) and what the composition root
+        put into ``settings[role]`` (the filter's particles and motion noise, the policy's settings). Its hash is
+        the node's fingerprint (``consistency.fingerprint``): equal settings, equal computation."""
+        if role not in NODE_ROLES:
+            raise ValueError(f"unknown node role {role!r}: use one of {', '.join(NODE_ROLES)}")
+        out: dict[str, Any] = {"classes": list(self.class_names),
+                               "pose_space": {"dims": int(self.space.dims),
+                                              "elevation_range": [float(v) for v in self.space.elevation_range]}}
+        if role != "termination":
+            out["model_checksum"] = str(getattr(getattr(self.likelihood, "model", None), "checksum", ""))
+            out["extractor"] = type(self.extractor).__name__
+        if role == "belief_fusion":
+            lik = self.likelihood
+            out["likelihood"] = {"type": type(lik).__name__, **{k: getattr(lik, k) for k in
+                                                                ("mu", "temperature", "variance_floor")
+                                                                if hasattr(lik, k)}}
+        elif role == "viewpoint_policy":
+            out["experience"] = self.experience_config
+        elif role == "termination":
+            out.update(certainty_threshold=getattr(self.termination, "threshold", None),
+                       t_max=getattr(self.termination, "t_max", None), view_radius=self.view_radius)
+        out.update(self.settings.get(role, {}))
+        return _json(out)
+
     def belief_from(self, data: Any) -> Belief:
         """A core Belief from avr_interfaces.conversions.BeliefData (validated)."""
         if tuple(data.class_names) != self.class_names:
             raise ValueError(f"belief classes {data.class_names} differ from the scenario's {self.class_names}")
         return Belief(data.class_names, data.classes, data.poses, data.weights, self.space).validate()
+
+
+def _json(value: Any) -> Any:
+    """``value`` as plain JSON (numpy numbers and tuples become numbers and lists; anything else its text)."""
+    return json.loads(json.dumps(value, sort_keys=True, default=str))
 
 
 def episode_streams(seed: int) -> dict[str, Any]:
@@ -82,6 +119,16 @@ def episode_start(space: PoseSpace, n_classes: int, seed: int) -> tuple[int, np.
 
     return int(seed) % int(n_classes), random_start_pose(space, episode_streams(seed)["start"])
 
+
+#: the recognition nodes' roles (their default node names)
+NODE_ROLES = ("feature_extractor", "belief_fusion", "viewpoint_policy", "termination")
+#: the scenario settings of the particle filter (``avr_nodes.assembly.Pipeline.make_filter``): part of the
+#: belief_fusion node's settings
+FUSION_SETTINGS = ("n_particles", "motion_sigma_deg")
+#: the scenario settings the kernel-Q policy is built with (``avr_nodes.assembly.Pipeline.make_policy``) beyond the
+#: experience base's configuration: part of the viewpoint_policy node's settings
+POLICY_SETTINGS = ("kernel_width_d", "ekl", "parzen_bandwidth_deg", "ekl_azimuth_step_deg", "ekl_elevation_step_deg",
+                   "q_prior_weight")
 
 _CACHE: dict[tuple[str, str | None, str | None], Components] = {}
 
@@ -125,5 +172,7 @@ def from_pipeline(pipe: Pipeline) -> Components:
         episode_rngs=episode_streams,
         reward=pipe.reward(), gamma=float(s.gamma), save_experience=save_experience,
         experience_config=dict(pipe.experience_config(), trained_by="planner train mode (node graph)"),
-        view_radius=float(s.radius), simulator_settings=simulator_settings(s), settings={"scenario": s.name},
+        view_radius=float(s.radius), simulator_settings=simulator_settings(s),
+        settings={"scenario": s.name, "belief_fusion": {k: getattr(s, k) for k in FUSION_SETTINGS},
+                  "viewpoint_policy": {k: getattr(s, k) for k in POLICY_SETTINGS}},
     )

@@ -1,34 +1,34 @@
 """``feature_extractor``: camera image -> observed features (core ``features``), same header.
 
-Subscribes ``avr/image``; publishes ``avr/features`` (and ``avr/errors`` when an image cannot be used).
+Subscribes ``avr/image`` (and ``avr/episode``: the images of an episode it refuses are dropped); publishes
+``avr/features`` in the image's (camera optical) frame, and ``avr/errors`` when an image cannot be used.
 """
 from __future__ import annotations
 
-from typing import Any
-
-from rclpy.node import Node
 from sensor_msgs.msg import Image
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
-from . import components
-from .common import ErrorReporter, StampBook, declare, describe, precision_param, run_single, scenario_param
+from .base import RecognitionNode
+from .common import describe, precision_param, run_single
 
 
-class FeatureExtractorNode(Node):
-    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
-        super().__init__("feature_extractor", **node_kwargs)
-        self.params = declare(self, [scenario_param(), precision_param()])
-        self.parts = parts if parts is not None else components.load(self.params["scenario"])
-        self.errors = ErrorReporter(self)
-        self.seen = StampBook()
+class FeatureExtractorNode(RecognitionNode):
+    role = "feature_extractor"
+    extra_params = (precision_param(),)
+    announced_params = ("wire_precision",)
+
+    def setup(self) -> None:
         self.pub = topics.create_publisher(self, topics.FEATURES)
         self.sub = topics.create_subscription(self, topics.IMAGE, self.on_image)
 
     def on_image(self, msg: Image) -> None:
-        if not self.seen.first_time(cv.stamp_to_ns(msg.header)):
-            self.errors.drop("duplicate", f"duplicate image for stamp {cv.stamp_to_ns(msg.header)} ignored")
+        stamp = cv.stamp_to_ns(msg.header)
+        if self.refused(stamp):
+            return
+        if not self.seen.first_time(stamp):
+            self.errors.drop("duplicate", f"duplicate image for stamp {stamp} ignored")
             return
         try:
             image = cv.msg_to_image(msg)

@@ -1,69 +1,43 @@
 """``viewpoint_policy``: belief -> the next camera move (core ``policy``).
 
 Subscribes ``avr/episode`` (seeds the generator; a ``train`` episode uses random moves) and
-``avr/belief``; publishes ``avr/next_move`` stamped with the belief's stamp.
+``avr/belief``; publishes ``avr/next_move`` (object frame) stamped with the belief's stamp.
 """
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
-from rclpy.node import Node
 from sensor_msgs.msg import PointCloud2
-from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 from avr_nodes.core.policy import POLICY_NAMES, Policy
 
-from . import components
-from .common import (
-    ErrorReporter,
-    Param,
-    StampBook,
-    admit,
-    cloud_belief,
-    declare,
-    describe,
-    read_episode_start,
-    run_single,
-    scenario_param,
-)
+from .base import RecognitionNode, object_header
+from .common import Param, admit, cloud_belief, describe, run_single
 
 
-class ViewpointPolicyNode(Node):
-    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
-        super().__init__("viewpoint_policy", **node_kwargs)
-        self.params = declare(self, [
-            scenario_param(),
-            Param("policy", "rl", "viewpoint selection in recognize episodes: rl (the learned kernel-Q policy), "
-                  "random, info_gain (one-step information gain)", choices=POLICY_NAMES),
-        ])
-        self.parts = parts if parts is not None else components.load(self.params["scenario"])
-        self.errors = ErrorReporter(self)
+class ViewpointPolicyNode(RecognitionNode):
+    role = "viewpoint_policy"
+    extra_params = (Param("policy", "rl", "viewpoint selection in recognize episodes: rl (the learned kernel-Q "
+                          "policy), random, info_gain (one-step information gain)", choices=POLICY_NAMES),)
+    announced_params = ("policy",)
+
+    def setup(self) -> None:
         self.policies: dict[str, Policy] = {}
         self.policy_name = self.params["policy"]
         self.policy(self.policy_name)  # fail at start-up (e.g. no experience base for rl), not mid-episode
         self.rng: np.random.Generator | None = None
-        self.start_stamp: int | None = None
-        self.seen = StampBook()
         self.pub = topics.create_publisher(self, topics.NEXT_MOVE)
-        self.subs = [topics.create_subscription(self, topics.EPISODE, self.on_episode),
-                     topics.create_subscription(self, topics.BELIEF, self.on_belief)]
+        self.sub = topics.create_subscription(self, topics.BELIEF, self.on_belief)
 
     def policy(self, name: str) -> Policy:
         if name not in self.policies:
             self.policies[name] = self.parts.make_policy(name)
         return self.policies[name]
 
-    def on_episode(self, msg: String) -> None:
-        ep = read_episode_start(msg, self.errors)
-        if ep is None:
-            return
+    def begin_episode(self, ep: cv.EpisodeStart) -> None:
         self.rng = self.parts.episode_rngs(ep.seed)["policy"]
         self.policy_name = "random" if ep.mode == "train" else self.params["policy"]
-        self.start_stamp = cv.stamp_to_ns(ep.header)
-        self.seen.clear()
 
     def on_belief(self, msg: PointCloud2) -> None:
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
@@ -71,7 +45,7 @@ class ViewpointPolicyNode(Node):
         try:
             belief = cloud_belief(self.parts, msg)
             move = self.policy(self.policy_name).select(belief, self.rng)
-            out = cv.move_to_msg(move, msg.header)
+            out = cv.move_to_msg(move, object_header(msg.header))
         except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
             self.errors.report(msg.header, f"cannot choose the next move: {describe(err)}")
             return

@@ -25,6 +25,7 @@ from avr_nodes.core.types import Belief
 
 from .. import components
 from ..common import LOG_THROTTLE_S, Param, ParameterError, cloud_belief, declare, describe, scenario_param
+from ..consistency import ROLES, GraphCheck, how_to_start
 from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
 from .records import GraphEpisode, GraphStep
 
@@ -88,6 +89,10 @@ class PlannerNode(Node):
         self.subs = [topics.create_subscription(self, t, self._store(t.name, d)) for t, d in decoders.items()]
         self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
         self.subs.append(topics.create_subscription(self, topics.SIM_STATUS, self._on_status))
+        # what the other nodes run with (latched announcements), compared with what this planner's scenario gives
+        self.graph_check = GraphCheck({role: self.parts.node_settings(role) for role in ROLES},
+                                      self.parts.simulator_settings)
+        self.subs.append(topics.create_subscription(self, topics.NODE_INFO, self._on_node_info))
 
     # -- inbox --------------------------------------------------------------------------------
     def _drop(self, kind: str, message: str, error: bool = False) -> None:
@@ -138,6 +143,12 @@ class PlannerNode(Node):
             return
         self.inbox.fail(cv.stamp_to_ns(status.header), f"simulator: {status.message}")
 
+    def _on_node_info(self, msg: String) -> None:
+        try:
+            self.graph_check.add(cv.NodeInfo.from_msg(msg))
+        except cv.ConversionError as bad:
+            self._drop("refused", f"unreadable message on {topics.NODE_INFO.name} ignored: {bad}", error=True)
+
     def _new_stamp(self) -> int:
         now = self.get_clock().now().nanoseconds
         self._last_stamp = max(now, self._last_stamp + 1)
@@ -161,11 +172,13 @@ class PlannerNode(Node):
 
     # -- start-up -----------------------------------------------------------------------------
     def wait_for_graph(self, timeout: float | None = None) -> None:
-        """Wait until every node of the graph is matched; raise StepError naming the missing ones."""
+        """Wait until every node of the graph is matched and has announced what it runs with; raise StepError
+        naming the missing ones, or at once naming the nodes whose settings differ from this planner's scenario."""
         timeout = self.params["startup_timeout"] if timeout is None else timeout
         need = [(self.pub_reset, topics.SIM_RESET, 1, "simulator"),
                 (self.pub_move, topics.MOVE, 2, "simulator and belief_fusion"),
-                (self.pub_episode, topics.EPISODE, 3, "belief_fusion, viewpoint_policy and termination")]
+                (self.pub_episode, topics.EPISODE, 4,
+                 "feature_extractor, belief_fusion, viewpoint_policy and termination")]
         deadline = time.monotonic() + timeout
         while True:
             missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
@@ -173,12 +186,27 @@ class PlannerNode(Node):
             missing += [f"nobody publishes '{name}' ({who})" for name, who in PRODUCER.items()
                         if self.count_publishers(name) < 1]
             if not missing:
+                missing = [f"{role} has not announced its settings on '{topics.NODE_INFO.name}'"
+                           for role in self.graph_check.silent(self.get_node_names())]
+            if not missing:
+                self.refuse_mismatched_nodes()
                 return
             if time.monotonic() > deadline:
                 raise StepError("the graph is incomplete after {:g} s: {}. Start the missing nodes on the same "
                                 "ROS_DOMAIN_ID (now {}).".format(timeout, "; ".join(missing),
                                                                  os.environ.get("ROS_DOMAIN_ID", "0")))
             time.sleep(0.05)
+
+    def refuse_mismatched_nodes(self) -> None:
+        """Raise StepError naming every node (heard so far) whose settings differ from this planner's scenario,
+        the differing settings and how to start the nodes alike."""
+        wrong = self.graph_check.mismatches(self.get_node_names())
+        if wrong:
+            scenario = self.params["scenario"]
+            raise StepError(
+                f"the graph's nodes do not run what the planner runs (scenario {self.parts.scenario or scenario!r}); "
+                f"no episode started: {'; '.join(wrong)}. "
+                f"{how_to_start(scenario, ['simulator', *self.parts.simulator_ros_args()])}")
 
     # -- episodes -----------------------------------------------------------------------------
     def run_episode(self, episode: int, seed: int, mode: str = "recognize") -> GraphEpisode:
@@ -189,9 +217,11 @@ class PlannerNode(Node):
         cls, start = parts.episode_start(seed, episode)
         start = np.asarray(start, dtype=np.float64)
         result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
+        self.refuse_mismatched_nodes()
         stamp = self._new_stamp()
         header = cv.make_header(stamp, frames.OBJECT)
-        self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header).to_msg())
+        self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header, self.parts.scenario or
+                                                 self.params["scenario"], self.graph_check.fingerprints).to_msg())
         # the episode start must be in every node's queue before the first capture's messages
         if not self.pub_episode.wait_for_all_acked(Duration(seconds=self.params["step_timeout"])):
             raise StepError(f"episode {episode}: the episode start on '{topics.EPISODE.name}' was not acknowledged "

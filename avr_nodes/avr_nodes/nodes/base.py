@@ -1,0 +1,94 @@
+"""``RecognitionNode``: the scaffold of the four recognition nodes (feature_extractor, belief_fusion,
+viewpoint_policy, termination).
+
+It declares the ``scenario`` parameter (and the node's own), loads the scenario's
+:class:`~avr_nodes.nodes.components.Components` when none are given, sets up the error reporter and the stamp
+book, announces what the node runs with on the latched ``avr/node_info`` (``consistency``), and handles
+``avr/episode``: an episode start whose fingerprint for this node's role is not the node's own is refused
+(an error on ``avr/errors`` naming both fingerprints and scenarios) and the node takes no part in that
+episode; an accepted one opens the episode (``start_stamp``) and calls :meth:`begin_episode`.
+"""
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+from rclpy.node import Node
+from std_msgs.msg import Header, String
+
+from avr_interfaces import conversions as cv
+from avr_interfaces import frames, topics
+from avr_nodes.core.params import Param
+
+from . import components
+from .common import ErrorReporter, StampBook, declare, describe, read_episode_start, scenario_param
+from .consistency import fingerprint, refusal
+
+
+class RecognitionNode(Node):
+    """A recognition node; subclasses set :attr:`role`, :attr:`extra_params` and implement :meth:`setup`
+    (publishers, subscriptions, state) and, if they keep per-episode state, :meth:`begin_episode`."""
+
+    role: ClassVar[str]
+    extra_params: ClassVar[tuple[Param, ...]] = ()
+    #: the node parameters that are no scenario setting, announced (and logged) but not compared
+    announced_params: ClassVar[tuple[str, ...]] = ()
+
+    def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
+        super().__init__(self.role, **node_kwargs)
+        self.params = declare(self, [scenario_param(), *self.extra_params])
+        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        self.errors = ErrorReporter(self)
+        self.seen = StampBook()
+        self.start_stamp: int | None = None  # the open episode's first capture (None: no episode to take part in)
+        self.refused_from: int | None = None  # the first capture of a refused episode (None: none refused)
+        # first: an executor serves a node's ready subscriptions in the order they were made, so an episode start
+        # that arrives together with the episode's first input is handled first
+        self.sub_episode = topics.create_subscription(self, topics.EPISODE, self.on_episode)
+        self.setup()
+        settings = self.parts.node_settings(self.role)
+        self.node_info = cv.NodeInfo(self.get_name(), self.role, self.parts.scenario or self.params["scenario"],
+                                     fingerprint(settings), settings,
+                                     {k: self.params[k] for k in self.announced_params})
+        self.pub_info = topics.create_publisher(self, topics.NODE_INFO)
+        self.pub_info.publish(self.node_info.to_msg())
+
+    # -- hooks --------------------------------------------------------------------------------
+    def setup(self) -> None:
+        """Publishers, subscriptions and state of the node (called once ``params``, ``parts``, ``errors`` and
+        ``seen`` exist)."""
+
+    def begin_episode(self, ep: cv.EpisodeStart) -> None:
+        """Reset the per-episode state for the accepted episode ``ep`` (``start_stamp`` is set); an exception
+        refuses the episode with its message."""
+
+    # -- episode starts -----------------------------------------------------------------------
+    def on_episode(self, msg: String) -> None:
+        ep = read_episode_start(msg, self.errors)
+        if ep is None:
+            return
+        stamp = cv.stamp_to_ns(ep.header)
+        expected = ep.fingerprints.get(self.role)
+        if expected is not None and expected != self.node_info.fingerprint:
+            self.start_stamp, self.refused_from = None, stamp
+            self.errors.report(ep.header, refusal(self.get_name(), ep, self.node_info.scenario,
+                                                  self.node_info.fingerprint, self.role), kind="refused_episode")
+            return
+        self.start_stamp, self.refused_from = stamp, None
+        self.seen.clear()
+        try:
+            self.begin_episode(ep)
+        except Exception as err:  # e.g. no filter: the episode's captures wait (bounded) and are dropped
+            self.start_stamp = None
+            self.errors.report(ep.header, f"cannot start episode {ep.episode}: {describe(err)}")
+
+    def refused(self, stamp: int) -> bool:
+        """True for a capture of a refused episode (it is dropped and counted, never answered)."""
+        if self.refused_from is None or stamp < self.refused_from:
+            return False
+        self.errors.drop("refused_episode", f"capture {stamp} of a refused episode ignored")
+        return True
+
+
+def object_header(header: Header) -> Header:
+    """``header``'s stamp in the object frame (``frames.OBJECT``): beliefs, pose estimates and moves."""
+    return cv.make_header(header, frames.OBJECT)

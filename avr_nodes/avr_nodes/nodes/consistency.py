@@ -1,0 +1,142 @@
+"""Scenario consistency of the graph: what each node announces it runs with, and the planner's comparison.
+
+Every node publishes one :class:`~avr_interfaces.payloads.NodeInfo` at start-up on the latched
+``avr/node_info``: its role, scenario, the settings it uses (``Components.node_settings``; the simulator: its
+render and motion settings) and their :func:`fingerprint`. The planner compares them with its own scenario
+(:class:`GraphCheck`) and refuses to start an episode while they differ; its episode start carries the
+fingerprints it expects, so a node that joins later with other settings refuses the episode itself.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Iterable, Mapping
+from typing import Any
+
+from avr_interfaces import conversions as cv
+
+from .components import NODE_ROLES
+
+#: the recognition nodes' roles (``Components.node_settings``)
+ROLES = NODE_ROLES
+SIMULATOR = "simulator"
+#: simulator settings not compared: every reset request reseeds the simulator's noise
+UNCOMPARED_SIMULATOR_SETTINGS = frozenset({"seed"})
+
+
+def fingerprint(settings: Mapping[str, Any]) -> str:
+    """A short hash of ``settings`` (canonical JSON): equal settings, equal fingerprint."""
+    text = json.dumps(settings, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def flatten(settings: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested settings as one level, keys joined with dots (``experience.t_max``)."""
+    out: dict[str, Any] = {}
+    for key, value in settings.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(flatten(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def _number(v: object) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def same(a: object, b: object) -> bool:
+    """Equal settings: numbers within 1e-9 (relative), lists element by element (a one-element list stands for
+    the same value on every axis, as the simulator's ``motion_sigma_deg``), anything else ``==``."""
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)):
+        if len(a) != len(b) and 1 in (len(a), len(b)):
+            a, b = (list(a) * len(b), b) if len(a) == 1 else (a, list(b) * len(a))
+        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if _number(a) and _number(b):
+        return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)  # type: ignore[arg-type]
+    return a == b
+
+
+def differences(expected: Mapping[str, Any], announced: Mapping[str, Any],
+                keys: Iterable[str] | None = None) -> list[str]:
+    """``name announced (planner: expected)`` for every differing setting (``keys``: only these; default every
+    key of either side, nested keys flattened)."""
+    want, have = flatten(expected), flatten(announced)
+    names = sorted(set(want) | set(have)) if keys is None else list(keys)
+    missing = "<not set>"
+    return [f"{k} {json.dumps(have.get(k, missing))} (planner: {json.dumps(want.get(k, missing))})"
+            for k in names if not same(want.get(k, missing), have.get(k, missing))]
+
+
+def ready_line(info: cv.NodeInfo) -> str:
+    """The one log line a node started on its own writes once it is ready."""
+    scenario = f"scenario {info.scenario!r}" if info.scenario else "no scenario (render settings)"
+    text = f"{info.node} ready: {scenario}, fingerprint {info.fingerprint}, settings " \
+           f"{json.dumps(info.settings, sort_keys=True)}"
+    if info.parameters:
+        text += f", parameters {json.dumps(info.parameters, sort_keys=True)}"
+    return text
+
+
+def refusal(node: str, ep: cv.EpisodeStart, scenario: str, own: str, role: str) -> str:
+    """Why a node refuses an episode start whose fingerprint for its ``role`` is not its own ``own``."""
+    return (f"refusing episode {ep.episode}: the planner runs scenario {ep.scenario!r} and expects {role} "
+            f"fingerprint {ep.fingerprints.get(role)}, this node runs scenario {scenario!r} with fingerprint {own}; "
+            f"it does not take part. {how_to_start(ep.scenario or scenario)}")
+
+
+def how_to_start(scenario: str, simulator_args: Iterable[str] = ()) -> str:
+    """How to start the nodes with the settings of ``scenario`` (its parameter file)."""
+    from avr_nodes.core.scenario import scenario_file
+
+    path = scenario_file(scenario) if scenario else "<scenario>.yaml"
+    text = (f"Start every node alike: the recognition nodes with `--ros-args --params-file {path}` "
+            f"(or `-p scenario:={scenario or '<scenario>'}`), the simulator with `--ros-args --params-file {path}`")
+    args = list(simulator_args)
+    return text + (f" (or `{' '.join(args)}`)." if args else ".")
+
+
+class GraphCheck:
+    """The planner's view of the announcements: the latest :class:`NodeInfo` per node, compared with the
+    settings the planner's own components give each role (``expected``) and the simulator settings of its
+    scenario (``simulator``; empty: no simulator settings to compare, e.g. a stand-in simulator)."""
+
+    def __init__(self, expected: Mapping[str, Mapping[str, Any]], simulator: Mapping[str, Any]) -> None:
+        self.expected = {role: dict(s) for role, s in expected.items()}
+        self.fingerprints = {role: fingerprint(s) for role, s in self.expected.items()}
+        self.simulator = dict(simulator)
+        self.infos: dict[str, cv.NodeInfo] = {}
+
+    def add(self, info: cv.NodeInfo) -> None:
+        self.infos[info.node] = info
+
+    def present(self, nodes: Iterable[str] | None = None) -> list[cv.NodeInfo]:
+        """The announcements of the nodes in ``nodes`` (the graph's node names now; None: every one heard)."""
+        alive = None if nodes is None else set(nodes)
+        return [i for n, i in sorted(self.infos.items()) if alive is None or n in alive]
+
+    def silent(self, nodes: Iterable[str] | None = None) -> list[str]:
+        """The roles none of whose nodes has announced its settings yet."""
+        heard = {i.role for i in self.present(nodes)}
+        roles = [*self.expected, *([SIMULATOR] if self.simulator else [])]
+        return [r for r in roles if r not in heard]
+
+    def mismatches(self, nodes: Iterable[str] | None = None) -> list[str]:
+        """One line per node whose settings differ from the planner's: the node, its scenario, the settings."""
+        out = []
+        for info in self.present(nodes):
+            if info.role == SIMULATOR:
+                keys = [k for k in self.simulator if k not in UNCOMPARED_SIMULATOR_SETTINGS]
+                diffs = differences(self.simulator, info.settings, keys)
+            elif info.role in self.expected and info.fingerprint != self.fingerprints[info.role]:
+                diffs = differences(self.expected[info.role], info.settings) or [
+                    f"fingerprint {info.fingerprint} (planner: {self.fingerprints[info.role]})"]
+            else:
+                continue
+            if diffs:
+                who = f"{info.node} (scenario {info.scenario!r}, fingerprint {info.fingerprint})" if info.scenario \
+                    else f"{info.node} (fingerprint {info.fingerprint})"
+                out.append(f"{who}: {', '.join(diffs)}")
+        return out
