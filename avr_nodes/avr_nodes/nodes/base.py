@@ -10,7 +10,8 @@ episode; an accepted one opens the episode (``start_stamp``) and calls :meth:`be
 """
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from collections.abc import Callable, Sequence
+from typing import Any, ClassVar, TypeVar
 
 from rclpy.node import Node
 from std_msgs.msg import Header, String
@@ -20,8 +21,10 @@ from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, describe, read_episode_start, scenario_param
+from .common import ErrorReporter, StampBook, declare, describe, read_episode_start, run_single, scenario_param
 from .consistency import fingerprint, refusal
+
+T = TypeVar("T")
 
 
 class RecognitionNode(Node):
@@ -52,6 +55,11 @@ class RecognitionNode(Node):
         self.pub_info = topics.create_publisher(self, topics.NODE_INFO)
         self.pub_info.publish(self.node_info.to_msg())
 
+    @classmethod
+    def main(cls, args: Sequence[str] | None = None) -> None:
+        """The node's executable: started on its own (``common.run_single``), it loads its scenario's components."""
+        run_single(cls, args)
+
     # -- hooks --------------------------------------------------------------------------------
     def setup(self) -> None:
         """Publishers, subscriptions and state of the node (called once ``params``, ``parts``, ``errors`` and
@@ -80,6 +88,15 @@ class RecognitionNode(Node):
         except Exception as err:  # e.g. no filter: the episode's captures wait (bounded) and are dropped
             self.start_stamp = None
             self.errors.report(ep.header, f"cannot start episode {ep.episode}: {describe(err)}")
+
+    def attempt(self, header: Header, what: str, work: Callable[[], T]) -> T | None:
+        """``work()``, or None after reporting ``cannot {what}`` with the error for the capture of ``header`` (bad
+        input: a ConversionError, the core's ValueErrors; or anything unforeseen: the node goes on)."""
+        try:
+            return work()
+        except Exception as err:
+            self.errors.report(header, f"cannot {what}: {describe(err)}")
+            return None
 
     def refused(self, stamp: int) -> bool:
         """True for a capture of a refused episode (it is dropped and counted, never answered)."""

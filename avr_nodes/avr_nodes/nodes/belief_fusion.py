@@ -19,7 +19,7 @@ from avr_interfaces import topics
 from avr_nodes.core.fusion import ParticleFilter
 
 from .base import RecognitionNode, object_header
-from .common import describe, precision_param, run_single
+from .common import describe, precision_param
 
 MAX_PENDING = 32  # features waiting for their move or episode start
 
@@ -121,9 +121,7 @@ class BeliefFusionNode(RecognitionNode):
         self.pub_probs.publish(probs)
 
 
-def main(args: list[str] | None = None) -> None:
-    run_single(BeliefFusionNode, args)
-
+main = BeliefFusionNode.main  # the entry point (setup.py)
 
 if __name__ == "__main__":
     main()

@@ -170,11 +170,14 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
     """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
     scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     rclpy.init(args=None if args is None else list(args))
+    # the executor before the node: a signal while the node starts (loading a model can take long) shuts the
+    # context down, and an executor made after that fails noisily
+    executor = SingleThreadedExecutor()
     node = None
     name = getattr(node_factory, "__name__", "node")
     try:
@@ -188,10 +191,13 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
         info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, avr_sim's SimulatorNode)
         if isinstance(info, cv.NodeInfo):
             node.get_logger().info(ready_line(info))
-        rclpy.spin(node)
+        if rclpy.ok():  # else a signal (SIGTERM, SIGINT) ended it while it started: a normal end
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

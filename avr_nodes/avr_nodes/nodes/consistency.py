@@ -54,6 +54,8 @@ def same(a: object, b: object) -> bool:
         if len(a) != len(b) and 1 in (len(a), len(b)):
             a, b = (list(a) * len(b), b) if len(a) == 1 else (a, list(b) * len(a))
         return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b))
+    if isinstance(a, bool) != isinstance(b, bool):
+        return False
     if _number(a) and _number(b):
         return math.isclose(float(a), float(b), rel_tol=1e-9, abs_tol=1e-12)  # type: ignore[arg-type]
     return a == b
@@ -107,15 +109,17 @@ class GraphCheck:
         self.expected = {role: dict(s) for role, s in expected.items()}
         self.fingerprints = {role: fingerprint(s) for role, s in self.expected.items()}
         self.simulator = dict(simulator)
-        self.infos: dict[str, cv.NodeInfo] = {}
+        self.infos: dict[tuple[str, str, str], cv.NodeInfo] = {}
 
     def add(self, info: cv.NodeInfo) -> None:
-        self.infos[info.node] = info
+        """Keep an announcement (two nodes of one name, e.g. in two processes, are told apart by their
+        settings)."""
+        self.infos[(info.node, info.role, info.fingerprint)] = info
 
     def present(self, nodes: Iterable[str] | None = None) -> list[cv.NodeInfo]:
         """The announcements of the nodes in ``nodes`` (the graph's node names now; None: every one heard)."""
         alive = None if nodes is None else set(nodes)
-        return [i for n, i in sorted(self.infos.items()) if alive is None or n in alive]
+        return [i for k, i in sorted(self.infos.items()) if alive is None or k[0] in alive]
 
     def silent(self, nodes: Iterable[str] | None = None) -> list[str]:
         """The roles none of whose nodes has announced its settings yet."""

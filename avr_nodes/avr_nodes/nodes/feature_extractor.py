@@ -11,7 +11,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import topics
 
 from .base import RecognitionNode
-from .common import describe, precision_param, run_single
+from .common import precision_param
 
 
 class FeatureExtractorNode(RecognitionNode):
@@ -30,19 +30,13 @@ class FeatureExtractorNode(RecognitionNode):
         if not self.seen.first_time(stamp):
             self.errors.drop("duplicate", f"duplicate image for stamp {stamp} ignored")
             return
-        try:
-            image = cv.msg_to_image(msg)
-            observed = self.parts.extractor.observe(image)
-            out = cv.features_to_msg(observed, msg.header, precision=self.params["wire_precision"])
-        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
-            self.errors.report(msg.header, f"cannot extract features from the image: {describe(err)}")
-            return
-        self.pub.publish(out)
+        out = self.attempt(msg.header, "extract features from the image", lambda: cv.features_to_msg(
+            self.parts.extractor.observe(cv.msg_to_image(msg)), msg.header, precision=self.params["wire_precision"]))
+        if out is not None:
+            self.pub.publish(out)  # in the image's frame (camera optical), with its stamp
 
 
-def main(args: list[str] | None = None) -> None:
-    run_single(FeatureExtractorNode, args)
-
+main = FeatureExtractorNode.main  # the entry point (setup.py)
 
 if __name__ == "__main__":
     main()

@@ -12,7 +12,7 @@ from avr_interfaces import topics
 from avr_nodes.core.fusion import pose_estimates
 
 from .base import RecognitionNode, object_header
-from .common import admit, cloud_belief, describe, run_single
+from .common import admit, cloud_belief, describe
 
 
 class TerminationNode(RecognitionNode):
@@ -47,9 +47,7 @@ class TerminationNode(RecognitionNode):
         self.pub_verdict.publish(verdict)
 
 
-def main(args: list[str] | None = None) -> None:
-    run_single(TerminationNode, args)
-
+main = TerminationNode.main  # the entry point (setup.py)
 
 if __name__ == "__main__":
     main()

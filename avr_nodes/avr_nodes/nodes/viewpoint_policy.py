@@ -13,7 +13,7 @@ from avr_interfaces import topics
 from avr_nodes.core.policy import POLICY_NAMES, Policy
 
 from .base import RecognitionNode, object_header
-from .common import Param, admit, cloud_belief, describe, run_single
+from .common import Param, admit, cloud_belief
 
 
 class ViewpointPolicyNode(RecognitionNode):
@@ -42,19 +42,13 @@ class ViewpointPolicyNode(RecognitionNode):
     def on_belief(self, msg: PointCloud2) -> None:
         if not admit("belief", cv.stamp_to_ns(msg.header), self.start_stamp, self.seen, self.errors):
             return
-        try:
-            belief = cloud_belief(self.parts, msg)
-            move = self.policy(self.policy_name).select(belief, self.rng)
-            out = cv.move_to_msg(move, object_header(msg.header))
-        except Exception as err:  # bad input (ConversionError, the core's ValueErrors) or anything unforeseen
-            self.errors.report(msg.header, f"cannot choose the next move: {describe(err)}")
-            return
-        self.pub.publish(out)
+        out = self.attempt(msg.header, "choose the next move", lambda: cv.move_to_msg(
+            self.policy(self.policy_name).select(cloud_belief(self.parts, msg), self.rng), object_header(msg.header)))
+        if out is not None:
+            self.pub.publish(out)
 
 
-def main(args: list[str] | None = None) -> None:
-    run_single(ViewpointPolicyNode, args)
-
+main = ViewpointPolicyNode.main  # the entry point (setup.py)
 
 if __name__ == "__main__":
     main()
