@@ -1,4 +1,5 @@
-"""What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping.
+"""What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping, the
+stand-alone entry point (``run_single``). The recognition nodes' scaffold is ``base.RecognitionNode``.
 
 Nothing here computes anything of the recognition: the nodes convert messages with ``avr_interfaces``
 and call ``avr_nodes.core``.
@@ -16,6 +17,7 @@ from avr_interfaces import topics
 from avr_nodes.core.params import Param, ParameterError
 
 from . import overrides
+from .consistency import ready_line
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
@@ -167,13 +169,17 @@ def precision_param() -> Param:
 
 
 def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
-    """``main()`` of a stand-alone node: local discovery default, init, spin until Ctrl-C, clean shutdown."""
+    """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
+    scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
     import rclpy
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     rclpy.init(args=None if args is None else list(args))
+    # the executor before the node: a signal while the node starts (loading a model can take long) shuts the
+    # context down, and an executor made after that fails noisily
+    executor = SingleThreadedExecutor()
     node = None
     name = getattr(node_factory, "__name__", "node")
     try:
@@ -184,10 +190,16 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
         except Exception as err:  # e.g. an unknown scenario, a model or experience file it refuses (or cannot read)
             log.debug("start-up of %s failed", name, exc_info=True)
             raise SystemExit(f"{name}: cannot start: {describe(err)}") from None
-        rclpy.spin(node)
+        info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, avr_sim's SimulatorNode)
+        if isinstance(info, cv.NodeInfo):
+            node.get_logger().info(ready_line(info))
+        if rclpy.ok():  # else a signal (SIGTERM, SIGINT) ended it while it started: a normal end
+            executor.add_node(node)
+            executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
+        executor.shutdown()
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
