@@ -3,8 +3,10 @@
 Subscribes ``avr/sim/reset`` (JSON ``{header, object, pose_deg, seed}``) and ``avr/move``
 (Vector3Stamped, radians); answers each with ``avr/camera_pose`` (PoseStamped, the viewpoint actually
 reached, ground truth), ``avr/joint_states`` (JointState) and ``avr/image`` (Image, encoding per
-parameter), all stamped with the request's stamp. A request that cannot be executed (unknown object,
-elevation outside the band, NaN, wrong shape, unreadable JSON) is refused: a throttled error in the log
+parameter), all stamped with the request's stamp. A move whose target leaves the elevation band is executed
+to the reflected pose (the core's one rule, ``PoseSpace.wrap``; the camera pose says where the camera went),
+never refused. A request that cannot be executed (unknown object, a reset pose outside the band, NaN, wrong
+shape, a move beyond ``core.types.MAX_MOVE_DEG``, unreadable JSON) is refused: a throttled error in the log
 and a JSON ``{header, level: "error", message, request}`` on the latched ``avr/sim/status``; the node
 keeps running and its state is unchanged. Every request it does not execute is counted in ``dropped``
 (a ``Counter`` by kind: ``'refused reset'``, ``'refused move'``, ``'duplicate reset'``, ``'duplicate move'``);

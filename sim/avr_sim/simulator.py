@@ -3,12 +3,15 @@
 ``Simulator(object_set, ...)``: ``reset(class_index, start_pose) -> image``, ``move(action) -> image``,
 ``true_pose``, ``joint_state()``, ``camera_pose()``, ``segmentation()``, ``close()``.
 
-A move is relative, in degrees: ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``. The commanded target
-``pose + action`` must keep the elevation in the band (else ValueError and nothing moves); the executed
-move is ``action + N(0, diag(motion_sigma_deg^2))`` (the paper's Eq. 15 motion model; seeded), the
-executed target is brought into the space (azimuth modulo 360, elevation reflected into the band), the
-turntable and the arm go there (IK within 1 cm / 1 degree, joint limits respected) and ``true_pose`` is
-the viewpoint actually reached (from the arm's forward kinematics and the turntable angle).
+A move is relative, in degrees: ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``. The executed move is
+``action + N(0, diag(motion_sigma_deg^2))`` (the paper's Eq. 15 motion model; seeded); the executed target
+is brought into the space by the core's one rule, ``PoseSpace.wrap`` (azimuth modulo 360, elevation
+reflected into the band): a move whose target leaves the band is executed to the reflected pose, never
+refused, exactly as ``core.episode.RenderEnvironment`` does. Only real faults are refused with ValueError
+and nothing moves (wrong dims, non-finite, a component beyond ``core.types.MAX_MOVE_DEG``:
+``PoseSpace.check_move``). The turntable and the arm go to the target (IK within 1 cm / 1 degree, joint
+limits respected) and ``true_pose`` is the viewpoint actually reached (from the arm's forward kinematics
+and the turntable angle).
 """
 from __future__ import annotations
 
@@ -217,7 +220,8 @@ class Simulator(PybulletClientOwner):
         return self._go(full)
 
     def move(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
-        """Execute the relative move ``action`` (degrees) plus Gaussian noise; return the new image."""
+        """Execute the relative move ``action`` (degrees) plus Gaussian noise; return the new image. A target
+        outside the band is reflected into it (``PoseSpace.wrap``), not refused."""
         return self._move(action, render=True)
 
     def move_without_image(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
@@ -226,11 +230,8 @@ class Simulator(PybulletClientOwner):
 
     def _move(self, action: np.ndarray | Sequence[float], render: bool) -> np.ndarray:
         self._check_open()
-        a = check_vector(action, self.dims, "move", self.space.axis_names)
+        a = self.space.check_move(check_vector(action, self.dims, "move", self.space.axis_names))
         current = self._target[: self.dims]
-        commanded = current + a
-        if self.dims == 2:
-            self._check_in_band(commanded[1], f"move {a.tolist()} from {np.round(current, 3).tolist()}")
         executed = a + self.rng.normal(0.0, 1.0, self.dims) * self.motion_sigma_deg
         target = np.asarray(self.space.wrap(current + executed), np.float64)
         self.last_executed_action = executed

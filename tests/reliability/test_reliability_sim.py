@@ -43,8 +43,9 @@ def test_unreachable_requests_are_refused_and_nothing_moves(sim2d):
     for start in ([30.0, 85.0], [30.0, 5.0]):
         with pytest.raises(ValueError, match=r"start_pose: elevation .* outside the allowed band \[10.0, 80.0\]"):
             sim2d.reset("A1", start)
-    with pytest.raises(ValueError, match=r"move \[0.0, 45.0\] from \[30.0, 40.0\]: elevation 85.000"):
-        sim2d.move([0.0, 45.0])
+    # a move whose target leaves the band is reflected into it (tests/sim/test_sim_moves.py); an absurd one is not
+    with pytest.raises(ValueError, match=r"move \[0.0, 4500.0\] deg has a component beyond \+-360 deg"):
+        sim2d.move([0.0, 4500.0])
     np.testing.assert_array_equal(sim2d.true_pose, before[0])
     np.testing.assert_array_equal(sim2d.image(), before[1])
 
@@ -118,7 +119,7 @@ def test_the_node_refuses_nan_and_unreachable_requests_and_counts_them(node_benc
     nan_move = cv.move_to_msg([0.0, 0.0], header(4))
     nan_move.vector.y = float("nan")
     bad = [(topics.SIM_RESET, nan_reset), (topics.SIM_RESET, _reset_msg(3, pose=(0.0, 89.0))), (topics.MOVE, nan_move),
-           (topics.MOVE, cv.move_to_msg([0.0, -35.0], header(5)))]  # the last one would leave the band
+           (topics.MOVE, cv.move_to_msg([0.0, -3600.0], header(5)))]  # the last one is absurd (10 turns)
     for i, (t, msg) in enumerate(bad):  # one at a time: avr/sim/status is latched, keep-last 1
         pr.publish(t, msg)
         assert b.spin_until(lambda n=i + 1: len(_errors(b)) == n)
@@ -128,7 +129,7 @@ def test_the_node_refuses_nan_and_unreachable_requests_and_counts_them(node_benc
     errs = _errors(b)
     assert [cv.stamp_to_ns(e.header) for e in errs] == [0, 3, 4, 5]  # the NaN reset had no readable header
     assert "finite" in errs[0].message and "outside the allowed band" in errs[1].message
-    assert "finite" in errs[2].message and "outside the allowed band" in errs[3].message
+    assert "finite" in errs[2].message and "beyond" in errs[3].message
     assert sorted(pr.stamps(topics.IMAGE)) == [1, 6]
     np.testing.assert_allclose(_poses(b)[6], [40.0, 40.0], atol=0.2)  # from the unchanged state
     assert b.node.requests_refused == 4

@@ -91,6 +91,20 @@ def test_reset_and_moves_are_answered_with_their_stamps(graph, spin):
     assert not client.errors()
 
 
+def test_a_move_leaving_the_band_is_executed_to_the_reflected_pose(graph, spin):
+    """The core's one rule (PoseSpace.wrap): over the top and under the bottom of the band, never refused."""
+    ex, node, client = graph(dims=2, object_set="cups", motion_sigma_deg=[0.0], width=16, height=16)
+    _reset(client, 100, "A1", [45.0, 20.0], seed=1)
+    assert spin(ex, lambda: 100 in client.poses)
+    for stamp, move, want in ((200, [0.0, 80.0], [45.0, 60.0]),  # 100 -> 80 - 20
+                              (300, [-60.0, -65.0], [345.0, 25.0])):  # -5 -> 10 + 15, azimuth wrapped
+        client.pub_move.publish(cv.move_to_msg(move, cv.make_header(stamp, frames.OBJECT)))
+        assert spin(ex, lambda s=stamp: s in client.images and s in client.poses)
+        reached = cv.pose_msg_to_viewpoint(client.poses[stamp], 2)
+        assert np.all(np.abs(node.sim.space.difference(reached, want)) < 0.2), (reached, want)
+    assert not client.errors() and node.requests_refused == 0
+
+
 def test_bad_requests_get_clear_errors_and_the_node_keeps_running(graph, spin):
     ex, node, client = graph(dims=2, motion_sigma_deg=[0.0, 0.0], width=16, height=16)
     _reset(client, 10, "A1", [0.0, 85.0])  # elevation out of band
@@ -113,9 +127,9 @@ def test_bad_requests_get_clear_errors_and_the_node_keeps_running(graph, spin):
     client.pub_move.publish(bad_move)
     assert spin(ex, lambda: len(client.errors()) >= 5)
     assert "finite" in client.errors()[-1].message
-    client.pub_move.publish(cv.move_to_msg([0.0, 80.0], cv.make_header(13, frames.OBJECT)))  # leaves the band
+    client.pub_move.publish(cv.move_to_msg([0.0, 1e4], cv.make_header(13, frames.OBJECT)))  # absurd: 10000 deg
     assert spin(ex, lambda: len(client.errors()) >= 6)
-    assert "outside the allowed band" in client.errors()[-1].message
+    assert "beyond" in client.errors()[-1].message
     assert not client.images and node.requests_refused == 6
     # still works, from the unchanged state
     _reset(client, 20, "A2", [45.0, 20.0])

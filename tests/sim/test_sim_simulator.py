@@ -162,7 +162,7 @@ def test_bad_requests_raise_and_the_simulator_keeps_working(cache):
             (lambda: sim.reset(0, [10.0]), "2 component"),
             (lambda: sim.reset(7, [10.0, 30.0]), "class_index"),
             (lambda: sim.reset("C9", [10.0, 30.0]), "not in object set"),
-            (lambda: sim.move([0.0, 60.0]), "outside the allowed band"),
+            (lambda: sim.move([0.0, 1e4]), "beyond"),  # a target outside the band is reflected (test_sim_moves)
             (lambda: sim.move([np.inf, 0.0]), "finite"),
             (lambda: sim.move([[1.0, 2.0], [3.0, 4.0]]), "component"),
             (lambda: sim.move("left"), "numeric"),

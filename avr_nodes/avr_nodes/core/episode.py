@@ -40,7 +40,8 @@ class RenderEnvironment:
     """The Environment protocol from a ``render(class_name, pose) -> image`` function.
 
     ``move(a)`` executes ``a`` plus Gaussian noise ``N(0, motion_sigma)`` per axis (degrees) on the true
-    pose (azimuth wrapped, elevation reflected into the band). ``image_noise_sigma`` (intensity units of
+    pose (azimuth wrapped, elevation reflected into the band: the one rule of ``PoseSpace.wrap``; a target
+    outside the band is reflected, never refused; ``PoseSpace.check_move`` refuses only real faults). ``image_noise_sigma`` (intensity units of
     a uint8 image, default 0) adds Gaussian pixel noise to every returned image. ``rng``: a Generator or
     a seed.
     """
@@ -79,7 +80,7 @@ class RenderEnvironment:
     def move(self, action: np.ndarray) -> np.ndarray:
         if self._pose is None:
             raise RuntimeError("RenderEnvironment.move called before reset")
-        a = self.space.check_action(action)
+        a = self.space.check_move(action)
         noise = self.rng.normal(0.0, 1.0, size=a.shape) * self.motion_sigma
         self._pose = self.space.wrap(self._pose + a + noise)
         return self._image()

@@ -7,6 +7,9 @@ Conventions (the whole core follows them; avr_interfaces converts at the ROS bou
   hemisphere band). Azimuth is periodic in ``[0, 360)``; elevation is bounded to
   ``PoseSpace.elevation_range`` (default 10..80 degrees) and is not periodic.
 - A camera move (action) has the same layout: ``[d_azimuth]`` or ``[d_azimuth, d_elevation]``.
+- The one rule for moves (every environment and driver): the pose after a move is ``PoseSpace.wrap(pose +
+  move)``; a target that leaves the band is executed to the reflected pose, never refused. Only real faults
+  are refused (``PoseSpace.check_move``: wrong dims, non-finite, more than ``MAX_MOVE_DEG`` on an axis).
 - Pose arrays have shape ``(M, D)``; classes are integer indices into ``class_names``.
 
 Nothing here imports rclpy.
@@ -20,7 +23,12 @@ import numpy as np
 
 from .angles import AZIMUTH, ELEVATION, reflect_into_band, wrap_azimuth, wrap_move
 
-__all__ = ["AZIMUTH", "ELEVATION", "Belief", "PoseSpace"]
+__all__ = ["AZIMUTH", "ELEVATION", "MAX_MOVE_DEG", "Belief", "PoseSpace"]
+
+#: the largest move component (degrees) an environment executes: more than a full turn is no camera move (a
+#: policy's moves lie in (-180, 180] in azimuth and within the band's width in elevation) but a fault, e.g.
+#: radians and degrees mixed up
+MAX_MOVE_DEG = 360.0
 
 
 @dataclass(frozen=True)
@@ -40,7 +48,10 @@ class PoseSpace:
     def wrap(self, poses: np.ndarray) -> np.ndarray:
         """Bring poses into the space: azimuth modulo 360, elevation reflected into its band.
 
-        Reflection (not clipping) keeps a Gaussian motion model unbiased near the band edges.
+        Reflection (not clipping) keeps a Gaussian motion model unbiased near the band edges. This is the one
+        rule for moves that leave the space: an environment executes ``pose + move`` to ``wrap(pose + move)``
+        (``core.episode.RenderEnvironment``, ``avr_sim.simulator.Simulator``, the simulator node; the particle
+        filter's Eq. 15 prediction alike), it never refuses such a move.
         """
         out = np.array(poses, dtype=np.float64, copy=True)
         out[..., AZIMUTH] = wrap_azimuth(out[..., AZIMUTH])
@@ -73,18 +84,33 @@ class PoseSpace:
                              f"{self.axis_names}, got {np.asarray(value).tolist()}")
         return sig
 
+    def contains(self, pose: np.ndarray) -> bool:
+        """Whether a pose vector's elevation lies in the band (1e-9 deg tolerance; always True in 1-D)."""
+        if self.dims == 1:
+            return True
+        lo, hi = self.elevation_range
+        return bool(lo - 1e-9 <= float(np.asarray(pose, dtype=np.float64).reshape(-1)[ELEVATION]) <= hi + 1e-9)
+
     def check_pose(self, pose: np.ndarray) -> np.ndarray:
         """Validate one pose vector; raise ValueError saying what is wrong."""
         p = self._vector(pose, "pose")
-        if self.dims == 2:
+        if not self.contains(p):
             lo, hi = self.elevation_range
-            if not lo - 1e-9 <= p[ELEVATION] <= hi + 1e-9:
-                raise ValueError(f"elevation {p[ELEVATION]:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
+            raise ValueError(f"elevation {p[ELEVATION]:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
         return p
 
     def check_action(self, action: np.ndarray) -> np.ndarray:
         """Validate one move vector; raise ValueError saying what is wrong."""
         return self._vector(action, "move")
+
+    def check_move(self, action: np.ndarray) -> np.ndarray:
+        """A move an environment executes: ``check_action`` and no component beyond ``MAX_MOVE_DEG``. Its target
+        may leave the band (it is reflected, see ``wrap``); ValueError saying what is wrong otherwise."""
+        a = self.check_action(action)
+        if np.any(np.abs(a) > MAX_MOVE_DEG):
+            raise ValueError(f"move {a.tolist()} deg has a component beyond +-{MAX_MOVE_DEG:g} deg: no camera move is "
+                             f"that large (radians for degrees? moves are in degrees in the core, radians in messages)")
+        return a
 
     @property
     def axis_names(self) -> tuple[str, ...]:
