@@ -2,7 +2,9 @@
 
 Graph-level records (what the coordinator heard on the topics), not the core runner's
 ``avr_nodes.core.episode.StepRecord``/``EpisodeResult``: a step holds the commanded move, the
-termination node's verdict and the pose estimate as they came over the wire.
+termination node's verdict and the pose estimate as they came over the wire, and (from the reached
+camera poses on ``avr/camera_pose``) the move actually executed: motion noise, and a target that left the
+elevation band reflected into it (the one rule, ``core.types.PoseSpace.wrap``).
 """
 from __future__ import annotations
 
@@ -29,6 +31,11 @@ class GraphStep:
     pose_error: float | None
     stamp: int
     reward: float | None = None  # train mode: r of the move that led to this view
+    #: the move actually executed before this view: the reached pose minus the previous one (azimuth in
+    #: (-180, 180]); None for the first view or without ground truth (filled by ``GraphEpisode.add``)
+    executed_move: np.ndarray | None = None
+    #: the commanded target (previous reached pose + move) left the elevation band: executed to the reflected pose
+    left_band: bool = False
 
 
 @dataclass
@@ -42,6 +49,17 @@ class GraphEpisode:
     start_pose: np.ndarray
     steps: list[GraphStep] = field(default_factory=list)
     decision: cv.Decision | None = None
+
+    def add(self, step: GraphStep) -> GraphStep:
+        """Append ``step``, with its executed move and ``left_band`` from the reached poses of it and the
+        previous step (when both are known and the step follows a move)."""
+        prev = self.steps[-1] if self.steps else None
+        if prev is not None and step.move is not None and prev.true_pose is not None and step.true_pose is not None:
+            space = step.belief.space
+            step.executed_move = space.difference(step.true_pose, prev.true_pose)
+            step.left_band = not space.contains(prev.true_pose + step.move)
+        self.steps.append(step)
+        return step
 
     @property
     def moves(self) -> list[np.ndarray]:

@@ -1,7 +1,10 @@
 """The planner's report: the per-step console table, the decision line and the per-episode plot.
 
-The table is the one ``replay`` prints too (with a ``match`` column); the plot is a PNG (matplotlib's
-Agg backend): per step the belief over pose per class, and the certainty curve (Eq. 16's maximum).
+The table is the one ``replay`` prints too (with a ``match`` column); the planner's rows add the move
+actually executed (from the reached camera poses) beside the commanded one, marked ``reflected`` where
+the commanded target left the elevation band (``STEP_HEADER``, ``format_step``). The plot is a PNG
+(matplotlib's Agg backend): per step the belief over pose per class, and the certainty curve (Eq. 16's
+maximum).
 """
 from __future__ import annotations
 
@@ -16,25 +19,36 @@ Printer = Callable[[str], object]
 
 TABLE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>9}  {'true class':>12}  {'pose err':>9}"
 
+#: the planner's table: ``TABLE_HEADER`` and the executed move (``format_step``)
+STEP_HEADER = f"{TABLE_HEADER}  {'executed (deg)':>18}"
+
+
+def _move_text(move: np.ndarray) -> str:
+    return "[" + ", ".join(f"{m:+7.1f}" for m in move) + "]"
+
 
 def format_row(t: int, move: np.ndarray | None, top_class: str, certainty: float, true_class: str,
                pose_error: float | None) -> str:
     """One line of the table under :data:`TABLE_HEADER`."""
-    shown = "start" if move is None else "[" + ", ".join(f"{m:+7.1f}" for m in move) + "]"
+    shown = "start" if move is None else _move_text(move)
     err = "" if pose_error is None else f"{pose_error:6.1f}"
     return f"{t:>3}  {shown:>18}  {top_class:>12}  {certainty:9.3f}  {true_class:>12}  {err:>9}"
 
 
 def format_step(step: GraphStep, true_class: str) -> str:
-    """The table line of a planner step."""
-    return format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
+    """The table line of a planner step (under :data:`STEP_HEADER`): the commanded move, ..., the executed move
+    (blank when unknown) and ``reflected`` where the commanded target left the band."""
+    row = format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
+    if step.executed_move is None:
+        return row
+    return f"{row}  {_move_text(step.executed_move):>18}" + ("  reflected" if step.left_band else "")
 
 
 def print_episode(res: GraphEpisode, printer: Printer = print) -> None:
     """The episode's heading, its table and the decision line."""
     printer(f"\nepisode {res.episode} (seed {res.seed}, {res.mode}): true class {res.true_class}, start pose "
             f"{np.round(res.start_pose, 1).tolist()} deg")
-    printer(TABLE_HEADER)
+    printer(STEP_HEADER)
     for s in res.steps:
         printer(format_step(s, res.true_class))
     d = res.decision
