@@ -251,7 +251,7 @@ class PlannerNode(Node):
             step = self._record(stamp, t, move, verdict)
             if train and move is not None:
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
-            result.steps.append(step)
+            result.add(step)  # fills the executed move from the reached camera poses
             if observer is not None:
                 observer.stepped(result, step)
             # training runs every episode to T_max (the paper's 5.1 / core.training), recognition stops when done
