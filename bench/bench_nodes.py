@@ -1,23 +1,38 @@
-"""Benchmark of the node graph (issue 6); not a test.
+"""Benchmark of the node graph (issues 6 and 14); not a test.
 
 The cups scenario (model and experience from the cache, built on first use) with the random policy, so the
 policy's own cost does not dominate: the same episodes (same seeds) run
 
-- through the whole graph in one process (avr_sim's simulator node and the five avr_nodes nodes on a
-  MultiThreadedExecutor, messages through DDS on this machine), and
-- through ``core.episode.run_episode`` on a Simulator of the same settings.
+- through the whole graph in one process (avr_sim's simulator node and the five avr_nodes nodes on the
+  graph's executor, ``GraphSpinner``: rclpy's EventsExecutor; messages through DDS on this machine),
+- through ``core.episode.run_episode`` on a Simulator of the same settings, and
+- with the simulator and the four recognition nodes in a second process
+  (``python -m avr_nodes.nodes.planner.bringup``, started and stopped by pid here) and the planner in this
+  one (localhost discovery, this process's ROS_DOMAIN_ID).
+
+Episode 0 is the cold start (first render, first messages, lazily built caches): reported apart
+(``*_cold_*``); the steady-state figures are medians over episodes 1..N-1.
 
 Figures: graph_step_ms (median wall time per view in the graph), core_step_ms (the same in the core
 runner), graph_overhead_ms (their difference: conversions, DDS and the lock-step hand-offs per view),
-graph_episode_s (median episode wall time in the graph).
+graph_episode_s (median episode wall time), graph_hop_<from>_<to>_ms (median time between the publish calls
+of one capture: the planner's request (reset or move) -> the image -> the features -> the belief -> the
+verdict and the next move -> the planner's next request, i.e. the planner having seen every answer),
+graph_two_process_step_ms / graph_two_process_overhead_ms, graph_cold_episode_s / graph_cold_step_ms.
+
+    .venv/bin/python bench/bench_nodes.py [--executors events single multi] [--episodes N]
 """
 from __future__ import annotations
 
+import argparse
 import os
+import subprocess
 import sys
-import threading
 import time
+from collections import defaultdict
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
 for sub in ("avr_interfaces", "avr_nodes", "sim"):
@@ -30,7 +45,13 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 import numpy as np  # noqa: E402
 
-SEEDS = tuple(range(8))
+EPISODES = 8  # seeds 0..7; episode 0 is the cold start
+#: the publish calls of one capture, in protocol order ("request" = the planner's reset or move)
+HOPS = (("request", "image"), ("image", "features"), ("features", "belief"), ("belief", "termination"),
+        ("belief", "next_move"), ("answers", "next_request"))
+_TOPIC_KEY = {"avr/sim/reset": "request", "avr/move": "request", "avr/image": "image", "avr/features": "features",
+              "avr/belief": "belief", "avr/termination": "termination", "avr/next_move": "next_move",
+              "avr/pose_estimate": "pose_estimate", "avr/decision": "decision"}
 
 
 def _core_simulator(st: dict):
@@ -39,46 +60,129 @@ def _core_simulator(st: dict):
     return Simulator(**simulator_arguments(st))
 
 
-def run() -> dict[str, float]:
+class PublishClock:
+    """Times every publish call of the given nodes, per (kind, capture stamp): the hops without a probe node
+    (a probe's callbacks would queue on the same executor and shift what they measure)."""
+
+    def __init__(self) -> None:
+        self.at: dict[int, dict[str, float]] = defaultdict(dict)
+
+    def watch(self, nodes: Sequence[Any]) -> None:
+        for node in nodes:
+            for pub in node.publishers:
+                key = _TOPIC_KEY.get(pub.topic_name.lstrip("/"))
+                if key is not None:
+                    pub.publish = self._timed(pub.publish, key)
+
+    def _timed(self, publish: Callable[[Any], None], key: str) -> Callable[[Any], None]:
+        from avr_interfaces import conversions as cv
+
+        def timed(msg: Any) -> None:
+            t = time.perf_counter()
+            try:
+                stamp = cv.stamp_of(msg)
+            except cv.ConversionError:
+                stamp = None
+            if stamp is not None:
+                self.at[stamp].setdefault(key, t)
+            publish(msg)
+        return timed
+
+    def hops(self) -> dict[str, list[float]]:
+        """Per hop the list of its durations (ms) over every capture; the last hop ends at the next capture's
+        request (or the decision)."""
+        out: dict[str, list[float]] = defaultdict(list)
+        stamps = sorted(self.at)
+        for i, s in enumerate(stamps):
+            d = dict(self.at[s])
+            answers = [d[k] for k in ("termination", "next_move", "pose_estimate") if k in d]
+            if answers:
+                d["answers"] = max(answers)
+            nxt = self.at[stamps[i + 1]].get("request") if i + 1 < len(stamps) else None
+            if "decision" in d:
+                nxt = d["decision"]
+            if nxt is not None:
+                d["next_request"] = nxt
+            for a, b in HOPS:
+                if a in d and b in d:
+                    out[f"{a}_{b}"].append((d[b] - d[a]) * 1e3)
+        return out
+
+
+def _episodes(planner: Any, n: int) -> tuple[list[float], list[float]]:
+    """Per episode: wall time (s) and wall time per view (s), seeds 0..n-1."""
+    walls, steps = [], []
+    for i in range(n):
+        t0 = time.perf_counter()
+        res = planner.run_episode(i, i)
+        dt = time.perf_counter() - t0
+        walls.append(dt)
+        steps.append(dt / len(res.steps))
+    return walls, steps
+
+
+def graph_in_process(parts: Any, n: int, executor: str = "events", clock: PublishClock | None = None
+                     ) -> tuple[list[float], list[float]]:
     import rclpy
-    from rclpy.executors import MultiThreadedExecutor
 
-    from avr_nodes.core.episode import run_episode
-    from avr_nodes.nodes import components
     from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
+    from avr_nodes.nodes.planner.bringup import GraphSpinner
 
-    parts = components.load("cups")
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     nodes = make_graph_nodes(parts, ctx, "random")
     planner = PlannerNode(parts, context=ctx)
-    ex = MultiThreadedExecutor(context=ctx)
-    for n in (*nodes, planner):
-        ex.add_node(n)
-    th = threading.Thread(target=ex.spin, daemon=True)
-    th.start()
-    graph_step, graph_episode = [], []
+    if clock is not None:
+        clock.watch([*nodes, planner])
     try:
-        planner.wait_for_graph()
-        for i, seed in enumerate(SEEDS):
-            t0 = time.perf_counter()
-            res = planner.run_episode(i, seed)
-            dt = time.perf_counter() - t0
-            graph_episode.append(dt)
-            graph_step.append(dt / len(res.steps))
+        with GraphSpinner(ctx, [*nodes, planner], executor):
+            planner.wait_for_graph()
+            return _episodes(planner, n)
     finally:
-        ex.shutdown()
-        th.join(timeout=5)
-        for n in (*nodes, planner):
-            n.destroy_node()
+        for node in (*nodes, planner):
+            node.destroy_node()
         rclpy.shutdown(context=ctx)
+
+
+def graph_two_process(parts: Any, n: int) -> tuple[list[float], list[float]]:
+    """The planner here, every other node in one child process (started and stopped by its pid)."""
+    import rclpy
+
+    from avr_nodes.nodes.planner import PlannerNode
+    from avr_nodes.nodes.planner.bringup import GraphSpinner
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [str(ROOT / s) for s in ("avr_interfaces", "avr_nodes", "sim")] + [os.environ.get("PYTHONPATH", "")]))
+    child = subprocess.Popen([sys.executable, "-m", "avr_nodes.nodes.planner.bringup", "--scenario", "cups",
+                              "--policy", "random"], env=env, stdout=subprocess.DEVNULL)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    planner = PlannerNode(parts, context=ctx)
+    try:
+        with GraphSpinner(ctx, [planner]):
+            planner.wait_for_graph(timeout=120.0)
+            return _episodes(planner, n)
+    finally:
+        child.terminate()
+        try:
+            child.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+        planner.destroy_node()
+        rclpy.shutdown(context=ctx)
+
+
+def core_runner(parts: Any, n: int) -> list[float]:
+    from avr_nodes.core.episode import run_episode
+
     env = _core_simulator(parts.simulator_settings)
     policy = parts.make_policy("random")
     core_step = []
     try:
-        for i, seed in enumerate(SEEDS):
-            cls, start = parts.episode_start(seed, i)
-            rngs = parts.episode_rngs(seed)
+        for i in range(n):
+            cls, start = parts.episode_start(i, i)
+            rngs = parts.episode_rngs(i)
             env.rng = np.random.default_rng(rngs["env_seed"])
             t0 = time.perf_counter()
             res = run_episode(env, parts.likelihood, parts.make_filter(rngs["fusion"]), policy, parts.termination,
@@ -86,10 +190,50 @@ def run() -> dict[str, float]:
             core_step.append((time.perf_counter() - t0) / res.n_views)
     finally:
         env.close()
-    g, c = float(np.median(graph_step)) * 1e3, float(np.median(core_step)) * 1e3
-    return {"graph_step_ms": g, "core_step_ms": c, "graph_overhead_ms": g - c,
-            "graph_episode_s": float(np.median(graph_episode))}
+    return core_step
+
+
+def _ms(values: Sequence[float]) -> float:
+    return float(np.median(values)) * 1e3
+
+
+def run(executors: Sequence[str] = ("events",), episodes: int = EPISODES, two_process: bool = True
+        ) -> dict[str, float]:
+    from avr_nodes.nodes import components
+
+    parts = components.load("cups")
+    out: dict[str, float] = {}
+    core = core_runner(parts, episodes)
+    c = _ms(core[1:])
+    for kind in executors:
+        suffix = "" if kind == executors[0] else f"_{kind}"
+        clock = PublishClock() if kind == executors[0] else None
+        walls, steps = graph_in_process(parts, episodes, kind, clock)
+        g = _ms(steps[1:])
+        out[f"graph_step{suffix}_ms"] = g
+        if kind == executors[0]:
+            out["core_step_ms"] = c
+        out[f"graph_overhead{suffix}_ms"] = g - c
+        out[f"graph_episode{suffix}_s"] = float(np.median(walls[1:]))
+        out[f"graph_cold_episode{suffix}_s"] = walls[0]
+        out[f"graph_cold_step{suffix}_ms"] = steps[0] * 1e3
+        if clock is not None:
+            for name, values in clock.hops().items():
+                out[f"graph_hop_{name}_ms"] = float(np.median(values))
+    if two_process:
+        walls, steps = graph_two_process(parts, episodes)
+        out["graph_two_process_step_ms"] = _ms(steps[1:])
+        out["graph_two_process_overhead_ms"] = _ms(steps[1:]) - c
+        out["graph_two_process_cold_episode_s"] = walls[0]
+    return out
 
 
 if __name__ == "__main__":
-    print(run())
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--executors", nargs="+", default=["events"], choices=("events", "single", "multi"),
+                    help="executors to measure (the first one gives the unsuffixed figures and the hops)")
+    ap.add_argument("--episodes", type=int, default=EPISODES)
+    ap.add_argument("--no-two-process", action="store_true")
+    a = ap.parse_args()
+    for k, v in run(a.executors, a.episodes, not a.no_two_process).items():
+        print(f"{k:36s} {v:10.3f}")

@@ -21,7 +21,6 @@ import argparse
 import logging
 import os
 import sys
-import threading
 import time
 import uuid
 from collections.abc import Callable, Sequence
@@ -184,7 +183,7 @@ def replay(bag: str | Path, parts: components.Components, context: Context, *, r
            step_timeout: float = 30.0, printer: Printer = print,
            graph_namespace: str | None = None) -> list[ReplayedEpisode]:
     """Replay the bag through in-process feature_extractor/belief_fusion/termination nodes on ``context``."""
-    from rclpy.executors import MultiThreadedExecutor
+    from avr_nodes.nodes.planner.bringup import GraphSpinner
 
     if rate is not None and not (np.isfinite(rate) and rate > 0):
         raise ValueError(f"replay: rate must be a positive factor (1 = recorded rate), got {rate}")
@@ -202,11 +201,7 @@ def replay(bag: str | Path, parts: components.Components, context: Context, *, r
                          BeliefFusionNode(parts, context=context, namespace=ns),
                          TerminationNode(parts, context=context, namespace=ns)]
     source = _Source(context=context, namespace=ns)
-    executor = MultiThreadedExecutor(context=context)
-    for n in [*nodes, source]:
-        executor.add_node(n)
-    spinner = threading.Thread(target=executor.spin, daemon=True)
-    spinner.start()
+    spinner = GraphSpinner(context, [*nodes, source]).start()  # the graph's one executor (planner.bringup)
     results: list[ReplayedEpisode] = []
     try:
         deadline = time.monotonic() + step_timeout
@@ -220,8 +215,7 @@ def replay(bag: str | Path, parts: components.Components, context: Context, *, r
         for rec in recorded:
             results.append(_replay_episode(rec, parts, source, pace, printer))
     finally:
-        executor.shutdown()
-        spinner.join(timeout=5)
+        spinner.stop()
         for n in [*nodes, source]:
             n.destroy_node()
     if len(results) > 1:

@@ -1,18 +1,45 @@
-"""Bring-up of the whole graph in one process: every node but the planner, sharing one ``Components``.
+"""Bring-up of the whole graph in one process: every node but the planner, sharing one ``Components``,
+and the one executor that spins them.
 
 The simulator (avr_sim's node, or a stand-in from ``simulator_factory``), feature_extractor,
 belief_fusion, viewpoint_policy and termination, each its own rclpy Node on the caller's context; the
-caller adds them (and the planner) to an executor.
+caller adds them (and the planner) to a :class:`GraphSpinner`, which spins them on a background thread
+while the planner's blocking episode loop runs in the caller's thread.
+
+Why the EventsExecutor (measured, docs/graph.md "Performance"): the Python executors rebuild a wait set of
+every entity of every node for each callback they run; with six nodes (~30 subscriptions) that costs
+milliseconds per hand-off, and the MultiThreadedExecutor adds thread hand-offs that fight over the GIL
+on two cores. rclpy's ``EventsExecutor`` queues the middleware's per-message events in C++ and runs the
+callbacks on one thread in arrival order. Its ``spin()`` without a timeout busy-waits in this rclpy
+(7.1.6): ``EventsQueue::Run`` waits until ``steady_clock::time_point::max()``, which libstdc++ converts to
+a system_clock deadline that overflows, so the wait returns at once and the loop holds the queue mutex
+nearly all the time; a thread that publishes (the planner) enters the middleware's new-message callback,
+which must take that mutex, and starves (the "hang"). Spinning in bounded slices
+(``spin_until_future_complete`` with a timeout, a finite deadline) waits properly.
 """
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Protocol
+import io
+import logging
+import threading
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING, Protocol
 
 from rclpy.context import Context
 from rclpy.node import Node
 
 from .. import components
+
+if TYPE_CHECKING:
+    from rclpy.executors import Executor
+
+log = logging.getLogger(__name__)
+
+#: the executors a GraphSpinner can run: 'events' (the default: rclpy.experimental.EventsExecutor),
+#: 'single' and 'multi' (rclpy's Python executors, kept for comparison in bench/bench_nodes.py)
+EXECUTOR_KINDS = ("events", "single", "multi")
+#: seconds per bounded spin of the EventsExecutor (the longest a stop request waits)
+SPIN_SLICE_S = 0.25
 
 
 class SimulatorFactory(Protocol):
@@ -71,3 +98,142 @@ def effective_policy(nodes: Sequence[Node], mode: str) -> str:
         if isinstance(n, ViewpointPolicyNode):
             return str(n.params["policy"])
     return "external"
+
+
+class GraphSpinner:
+    """One executor spinning ``nodes`` on a background (daemon) thread: the executor of the in-process graph
+    (planner, replay, bench).
+
+    Use as a context manager, or ``start()`` / ``stop()``. Stop it before the nodes are destroyed (the
+    EventsExecutor unregisters its middleware callbacks on shutdown). An exception raised by a callback
+    ends the spinning; it is logged and kept in ``error``.
+    """
+
+    def __init__(self, context: Context, nodes: Iterable[Node] = (), kind: str = "events") -> None:
+        if kind not in EXECUTOR_KINDS:
+            raise ValueError(f"unknown executor kind {kind!r}: use one of {EXECUTOR_KINDS}")
+        self.context = context
+        self.kind = kind
+        self.executor: Executor = make_executor(context, kind)
+        self.error: BaseException | None = None
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        for n in nodes:
+            self.add(n)
+
+    def add(self, node: Node) -> None:
+        """Spin ``node`` too (also while spinning)."""
+        self.executor.add_node(node)
+
+    def start(self) -> GraphSpinner:
+        if self._thread is not None:
+            raise RuntimeError("GraphSpinner.start: already started")
+        self._thread = threading.Thread(target=self._spin, name=f"avr-{self.kind}-executor", daemon=True)
+        self._thread.start()
+        return self
+
+    def _spin(self) -> None:
+        from rclpy.executors import ExternalShutdownException
+        from rclpy.task import Future
+
+        try:
+            if self.kind != "events":
+                self.executor.spin()
+                return
+            while not self._stop.is_set() and self.context.ok():
+                # a bounded deadline: see the module docstring (spin() busy-waits); a fresh future never completes
+                self.executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE_S)
+        except ExternalShutdownException:
+            pass
+        except BaseException as err:  # a callback's exception ends the spinning: keep it for the caller
+            if not self._stop.is_set():
+                self.error = err
+                log.error("the graph's executor stopped: %s: %s", type(err).__name__, err, exc_info=True)
+
+    def stop(self, timeout: float = 10.0) -> None:
+        """Stop spinning and join the thread (a thread still inside rclpy at interpreter exit aborts the
+        process: "terminate called without an active exception")."""
+        self._stop.set()
+        self.executor.shutdown(timeout_sec=timeout)
+        if self._thread is not None:
+            self._thread.join(timeout=timeout)
+
+    def __enter__(self) -> GraphSpinner:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+
+def make_executor(context: Context, kind: str = "events") -> Executor:
+    """The executor of ``kind`` (see EXECUTOR_KINDS) on ``context``."""
+    from rclpy.executors import MultiThreadedExecutor, SingleThreadedExecutor
+
+    if kind == "events":
+        import sys
+
+        from rclpy.experimental import EventsExecutor
+
+        try:
+            return EventsExecutor(context=context)
+        except io.UnsupportedOperation:  # it calls faulthandler.enable(), which needs a sys.stderr with a
+            saved, sys.stderr = sys.stderr, sys.__stderr__  # file descriptor (pytest's capsys has none)
+            try:
+                return EventsExecutor(context=context)
+            finally:
+                sys.stderr = saved
+    if kind == "single":
+        return SingleThreadedExecutor(context=context)
+    if kind == "multi":
+        return MultiThreadedExecutor(context=context)
+    raise ValueError(f"unknown executor kind {kind!r}: use one of {EXECUTOR_KINDS}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Every node but the planner in one process, until Ctrl-C / SIGTERM (``planner --coordinator-only``
+    coordinates them from another process; the bench's two-process figure)."""
+    import argparse
+    import sys
+
+    import rclpy
+
+    from avr_nodes.bags.recorder import install_signal_handlers
+    from avr_nodes.core.policy import POLICY_NAMES
+
+    from ..common import describe, ensure_local_discovery
+
+    p = argparse.ArgumentParser(prog="python -m avr_nodes.nodes.planner.bringup", description=main.__doc__)
+    p.add_argument("--scenario", default="cups", help="scenario name or file (default cups)")
+    p.add_argument("--policy", choices=POLICY_NAMES, default="rl", help="viewpoint policy (default rl)")
+    p.add_argument("--executor", choices=EXECUTOR_KINDS, default="events", help="executor (default events)")
+    ns = p.parse_args(list(sys.argv[1:] if argv is None else argv))
+    ensure_local_discovery()
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    try:
+        parts = components.load(ns.scenario)
+    except Exception as err:  # an unknown scenario, a model file it refuses, no experience base for rl, ...
+        print(f"bringup: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
+        return 2
+    install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still stops the executor
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    nodes = make_graph_nodes(parts, ctx, ns.policy, scenario=ns.scenario)
+    spinner = GraphSpinner(ctx, nodes, ns.executor)
+    try:
+        spinner.start()
+        print(f"bringup: ready: simulator, feature_extractor, belief_fusion, viewpoint_policy ({ns.policy}) and "
+              f"termination on scenario {ns.scenario} ({ns.executor} executor)", flush=True)
+        while spinner.error is None and ctx.ok():
+            threading.Event().wait(1.0)
+        return 1 if spinner.error is not None else 0
+    except (KeyboardInterrupt, SystemExit):
+        return 0
+    finally:
+        spinner.stop()
+        for n in nodes:
+            n.destroy_node()
+        ctx.try_shutdown()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

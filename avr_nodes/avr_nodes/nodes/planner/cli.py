@@ -10,7 +10,6 @@ import argparse
 import logging
 import os
 import sys
-import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,7 +22,7 @@ from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components
 from ..common import ParameterError, describe, ensure_local_discovery
-from .bringup import effective_policy, make_graph_nodes
+from .bringup import GraphSpinner, effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
 from .records import GraphEpisode
 from .report import Printer, plot_episode, print_episode, print_summary
@@ -110,7 +109,6 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
-    from rclpy.executors import MultiThreadedExecutor
     from rclpy.parameter import Parameter
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -134,13 +132,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     rclpy.init(args=["planner", *ros_args])
     ctx = rclpy.get_default_context()
     nodes: list[Node] = []
-    executor = MultiThreadedExecutor(context=ctx)
+    spinner = GraphSpinner(ctx)  # the graph's one executor (bringup.py: EventsExecutor, spun in bounded slices)
     recorder: Recorder | None = None
-    spinner: threading.Thread | None = None
     try:
         # the recorder first, so that it hears everything the graph publishes
         recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record)
-        executor.add_node(recorder)
+        spinner.add(recorder)
         overrides = [Parameter("scenario", value=ns.scenario)]
         for name in ("mode", "episodes", "seed"):
             if getattr(ns, name) is not None:
@@ -157,8 +154,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))
         nodes.append(planner)
         for n in nodes:
-            executor.add_node(n)
-        spinner = threading.Thread(target=executor.spin, daemon=True)
+            spinner.add(n)
         spinner.start()
         p = planner.params
         planner.wait_for_graph()
@@ -185,11 +181,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 print(f"bag: {summary.path} ({summary.message_count} messages"
                       + (f", {summary.dropped} dropped" if summary.dropped else "")
                       + (f"; {summary.error}" if summary.error else "") + ")")
-        executor.shutdown()
-        if spinner is not None:
-            # Join the spin thread before nodes and context go: a thread still inside rclpy at interpreter
-            # exit aborts the process ("terminate called without an active exception") after a good run.
-            spinner.join(timeout=10.0)
+        spinner.stop()  # joins the spin thread before nodes and context go
         for n in nodes:
             n.destroy_node()
         if recorder is not None:
