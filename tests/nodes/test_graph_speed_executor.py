@@ -6,12 +6,13 @@ import subprocess
 import sys
 import threading
 import time
+from contextlib import contextmanager
 
-import numpy as np
 import pytest
-from test_nodes_cups import _core_simulator, cups  # noqa: F401  (the module-scoped cups fixture)
+import test_nodes_cups
+from test_nodes_cups import cups  # noqa: F401  (the module-scoped cups fixture)
 
-from avr_nodes.nodes.planner import PlannerNode, bringup, make_graph_nodes
+from avr_nodes.nodes.planner import PlannerNode, bringup
 from avr_nodes.nodes.planner.bringup import EXECUTOR_KINDS, GraphSpinner
 from support.ros import installed
 
@@ -97,42 +98,26 @@ def test_a_publisher_in_another_thread_is_never_starved(ros_context, kind):
     assert got == [str(i) for i in range(200)]
 
 
-@pytest.mark.sim
-def test_graph_on_the_events_executor_matches_the_core_episode_runner(cups, ros_context):  # noqa: F811
-    """Same seeds, the graph on GraphSpinner (the planner's executor): the same moves, reached poses, views
-    and decisions as core run_episode on a Simulator of the same settings."""
-    from avr_nodes.core.episode import run_episode
-
-    _, parts = cups
-    nodes = make_graph_nodes(parts, ros_context, "rl")
-    planner = PlannerNode(parts, context=ros_context)
-    seeds = (0, 5, 7)
+@contextmanager
+def _graph_spinner(context, nodes):
+    """``support.nodes_harness.spinning`` on the planner's executor (GraphSpinner) instead of a
+    MultiThreadedExecutor."""
+    spinner = GraphSpinner(context, nodes)
     try:
-        with GraphSpinner(ros_context, [*nodes, planner]) as spinner:
-            planner.wait_for_graph()
-            graph = [planner.run_episode(i, seed) for i, seed in enumerate(seeds)]
+        with spinner:
+            yield spinner
         assert spinner.error is None
     finally:
-        for n in (*nodes, planner):
+        for n in nodes:
             n.destroy_node()
-    policy = parts.make_policy("rl")
-    env = _core_simulator(parts)
-    try:
-        for i, (seed, g) in enumerate(zip(seeds, graph)):
-            cls, start = parts.episode_start(seed, i)
-            rngs = parts.episode_rngs(seed)
-            env.rng = np.random.default_rng(rngs["env_seed"])
-            core = run_episode(env, parts.likelihood, parts.make_filter(rngs["fusion"]), policy, parts.termination,
-                               cls, start, rngs["policy"])
-            assert len(g.steps) == core.n_views
-            np.testing.assert_allclose(np.array(g.moves).reshape(-1, 1), core.actions, atol=1e-6)
-            np.testing.assert_allclose([s.true_pose[0] for s in g.steps], [s.true_pose[0] for s in core.steps],
-                                       atol=1e-6)
-            assert [s.certainty for s in g.steps] == pytest.approx([s.certainty for s in core.steps], abs=1e-9)
-            assert g.decision.class_name == parts.class_names[core.final.top_class]
-            assert g.decision.reason == core.reason
-    finally:
-        env.close()
+
+
+@pytest.mark.sim
+def test_graph_on_the_events_executor_matches_the_core_episode_runner(cups, ros_context, monkeypatch):  # noqa: F811
+    """Same seeds, the graph on GraphSpinner: the same moves, reached poses, views and decisions as core
+    run_episode on a Simulator of the same settings (test_nodes_cups' comparison, on this executor)."""
+    monkeypatch.setattr(test_nodes_cups, "spinning", _graph_spinner)
+    test_nodes_cups.test_cups_graph_matches_the_core_episode_runner(cups, ros_context)
 
 
 @pytest.mark.sim
