@@ -7,7 +7,6 @@ stamp, Gaussian move noise seeded by the reset request).
 """
 from __future__ import annotations
 
-import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -123,18 +122,14 @@ class FakeSimulator(EnvironmentSimulator):
 
 @contextmanager
 def spinning(context, nodes) -> Iterator[object]:
-    """A MultiThreadedExecutor spinning ``nodes`` in a background thread."""
-    from rclpy.executors import MultiThreadedExecutor
+    """The product's executor (``planner.bringup.GraphSpinner``) spinning ``nodes`` in a background thread;
+    yields the executor (``add_node`` / ``remove_node`` while it spins)."""
+    from avr_nodes.nodes.planner.bringup import GraphSpinner
 
-    ex = MultiThreadedExecutor(context=context)
-    for n in nodes:
-        ex.add_node(n)
-    th = threading.Thread(target=ex.spin, daemon=True)
-    th.start()
+    spinner = GraphSpinner(context, nodes).start()
     try:
-        yield ex
+        yield spinner.executor
     finally:
-        ex.shutdown()
-        th.join(timeout=5)
+        spinner.stop()
         for n in nodes:
             n.destroy_node()

@@ -11,7 +11,7 @@ Modes: ``recognize`` (the viewpoint_policy node's policy: rl, random or info_gai
 
 By default ``main()`` brings up the whole graph in this process (simulator, feature_extractor,
 belief_fusion, viewpoint_policy, termination and the planner, each its own Node on one
-MultiThreadedExecutor); ``--coordinator-only`` runs just the planner against nodes in other processes
+EventsExecutor through bringup.GraphSpinner); ``--coordinator-only`` runs just the planner against nodes in other processes
 (same ROS_DOMAIN_ID). It prints a per-step table as the steps happen, the decision and the number of views,
 and writes a PNG per episode (belief over azimuth per class at each step, certainty curve) into a folder of
 its own per run, named like the run's bag. A failed episode is reported with its reason and the run goes on;
