@@ -156,7 +156,7 @@ def _cloud_records(msg: PointCloud2, by_name: dict[str, PointField], required: t
         offsets.append(int(f.offset))
     if int(msg.row_step) != point_step * int(msg.width):
         raise ConversionError("row_step", f"must be point_step * width = {point_step * int(msg.width)}, got {msg.row_step}")
-    data = bytes(msg.data)
+    data = _buffer(msg.data)
     if len(data) != int(msg.row_step) * int(msg.height):
         raise ConversionError("data", f"length {len(data)} != row_step * height = {int(msg.row_step) * int(msg.height)}")
     try:
@@ -164,6 +164,14 @@ def _cloud_records(msg: PointCloud2, by_name: dict[str, PointField], required: t
     except ValueError as err:
         raise ConversionError("fields", f"overlapping or invalid field offsets: {err}") from None
     return np.frombuffer(data, dtype=dt, count=m)
+
+
+def _buffer(data: object) -> memoryview:
+    """The message's bytes, without a copy where they support the buffer protocol (rclpy: array.array)."""
+    try:
+        return memoryview(data).cast("B")  # type: ignore[arg-type]
+    except TypeError:
+        return memoryview(bytes(data))  # type: ignore[call-overload]
 
 
 def _exact_degrees(msg: PointCloud2, by_name: dict[str, PointField], exact: list[str], poses_rad: np.ndarray) -> np.ndarray:
@@ -174,10 +182,10 @@ def _exact_degrees(msg: PointCloud2, by_name: dict[str, PointField], exact: list
                                         f"value each, got {exact}")
     dt_deg = np.dtype({"names": exact, "formats": ["<f8"] * dims,
                        "offsets": [int(by_name[n].offset) for n in exact], "itemsize": int(msg.point_step)})
-    deg = np.frombuffer(bytes(msg.data), dtype=dt_deg, count=poses_rad.shape[0])
+    deg = np.frombuffer(_buffer(msg.data), dtype=dt_deg, count=poses_rad.shape[0])
     poses = np.stack([deg[n] for n in exact], axis=1).astype(np.float64)
     finite(poses, "azimuth_deg/elevation_deg")
-    off = np.abs(np.angle(np.exp(1j * (np.radians(poses) - poses_rad))))
+    off = np.abs(np.mod(np.radians(poses) - poses_rad + np.pi, 2.0 * np.pi) - np.pi)  # wrapped difference
     if np.any(off > EXACT_DEGREE_TOLERANCE_RAD):
         raise ConversionError("azimuth_deg", "the exact degree fields disagree with azimuth/elevation "
                                              f"(up to {float(off.max()):.3g} rad)")
