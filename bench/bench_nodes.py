@@ -41,6 +41,9 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
         sys.path.insert(0, p)
 
 os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+from avr_interfaces.qos import use_transport_defaults  # noqa: E402
+
+use_transport_defaults()  # the graph's Fast DDS profile, as every avr process uses it (the child inherits it)
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 import numpy as np  # noqa: E402

@@ -14,6 +14,9 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AVR_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
 os.environ["ROS_DOMAIN_ID"] = os.environ["AVR_TEST_DOMAIN_ID"]
 os.environ.setdefault("MPLBACKEND", "Agg")
+# the graph's Fast DDS profile (fast heartbeats), as every avr process uses it (avr_interfaces.qos)
+os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", os.path.join(os.path.dirname(__file__), "..", "avr_interfaces",
+                                                                 "avr_interfaces", "fastdds_profiles.xml"))
 
 from collections.abc import Callable, Iterator  # noqa: E402
 

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import atexit
 import logging
-import os
 import signal
 import sys
 import threading
@@ -392,7 +391,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--namespace", default="", help="namespace of the avr graph (default: none)")
     parser.add_argument("--depth", type=int, default=None, help="keep-last history depth (default: keep all)")
     args = parser.parse_args(argv)
-    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    from avr_nodes.nodes.common import ensure_local_discovery
+
+    ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     install_signal_handlers()
     import rclpy

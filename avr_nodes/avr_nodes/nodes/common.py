@@ -13,7 +13,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
-from avr_interfaces import topics
+from avr_interfaces import qos, topics
 from avr_nodes.core.params import Param, ParameterError
 
 from . import overrides
@@ -36,8 +36,10 @@ LOG_THROTTLE_S = 1.0  # at most one log line per second and kind of drop
 
 
 def ensure_local_discovery() -> None:
-    """Keep DDS discovery on this machine unless the user chose a range (call before ``rclpy.init``)."""
+    """Keep DDS discovery on this machine unless the user chose a range, and use avr's transport defaults
+    (``avr_interfaces.qos.use_transport_defaults``); call before ``rclpy.init``."""
     os.environ.setdefault(DISCOVERY_VARIABLE, "LOCALHOST")
+    qos.use_transport_defaults()
 
 
 def descriptor(param: Param, read_only: bool = False) -> ParameterDescriptor:
