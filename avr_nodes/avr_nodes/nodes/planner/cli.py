@@ -61,6 +61,8 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
         if out is not None:
             png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names)
             printer(f"plot: {png}")
+        if mode != "train":  # training needs every belief for the experience base; recognition only the summary
+            res.drop_beliefs()
         results.append(res)
     if episodes > 1:
         print_summary(results, printer, results.failures, results.not_run)

@@ -25,7 +25,8 @@ class GraphStep:
     top_class: str
     certainty: float
     probabilities: np.ndarray
-    belief: Belief
+    #: the belief after this view; None once the episode is summarised (``GraphEpisode.drop_beliefs``)
+    belief: Belief | None
     pose_estimate: np.ndarray | None
     true_pose: np.ndarray | None
     pose_error: float | None
@@ -55,11 +56,18 @@ class GraphEpisode:
         previous step (when both are known and the step follows a move)."""
         prev = self.steps[-1] if self.steps else None
         if prev is not None and step.move is not None and prev.true_pose is not None and step.true_pose is not None:
+            assert step.belief is not None  # a step is added with its belief
             space = step.belief.space
             step.executed_move = space.difference(step.true_pose, prev.true_pose)
             step.left_band = not space.contains(prev.true_pose + step.move)
         self.steps.append(step)
         return step
+
+    def drop_beliefs(self) -> None:
+        """Keep the summary of every step (classes, certainty, poses, moves) but not its belief (the particle
+        set, ~30-60 KB a view), so a long run's memory does not grow with its episodes."""
+        for s in self.steps:
+            s.belief = None
 
     @property
     def moves(self) -> list[np.ndarray]:
