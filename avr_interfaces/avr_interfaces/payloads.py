@@ -25,6 +25,9 @@ from .convert.stamps import Stamped, header_from_dict, header_to_dict, stamp_to_
 T = TypeVar("T")
 D = TypeVar("D")
 
+#: the longest JSON payload a node reads (characters); the graph's payloads are well under 10 000
+MAX_PAYLOAD_CHARS = 1_000_000
+
 
 class _Required(enum.Enum):
     REQUIRED = enum.auto()
@@ -52,10 +55,14 @@ class Fields:
     @classmethod
     def load(cls, msg: String, kind: str) -> Fields:
         """The JSON object in ``msg.data`` (anything else, or no JSON, is a ConversionError on 'data')."""
+        if isinstance(msg.data, str) and len(msg.data) > MAX_PAYLOAD_CHARS:
+            raise ConversionError("data", f"{kind} is {len(msg.data)} characters long: at most {MAX_PAYLOAD_CHARS}")
         try:
             d = json.loads(msg.data)
-        except (json.JSONDecodeError, TypeError) as err:
-            raise ConversionError("data", f"{kind} must be a JSON object: {err}") from None
+        except (ValueError, TypeError) as err:  # JSONDecodeError, an integer of too many digits
+            raise ConversionError("data", f"{kind} must be a JSON object: {str(err)[:200]}") from None
+        except RecursionError:  # nesting deeper than the interpreter's recursion limit
+            raise ConversionError("data", f"{kind} must be a JSON object: nested too deeply") from None
         if not isinstance(d, dict):
             raise ConversionError("data", f"{kind} must be a JSON object, got {type(d).__name__}")
         return cls(d, kind)

@@ -134,3 +134,17 @@ def test_dump_is_sorted_and_refuses_nan():
 def test_payloads_round_trip_numpy_values():
     req = cv.ResetRequest.from_msg(cv.ResetRequest("a", [5.0], np.int64(3)).to_msg())
     assert req.seed == 3 and isinstance(req.pose_deg, np.ndarray)
+
+
+@pytest.mark.parametrize("data, words", [
+    ("{\"a\": " + "9" * 5000 + "}", "must be a JSON object"),  # int conversion limit: ValueError, not JSONDecodeError
+    ("[" * 100_000 + "]" * 100_000, "nested too deeply"),  # RecursionError
+    ("\"" + "x" * 1_000_001 + "\"", "at most"),
+])
+def test_hostile_json_is_a_conversion_error_naming_data(data, words):
+    """One message must not crash a node: every JSON failure is a ConversionError on 'data' (issue 20, case 1)."""
+    from std_msgs.msg import String
+
+    with pytest.raises(cv.ConversionError, match=words) as err:
+        cv.EpisodeStart.from_msg(String(data=data))
+    assert err.value.field == "data"
