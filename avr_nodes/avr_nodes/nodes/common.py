@@ -174,6 +174,7 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
     """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
     scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
     ensure_local_discovery()
@@ -200,6 +201,11 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
             executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        # a signal shut the context down between the executor's check and its next wait set ("the given
+        # context is not valid"): a normal end; with the context still valid it is a real error
+        if rclpy.ok():
+            raise
     finally:
         executor.shutdown()
         if node is not None:
