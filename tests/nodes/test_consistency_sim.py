@@ -10,7 +10,7 @@ from rclpy.parameter import Parameter
 from avr_interfaces import topics
 from avr_nodes.nodes import components
 from avr_nodes.nodes.planner import PlannerNode, StepError, make_graph_nodes, run
-from support.nodes_harness import spinning
+from support.nodes_harness import quick_cups, spinning
 from support.reliability_harness import Probe
 from support.ros import installed
 
@@ -20,12 +20,7 @@ pytestmark = [pytest.mark.ros, pytest.mark.sim]
 @pytest.fixture(scope="module")
 def cups(tmp_path_factory):
     pytest.importorskip("pybullet")
-    from avr_nodes.assembly import Pipeline
-    from avr_nodes.core.scenario import Scenario
-
-    # the cups scenario with model views every 3 degrees (a quick build); random moves: no experience base needed
-    scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
-    pipe = Pipeline(scenario, cache_dir=tmp_path_factory.mktemp("cache"), progress=False)
+    pipe = quick_cups(tmp_path_factory.mktemp("cache"))
     yield pipe, components.from_pipeline(pipe)
     pipe.close()
 

@@ -7,7 +7,7 @@ import pytest
 
 from avr_nodes.nodes import components
 from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
-from support.nodes_harness import spinning
+from support.nodes_harness import quick_cups, spinning
 from support.ros import installed
 
 pytestmark = [pytest.mark.ros, pytest.mark.sim]
@@ -19,12 +19,7 @@ CORRECT_SEEDS = (0, 1, 2)
 @pytest.fixture(scope="module")
 def cups(tmp_path_factory):
     pytest.importorskip("pybullet")
-    from avr_nodes.assembly import Pipeline
-    from avr_nodes.core.scenario import Scenario
-
-    # the cups scenario with model views every 3 degrees (not 1) and a short training (N_R = 2): 8 s to build
-    scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
-    pipe = Pipeline(scenario, cache_dir=tmp_path_factory.mktemp("cache"), progress=False)
+    pipe = quick_cups(tmp_path_factory.mktemp("cache"))
     yield pipe, components.from_pipeline(pipe)
     pipe.close()
 

@@ -142,3 +142,13 @@ def spinning(context, nodes) -> Iterator[object]:
         th.join(timeout=5)
         for n in nodes:
             n.destroy_node()
+
+
+def quick_cups(cache_dir: Path):
+    """The cups scenario's pipeline with model views every 3 degrees (not 1) and a short training (N_R = 2):
+    a build of a few seconds, for graph tests on the real simulator."""
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
+
+    scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
+    return Pipeline(scenario, cache_dir=cache_dir, progress=False)
