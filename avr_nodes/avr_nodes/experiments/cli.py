@@ -19,7 +19,7 @@ from avr_nodes.core.scenario import Scenario
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
 from .records import FORMAT_VERSION
-from .settings import BACKGROUNDS, PAPER_EPISODES_PER_CLASS, POLICIES, SCENARIOS, default_settings
+from .settings import BACKGROUNDS, PAPER_EPISODES_PER_CLASS, POLICIES, SCENARIOS, Setting, default_settings
 from .tables import markdown_tables
 
 __all__ = ["DEFAULT_EPISODES_PER_CLASS", "DEFAULT_POLICIES", "build_parser", "main"]
@@ -83,6 +83,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1),
                    help="worker processes (default min(2, cores)); results do not depend on it "
                         "(0: run in this process, for debugging)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local",
+                   help="where episodes run: local worker processes (default) or a Ray cluster (docs/cluster.md); "
+                        "without --address a local Ray instance of --workers CPUs on loopback")
+    p.add_argument("--address", default=None, metavar="HOST:PORT",
+                   help="--backend ray: the head of a running Ray cluster ('ray start --head --port PORT')")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario parameter (repeatable), e.g. --set n_particles=720")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
@@ -152,6 +157,24 @@ def _rewrite(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run(args: argparse.Namespace, spec: SourceSpec, settings: list[Setting], epc: int, label: str,
+         command: str) -> dict[str, Any]:
+    """The run on the chosen backend (``--backend``, ``--address``)."""
+    if args.backend == "local":
+        if args.address is not None:
+            raise SystemExit("experiment: --address needs --backend ray")
+        return run_experiment(spec, settings, epc, args.seed, workers=args.workers, progress=not args.no_progress,
+                              scenario=label, command=command)
+    from .ray_backend import RayBackend, RayClusterError, RaySettings
+
+    try:
+        with RayBackend(RaySettings(address=args.address, num_cpus=max(1, args.workers))) as backend:
+            return run_experiment(spec, settings, epc, args.seed, progress=not args.no_progress, scenario=label,
+                                  command=command, backend=backend)
+    except RayClusterError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -177,8 +200,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         kwargs["overrides"] = overrides
     spec = SourceSpec(args.source, kwargs)
     command = "experiment " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    summary = run_experiment(spec, settings, epc, args.seed, workers=args.workers, progress=not args.no_progress,
-                             scenario=label, command=command)
+    summary = _run(args, spec, settings, epc, label, command)
     paths = write_outputs(summary, args.out, plots=not args.no_plots)
     print(markdown_tables(summary))
     print("wrote " + ", ".join(str(p) for p in paths))

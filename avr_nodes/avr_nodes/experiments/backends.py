@@ -1,0 +1,158 @@
+"""Where the experiment's episodes run: the ``EpisodeBackend`` Protocol and the local backends (this process, or a
+pool of spawned worker processes with one BLAS thread each). ``ray_backend.RayBackend`` runs them on a Ray cluster.
+
+A backend gets every task at once and yields ``(task index, record)`` as episodes finish, in any order: an
+episode's randomness comes from its (seed, class, episode) alone (:func:`episode_seed`), so where and when a task
+runs changes no record.
+"""
+from __future__ import annotations
+
+import contextlib
+import importlib
+import logging
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from .records import EpisodeRecord, EpisodeSource
+from .settings import Setting
+
+__all__ = ["BLOCK", "EpisodeBackend", "InProcessBackend", "PoolBackend", "SourceSpec", "Task", "episode_seed",
+           "limit_threads", "local_backend", "run_timed"]
+
+log = logging.getLogger("avr.experiment")
+
+#: One task: (index, setting, class, episode, master seed).
+Task = tuple[int, Setting, int, int, int]
+
+BLOCK = 8  # episodes per setting run back to back (the task order of run_episodes; a worker's chunk)
+_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@dataclass(frozen=True)
+class SourceSpec:
+    """A picklable recipe for an episode source: ``"module:callable"`` and JSON-able keyword arguments."""
+
+    target: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def build(self) -> EpisodeSource:
+        module, _, attr = self.target.partition(":")
+        if not module or not attr:
+            raise ValueError(f"source target must be 'module:callable', got {self.target!r}")
+        fn = getattr(importlib.import_module(module), attr)
+        source: EpisodeSource = fn(**self.kwargs)
+        return source
+
+
+def episode_seed(seed: int, class_index: int, episode: int) -> np.random.SeedSequence:
+    """The randomness of one evaluation episode: independent of workers, order and setting."""
+    return np.random.SeedSequence(entropy=int(seed), spawn_key=(int(class_index), int(episode)))
+
+
+def run_timed(source: EpisodeSource, task: Task) -> EpisodeRecord:
+    """One task's episode on ``source``, its wall time in ``seconds``."""
+    _, setting, class_index, episode, seed = task
+    t0 = time.perf_counter()
+    rec = source.run(setting, class_index, episode, episode_seed(seed, class_index, episode))
+    rec.seconds = time.perf_counter() - t0
+    return rec
+
+
+def limit_threads() -> None:
+    """One BLAS thread in this process: one worker per core, and BLAS reductions over more threads round
+    differently (a different last bit can flip a near-tie decision)."""
+    with contextlib.suppress(Exception):
+        from threadpoolctl import threadpool_limits  # type: ignore[import-not-found]
+
+        threadpool_limits(1)
+
+
+def single_thread_env() -> dict[str, str]:
+    """The BLAS thread variables a worker needs set before it imports numpy."""
+    return {v: "1" for v in _THREAD_VARS}
+
+
+class EpisodeBackend(Protocol):
+    """Runs tasks and yields ``(task index, record)`` as they finish (any order)."""
+
+    @property
+    def workers(self) -> int: ...  # what the summary reports as its worker count
+
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+        ...
+
+
+class InProcessBackend:
+    """Every task in this process on the caller's ``source`` (``--workers 0``: debugging; its BLAS thread count is
+    this process's, so its results may differ in the last bits)."""
+
+    workers = 0
+
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+        for task in tasks:
+            yield task[0], run_timed(source, task)
+
+
+_WORKER: dict[str, EpisodeSource] = {}
+
+
+def _worker_init(spec: SourceSpec, log_level: int) -> None:
+    logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
+    limit_threads()
+    _WORKER["source"] = spec.build()
+
+
+def _worker_run(task: Task) -> tuple[int, EpisodeRecord]:
+    return task[0], run_timed(_WORKER["source"], task)
+
+
+@contextlib.contextmanager
+def _single_threaded_children() -> Iterator[None]:
+    """Spawned workers read the BLAS thread variables when they import numpy: set them for the spawn."""
+    saved = {v: os.environ.get(v) for v in _THREAD_VARS}
+    os.environ.update(single_thread_env())
+    try:
+        yield
+    finally:
+        for v, old in saved.items():
+            if old is None:
+                os.environ.pop(v, None)
+            else:
+                os.environ[v] = old
+
+
+@dataclass(frozen=True)
+class PoolBackend:
+    """A pool of ``workers`` processes (``start_method`` 'spawn' or 'forkserver'), each building its own source from
+    the spec and running with one BLAS thread, so 1 and 2 workers compute bit-identically."""
+
+    workers: int = 2
+    start_method: str = "spawn"
+
+    def __post_init__(self) -> None:
+        if self.workers < 1:
+            raise ValueError(f"a worker pool needs >= 1 workers, got {self.workers}")
+        if self.start_method not in ("spawn", "forkserver"):
+            raise ValueError(f"start_method must be 'spawn' or 'forkserver', got {self.start_method!r}")
+
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+        ctx = mp.get_context(self.start_method)
+        # Chunks keep the scheduling overhead small; interleaving settings balances the load.
+        chunk = max(1, min(BLOCK, len(tasks) // (self.workers * 16)))
+        with _single_threaded_children():
+            pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel()))
+        with pool:
+            yield from pool.imap_unordered(_worker_run, tasks, chunksize=chunk)
+
+
+def local_backend(workers: int, start_method: str = "spawn") -> EpisodeBackend:
+    """``workers`` >= 1: a process pool of that many; 0: this process."""
+    if workers <= 0:
+        return InProcessBackend()
+    return PoolBackend(workers, start_method)

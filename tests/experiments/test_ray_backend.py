@@ -1,0 +1,217 @@
+"""``experiment --backend ray``: the same records as the local backend, on a local Ray instance and on a two-node
+loopback cluster started with ``ray start`` (one worker process killed mid-run), and a clear error for an
+unreachable address.
+
+Every Ray process binds 127.0.0.1 only, uses a private temp dir, has usage statistics off and is stopped by the test
+that started it (by pid: the processes whose command line names the test's temp dir or GCS port, and their
+children). The figures comparison renders its model with pybullet: it is marked ``slow`` and runs only with
+AVR_SLOW_TESTS=1 (not in the default run).
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from avr_nodes import experiments as ex
+from avr_nodes.experiments.records import without_volatile
+
+pytest.importorskip("ray")
+pytest.importorskip("pybullet")
+pytestmark = pytest.mark.sim
+
+CUPS = {"model_azimuth_step_deg": 10.0, "n_particles": 144, "n_train_episodes": 1, "t_max": 3, "n_noisy": 4}
+FIGURES = {"model_azimuth_step_deg": 20.0, "model_elevation_step_deg": 20.0, "n_particles": 200,
+           "n_train_episodes": 1, "t_max": 3, "n_noisy": 2}
+RAY_ENV = {"RAY_USAGE_STATS_ENABLED": "0"}
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _sets(shrink: dict[str, object]) -> list[str]:
+    return [a for k, v in shrink.items() for a in ("--set", f"{k}={v}")]
+
+
+def _run(out: Path, scenario: str, shrink: dict[str, object], epc: int, *extra: str) -> dict[str, object]:
+    rc = ex.main(["--scenario", scenario, "--seed", "3", "--episodes-per-class", str(epc), "--out", str(out),
+                  "--no-progress", "--no-plots", *_sets(shrink), *extra])
+    assert rc == 0
+    summary: dict[str, object] = json.loads((out / "summary.json").read_text())
+    return summary
+
+
+def _records(summary: dict[str, object]) -> object:
+    return without_volatile(summary["policies"])
+
+
+@pytest.fixture
+def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    for k, v in RAY_ENV.items():
+        monkeypatch.setenv(k, v)
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache"
+
+
+def test_cups_same_records_on_a_local_ray_instance_as_on_the_local_backend(tmp_path: Path, cache: Path) -> None:
+    local = _run(tmp_path / "local", "cups", CUPS, 3, "--workers", "1")
+    ray_run = _run(tmp_path / "ray", "cups", CUPS, 3, "--workers", "2", "--backend", "ray")
+    assert _records(ray_run) == _records(local)  # rates, views, moves-derived statistics, per setting
+    assert ray_run["machine"]["backend"]["name"] == "ray"  # type: ignore[index]
+    assert "backend" not in local["machine"]  # type: ignore[operator]
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.environ.get("AVR_SLOW_TESTS"), reason="renders a figures model (minutes): AVR_SLOW_TESTS=1")
+def test_figures_same_records_on_ray_as_on_the_local_backend(tmp_path: Path, cache: Path) -> None:
+    local = _run(tmp_path / "local", "figures", FIGURES, 1, "--workers", "1", "--policies", "rl,random")
+    ray_run = _run(tmp_path / "ray", "figures", FIGURES, 1, "--workers", "2", "--backend", "ray",
+                   "--policies", "rl,random")
+    assert _records(ray_run) == _records(local)
+
+
+def test_an_unreachable_address_is_a_clear_error_naming_it(tmp_path: Path, cache: Path) -> None:
+    port = _free_port()
+    t0 = time.monotonic()
+    with pytest.raises(SystemExit, match=f"127.0.0.1:{port}"):
+        _run(tmp_path / "out", "cups", CUPS, 1, "--backend", "ray", "--address", f"127.0.0.1:{port}")
+    assert time.monotonic() - t0 < 60.0
+    with pytest.raises(SystemExit, match="--backend ray"):
+        _run(tmp_path / "out", "cups", CUPS, 1, "--address", f"127.0.0.1:{port}")
+
+
+# -- a two-node loopback cluster ---------------------------------------------------------------------------------
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+#: ``ray start`` with the node address kept as given: Ray 2.x turns 127.0.0.1 into the machine's outward address
+#: (and then listens on every interface) unless RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0, which ``ray start --address``
+#: refuses; this keeps 127.0.0.1 for head and worker alike.
+RAY_START = ("import sys, ray._private.services as s; s.resolve_ip_for_localhost = lambda h: h; "
+             "from ray.scripts.scripts import main; sys.argv[0] = 'ray'; main()")
+
+
+def _proc_table() -> dict[int, tuple[int, str]]:
+    table: dict[int, tuple[int, str]] = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1])
+        except (OSError, ValueError, IndexError):
+            continue
+        table[int(d.name)] = (ppid, cmd)
+    return table
+
+
+class LoopbackCluster:
+    """A head and a worker node (``ray start``, one CPU each) on 127.0.0.1, in a private temp dir."""
+
+    def __init__(self, root: Path, env: dict[str, str]) -> None:
+        self.temp_dir = Path(f"/tmp/avr-rt-{os.getpid()}-{_free_port()}")
+        self.port = _free_port()
+        self.address = f"127.0.0.1:{self.port}"
+        self.env = env
+        self.root = root
+
+    def _start(self, *args: str) -> None:
+        cmd = [sys.executable, "-c", RAY_START, "start", "--node-ip-address=127.0.0.1", "--num-cpus", "1",
+               "--object-store-memory", "100000000", "--disable-usage-stats", *args]
+        done = subprocess.run(cmd, env=self.env, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+
+    def start(self) -> None:
+        self._start("--head", f"--port={self.port}", "--include-dashboard=false", f"--temp-dir={self.temp_dir}")
+        self._start(f"--address={self.address}")
+
+    def pids(self) -> set[int]:
+        """Every process of this cluster: those naming its temp dir or GCS address, and their descendants."""
+        table = _proc_table()
+        mine = {p for p, (_, cmd) in table.items() if str(self.temp_dir) in cmd or self.address in cmd}
+        grew = True
+        while grew:
+            kids = {p for p, (pp, _) in table.items() if pp in mine and p not in mine}
+            mine |= kids
+            grew = bool(kids)
+        return mine - {os.getpid()}
+
+    def raylets(self) -> list[int]:
+        table = _proc_table()
+        return sorted(p for p in self.pids() if "/raylet/raylet " in table.get(p, (0, ""))[1])
+
+    def chunk_workers(self, raylet: int) -> list[int]:
+        """The worker processes of a raylet running an episode chunk (their title is ``ray::_run_chunk``)."""
+        return [p for p, (pp, cmd) in _proc_table().items() if pp == raylet and cmd.startswith("ray::_run_chunk")]
+
+    def stop(self) -> None:
+        for sig, wait in ((signal.SIGTERM, 5.0), (signal.SIGKILL, 5.0)):
+            pids = self.pids()
+            for p in pids:
+                try:
+                    os.kill(p, sig)
+                except ProcessLookupError:
+                    pass
+            deadline = time.monotonic() + wait
+            while time.monotonic() < deadline and any(Path(f"/proc/{p}").exists() for p in pids):
+                time.sleep(0.2)
+        subprocess.run(["rm", "-rf", str(self.temp_dir)], check=False, timeout=30)
+
+
+@pytest.fixture
+def cluster(tmp_path: Path, cache: Path) -> Iterator[LoopbackCluster]:
+    env = dict(os.environ)
+    # the nodes' workers import the project from this tree and cache into their own (empty) directory: the model
+    # and the experience base reach them through the object store
+    env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+    env["AVR_CACHE_DIR"] = str(tmp_path / "node-cache")
+    env.update(RAY_ENV)
+    c = LoopbackCluster(tmp_path, env)
+    try:
+        c.start()
+        yield c
+    finally:
+        c.stop()
+
+
+def test_two_node_cluster_survives_a_killed_worker_with_identical_records(tmp_path: Path,
+                                                                           cluster: LoopbackCluster) -> None:
+    local = _run(tmp_path / "local", "cups", CUPS, 6, "--workers", "1", "--policies", "rl,random")
+    assert len(cluster.raylets()) == 2
+    killed: list[int] = []
+
+    def kill_one() -> None:  # a worker running a chunk on the second node (else the head's), once
+        deadline = time.monotonic() + 120.0
+        while time.monotonic() < deadline and not killed:
+            for raylet in reversed(cluster.raylets()):
+                workers = cluster.chunk_workers(raylet)
+                if workers:
+                    time.sleep(0.5)  # mid-chunk
+                    os.kill(workers[0], signal.SIGKILL)
+                    killed.append(workers[0])
+                    return
+            time.sleep(0.1)
+
+    killer = threading.Thread(target=kill_one, daemon=True)
+    killer.start()
+    ray_run = _run(tmp_path / "ray", "cups", CUPS, 6, "--backend", "ray", "--address", cluster.address,
+                   "--policies", "rl,random")
+    killer.join(timeout=10)
+    assert killed, "no worker process ran an episode chunk"
+    assert _records(ray_run) == _records(local)
+    backend = ray_run["machine"]["backend"]  # type: ignore[index]
+    assert backend["nodes"] == 2 and backend["cpus"] == 2
+    # the node's empty cache got the model and the experience base from the object store
+    assert list((tmp_path / "node-cache" / "models").glob("cups_*.npz"))
+    assert list((tmp_path / "node-cache" / "experience").glob("cups_*.npz"))
