@@ -1,0 +1,82 @@
+"""Benchmark of the Ray backend (issue 19); not a test.
+
+The same cups episodes (the scenario's own model, experience base and T_max; the first run builds them into the
+cache) on the local process pool and on a local loopback Ray instance of 1 and of 2 CPUs. Only the episode phase
+is timed (``run_episodes``), not starting Ray or preparing the settings.
+
+Figures:
+- ray_bench_episodes: evaluation episodes per run (rl and random, 4 classes, E per class).
+- local_{1,2}w_eps, ray_{1,2}w_eps: episodes per second.
+- ray_scaling_2w_over_1w: ray_2w_eps / ray_1w_eps (on an idle 2-core machine it should be >= 1.7).
+- ray_overhead_ms_per_episode: (ray 1 CPU - local 1 worker) wall time per episode: what Ray adds per episode
+  (task submission, transfer, the worker's first source build) at the chunk size the backend uses.
+- ray_empty_task_ms: the round trip of one empty Ray task (the floor of the per-task cost).
+- load_1min: the machine's 1-minute load average when the run started (other work on the cores).
+
+Usage: ``.venv/bin/python bench/bench_ray.py [EPISODES_PER_CLASS]`` (default 16).
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+for sub in ("avr_interfaces", "avr_nodes", "sim"):
+    p = str(ROOT / sub)
+    if p not in sys.path:
+        sys.path.insert(0, p)
+os.environ.setdefault("MPLBACKEND", "Agg")
+os.environ["RAY_USAGE_STATS_ENABLED"] = "0"
+
+from avr_nodes import experiments as ex  # noqa: E402
+from avr_nodes.experiments.backends import EpisodeBackend, PoolBackend  # noqa: E402
+from avr_nodes.experiments.cli import DEFAULT_SOURCE  # noqa: E402
+from avr_nodes.experiments.ray_backend import RayBackend, RaySettings  # noqa: E402
+
+
+def _episodes_per_second(backend: EpisodeBackend, spec: ex.SourceSpec, source: ex.EpisodeSource,
+                         settings: list[ex.Setting], epc: int) -> tuple[float, int]:
+    t0 = time.perf_counter()
+    out = ex.run_episodes(spec, source, settings, epc, seed=0, workers=1, progress=False, backend=backend)
+    n = sum(len(v) for v in out.values())
+    return n / (time.perf_counter() - t0), n
+
+
+def run(epc: int = 16) -> dict[str, float]:
+    load = os.getloadavg()[0]
+    spec = ex.SourceSpec(DEFAULT_SOURCE, {"scenario": "cups"})
+    settings = [ex.Setting("rl"), ex.Setting("random")]
+    source = spec.build()
+    for s in settings:
+        source.prepare(s)
+    out: dict[str, float] = {"load_1min": load}
+    for w in (1, 2):
+        out[f"local_{w}w_eps"], n = _episodes_per_second(PoolBackend(w), spec, source, settings, epc)
+    for w in (1, 2):
+        with RayBackend(RaySettings(num_cpus=w, object_store_memory=200_000_000)) as backend:
+            out[f"ray_{w}w_eps"], n = _episodes_per_second(backend, spec, source, settings, epc)
+            if w == 1:
+                import ray
+
+                noop = ray.remote(num_cpus=1)(_noop)
+                ray.get(noop.remote(), timeout=120)  # a warm worker
+                t0 = time.perf_counter()
+                for _ in range(50):
+                    ray.get(noop.remote(), timeout=120)
+                out["ray_empty_task_ms"] = (time.perf_counter() - t0) / 50 * 1000.0
+    out["ray_bench_episodes"] = float(n)
+    out["ray_scaling_2w_over_1w"] = out["ray_2w_eps"] / out["ray_1w_eps"]
+    out["ray_overhead_ms_per_episode"] = (1.0 / out["ray_1w_eps"] - 1.0 / out["local_1w_eps"]) * 1000.0
+    return out
+
+
+def _noop() -> None:
+    return None
+
+
+if __name__ == "__main__":
+    figures = run(int(sys.argv[1]) if len(sys.argv) > 1 else 16)
+    for k, v in figures.items():
+        print(f"{k}: {v:.3f}")
