@@ -56,6 +56,8 @@ def _records(summary: dict[str, object]) -> object:
 def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     for k, v in RAY_ENV.items():
         monkeypatch.setenv(k, v)
+    # the backend sets this for its loopback driver; restored after the test (``ray start --address`` refuses it)
+    monkeypatch.setenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
     return tmp_path / "cache"
 
@@ -177,6 +179,7 @@ def cluster(tmp_path: Path, cache: Path) -> Iterator[LoopbackCluster]:
     env["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
     env["AVR_CACHE_DIR"] = str(tmp_path / "node-cache")
     env.update(RAY_ENV)
+    env.pop("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", None)  # the nodes keep 127.0.0.1 through RAY_START instead
     c = LoopbackCluster(tmp_path, env)
     try:
         c.start()
