@@ -16,7 +16,6 @@ import hashlib
 import json
 import logging
 import os
-import tempfile
 import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from .features import PCAFeatures, WaveletFeatures, extractor_from_config
+from .files import write_npz
 from .types import PoseSpace
 
 __all__ = ["FORMAT_VERSION", "STATISTICS_VERSION", "ModelError", "ModelFileError", "ModelMismatchError",
@@ -213,16 +213,7 @@ class ObjectModel:
             arrays["stat_cov"] = self.stat_cov
         for key, value in self.extractor_arrays.items():
             arrays[f"x_{key}"] = np.asarray(value)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=p.name + ".", suffix=".tmp.npz", dir=p.parent)
-        os.close(fd)
-        try:
-            np.savez(tmp, **arrays)  # type: ignore[arg-type]
-            os.replace(tmp, p)
-        finally:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-        return p
+        return write_npz(p, arrays, what="object model")  # atomic; a full disk: FileWriteError, no .tmp.npz left
 
     @classmethod
     def load(cls, path: str | os.PathLike[str], expected_checksum: str | None = None,
@@ -274,15 +265,90 @@ class ObjectModel:
             sp = meta["space"]
             space = PoseSpace(int(sp["dims"]), tuple(sp["elevation_range"]))
             xarr = {k[2:]: v for k, v in arrays.items() if k.startswith("x_")}
-            return cls(class_names=tuple(meta["class_names"]), space=space, azimuths=arrays["azimuths"],
-                       elevations=arrays.get("elevations"), features=arrays["features"],
-                       extractor_config=meta["extractor_config"], extractor_arrays=xarr,
-                       stat_mean=arrays.get("stat_mean"), stat_cov=arrays.get("stat_cov"),
-                       covariance=meta.get("covariance", "none"), inputs=meta.get("inputs", {}), checksum=checksum)
+            model = cls(class_names=tuple(meta["class_names"]), space=space, azimuths=arrays["azimuths"],
+                        elevations=arrays.get("elevations"), features=arrays["features"],
+                        extractor_config=meta["extractor_config"], extractor_arrays=xarr,
+                        stat_mean=arrays.get("stat_mean"), stat_cov=arrays.get("stat_cov"),
+                        covariance=meta.get("covariance", "none"), inputs=meta.get("inputs", {}), checksum=checksum)
         except (KeyError, ValueError, TypeError) as exc:
             raise ModelFileError(f"model file {p} is inconsistent ({exc}); delete it and rebuild the model") from exc
+        problem = content_problem(model)
+        if problem is not None:
+            raise ModelFileError(f"model file {p}: {problem}; the file is damaged or was edited: delete it and "
+                                 "rebuild the model")
+        return model
 
 
 def _short(x: Any) -> str:
     s = json.dumps(x)
     return s if len(s) <= 80 else s[:77] + "..."
+
+
+def _first_bad(values: np.ndarray) -> str:
+    """Where the first non-finite entry of ``values`` is and what it holds."""
+    idx = np.argwhere(~np.isfinite(values))[0]
+    return f"{values[tuple(idx)]} at index {tuple(int(i) for i in idx)}"
+
+
+def content_problem(model: ObjectModel) -> str | None:
+    """What is wrong with a loaded model's numbers (None: nothing), naming the array.
+
+    Checked: the arrays' shapes against the recorded inputs (classes, pose grid) and each other, finite
+    features and Eq. 6 statistics, positive (definite) covariances, and no class whose features or statistics
+    are another class's (a copied class decides at chance level between the two).
+    """
+    stored = model.inputs if isinstance(model.inputs, dict) else {}
+    names = stored.get("class_names")
+    if names is not None and list(names) != list(model.class_names):
+        return f"array 'meta_json' class_names {list(model.class_names)} differ from the recorded inputs {names}"
+    az = stored.get("azimuths")
+    if az is not None and len(az) != model.azimuths.size:
+        return f"array 'azimuths' has {model.azimuths.size} views, the recorded settings have {len(az)}"
+    el = stored.get("elevations")
+    if el is not None and (model.elevations is None or len(el) != model.elevations.size):
+        got = None if model.elevations is None else model.elevations.size
+        return f"array 'elevations' has {got} views, the recorded settings have {len(el)}"
+    if not np.issubdtype(model.features.dtype, np.number) or model.features.size == 0:
+        return f"array 'features' must be a non-empty numeric array, got dtype {model.features.dtype}"
+    if not np.all(np.isfinite(model.features)):
+        return f"array 'features' holds a non-finite value ({_first_bad(model.features)})"
+    k, views = model.n_classes, model.view_shape
+    f = int(np.prod(model.feature_shape))
+    stats = {"stat_mean": model.stat_mean, "stat_cov": model.stat_cov}
+    if (model.stat_mean is None) != (model.stat_cov is None):
+        return "arrays 'stat_mean' and 'stat_cov' must both be present or both absent"
+    if model.stat_mean is not None and model.stat_cov is not None:
+        if model.covariance == "none":
+            return "arrays 'stat_mean'/'stat_cov' are present but the model's covariance is 'none'"
+        want = {"stat_mean": (k, *views, f),
+                "stat_cov": (k, *views, f, f) if model.covariance == "full" else (k, *views, f)}
+        for key, shape in want.items():
+            a = stats[key]
+            assert a is not None
+            if a.shape != shape:
+                return f"array '{key}' has shape {a.shape}, expected {shape} ({k} classes, views {views}, {f} features)"
+            if not np.all(np.isfinite(a)):
+                return f"array '{key}' holds a non-finite value ({_first_bad(a)})"
+        cov = model.stat_cov.reshape(-1, f, f) if model.covariance == "full" else model.stat_cov.reshape(-1, f)
+        if model.covariance == "full":
+            if not np.allclose(cov, np.swapaxes(cov, 1, 2), rtol=1e-6, atol=1e-12):
+                return "array 'stat_cov' holds a covariance that is not symmetric"
+            smallest = np.linalg.eigvalsh(cov)[:, 0]
+            if np.any(smallest <= 0):
+                v = int(np.argmin(smallest))
+                return (f"array 'stat_cov' holds a covariance that is not positive definite (view {v}: smallest "
+                        f"eigenvalue {float(smallest[v]):.3g})")
+        elif np.any(cov <= 0):
+            return f"array 'stat_cov' holds a non-positive variance ({float(cov.min()):.3g})"
+    elif model.covariance != "none":
+        return f"the model's covariance is {model.covariance!r} but it has no 'stat_mean'/'stat_cov' arrays"
+    for key, a in {"features": model.features, **stats}.items():
+        if a is None or k < 2:
+            continue
+        flat = a.reshape(k, -1)
+        for i in range(k):
+            for j in range(i + 1, k):
+                if np.array_equal(flat[i], flat[j]):
+                    return (f"array '{key}' of class {model.class_names[j]!r} is identical to class "
+                            f"{model.class_names[i]!r}'s (copied statistics)")
+    return None
