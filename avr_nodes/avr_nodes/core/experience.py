@@ -161,7 +161,14 @@ class ExperienceBase:
         if version != FORMAT_VERSION:
             raise ValueError(f"{path}: experience base format_version {version} is not supported "
                              f"(expected {FORMAT_VERSION}); retrain it")
-        config = json.loads(str(data["config"]))
+        missing = [k for k in _ARRAYS if k not in data]
+        if missing:
+            raise ValueError(f"{path}: experience base lacks the array(s) {missing}: delete it to retrain, or pass "
+                             "another file")
+        try:
+            config = json.loads(str(data["config"]))
+        except ValueError as exc:
+            raise ValueError(f"{path}: experience base array 'config' is not JSON ({exc}): delete it to retrain") from exc
         if expected_config is not None:
             want = json.loads(json.dumps(dict(expected_config), sort_keys=True))
             diffs = [f"{k}: file has {config.get(k, '<missing>')!r}, expected {want[k]!r}"
@@ -169,6 +176,10 @@ class ExperienceBase:
             if diffs:
                 raise ValueError(f"{path}: experience base does not match the requested configuration ("
                                  + "; ".join(diffs) + "); retrain it or point to the matching file")
+        problem = _content_problem(data, config)
+        if problem is not None:
+            raise ValueError(f"{path}: experience base {problem}; the file is damaged or was edited: delete it to "
+                             "retrain, or pass another file")
         er = data["elevation_range"]
         space = PoseSpace(int(data["dims"]), (float(er[0]), float(er[1])))
         base = cls(tuple(str(s) for s in data["class_names"]), space, data["classes"], data["poses"],
@@ -177,3 +188,47 @@ class ExperienceBase:
         base.weights = base.weights / base.weights.sum(axis=1, keepdims=True)
         log.info("loaded experience base %s: %d triples, %d particles per state", path, base.size, base.n_particles)
         return base
+
+
+_ARRAYS = ("config", "class_names", "dims", "elevation_range", "classes", "poses", "weights", "actions", "q",
+           "episode", "step")
+
+
+def _content_problem(data: Mapping[str, np.ndarray], config: Mapping[str, Any]) -> str | None:
+    """What is wrong with a loaded base's arrays (None: nothing), naming the array: shapes against each other
+    and the recorded settings (``n_particles``), finite numbers, class indices in range, non-negative weights
+    with a positive sum per state."""
+    dims = data["dims"]
+    if dims.shape != () or int(dims) not in (1, 2):
+        return f"array 'dims' must be 1 or 2, got {dims.tolist()}"
+    d = int(dims)
+    er = data["elevation_range"]
+    if er.shape != (2,) or not np.all(np.isfinite(er)) or not er[0] < er[1]:
+        return f"array 'elevation_range' must be two finite increasing degrees, got {er.tolist()}"
+    k = int(data["class_names"].size)
+    if k == 0:
+        return "array 'class_names' is empty"
+    q = data["q"]
+    if q.ndim != 1 or q.size == 0:
+        return f"array 'q' must be a non-empty 1-D array, got shape {q.shape}"
+    n = int(q.size)
+    classes = data["classes"]
+    m = int(classes.shape[1]) if classes.ndim == 2 else -1
+    want = {"classes": (n, m), "poses": (n, m, d), "weights": (n, m), "actions": (n, d), "episode": (n,),
+            "step": (n,)}
+    for key, shape in want.items():
+        if data[key].shape != shape or m <= 0:
+            return f"array '{key}' has shape {data[key].shape}, expected {shape} ({n} triples, {d}-D poses)"
+    recorded = config.get("n_particles")
+    if isinstance(recorded, int) and recorded != m:
+        return f"array 'classes' has {m} particles per state, the recorded settings (config) have {recorded}"
+    for key in ("poses", "weights", "actions", "q"):
+        if not np.all(np.isfinite(data[key])):
+            bad = np.argwhere(~np.isfinite(data[key]))[0]
+            return f"array '{key}' holds a non-finite value at index {tuple(int(i) for i in bad)}"
+    if classes.min() < 0 or classes.max() >= k:
+        return f"array 'classes' holds indices in [{classes.min()}, {classes.max()}], expected [0, {k})"
+    w = data["weights"]
+    if np.any(w < 0) or np.any(w.sum(axis=1) <= 0):
+        return "array 'weights' holds negative weights or a state whose weights sum to 0"
+    return None
