@@ -24,7 +24,16 @@ MIN_FREE_BYTES = 16 * 1024 * 1024
 
 
 class FileWriteError(OSError):
-    """A place cannot be written (under a file, read-only, full); the message names the path and what to do."""
+    """A place cannot be written (under a file, read-only, full); the message names the path and what to do.
+
+    ``errno`` is the cause's (ENOSPC, EROFS, ENOTDIR, ...); ``str()`` is the message alone."""
+
+    def __init__(self, code: int, message: str) -> None:
+        super().__init__(code, message)
+        self.message = message
+
+    def __str__(self) -> str:
+        return self.message
 
 
 def _advice(err: OSError) -> str:
