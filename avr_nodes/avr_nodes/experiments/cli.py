@@ -13,6 +13,7 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any, TypeVar
 
+from avr_nodes.core.files import FileWriteError, check_writable_dir
 from avr_nodes.core.params import did_you_mean
 from avr_nodes.core.scenario import Scenario
 
@@ -156,6 +157,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
+    try:  # where the outputs go, checked before any episode runs
+        check_writable_dir(args.out, "--out")
+    except FileWriteError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
     if args.from_summary is not None:
         return _rewrite(args)
     family, source_scenario, label = _scenario(args.scenario)

@@ -20,6 +20,7 @@ from avr_nodes.bags.layout import default_bag_path
 from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
 from avr_nodes.core import progress
 from avr_nodes.core.experience import ExperienceBase
+from avr_nodes.core.files import FileWriteError, check_writable_dir
 from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components, overrides
@@ -156,6 +157,14 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     argv = list(sys.argv[1:] if argv is None else argv)
     ns, rest = _parse(argv)
+    try:  # the places the run writes, checked before any work (not after episode 1)
+        if not ns.no_record:
+            check_writable_dir(ns.runs_dir, "--runs-dir")
+        if not ns.no_plots:
+            check_writable_dir(ns.out, "--out")
+    except FileWriteError as err:
+        print(f"planner: {err}", file=sys.stderr)
+        return 2
     ensure_local_discovery()
     if ns.no_progress:
         progress.hide()
