@@ -180,6 +180,9 @@ def _exact_degrees(msg: PointCloud2, by_name: dict[str, PointField], exact: list
     if len(exact) != dims or any(by_name[n].datatype != PointField.FLOAT64 or by_name[n].count != 1 for n in exact):
         raise ConversionError("fields", f"exact degree fields must be {list(_EXACT_FIELDS[:dims])}, one FLOAT64 "
                                         f"value each, got {exact}")
+    for n in exact:
+        if by_name[n].offset + 8 > int(msg.point_step):
+            raise ConversionError(f"fields.{n}", f"offset {by_name[n].offset} + 8 exceeds point_step {msg.point_step}")
     dt_deg = np.dtype({"names": exact, "formats": ["<f8"] * dims,
                        "offsets": [int(by_name[n].offset) for n in exact], "itemsize": int(msg.point_step)})
     deg = np.frombuffer(_buffer(msg.data), dtype=dt_deg, count=poses_rad.shape[0])
@@ -199,6 +202,10 @@ def cloud_to_belief(msg: PointCloud2, class_names: Sequence[str]) -> BeliefData:
     """
     names = tuple(class_names)
     by_name = {f.name: f for f in msg.fields}
+    if len(by_name) != len(msg.fields):  # which of two same-named fields holds the values is anyone's guess
+        names_sent = [f.name for f in msg.fields]
+        raise ConversionError("fields", f"duplicate field name(s) {sorted({n for n in names_sent if names_sent.count(n) > 1})}"
+                                        f": each field must appear once (have {names_sent})")
     dims = 2 if "elevation" in by_name else 1
     required = _belief_fields(dims)
     missing = [n for n in required if n not in by_name]
@@ -215,6 +222,7 @@ def cloud_to_belief(msg: PointCloud2, class_names: Sequence[str]) -> BeliefData:
     exact = [n for n in _EXACT_FIELDS[:dims] if n in by_name]
     poses = _exact_degrees(msg, by_name, exact, poses_rad) if exact else np.degrees(poses_rad)
     poses[:, 0] = np.mod(poses[:, 0], 360.0)
+    poses[poses[:, 0] >= 360.0, 0] = 0.0  # a tiny negative azimuth rounds up to 360.0
     _check_belief_values(names, classes_f, poses, weights)
     total = float(weights.sum())
     if abs(total - 1.0) > 1e-12:  # float32 storage: renormalise; exact float64 weights stay as they are
