@@ -15,6 +15,8 @@ from .. import frames
 from .checks import ConversionError, check_dims, finite, pose_components
 from .stamps import StampLike, as_header
 
+MAX_MOVE_RAD = 2.0 * math.pi  # no camera move turns more than a full circle (the core's MAX_MOVE_DEG, 360 deg)
+
 
 def move_to_msg(action_deg: Sequence[float] | np.ndarray, header: StampLike | None = None) -> Vector3Stamped:
     """A core move ``[d_azimuth]`` or ``[d_azimuth, d_elevation]`` (degrees) as Vector3Stamped (radians)."""
@@ -36,6 +38,9 @@ def msg_to_move(msg: Vector3Stamped, dims: int) -> np.ndarray:
         raise ConversionError("vector.z", f"must be 0 (a move has only azimuth and elevation), got {v[2]}")
     if dims == 1 and v[1] != 0.0:
         raise ConversionError("vector.y", f"must be 0 in a 1-D (azimuth only) pose space, got {v[1]} rad")
+    if np.any(np.abs(v) > MAX_MOVE_RAD):
+        raise ConversionError("vector", f"move ({v[0]:.6g}, {v[1]:.6g}) rad has a component beyond +-2 pi rad (360 deg): "
+                                        "no camera move is that large (degrees for radians? moves are radians in messages)")
     return np.degrees(v[:dims])
 
 
@@ -78,5 +83,7 @@ def pose_msg_to_viewpoint(msg: PoseStamped, dims: int) -> np.ndarray:
     if float(np.hypot(xyz[0], xyz[1])) <= 1e-12:
         raise ConversionError("pose.position", f"camera straight above/below the object has no azimuth: {xyz.tolist()}")
     az = math.degrees(math.atan2(xyz[1], xyz[0])) % 360.0
+    if az >= 360.0:  # a tiny negative angle rounds up to 360.0
+        az = 0.0
     el = math.degrees(math.atan2(xyz[2], math.hypot(xyz[0], xyz[1])))
     return np.array([az, el][:dims], dtype=np.float64)
