@@ -151,8 +151,20 @@ class _ViewLikelihood:
         return self._blend(np.asarray(at_views).reshape(self.n_classes, -1)[cls[:, None], idx], w)
 
     def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
-        """log p(features | class, pose) for M particles (classes (M,), poses (M, D)): (M,)."""
+        """log p(features | class, pose) for M particles (classes (M,), poses (M, D)): (M,).
+
+        ``features``: one observation, the model's feature shape (or, for an extractor with a shift search, one
+        per shift); any other shape is a ValueError naming both lengths."""
+        self.check_observation(features)
         return self.interpolate(self.log_likelihood_at_views(features), classes, poses)
+
+    def check_observation(self, features: np.ndarray) -> None:
+        """ValueError unless ``features`` has the model's feature shape (or ``(n_shifts, *shape)`` with shifts)."""
+        obs, shape = np.shape(features), tuple(self.model.feature_shape)
+        with_shifts = hasattr(self.extractor, "shifts") and len(obs) == len(shape) + 1 and obs[1:] == shape
+        if obs != shape and not with_shifts:
+            raise ValueError(f"features: {int(np.prod(obs))} values of shape {obs}, the model has "
+                             f"{int(np.prod(shape))} per view (shape {shape}): is the extractor the model's?")
 
     def log_likelihood_at_views_many(self, features: np.ndarray) -> np.ndarray:
         """``log_likelihood_at_views`` for S observations at once: features (S, *one observation's shape)
