@@ -105,8 +105,11 @@ class PlannerNode(Node):
     # -- inbox --------------------------------------------------------------------------------
     def _drop(self, kind: str, message: str, error: bool = False) -> None:
         self.dropped[kind] += 1
-        log = self.get_logger().error if error else self.get_logger().warning
-        log(f"{message} (dropped so far: {dict(self.dropped)})", throttle_duration_sec=LOG_THROTTLE_S)
+        text = f"{message} (dropped so far: {dict(self.dropped)})"
+        if error:  # one call site per severity: rclpy refuses a throttled call site that changes it (ValueError)
+            self.get_logger().error(text, throttle_duration_sec=LOG_THROTTLE_S)
+        else:
+            self.get_logger().warning(text, throttle_duration_sec=LOG_THROTTLE_S)
 
     def _store(self, name: str, decode: Decoder | None) -> Callable[[Any], None]:
         """A callback keeping the first *valid* message of the current step on ``name``, decoded."""
