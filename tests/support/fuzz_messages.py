@@ -100,6 +100,12 @@ class _Belief:
         self.weights = w / w.sum()
 
 
+def valid_cloud(rng: np.random.Generator, dims: int = 1, names: tuple[str, ...] = CLASSES, stamp: int = 0,
+                m: int = 30) -> PointCloud2:
+    """A well-formed belief cloud of ``m`` random particles (float64, with the exact degree fields)."""
+    return cv.belief_to_cloud(_Belief(rng, m, dims, names), stamp, precision="float64")
+
+
 def make_cloud(rng: np.random.Generator, dims: int | None = None, names: tuple[str, ...] = CLASSES,
                stamp: int | None = None) -> PointCloud2:
     """A valid belief cloud, then (mostly) mutated: fields duplicated, dropped, moved, retyped; sizes, steps and
@@ -145,8 +151,9 @@ def make_cloud(rng: np.random.Generator, dims: int | None = None, names: tuple[s
             for _ in range(int(rng.integers(1, 4))):
                 if len(data) >= 8:
                     j = int(rng.integers(0, len(data) - 7))
-                    data[j:j + 8] = np.float64(_float(rng)).tobytes() if rng.random() < 0.5 else \
-                        np.float32(_float(rng)).tobytes() * 2
+                    with np.errstate(over="ignore"):  # 1e300 as float32 is inf: wanted
+                        data[j:j + 8] = np.float64(_float(rng)).tobytes() if rng.random() < 0.5 else \
+                            np.float32(_float(rng)).tobytes() * 2
             msg.data = bytes(data)
     msg.fields = fields
     return msg
