@@ -64,3 +64,23 @@ def test_the_planner_refuses_an_unwritable_place_before_loading_anything(tmp_pat
     assert code == 2
     err = capsys.readouterr().err
     assert f"planner: {option} {tmp_path / 'file' / 'x'} cannot be created" in err
+
+
+def test_write_npz_with_a_named_temporary_file_leaves_nothing_on_a_full_disk(tmp_path, monkeypatch):
+    """The form the experience base's writer can use (its own temporary name, compressed)."""
+    import numpy as np
+
+    def full(path, **arrays):
+        with open(path, "wb") as fh:
+            fh.write(b"partial")
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    target = tmp_path / "exp.npz"
+    files.write_npz(target, {"q": np.arange(3.0)}, what="experience base", compressed=True,
+                    tmp_name=lambda p: p.with_name(f".{p.name}.1.tmp.npz"))
+    before = target.read_bytes()
+    monkeypatch.setattr(np, "savez_compressed", full)
+    with pytest.raises(FileWriteError, match=f"cannot write the experience base {target} .*disk is full"):
+        files.write_npz(target, {"q": np.zeros(3)}, what="experience base", compressed=True,
+                        tmp_name=lambda p: p.with_name(f".{p.name}.1.tmp.npz"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["exp.npz"] and target.read_bytes() == before
