@@ -34,7 +34,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
 from avr_nodes.core.scenario import BACKGROUNDS
-from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
+from avr_nodes.nodes.common import LOG_THROTTLE_S, MAX_REPORT, clip, declare, run_single
 from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
 from .objects import OBJECT_SETS
@@ -94,6 +94,7 @@ class SimulatorNode(Node):
         self._start_pose = self._pose_param()
         self.sim.reset(self.params["object"] or self.sim.class_names[0], self._start_pose)
         self._seen: OrderedDict[tuple[str, int], None] = OrderedDict()
+        self.last_executed = 0  # the stamp of the last request carried out: an older one is stale, refused
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_joints = topics.create_publisher(self, topics.JOINT_STATES)
@@ -146,13 +147,24 @@ class SimulatorNode(Node):
     def _status(self, level: str, message: str, header: Header | None, **extra: Any) -> None:
         self.pub_status.publish(cv.Status(level, message, header or Header(), extra).to_msg())
 
-    def _refuse(self, kind: str, header: Header | None, message: str) -> None:
+    def _refuse(self, kind: str, header: Header | None, message: str, counted_as: str = "", **extra: Any) -> None:
         self.requests_refused += 1
-        self.dropped[f"refused {kind}"] += 1
+        self.dropped[counted_as or f"refused {kind}"] += 1
         stamp = cv.stamp_to_ns(header) if header is not None else 0
-        text = f"refused {kind} (stamp {stamp}): {message}"
+        text = f"refused {kind} (stamp {stamp}): {clip(message, MAX_REPORT)}"
         self.get_logger().error(text, throttle_duration_sec=LOG_THROTTLE_S)
-        self._status("error", text, header, request=kind)
+        self._status("error", text, header, request=kind, **extra)
+
+    def _stale(self, kind: str, header: Header, stamp: int) -> bool:
+        """True (after refusing it, ``stale: true`` on the status) for a request stamped at or before the last
+        executed one: an old reset or move sent again mid-episode is not carried out; the episode goes on."""
+        if stamp > self.last_executed or (stamp == 0 and self.last_executed == 0):
+            return False
+        topic = topics.SIM_RESET.name if kind == "reset" else topics.MOVE.name
+        self._refuse(kind, header, f"stale request on '{topic}': stamp {stamp} is not after the last executed "
+                     f"request (stamp {self.last_executed}); not executed, the episode goes on",
+                     counted_as=f"stale {kind}", stale=True)
+        return True
 
     def _first_time(self, kind: str, stamp: int) -> bool:
         key = (kind, stamp)
@@ -202,8 +214,10 @@ class SimulatorNode(Node):
             self.get_logger().warning(f"duplicate reset request (stamp {stamp}) ignored",
                                       throttle_duration_sec=LOG_THROTTLE_S)
             return
+        if self._stale("reset", req.header, stamp):
+            return
         if req.object not in self.sim.class_names:
-            self._refuse("reset", req.header, f"unknown object {req.object!r}: object set "
+            self._refuse("reset", req.header, f"unknown object {clip(repr(req.object))}: object set "
                          f"{self.params['object_set']!r} has {list(self.sim.class_names)}")
             return
         try:
@@ -214,6 +228,7 @@ class SimulatorNode(Node):
         except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("reset", req.header, err)
             return
+        self.last_executed = stamp
         self._answer("reset", req.header, image, stamp)
 
     def on_move(self, msg: Vector3Stamped) -> None:
@@ -221,6 +236,8 @@ class SimulatorNode(Node):
         if not self._first_time("move", stamp):
             self.dropped["duplicate move"] += 1
             self.get_logger().warning(f"duplicate move (stamp {stamp}) ignored", throttle_duration_sec=LOG_THROTTLE_S)
+            return
+        if self._stale("move", msg.header, stamp):
             return
         try:
             action = cv.msg_to_move(msg, self.sim.dims)
@@ -231,6 +248,7 @@ class SimulatorNode(Node):
         except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("move", msg.header, err)
             return
+        self.last_executed = stamp
         self._answer("move", msg.header, image, stamp)
 
     def destroy_node(self) -> None:

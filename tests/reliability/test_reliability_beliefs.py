@@ -20,6 +20,7 @@ from avr_nodes.nodes.viewpoint_policy import ViewpointPolicyNode
 from support.nodes_harness import CLASSES, SPACE, render, synthetic_components
 from support.reliability_harness import (
     START,
+    ask_for,
     belief_cloud,
     bench,
     dropped,
@@ -111,12 +112,16 @@ CONSUMERS = {"termination": (_termination, topics.TERMINATION), "viewpoint_polic
 @pytest.fixture(params=sorted(CONSUMERS))
 def consumer(request, ros_context):
     make, answer = CONSUMERS[request.param]
-    with bench(ros_context, make(ros_context), (topics.EPISODE, topics.BELIEF), (answer, topics.ERRORS)) as b:
+    asks = request.param == "termination"  # termination counts only captures asked for (the moves' stamps)
+    inputs = (topics.EPISODE, topics.BELIEF) + ((topics.MOVE,) if asks else ())
+    with bench(ros_context, make(ros_context), inputs, (answer, topics.ERRORS)) as b:
         b.answer = answer
         b.probe.publish(topics.EPISODE, episode_msg(START, seed=1))
         good = uniform_belief(CLASSES, SPACE)
         b.probe.publish(topics.BELIEF, belief_cloud(good, START))
         assert b.spin_until(lambda: START in b.probe.stamps(answer))
+        if asks:
+            ask_for(b, range(START + 1, START + 6))
         yield b
 
 
@@ -293,8 +298,8 @@ def test_an_unforeseen_core_error_is_reported_not_fatal(ros_context, node_name):
             "termination": TerminationNode, "viewpoint_policy": ViewpointPolicyNode}[node_name]
     overrides = [Parameter("policy", value="random")] if node_name == "viewpoint_policy" else []
     node = make(parts, context=ros_context, parameter_overrides=overrides)
-    inputs = {"feature_extractor": (topics.IMAGE,), "belief_fusion": (topics.EPISODE, topics.MOVE, topics.FEATURES)}.get(
-        node_name, (topics.EPISODE, topics.BELIEF))
+    inputs = {"feature_extractor": (topics.IMAGE,), "belief_fusion": (topics.EPISODE, topics.MOVE, topics.FEATURES),
+              "termination": (topics.EPISODE, topics.MOVE, topics.BELIEF)}.get(node_name, (topics.EPISODE, topics.BELIEF))
     with bench(ros_context, node, inputs, (topics.ERRORS,)) as b:
         p = b.probe
         if node_name != "feature_extractor":
@@ -307,6 +312,8 @@ def test_an_unforeseen_core_error_is_reported_not_fatal(ros_context, node_name):
                     p.publish(topics.MOVE, move_msg(stamp))
                 p.publish(topics.FEATURES, features_msg(synthetic_components(), stamp))
             else:
+                if node_name == "termination" and stamp > START:
+                    p.publish(topics.MOVE, move_msg(stamp))
                 p.publish(topics.BELIEF, belief_cloud(uniform_belief(CLASSES, SPACE), stamp))
             assert b.spin_until(lambda s=stamp: p.error_for(s) is not None)
             assert "RuntimeError: injected core failure" in p.error_for(stamp).message

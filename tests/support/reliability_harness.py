@@ -170,3 +170,12 @@ def features_msg(parts, stamp: int, pose: float = 40.0, cls: int = 0):
 def move_msg(stamp: int, deg: float = 20.0):
     """A 1-D move of ``deg`` degrees stamped ``stamp``."""
     return cv.move_to_msg([deg], header(stamp))
+
+
+def ask_for(b: Bench, stamps: Any) -> None:
+    """Publish the moves that ask for the captures ``stamps`` (as the planner does) and wait until the termination
+    node under test knows them: it counts only beliefs of captures asked for."""
+    stamps = list(stamps)
+    for s in stamps:
+        b.probe.publish(topics.MOVE, move_msg(s))
+    assert b.spin_until(lambda: all(b.node.asked.asked(s) for s in stamps)), f"termination did not get moves {stamps}"

@@ -121,7 +121,7 @@ class _Source(Node):
         except cv.ConversionError as bad:
             self.get_logger().error(f"unreadable message on {topics.ERRORS.name}: {bad}")
             return
-        self.inbox.fail(cv.stamp_to_ns(err.header), f"{err.node}: {err.message}")  # stamp 0: the open step
+        self.inbox.fail(cv.stamp_to_ns(err.header), f"{err.node}: {err.message}")  # stamp 0: no step
 
     def wait(self, stamp: int, names: Sequence[str], timeout: float) -> dict[str, object]:
         try:

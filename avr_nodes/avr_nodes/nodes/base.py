@@ -6,7 +6,8 @@ It declares the ``scenario`` parameter (and the node's own), loads the scenario'
 book, announces what the node runs with on the latched ``avr/node_info`` (``consistency``), and handles
 ``avr/episode``: an episode start whose fingerprint for this node's role is not the node's own is refused
 (an error on ``avr/errors`` naming both fingerprints and scenarios) and the node takes no part in that
-episode; an accepted one opens the episode (``start_stamp``) and calls :meth:`begin_episode`.
+episode; an accepted one opens the episode (``start_stamp``) and calls :meth:`begin_episode`. An episode start
+stamped before the newest one seen is stale: refused (an error naming topic and stamp), the running episode goes on.
 """
 from __future__ import annotations
 
@@ -44,6 +45,7 @@ class RecognitionNode(Node):
         self.seen = StampBook()
         self.start_stamp: int | None = None  # the open episode's first capture (None: no episode to take part in)
         self.refused_from: int | None = None  # the first capture of a refused episode (None: none refused)
+        self.latest_start = 0  # the stamp of the newest episode start taken or refused: an older one is stale
         # first: an executor serves a node's ready subscriptions in the order they were made, so an episode start
         # that arrives together with the episode's first input is handled first
         self.sub_episode = topics.create_subscription(self, topics.EPISODE, self.on_episode)
@@ -75,6 +77,15 @@ class RecognitionNode(Node):
         if ep is None:
             return
         stamp = cv.stamp_to_ns(ep.header)
+        if self.latest_start and stamp <= self.latest_start:
+            if stamp == self.latest_start:
+                self.errors.drop("duplicate", f"duplicate episode start (stamp {stamp}) ignored")
+            else:  # an old episode start sent again: the running episode goes on
+                self.errors.report(ep.header, f"stale episode start on '{topics.EPISODE.name}' (stamp {stamp}) "
+                                   f"ignored: the current episode started at stamp {self.latest_start}; the "
+                                   f"running episode goes on", kind="stale")
+            return
+        self.latest_start = stamp
         expected = ep.fingerprints.get(self.role)
         if expected is not None and expected != self.node_info.fingerprint:
             self.start_stamp, self.refused_from = None, stamp

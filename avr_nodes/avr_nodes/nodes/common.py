@@ -17,7 +17,6 @@ from avr_interfaces import qos, topics
 from avr_nodes.core.params import Param, ParameterError
 
 from . import overrides
-from .consistency import ready_line
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
@@ -33,6 +32,15 @@ log = logging.getLogger(__name__)
 
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOG_THROTTLE_S = 1.0  # at most one log line per second and kind of drop
+MAX_ECHO = 200  # characters of a string from outside (a name, a value) echoed into a log line or an error
+MAX_REPORT = 2000  # characters of a whole error report (log line, avr/errors, avr/sim/status)
+
+
+def clip(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` cut to ``limit`` characters with a note of its length (``'abc... (20000000 characters)'``): what
+    every node does to a string from outside before it logs or reports it, so a 20 MB name is no 20 MB log line."""
+    text = str(text)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def ensure_local_discovery() -> None:
@@ -125,6 +133,7 @@ class ErrorReporter:
         from std_msgs.msg import Header
 
         self.node.dropped[kind] += 1
+        message = clip(message, MAX_REPORT)
         self.node.get_logger().error(message, throttle_duration_sec=LOG_THROTTLE_S)
         self.publisher.publish(cv.NodeError(self.node.get_name(), message, header or Header()).to_msg())
 
@@ -176,6 +185,8 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+    from .consistency import ready_line
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")

@@ -16,6 +16,7 @@ from typing import Any
 
 from avr_interfaces import conversions as cv
 
+from .common import MAX_ECHO, clip
 from .components import NODE_ROLES
 
 #: the recognition nodes' roles (``Components.node_settings``)
@@ -84,9 +85,9 @@ def ready_line(info: cv.NodeInfo) -> str:
 
 def refusal(node: str, ep: cv.EpisodeStart, scenario: str, own: str, role: str) -> str:
     """Why a node refuses an episode start whose fingerprint for its ``role`` is not its own ``own``."""
-    return (f"refusing episode {ep.episode}: the planner runs scenario {ep.scenario!r} and expects {role} "
+    return (f"refusing episode {ep.episode}: the planner runs scenario {clip(repr(ep.scenario))} and expects {role} "
             f"fingerprint {ep.fingerprints.get(role)}, this node runs scenario {scenario!r} with fingerprint {own}; "
-            f"it does not take part. {how_to_start(ep.scenario or scenario)}")
+            f"it does not take part. {how_to_start(ep.scenario if 0 < len(ep.scenario) <= MAX_ECHO else scenario)}")
 
 
 def how_to_start(scenario: str, simulator_args: Iterable[str] = ()) -> str:

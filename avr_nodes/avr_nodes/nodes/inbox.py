@@ -4,16 +4,24 @@ A coordinator opens a step (its stamp), publishes the request and waits until th
 arrived. Callbacks (on executor threads) ``put`` the first valid message per topic of the open step;
 an answer for a stamp that is not open is *stale* (an earlier step's, another coordinator's) and a
 second one on the same topic a *duplicate*: both are refused, the caller counts them. A node's error
-for the step (or, stamped 0, for whatever step is open) ends the wait at once.
+for the step ends the wait at once; an error stamped 0 (a message so broken it had no stamp: an unreadable
+episode start or reset) belongs to no step and ends none.
+
+:class:`Solicited` is the other side of the protocol: a node's record of the capture stamps the coordinator
+asked for in the current episode (the episode start and the moves), holding an answer-to-be that came first.
 """
 from __future__ import annotations
 
 import threading
 import time
+from collections import OrderedDict
 from collections.abc import Collection
 from enum import Enum
+from typing import Generic, TypeVar
 
-__all__ = ["Admission", "InboxError", "StepFailed", "StepInbox", "StepTimedOut"]
+__all__ = ["Admission", "InboxError", "Solicited", "StepFailed", "StepInbox", "StepTimedOut"]
+
+M = TypeVar("M")
 
 
 class Admission(Enum):
@@ -94,12 +102,11 @@ class StepInbox:
             return True
 
     def fail(self, stamp: int, reason: str) -> bool:
-        """Record a node's error for the step ``stamp`` (0: the open step); False when no such step is open."""
+        """Record a node's error for the step ``stamp``; False when no such step is open (stamp 0: no step)."""
         with self._cond:
-            key = stamp if stamp in self._boxes else (self._current if stamp == 0 else None)
-            if key is None:
+            if stamp == 0 or stamp not in self._boxes:
                 return False
-            self._errors[key] = reason
+            self._errors[stamp] = reason
             self._cond.notify_all()
             return True
 
@@ -126,3 +133,51 @@ class StepInbox:
                 if left <= 0:
                     raise StepTimedOut(stamp, box, timeout)
                 self._cond.wait(min(left, 0.5))
+
+
+class Solicited(Generic[M]):
+    """The capture stamps of the current episode that the coordinator asked for: the episode start's (``open``)
+    and its moves' (``ask``). A message for a stamp not (yet) asked for is held (``hold``, at most
+    ``max_held``) until its move comes; it is *unsolicited* once a later capture was handled (``checked``), the
+    episode ends (``open`` of the next) or the holding space is full. Those methods return the unsolicited
+    messages for the caller to refuse. Not thread-safe: one node's callbacks (one executor thread) use it."""
+
+    def __init__(self, max_held: int = 8, max_asked: int = 256) -> None:
+        self.max_held, self.max_asked = max_held, max_asked
+        self._start: int | None = None
+        self._asked: OrderedDict[int, None] = OrderedDict()
+        self._held: OrderedDict[int, M] = OrderedDict()
+
+    def open(self, start: int) -> list[M]:
+        """A new episode starting at ``start``; returns the messages still held (unsolicited)."""
+        held = list(self._held.values())
+        self._held.clear()
+        self._asked.clear()
+        self._start = start
+        return held
+
+    def ask(self, stamp: int) -> M | None:
+        """The coordinator asked for the capture ``stamp`` (a move); returns the message held for it, if any."""
+        if self._start is None or stamp <= self._start:
+            return None
+        self._asked[stamp] = None
+        while len(self._asked) > self.max_asked:
+            self._asked.popitem(last=False)
+        return self._held.pop(stamp, None)
+
+    def asked(self, stamp: int) -> bool:
+        """Whether ``stamp`` is a capture of the current episode the coordinator asked for."""
+        return stamp == self._start or stamp in self._asked
+
+    def hold(self, stamp: int, msg: M) -> list[M]:
+        """Keep ``msg`` until its move comes (the first per stamp); returns the oldest held ones pushed out."""
+        self._held.setdefault(stamp, msg)
+        out = []
+        while len(self._held) > self.max_held:
+            out.append(self._held.popitem(last=False)[1])
+        return out
+
+    def checked(self, stamp: int) -> list[M]:
+        """The capture ``stamp`` was handled: held messages of earlier stamps are unsolicited; returns them."""
+        old = [s for s in self._held if s < stamp]
+        return [self._held.pop(s) for s in old]

@@ -24,9 +24,20 @@ from avr_interfaces import frames, topics
 from avr_nodes.core.types import Belief
 
 from .. import components
-from ..common import LOG_THROTTLE_S, Param, ParameterError, cloud_belief, declare, describe, scenario_param
+from ..common import (
+    LOG_THROTTLE_S,
+    MAX_REPORT,
+    Param,
+    ParameterError,
+    clip,
+    cloud_belief,
+    declare,
+    describe,
+    scenario_param,
+)
 from ..consistency import ROLES, GraphCheck, how_to_start
 from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
+from .handshake import second_planner_error, unmatched
 from .records import GraphEpisode, GraphStep
 
 #: the planner's modes, as the episode start carries them: ('recognize', 'train')
@@ -66,6 +77,9 @@ class EpisodeObserver(Protocol):
 class PlannerNode(Node):
     """The coordinator. ``run_episode`` blocks; spin the node on an executor in another thread."""
 
+    #: node names of the planner's own helpers (its bag recorder): never taken for a peer
+    own_helpers: tuple[str, ...] = ("avr_recorder",)
+
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
         super().__init__("planner", **node_kwargs)
         self.params = declare(self, [
@@ -84,6 +98,8 @@ class PlannerNode(Node):
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
         self.pub_move = topics.create_publisher(self, topics.MOVE)
         self.pub_decision = topics.create_publisher(self, topics.DECISION)
+        self.request_publishers = {topics.SIM_RESET.name: self.pub_reset, topics.MOVE.name: self.pub_move,
+                                   topics.EPISODE.name: self.pub_episode}
         self.dropped: Counter[str] = Counter()  # input messages dropped, per kind
         dims, names = self.parts.space.dims, self.parts.class_names
         decoders: dict[topics.Topic, Decoder | None] = {
@@ -92,7 +108,7 @@ class PlannerNode(Node):
             topics.TERMINATION: lambda m: _scenario_verdict(cv.Verdict.from_msg(m), names),
             topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
-            topics.NEXT_MOVE: lambda m: cv.msg_to_move(m, dims),
+            topics.NEXT_MOVE: lambda m: self.parts.space.check_move(cv.msg_to_move(m, dims)),
         }
         self.subs = [topics.create_subscription(self, t, self._store(t.name, d)) for t, d in decoders.items()]
         self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
@@ -138,7 +154,7 @@ class PlannerNode(Node):
         except cv.ConversionError as bad:
             self._drop("refused", f"unreadable message on {topics.ERRORS.name} ignored: {bad}", error=True)
             return
-        self.inbox.fail(cv.stamp_to_ns(err.header), f"{err.node}: {err.message}")
+        self.inbox.fail(cv.stamp_to_ns(err.header), f"{clip(err.node)}: {clip(err.message, MAX_REPORT)}")
 
     def _on_status(self, msg: String) -> None:
         try:
@@ -147,7 +163,10 @@ class PlannerNode(Node):
             self._drop("refused", f"unreadable message on {topics.SIM_STATUS.name} ignored: {bad}", error=True)
             return
         if status.level != "error":
-            self.get_logger().info(f"simulator: {status.message}")
+            self.get_logger().info(f"simulator: {clip(status.message, MAX_REPORT)}")
+            return
+        if status.extra.get("stale") is True:  # someone else's old request, refused: no error of this step's
+            self._drop("stale_request", f"simulator: {clip(status.message, MAX_REPORT)}")
             return
         self.inbox.fail(cv.stamp_to_ns(status.header), f"simulator: {status.message}")
 
@@ -168,7 +187,7 @@ class PlannerNode(Node):
         try:
             return self.inbox.wait(stamp, (wanted.name,), timeout)[wanted.name]
         except StepFailed as failed:
-            raise StepError(f"view {t} (stamp {stamp}): {failed.reason}") from None
+            raise StepError(f"view {t} (stamp {stamp}): {failed.reason}{self._second_planner_note()}") from None
         except StepTimedOut as late:
             missing = next((c for c in chain if c.name not in late.received), wanted)
             got = ", ".join(sorted(late.received)) or "nothing"
@@ -176,21 +195,23 @@ class PlannerNode(Node):
                 f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
                 f"{timeout:g} s (received for this step: {got}): is the "
                 f"{PRODUCER.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
-                f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)") from None
+                f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)"
+                f"{self._second_planner_note()}") from None
+
+    def _second_planner_note(self) -> str:
+        """Why a step may really have failed: another planner on the domain (empty when there is none)."""
+        error = second_planner_error(self, self.pub_episode)
+        return "" if error is None else f". But: {error}"
 
     # -- start-up -----------------------------------------------------------------------------
     def wait_for_graph(self, timeout: float | None = None) -> None:
         """Wait until every node of the graph is matched and has announced what it runs with; raise StepError
         naming the missing ones, or at once naming the nodes whose settings differ from this planner's scenario."""
         timeout = self.params["startup_timeout"] if timeout is None else timeout
-        need = [(self.pub_reset, topics.SIM_RESET, 1, "simulator"),
-                (self.pub_move, topics.MOVE, 2, "simulator and belief_fusion"),
-                (self.pub_episode, topics.EPISODE, 4,
-                 "feature_extractor, belief_fusion, viewpoint_policy and termination")]
         deadline = time.monotonic() + timeout
         while True:
-            missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
-                       for p, t, n, who in need if p.get_subscription_count() < n]
+            self.refuse_second_planner()
+            missing = unmatched(self, self.graph_check, self.request_publishers, self.own_helpers)
             missing += [f"nobody publishes '{name}' ({who})" for name, who in PRODUCER.items()
                         if self.count_publishers(name) < 1]
             if not missing:
@@ -204,6 +225,12 @@ class PlannerNode(Node):
                                 "ROS_DOMAIN_ID (now {}).".format(timeout, "; ".join(missing),
                                                                  os.environ.get("ROS_DOMAIN_ID", "0")))
             time.sleep(0.05)
+
+    def refuse_second_planner(self) -> None:
+        """Raise StepError naming any other node that publishes this planner's ``avr/episode``."""
+        error = second_planner_error(self, self.pub_episode)
+        if error is not None:
+            raise StepError(error)
 
     def refuse_mismatched_nodes(self) -> None:
         """Raise StepError naming every node (heard so far) whose settings differ from this planner's scenario,
@@ -229,6 +256,7 @@ class PlannerNode(Node):
         result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
         if observer is not None:
             observer.started(result)
+        self.refuse_second_planner()
         self.refuse_mismatched_nodes()
         stamp = self._new_stamp()
         header = cv.make_header(stamp, frames.OBJECT)
@@ -248,6 +276,10 @@ class PlannerNode(Node):
         while True:
             t = len(result.steps) + 1
             verdict = cast(cv.Verdict, self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
+            if verdict.t != t:  # termination counted a capture this planner did not ask for (or missed one)
+                raise StepError(f"view {t} (stamp {stamp}): termination's verdict counts {verdict.t} views, this "
+                                f"planner asked for {t}; a disagreeing verdict decides nothing (did a belief this "
+                                f"planner never asked for reach termination?)")
             step = self._record(stamp, t, move, verdict)
             if train and move is not None:
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
