@@ -256,7 +256,6 @@ class PlannerNode(Node):
         result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
         if observer is not None:
             observer.started(result)
-        self.refuse_second_planner()
         self.refuse_mismatched_nodes()
         stamp = self._new_stamp()
         header = cv.make_header(stamp, frames.OBJECT)
