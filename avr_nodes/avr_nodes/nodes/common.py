@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
@@ -179,6 +180,20 @@ def precision_param() -> Param:
                  "(float64 keeps the core's values exactly)", choices=("float32", "float64"))
 
 
+def init_ros(args: Sequence[str], who: str) -> None:
+    """``rclpy.init(args=args)``; ParameterError in one line when the ROS arguments do not parse (``-p episodes``
+    without ``:=value``: rcl's RCLError would be a traceback)."""
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        rclpy.init(args=list(args))
+    except RCLError as err:
+        reason = str(err).split(". Error:")[0].split(", at /")[0].removeprefix("failed to initialize rcl: ")
+        raise ParameterError(f"{who}: cannot read the ROS arguments: {clip(reason)}; give a parameter as "
+                             f"`--ros-args -p name:=value`") from None
+
+
 def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
     scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
@@ -190,7 +205,10 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    rclpy.init(args=None if args is None else list(args))
+    try:
+        init_ros(sys.argv if args is None else args, getattr(node_factory, "__name__", "node"))
+    except ParameterError as err:
+        raise SystemExit(str(err)) from None
     # the executor before the node: a signal while the node starts (loading a model can take long) shuts the
     # context down, and an executor made after that fails noisily
     executor = SingleThreadedExecutor()

@@ -120,3 +120,24 @@ def together() -> Iterator[list[Node]]:
     finally:
         _GROUP.reset(token)
     check(group)
+
+
+def ros_argument(args: Sequence[str], name: str) -> str | None:
+    """The value of the last ``-p name:=value`` (or ``-p <node>:name:=value``, ``--param``) in ``args`` after a
+    ``--ros-args``; None when there is none. For a setting a command needs before ROS starts (the planner loads
+    its scenario first), so that ``-p scenario:=figures`` is read, not silently overridden."""
+    value, in_ros, take = None, False, False
+    for a in args:
+        if a == "--ros-args":
+            in_ros = True
+        elif a == "--":
+            in_ros = False
+        elif in_ros and a in ("-p", "--param"):
+            take = True
+            continue
+        elif take and ":=" in a:
+            key, _, v = a.partition(":=")
+            if key.split(":")[-1] == name:
+                value = v
+        take = False
+    return value
