@@ -23,7 +23,7 @@ from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components, overrides
-from ..common import ParameterError, describe, ensure_local_discovery
+from ..common import ParameterError, describe, ensure_local_discovery, init_ros
 from .bringup import GraphSpinner, effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
 from .outcome import EpisodeList, FailedEpisode
@@ -135,8 +135,11 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
         p.error(f"--seed must be >= 0, got {ns.seed}")
     if ns.params_file is not None and not ns.params_file.is_file():
         p.error(f"--params-file {ns.params_file} does not exist")
+    given = overrides.ros_argument(rest, "scenario")  # -p scenario:=figures is read, not ignored
+    if given is not None and ns.scenario is not None and given != ns.scenario:
+        p.error(f"--scenario {ns.scenario} and --ros-args -p scenario:={given} disagree; give one of them")
     if ns.scenario is None:
-        ns.scenario = str(ns.params_file) if ns.params_file is not None else "cups"
+        ns.scenario = given if given is not None else str(ns.params_file) if ns.params_file is not None else "cups"
     unknown = [a for a in rest if a.startswith("--") and a != "--ros-args"]
     if unknown and "--ros-args" not in rest[: rest.index(unknown[0])]:
         p.error(f"unrecognized arguments: {' '.join(unknown)}")
@@ -152,6 +155,7 @@ def plot_folder(ns: argparse.Namespace, recorder: Recorder) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.parameter import Parameter
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -174,7 +178,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"planner: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
         return 2
     install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still closes the bag
-    rclpy.init(args=["planner", *ros_args])
+    try:
+        init_ros(["planner", *ros_args], "planner")
+    except ParameterError as err:  # e.g. `-p episodes` without `:=value`: one line, no RCLError traceback
+        print(err, file=sys.stderr)
+        return 2
     ctx = rclpy.get_default_context()
     nodes: list[Node] = []
     spinner = GraphSpinner(ctx)  # the graph's one executor (bringup.py: EventsExecutor, spun in bounded slices)
@@ -226,6 +234,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"planner: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
+        return 130
+    except RCLError:  # Ctrl-C shut the context down under a node being made or a publish: a normal end
+        if rclpy.ok(context=ctx):
+            raise
+        print("planner: interrupted", file=sys.stderr)
         return 130
     finally:
         if recorder is not None:
