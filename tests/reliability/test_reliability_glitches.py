@@ -56,3 +56,31 @@ def test_an_unreadable_episode_start_or_reset_mid_episode_does_not_end_it(ros_co
         assert glitched.decision is not None and glitched.decision.views == clean.decision.views
         assert glitched.decision.class_name == clean.decision.class_name
         np.testing.assert_allclose([s.certainty for s in glitched.steps], [s.certainty for s in clean.steps])
+
+
+@pytest.mark.xfail(strict=True, reason="needs a deeper reader history on avr/image (avr_interfaces/topics.py: "
+                   "IMAGE reader_depth=8192; not this helper's file): with keep-last 10 the real image is pushed "
+                   "out of feature_extractor's queue by the 2500 bad ones after it (measured: 10 of 5001 arrive)")
+def test_a_real_image_in_a_flood_of_5000_bad_ones_gets_its_features(ros_context):
+    import rclpy
+
+    from avr_interfaces import frames
+    from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
+    from support.nodes_harness import CLASSES, render
+    from support.reliability_harness import START, bench, header
+
+    with bench(ros_context, FeatureExtractorNode(synthetic_components(), context=ros_context), (topics.IMAGE,),
+               (topics.FEATURES,)) as b:
+        sim = rclpy.create_node("simulator_stand_in", context=ros_context)  # the real image's own publisher
+        pub = topics.create_publisher(sim, topics.IMAGE)
+        assert b.spin_until(lambda: pub.get_subscription_count() >= 1)
+        good = cv.image_to_msg(render(CLASSES[0], np.array([0.0])), header(START, frames.CAMERA_OPTICAL))
+        bad = cv.image_to_msg(np.zeros((12, 20), np.uint8), header(START + 1, frames.CAMERA_OPTICAL))  # wrong size
+        for _ in range(2500):
+            b.probe.publish(topics.IMAGE, bad)
+        pub.publish(good)
+        for _ in range(2500):
+            b.probe.publish(topics.IMAGE, bad)
+        got = b.spin_until(lambda: START in b.probe.stamps(topics.FEATURES), timeout=30)
+        sim.destroy_node()
+        assert got, f"the real image was lost in the flood (the node saw {dict(b.node.dropped)})"
