@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 from rclpy.parameter import Parameter
+from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
@@ -121,3 +122,50 @@ def test_a_malformed_ros_argument_is_one_line_not_a_traceback():
     assert out.returncode != 0
     assert "Traceback" not in out.stderr and "cannot read the ROS arguments" in out.stderr, out.stderr
     assert "-p name:=value" in out.stderr
+
+
+class FloodingSimulator(FakeSimulator):
+    """Answers every request, then adds images of stamps nobody asked for and an unreadable episode start (what a
+    bag recorded during a flood holds)."""
+
+    def _answer(self, image, header):
+        super()._answer(image, header)
+        if not hasattr(self, "pub_flood"):  # made late: a publisher on avr/episode at start-up is a second planner
+            self.pub_flood = topics.create_publisher(self, topics.EPISODE)
+        stamp = cv.stamp_to_ns(header)
+        for k in range(1, 6):
+            self.pub_image.publish(cv.image_to_msg(np.zeros_like(image), cv.make_header(stamp + k, header.frame_id)))
+        self.pub_flood.publish(String(data="{not json"))
+
+
+@pytest.mark.ros
+def test_replay_of_a_bag_recorded_during_a_flood_reports_what_it_skipped(ros_context_factory, tmp_path):
+    import uuid
+
+    from avr_nodes.bags.recorded import load_recording
+    from avr_nodes.bags.recorder import Recorder
+    from avr_nodes.bags.replay import replay
+    from avr_nodes.nodes.belief_fusion import BeliefFusionNode
+    from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
+
+    ctx, parts, bag = ros_context_factory(), synthetic_components(), tmp_path / "flood"
+    ns = f"/flood_{uuid.uuid4().hex[:6]}"
+    graph = [FloodingSimulator(context=ctx, namespace=ns), FeatureExtractorNode(parts, context=ctx, namespace=ns),
+             BeliefFusionNode(parts, context=ctx, namespace=ns),
+             ViewpointPolicyNode(parts, context=ctx, namespace=ns, parameter_overrides=[Parameter("policy", value="random")]),
+             TerminationNode(parts, context=ctx, namespace=ns)]
+    recorder = Recorder(context=ctx, bag_path=bag, namespace=ns, custom_data={"scenario": "synthetic"})
+    planner = PlannerNode(parts, context=ctx, namespace=ns, parameter_overrides=[Parameter("step_timeout", value=10.0)])
+    with spinning(ctx, [*graph, recorder, planner]):
+        planner.wait_for_graph()
+        assert recorder.wait_for_publishers()
+        results = [planner.run_episode(i, s) for i, s in enumerate((3, 4))]
+        recorder.close()
+    episodes, _ = load_recording(bag)  # was: BagError "cannot be decoded" / "the bag is incomplete"
+    assert [len(e.steps) for e in episodes] == [len(r.steps) for r in results]
+    assert sum(e.skipped[f"unsolicited image on {ns}/avr/image"] for e in episodes) >= 5
+    assert episodes[0].skipped[f"unreadable message on {ns}/avr/episode"] >= 1
+    lines: list[str] = []
+    replayed = replay(bag, synthetic_components(), ros_context_factory(), printer=lines.append)
+    assert all(r.match for r in replayed)
+    assert any(line.startswith("skipped (no part of any step): ") and "unsolicited image" in line for line in lines)

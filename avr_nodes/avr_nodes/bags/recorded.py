@@ -3,9 +3,16 @@
 :func:`load_recording` reads a bag the planner recorded (or ``python -m avr_nodes.bags.recorder``) and
 groups its messages by capture stamp into :class:`RecordedEpisode` s; a bag that lacks what replay needs
 raises :class:`~avr_nodes.bags.layout.BagError` naming the file and the topic.
+
+A bag recorded while someone flooded the graph holds messages that were no part of any step: payloads the
+nodes refused (they do not convert), images of stamps nobody asked for (no move, no verdict), second copies of
+a stamp. Those are skipped and counted per episode (``RecordedEpisode.skipped``; payloads that do not convert,
+which carry no usable stamp, on the first episode), not taken for a sign that the bag is incomplete; the first
+message per stamp and topic is the one kept, as the planner keeps it.
 """
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -43,6 +50,8 @@ class RecordedEpisode:
     steps: list[RecordedStep] = field(default_factory=list)
     decision: cv.Decision | None = None
     true_class: str | None = None
+    #: recorded messages replay does not use, by what they were ("unsolicited image on /avr/image": 4998)
+    skipped: Counter[str] = field(default_factory=Counter)
 
 
 def _find_prefix(path: Path, names: Sequence[str], namespace: str | None) -> str:
@@ -78,31 +87,35 @@ def load_recording(bag: str | Path, namespace: str | None = None) -> tuple[list[
     resets: dict[int, cv.ResetRequest] = {}
     decisions: list[cv.Decision] = []
     by_full = {prefix + t.name: t for t in topics.TOPICS}
+    unreadable: Counter[str] = Counter()
     for m in read_messages(path, topics=list(by_full), required_topics=required):
         t = by_full[m.topic]
         try:
             msg = deserialize_message(m.data, t.msg_type)
+        except Exception as exc:  # not even the message type: the bag is corrupt
+            raise BagError(f"bag {path}: a message on {m.topic} (bag time {m.timestamp_ns}) cannot be decoded as "
+                           f"{t.type_name}: {type(exc).__name__}: {exc}") from exc
+        try:
             if t is topics.EPISODE:
                 episodes.append((cv.EpisodeStart.from_msg(msg), m.data))
             elif t is topics.IMAGE:
-                images[cv.stamp_to_ns(msg.header)] = (m.timestamp_ns, m.data)
+                images.setdefault(cv.stamp_to_ns(msg.header), (m.timestamp_ns, m.data))
             elif t is topics.MOVE:
-                moves[cv.stamp_to_ns(msg.header)] = (m.timestamp_ns, m.data, msg)
+                moves.setdefault(cv.stamp_to_ns(msg.header), (m.timestamp_ns, m.data, msg))
             elif t is topics.BELIEF:
-                beliefs[cv.stamp_to_ns(msg.header)] = msg
+                beliefs.setdefault(cv.stamp_to_ns(msg.header), msg)
             elif t is topics.TERMINATION:
                 v = cv.Verdict.from_msg(msg)
-                verdicts[cv.stamp_to_ns(v.header)] = v
+                verdicts.setdefault(cv.stamp_to_ns(v.header), v)
             elif t is topics.CAMERA_POSE:
-                poses[cv.stamp_to_ns(msg.header)] = msg
+                poses.setdefault(cv.stamp_to_ns(msg.header), msg)
             elif t is topics.SIM_RESET:
                 r = cv.ResetRequest.from_msg(msg)
-                resets[cv.stamp_to_ns(r.header)] = r
+                resets.setdefault(cv.stamp_to_ns(r.header), r)
             elif t is topics.DECISION:
                 decisions.append(cv.Decision.from_msg(msg))
-        except Exception as exc:  # a message that does not decode: the bag is corrupt
-            raise BagError(f"bag {path}: a message on {m.topic} (bag time {m.timestamp_ns}) cannot be decoded as "
-                           f"{t.type_name}: {type(exc).__name__}: {exc}") from exc
+        except cv.ConversionError:  # a payload the nodes refused when it was sent (recorded as it came): skipped
+            unreadable[f"unreadable message on {m.topic}"] += 1
 
     episodes.sort(key=lambda e: cv.stamp_to_ns(e[0].header))
     starts = [cv.stamp_to_ns(e.header) for e, _ in episodes]
@@ -111,6 +124,14 @@ def load_recording(bag: str | Path, namespace: str | None = None) -> tuple[list[
         lo, hi = starts[k], (starts[k + 1] if k + 1 < len(starts) else None)
         stamps = sorted(s for s in images if s >= lo and (hi is None or s < hi))
         rec = RecordedEpisode(ep, raw)
+        if k == 0:
+            rec.skipped.update(unreadable)
+        # a capture of the episode is its first (the episode start's stamp) or one the planner moved for; an image
+        # of any other stamp that nothing answered (no verdict) was no part of the episode (a flood, a stray)
+        unsolicited = [s for s in stamps if s != lo and s not in moves and s not in verdicts]
+        if unsolicited:
+            rec.skipped[f"unsolicited image on {name[topics.IMAGE.name]}"] += len(unsolicited)
+            stamps = [s for s in stamps if s not in set(unsolicited)]
         if not stamps or stamps[0] != lo:
             raise BagError(f"bag {path}: episode {ep.episode} (stamp {lo}) has no image on {name[topics.IMAGE.name]} "
                            f"for its first capture; the bag is incomplete")

@@ -238,6 +238,8 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
     true_class = rec.true_class or "?"
     printer(f"\nreplay of episode {rec.start.episode} (seed {rec.start.seed}, {rec.start.mode}): true class "
             f"{true_class}, {len(rec.steps)} recorded views")
+    if rec.skipped:  # recorded but no part of any step (a flood of refused messages, strays): not replayed
+        printer("skipped (no part of any step): " + ", ".join(f"{n} {what}" for what, n in sorted(rec.skipped.items())))
     printer(f"{TABLE_HEADER}  match")
     steps: list[ReplayedStep] = []
     verdict: cv.Verdict | None = None
