@@ -74,12 +74,14 @@ class Topic(Generic[M]):
 
 
 MOVE = Topic(
-    "avr/move", Vector3Stamped, "lockstep", ("planner",), ("simulator", "belief_fusion"), frames.OBJECT,
+    "avr/move", Vector3Stamped, "lockstep", ("planner",), ("simulator", "belief_fusion", "termination"),
+    frames.OBJECT,
     "The camera move commanded for the next capture, radians: x = d_azimuth, y = d_elevation (0 in a 1-D "
     "pose space), z = 0. Its stamp is the stamp of the capture it produces.")
 IMAGE = Topic(
     "avr/image", Image, "lockstep", ("simulator",), ("feature_extractor",), frames.CAMERA_OPTICAL,
-    "The camera image of one capture (mono8, rgb8 or bgr8), stamped with the reset request's or move's stamp.")
+    "The camera image of one capture (mono8, rgb8 or bgr8), stamped with the reset request's or move's stamp.",
+    reader_depth=8192)  # a real capture survives a flood of thousands of stray images (reliability case 5)
 CAMERA_POSE = Topic(
     "avr/camera_pose", PoseStamped, "lockstep", ("simulator",), ("planner",), frames.OBJECT,
     "Ground truth: the viewpoint actually reached for the capture (camera position on the view sphere "

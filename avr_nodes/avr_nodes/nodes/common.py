@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import logging
 import os
+import sys
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
@@ -17,7 +18,6 @@ from avr_interfaces import qos, topics
 from avr_nodes.core.params import Param, ParameterError
 
 from . import overrides
-from .consistency import ready_line
 
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
@@ -33,6 +33,15 @@ log = logging.getLogger(__name__)
 
 DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOG_THROTTLE_S = 1.0  # at most one log line per second and kind of drop
+MAX_ECHO = 200  # characters of a string from outside (a name, a value) echoed into a log line or an error
+MAX_REPORT = 2000  # characters of a whole error report (log line, avr/errors, avr/sim/status)
+
+
+def clip(text: str, limit: int = MAX_ECHO) -> str:
+    """``text`` cut to ``limit`` characters with a note of its length (``'abc... (20000000 characters)'``): what
+    every node does to a string from outside before it logs or reports it, so a 20 MB name is no 20 MB log line."""
+    text = str(text)
+    return text if len(text) <= limit else f"{text[:limit]}... ({len(text)} characters)"
 
 
 def ensure_local_discovery() -> None:
@@ -125,6 +134,7 @@ class ErrorReporter:
         from std_msgs.msg import Header
 
         self.node.dropped[kind] += 1
+        message = clip(message, MAX_REPORT)
         self.node.get_logger().error(message, throttle_duration_sec=LOG_THROTTLE_S)
         self.publisher.publish(cv.NodeError(self.node.get_name(), message, header or Header()).to_msg())
 
@@ -170,6 +180,20 @@ def precision_param() -> Param:
                  "(float64 keeps the core's values exactly)", choices=("float32", "float64"))
 
 
+def init_ros(args: Sequence[str], who: str) -> None:
+    """``rclpy.init(args=args)``; ParameterError in one line when the ROS arguments do not parse (``-p episodes``
+    without ``:=value``: rcl's RCLError would be a traceback)."""
+    import rclpy
+    from rclpy._rclpy_pybind11 import RCLError
+
+    try:
+        rclpy.init(args=list(args))
+    except RCLError as err:
+        reason = str(err).split(". Error:")[0].split(", at /")[0].removeprefix("failed to initialize rcl: ")
+        raise ParameterError(f"{who}: cannot read the ROS arguments: {clip(reason)}; give a parameter as "
+                             f"`--ros-args -p name:=value`") from None
+
+
 def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
     scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
@@ -177,9 +201,14 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 
+    from .consistency import ready_line
+
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    rclpy.init(args=None if args is None else list(args))
+    try:
+        init_ros(sys.argv if args is None else args, getattr(node_factory, "__name__", "node"))
+    except ParameterError as err:
+        raise SystemExit(str(err)) from None
     # the executor before the node: a signal while the node starts (loading a model can take long) shuts the
     # context down, and an executor made after that fails noisily
     executor = SingleThreadedExecutor()
