@@ -1,5 +1,6 @@
 """The paper-style Markdown tables of a summary (``tables.md``): rate [%] after t views, the mean views
-mu_VP with its 95 % confidence interval and the undecided episodes, per table of the paper (Tables 1-4,
+mu_VP of the decided episodes with its 95 % confidence interval, the mean views with the undecided episodes
+counted as T_max beside it, and the undecided episodes, per table of the paper (Tables 1-4,
 the data of Fig. 5 and Fig. 11), and the best planned setting against the baselines."""
 from __future__ import annotations
 
@@ -29,11 +30,18 @@ def _views_cell(entry: dict[str, Any]) -> str:
     return f"{m:.2f}" + (f" [{ci[0]:.2f}, {ci[1]:.2f}]" if ci else "")
 
 
+def _views_all_cell(entry: dict[str, Any]) -> str:
+    """The mean views of every episode, the undecided ones counted as T_max (``-`` in summaries without it)."""
+    m = entry.get("mean_views_undecided_as_t_max")
+    return "-" if m is None else f"{m:.2f}"
+
+
 def _rate_row(entry: dict[str, Any]) -> str:
-    """One table row: the setting, the rate [%] after t = 1..T_max views, mu_VP [95 % CI], undecided, episodes."""
+    """One table row: the setting, the rate [%] after t = 1..T_max views, mu_VP of the decided episodes [95 % CI],
+    the mean views with the undecided episodes counted as T_max, undecided, episodes."""
     cells = [_pct(v) for v in entry["rate_at_t"]]
-    return (f"| {row_label(entry)} | " + " | ".join(cells) + f" | {_views_cell(entry)} | {entry['undecided']} | "
-            f"{entry['episodes']} |")
+    return (f"| {row_label(entry)} | " + " | ".join(cells) + f" | {_views_cell(entry)} | {_views_all_cell(entry)} | "
+            f"{entry['undecided']} | {entry['episodes']} |")
 
 
 def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
@@ -49,7 +57,8 @@ def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
 
 
 def markdown_tables(summary: Summary) -> str:
-    """Paper-style tables of a summary: rate [%] after t views, mean views with 95 % CI, undecided."""
+    """Paper-style tables of a summary: rate [%] after t views, mean views of the decided episodes with 95 % CI,
+    mean views with the undecided ones counted as T_max, undecided."""
     t_max = summary["t_max"]
     pols = summary["policies"]
     lines = [f"# Results: scenario `{summary['scenario']}`", ""]
@@ -78,8 +87,9 @@ def markdown_tables(summary: Summary) -> str:
         "pooled": "Pooled over all backgrounds",
     }
     groups = table_groups(pols)
-    head = "| setting | " + " | ".join(f"t={t}" for t in range(1, t_max + 1)) + " | μ_VP [95 % CI] | undecided | n |"
-    sep = "|---|" + "---:|" * t_max + "---|---:|---:|"
+    head = ("| setting | " + " | ".join(f"t={t}" for t in range(1, t_max + 1))
+            + " | μ_VP decided [95 % CI] | μ_VP undecided = T_max | undecided | n |")
+    sep = "|---|" + "---:|" * t_max + "---|---:|---:|---:|"
     for g in [g for g in titles if g in groups]:
         names = groups[g]
         # baselines first, like the paper's "Unplanned" row
