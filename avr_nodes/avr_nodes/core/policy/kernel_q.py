@@ -58,7 +58,9 @@ class KernelQConfig:
     floor; ``single_precision``: the fast backend's complex64 spectra. ``min_weight``: the fallback threshold;
     ``prior_weight``: the pessimistic pseudo-pair (0: Eq. 22 exactly; the one default of it). ``search``,
     ``search_rounds``, ``search_candidates``: the global search; ``refine``, ``subgrid_step``, ``nm_maxfev``:
-    the refinement; ``grid_stride``: 1-D grid cells per candidate move.
+    the refinement; ``grid_stride``: 1-D grid cells per candidate move. ``distance_scale``: the EKL distances
+    are multiplied by it before the kernel (a normalisation of the distance scale, i.e. Eq. 31 with D /
+    distance_scale; 1: none; docs/policy.md).
     """
 
     kernel_width: float = 10.0
@@ -68,6 +70,7 @@ class KernelQConfig:
     el_step: float = 5.0
     n_mc: int = 64
     floor_ratio: float = 1e-4
+    distance_scale: float = 1.0
     min_weight: float = 1e-12
     search: str = "auto"
     search_rounds: int = 3
@@ -87,6 +90,8 @@ class KernelQConfig:
             raise ValueError(f"unknown EKL backend {self.ekl!r}; known: {', '.join(EKL_BACKENDS)}")
         if not (np.isfinite(self.prior_weight) and self.prior_weight >= 0):
             raise ValueError(f"prior_weight must be >= 0 (0: the paper's Eq. 22), got {self.prior_weight}")
+        if not (np.isfinite(self.distance_scale) and self.distance_scale > 0):
+            raise ValueError(f"distance_scale must be a finite number > 0 (1: no normalisation), got {self.distance_scale}")
         if self.search not in SEARCH_METHODS:
             raise ValueError(f"search must be one of {SEARCH_METHODS}, got {self.search!r}")
         if self.refine not in REFINE_METHODS:
@@ -136,6 +141,8 @@ class KernelQPolicy:
         self.experience = experience
         self.space: PoseSpace = experience.space
         self.kernel_width = float(cfg.kernel_width)
+        # Eq. 31 on the normalised distance d * distance_scale: the same as a kernel of width D / distance_scale
+        self._kernel_scale = float(cfg.kernel_width) / float(cfg.distance_scale)
         self.ekl_name = cfg.ekl
         self.bandwidth = float(cfg.bandwidth) if cfg.bandwidth is not None else default_bandwidth(
             self.space, experience.n_particles, len(experience.class_names))
@@ -160,7 +167,7 @@ class KernelQPolicy:
     # ------------------------------------------------------------------------------ Q approximation
 
     def _log_kernel(self, dist: np.ndarray) -> np.ndarray:
-        return -(dist / self.kernel_width) ** 2
+        return -(dist / self._kernel_scale) ** 2
 
     def _q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Eq. 22 for distances (C, N): Q-hat (C,) and the largest kernel weight (C,)."""
@@ -178,7 +185,7 @@ class KernelQPolicy:
         """Eq. 22 on the action grid's distances (J, N), overwritten in place by the kernel weights: (Q-hat (J,),
         the largest kernel weight (J,), the weights (J, N)). No stored pair within reach: Q-hat -inf."""
         # w = exp(-(dist / D)^2), in place (dist is a fresh array)
-        w = np.divide(dist, self.kernel_width, out=dist)
+        w = np.divide(dist, self._kernel_scale, out=dist)
         np.square(w, out=w)
         np.negative(w, out=w)
         np.exp(w, out=w)
