@@ -392,7 +392,7 @@ class Pipeline:
             kwargs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl,
                                       "bandwidth": s.bandwidth(len(self.class_names)),
                                       "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
-                                      "prior_weight": s.q_prior_weight}
+                                      "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale}
             kwargs.update(overrides)
             return make_policy("rl", experience=self.experience(), **kwargs)
         if name == "info_gain":

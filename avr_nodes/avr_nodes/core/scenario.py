@@ -102,6 +102,8 @@ class Scenario:
     ekl_azimuth_step_deg: float = 1.0
     ekl_elevation_step_deg: float = 5.0
     parzen_bandwidth_deg: float = 0.0  # 0: the spacing of evenly spread particles
+    # the EKL distances are multiplied by this before the kernel of Eq. 31 (a normalisation of D; 1: none)
+    ekl_distance_scale: float = 1.0
     n_train_episodes: int = 10
     t_max: int = 8
     certainty_threshold: float = 0.9
@@ -168,6 +170,7 @@ class Scenario:
         self._number("n_particles", 1, integer=True)
         self._number("kernel_width_d", 0, lo_open=True, text="a number > 0 (the kernel width D of Eq. 31)")
         self._choice("ekl", EKLS)
+        self._number("ekl_distance_scale", 0, lo_open=True, text="a number > 0 (1: no normalisation of D)")
         self._number("ekl_azimuth_step_deg", 0, 90, lo_open=True)
         self._divides("ekl_azimuth_step_deg", 360.0, "360")
         self._number("ekl_elevation_step_deg", 0, lo_open=True)
