@@ -20,6 +20,11 @@ Information gain (cups-shaped 1-D Gaussian model, 4 classes x 360 views, N_c = 1
 12 candidates x 16 hypotheses x 256 support particles): policy_info_gain_decision_ms_1d (batched look-ahead,
 the default), policy_info_gain_decision_ms_1d_loop (one observation at a time, ``batched=False``, as before),
 policy_info_gain_speedup_1d (loop / batched median), policy_info_gain_agreement_1d (share of identical moves).
+
+Fast against faithful over many states (issue 17): policy_agreement_1d_5deg, the share of ``n_agreement``
+(default 50) decisions, on states of their own, where the fast backend (grid + sub-grid) and the faithful one
+(Parzen + Monte Carlo EKL, Eq. 30, random search + Nelder-Mead simplex, Eq. 23) choose moves within 5 degrees;
+policy_agreement_states, the number of those states.
 """
 from __future__ import annotations
 
@@ -130,7 +135,20 @@ def _info_gain(n: int, seed: int) -> dict[str, float]:
             "policy_info_gain_agreement_1d": float(np.mean([np.array_equal(a, b) for a, b in zip(m_fast, m_slow)]))}
 
 
-def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int = 8) -> dict[str, float]:
+def _agreement(base: ExperienceBase, n: int, seed: int, tol: float = 5.0) -> dict[str, float]:
+    """Fast and faithful decisions on ``n`` states of their own (D = 10, as above): share within ``tol`` degrees."""
+    rng = np.random.default_rng(seed + 17)
+    queries = [synthetic_belief(rng, base.space, 1440)[0] for _ in range(n)]
+    fast = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, ekl="fast"))
+    faithful = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, ekl="faithful"))
+    _, m_fast = _decide(fast, queries, seed)
+    _, m_faith = _decide(faithful, queries, seed)
+    near = [abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= tol for a, b in zip(m_fast, m_faith)]
+    return {"policy_agreement_1d_5deg": float(np.mean(near)), "policy_agreement_states": float(n)}
+
+
+def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int = 8,
+        n_agreement: int = 50) -> dict[str, float]:
     rng = np.random.default_rng(seed)
     s1 = PoseSpace(1)
     base1 = synthetic_base(rng, s1, 1440, 280)
@@ -179,6 +197,7 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
         "policy_decision_cpu_ms_1d": 1e3 * float(np.median(cpu1)),
         "policy_decision_cpu_ms_2d": 1e3 * float(np.median(cpu2)),
         **_info_gain(n_info_gain, seed),
+        **_agreement(base1, n_agreement, seed),
     }
 
 
