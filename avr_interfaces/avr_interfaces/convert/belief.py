@@ -6,6 +6,7 @@ with its ``PoseSpace``.
 """
 from __future__ import annotations
 
+import functools
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Protocol
@@ -68,12 +69,34 @@ def _check_belief_values(names: tuple[str, ...], classes: np.ndarray, poses: np.
     require_classes(names)
     finite(poses, "poses")
     finite(weights, "weights")
-    if np.any(classes != np.round(classes)) or classes.min() < 0 or classes.max() >= len(names):
+    integral = classes.dtype.kind in "iu" or not (classes != np.round(classes)).any()  # integer arrays are integral
+    if not integral or classes.min() < 0 or classes.max() >= len(names):
         raise ConversionError("class", f"must be integer indices in [0, {len(names)}) for classes {list(names)}, "
                                        f"got values in [{classes.min()}, {classes.max()}]")
-    if np.any(weights < 0):
+    if (weights < 0).any():
         raise ConversionError("weight", "must be non-negative")
     sums_to_one(weights, "weight")
+
+
+def _layout(dims: int, precision: str) -> tuple[tuple[str, ...], np.dtype, tuple[tuple[str, int, int], ...]]:
+    """The belief cloud's point layout for ``dims`` and ``precision`` (computed once each): field names, the
+    record dtype and (name, offset, PointField datatype) per field."""
+    key = (dims, precision)
+    layout = _LAYOUTS.get(key)
+    if layout is None:
+        vdt = np.dtype("<f4" if precision == "float32" else "<f8")
+        fields = _belief_fields(dims)
+        if precision == "float64":
+            fields = (*fields, *_EXACT_FIELDS[:dims])
+        dtypes = [np.dtype("<f4")] * 4 + [vdt] * (len(fields) - 4)
+        offsets = np.cumsum([0] + [dt.itemsize for dt in dtypes[:-1]])
+        record = np.dtype({"names": list(fields), "formats": dtypes})
+        layout = (fields, record, tuple((n, int(off), _PF[dt]) for n, dt, off in zip(fields, dtypes, offsets)))
+        _LAYOUTS[key] = layout
+    return layout
+
+
+_LAYOUTS: dict[tuple[int, str], tuple[tuple[str, ...], np.dtype, tuple[tuple[str, int, int], ...]]] = {}
 
 
 def belief_to_cloud(belief: BeliefLike, header: StampLike | None = None, precision: str = "float32") -> PointCloud2:
@@ -100,22 +123,21 @@ def belief_to_cloud(belief: BeliefLike, header: StampLike | None = None, precisi
         raise ConversionError("weights", f"must have shape ({m},), got {weights.shape}")
     _check_belief_values(names, classes, poses, weights)
     dims = poses.shape[1]
-    vdt = np.dtype("<f4" if precision == "float32" else "<f8")
-    fields = _belief_fields(dims)
-    if precision == "float64":
-        fields = (*fields, *_EXACT_FIELDS[:dims])
-    dtypes = [np.dtype("<f4")] * 4 + [vdt] * (len(fields) - 4)
-    rec = np.zeros(m, dtype=np.dtype({"names": list(fields), "formats": dtypes}))
+    _, record, spec = _layout(dims, precision)
+    rec = np.zeros(m, dtype=record)
     az = np.radians(poses[:, 0])
-    el = np.radians(poses[:, 1]) if dims == 2 else np.zeros(m)
     shell = 1.0 + CLASS_SHELL_STEP * classes
-    rec["x"] = shell * np.cos(el) * np.cos(az)
-    rec["y"] = shell * np.cos(el) * np.sin(az)
-    rec["z"] = shell * np.sin(el)
+    if dims == 2:
+        el = np.radians(poses[:, 1])
+        ring = shell * np.cos(el)
+        rec["z"] = shell * np.sin(el)
+        rec["elevation"] = el
+    else:  # elevation 0: cos 1, sin 0 (z stays 0), the same values as the general formula
+        ring = shell
+    rec["x"] = ring * np.cos(az)
+    rec["y"] = ring * np.sin(az)
     rec["class"] = classes
     rec["azimuth"] = az
-    if dims == 2:
-        rec["elevation"] = el
     rec["weight"] = weights
     if precision == "float64":  # the core's degrees bit for bit (a radian round trip is not exact)
         rec["azimuth_deg"] = poses[:, 0]
@@ -124,9 +146,7 @@ def belief_to_cloud(belief: BeliefLike, header: StampLike | None = None, precisi
     msg = PointCloud2()
     msg.header = as_header(header, frames.OBJECT)
     msg.height, msg.width = 1, m
-    offsets = np.cumsum([0] + [dt.itemsize for dt in dtypes[:-1]])
-    msg.fields = [PointField(name=n, offset=int(off), datatype=_PF[dt], count=1)
-                  for n, dt, off in zip(fields, dtypes, offsets)]
+    msg.fields = [PointField(name=n, offset=off, datatype=dt, count=1) for n, off, dt in spec]
     msg.is_bigendian = False
     msg.point_step = rec.dtype.itemsize
     msg.row_step = msg.point_step * m
@@ -160,10 +180,16 @@ def _cloud_records(msg: PointCloud2, by_name: dict[str, PointField], required: t
     if len(data) != int(msg.row_step) * int(msg.height):
         raise ConversionError("data", f"length {len(data)} != row_step * height = {int(msg.row_step) * int(msg.height)}")
     try:
-        dt = np.dtype({"names": list(required), "formats": formats, "offsets": offsets, "itemsize": point_step})
+        dt = _points_dtype(required, tuple(formats), tuple(offsets), point_step)
     except ValueError as err:
         raise ConversionError("fields", f"overlapping or invalid field offsets: {err}") from None
     return np.frombuffer(data, dtype=dt, count=m)
+
+
+@functools.lru_cache(maxsize=32)  # a graph sends one or two layouts; bounded against clouds of every layout
+def _points_dtype(names: tuple[str, ...], formats: tuple[str, ...], offsets: tuple[int, ...], itemsize: int) -> np.dtype:
+    """The record dtype of the named fields at their offsets in points of ``itemsize`` bytes (ValueError if invalid)."""
+    return np.dtype({"names": list(names), "formats": list(formats), "offsets": list(offsets), "itemsize": itemsize})
 
 
 def _buffer(data: object) -> memoryview:
@@ -180,15 +206,19 @@ def _exact_degrees(msg: PointCloud2, by_name: dict[str, PointField], exact: list
     if len(exact) != dims or any(by_name[n].datatype != PointField.FLOAT64 or by_name[n].count != 1 for n in exact):
         raise ConversionError("fields", f"exact degree fields must be {list(_EXACT_FIELDS[:dims])}, one FLOAT64 "
                                         f"value each, got {exact}")
-    dt_deg = np.dtype({"names": exact, "formats": ["<f8"] * dims,
-                       "offsets": [int(by_name[n].offset) for n in exact], "itemsize": int(msg.point_step)})
+    dt_deg = _points_dtype(tuple(exact), ("<f8",) * dims, tuple(int(by_name[n].offset) for n in exact),
+                           int(msg.point_step))
     deg = np.frombuffer(_buffer(msg.data), dtype=dt_deg, count=poses_rad.shape[0])
-    poses = np.stack([deg[n] for n in exact], axis=1).astype(np.float64)
+    poses = np.empty(poses_rad.shape)
+    for i, n in enumerate(exact):
+        poses[:, i] = deg[n]
     finite(poses, "azimuth_deg/elevation_deg")
-    off = np.abs(np.mod(np.radians(poses) - poses_rad + np.pi, 2.0 * np.pi) - np.pi)  # wrapped difference
-    if np.any(off > EXACT_DEGREE_TOLERANCE_RAD):
-        raise ConversionError("azimuth_deg", "the exact degree fields disagree with azimuth/elevation "
-                                             f"(up to {float(off.max()):.3g} rad)")
+    rad = np.radians(poses)
+    if not (rad == poses_rad).all():  # what the encoder sends agrees exactly; anything else within the tolerance
+        off = np.abs(np.mod(rad - poses_rad + np.pi, 2.0 * np.pi) - np.pi)  # wrapped difference
+        if (off > EXACT_DEGREE_TOLERANCE_RAD).any():
+            raise ConversionError("azimuth_deg", "the exact degree fields disagree with azimuth/elevation "
+                                                 f"(up to {float(off.max()):.3g} rad)")
     return poses
 
 
@@ -196,8 +226,38 @@ def cloud_to_belief(msg: PointCloud2, class_names: Sequence[str]) -> BeliefData:
     """A belief PointCloud2 as :class:`BeliefData` (poses in degrees, azimuth in [0, 360), weights renormalised).
 
     ``class_names`` come from the scenario (or the class_probabilities topic): the cloud carries indices only.
+
+    The decode is a function of the message's layout, bytes and ``class_names`` alone, so the last successful one
+    is remembered: the same cloud delivered to several subscribers of one process (termination, viewpoint_policy
+    and the planner of the in-process graph) is checked and converted once, each caller gets its own arrays.
     """
     names = tuple(class_names)
+    key = (names, int(msg.height), int(msg.width), int(msg.point_step), int(msg.row_step), bool(msg.is_bigendian),
+           tuple((f.name, int(f.offset), int(f.datatype), int(f.count)) for f in msg.fields))
+    data = np.frombuffer(_buffer(msg.data), dtype=np.uint8)
+    last = _last_decoded
+    if last is not None and last[0] == key and last[1].shape == data.shape and (last[1] == data).all():
+        return _copied(last[2])
+    belief = _decode_cloud(msg, names)
+    _remember(key, data.copy(), _copied(belief))
+    return belief
+
+
+def _copied(b: BeliefData) -> BeliefData:
+    return BeliefData(b.class_names, b.classes.copy(), b.poses.copy(), b.weights.copy())
+
+
+#: the last decoded cloud: (layout key, its bytes, its BeliefData); one cloud (~58 KB), replaced by the next
+_last_decoded: tuple[tuple[object, ...], np.ndarray, BeliefData] | None = None
+
+
+def _remember(key: tuple[object, ...], data: np.ndarray, belief: BeliefData) -> None:
+    global _last_decoded
+    _last_decoded = (key, data, belief)  # one reference assignment: safe for concurrent executor threads
+
+
+def _decode_cloud(msg: PointCloud2, names: tuple[str, ...]) -> BeliefData:
+    """:func:`cloud_to_belief` without the memory: check the layout and values, convert."""
     by_name = {f.name: f for f in msg.fields}
     dims = 2 if "elevation" in by_name else 1
     required = _belief_fields(dims)
@@ -208,7 +268,10 @@ def cloud_to_belief(msg: PointCloud2, class_names: Sequence[str]) -> BeliefData:
     rec = _cloud_records(msg, by_name, required)
     classes_f = rec["class"].astype(np.float64)
     finite(classes_f, "class")
-    poses_rad = np.stack([rec["azimuth"]] + ([rec["elevation"]] if dims == 2 else []), axis=1).astype(np.float64)
+    poses_rad = np.empty((classes_f.shape[0], dims))  # one copy out of the message's buffer
+    poses_rad[:, 0] = rec["azimuth"]
+    if dims == 2:
+        poses_rad[:, 1] = rec["elevation"]
     finite(poses_rad, "azimuth/elevation")
     weights = rec["weight"].astype(np.float64)
     finite(weights, "weight")

@@ -23,7 +23,7 @@ class ConversionError(ValueError):
 
 def finite(values: np.ndarray, field: str) -> np.ndarray:
     """``values`` unchanged when every entry is finite; otherwise a ConversionError for ``field``."""
-    if not np.all(np.isfinite(values)):
+    if not np.isfinite(values).all():  # the ndarray method: no Python-level dispatch (a few per message)
         raise ConversionError(field, f"must be finite (no NaN or inf), got {np.asarray(values).ravel()[:8].tolist()}")
     return values
 

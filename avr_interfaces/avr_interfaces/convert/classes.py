@@ -28,7 +28,7 @@ def class_probabilities_to_msg(class_names: Sequence[str], probabilities: Sequen
 
 def _check_probabilities(p: np.ndarray) -> None:
     finite(p, "data")
-    if np.any(p < 0) or np.any(p > 1 + WEIGHT_SUM_TOLERANCE):
+    if (p < 0).any() or (p > 1 + WEIGHT_SUM_TOLERANCE).any():
         raise ConversionError("data", f"probabilities must lie in [0, 1], got {p.tolist()}")
     sums_to_one(p, "data", "probabilities")
 

@@ -142,22 +142,28 @@ class Belief:
         return int(self.classes.shape[0])
 
     def validate(self) -> Belief:
-        """Raise ValueError naming the defect; return self when the belief is well formed."""
+        """Raise ValueError naming the defect; return self when the belief is well formed.
+
+        Called wherever a belief enters a component (several times per view), so it reads each array once or
+        twice with ndarray methods; the messages of a defect are worked out only when there is one.
+        """
         m = self.size
         if m == 0:
             raise ValueError("belief has no particles")
         if self.poses.shape != (m, self.space.dims):
             raise ValueError(f"belief poses must have shape ({m}, {self.space.dims}), got {self.poses.shape}")
-        if self.weights.shape != (m,):
-            raise ValueError(f"belief weights must have shape ({m},), got {self.weights.shape}")
-        if self.classes.min() < 0 or self.classes.max() >= self.n_classes:
-            raise ValueError(f"belief class indices must lie in [0, {self.n_classes}), got "
-                             f"[{self.classes.min()}, {self.classes.max()}]")
-        if not (np.all(np.isfinite(self.weights)) and np.all(np.isfinite(self.poses))):
+        w = self.weights
+        if w.shape != (m,):
+            raise ValueError(f"belief weights must have shape ({m},), got {w.shape}")
+        c = self.classes
+        lo, hi = c.min(), c.max()
+        if lo < 0 or hi >= self.n_classes:
+            raise ValueError(f"belief class indices must lie in [0, {self.n_classes}), got [{lo}, {hi}]")
+        if not (np.isfinite(w).all() and np.isfinite(self.poses).all()):
             raise ValueError("belief weights and poses must be finite")
-        if np.any(self.weights < 0):
+        if (w < 0).any():
             raise ValueError("belief weights must be non-negative")
-        total = float(self.weights.sum())
+        total = float(w.sum())
         if not abs(total - 1.0) <= 1e-6:
             raise ValueError(f"belief weights must sum to 1, got {total:.6g}")
         return self
