@@ -10,7 +10,8 @@ Two layouts (issue 14, docs/graph.md "Soak"):
 The planner's resident set size (``VmRSS`` of ``/proc/<pid>/status``) is sampled at every decision line it
 prints, so growth per episode is measured on the real executable (bag recording included). Prints one JSON
 object (and writes it to ``--json``): episodes asked and decided, correct, failures, the exit status, wall time,
-RSS after the first decision / after ``--warmup`` decisions / at the end / max, and the growth in MB.
+RSS after the first decision / after ``--warmup`` decisions / at the end / max, the RSS of the first ten
+decisions (the warm-up) and the growth in MB, from the first decision and from the ``--warmup``-th.
 
 Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` and the soak's own ``ROS_DOMAIN_ID``; the
 soak stops what it started, by pid.
@@ -121,6 +122,8 @@ def soak(layout: str, episodes: int, scenario: str, seed: int, domain_id: int, w
         "s_per_episode": round(wall / max(decided, 1), 3),
         "rss_mb_first": first and round(first, 1), f"rss_mb_after_{warmup}": after_warmup and round(after_warmup, 1),
         "rss_mb_last": last and round(last, 1), "rss_mb_max": samples and round(max(samples), 1),
+        # the warm-up, decision by decision (cups: each object's mesh and texture enter pybullet at its first episode)
+        "rss_mb_first_decisions": [round(r, 1) for r in samples[:10]],
         "rss_growth_mb": None if first is None or last is None else round(last - first, 1),
         f"rss_growth_after_{warmup}_mb": None if after_warmup is None or last is None else round(last - after_warmup, 1),
         "planner_stderr_tail": "".join(err[-5:]).strip()[-2000:],
