@@ -10,12 +10,17 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>avr_interfaces</exec_depend>
   <!-- avr_sim is used at run time (avr_nodes.assembly renders and simulates with it, the planner starts its
        node) but not declared: avr_sim depends on avr_nodes' core, and colcon refuses a dependency cycle. -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-opencv</exec_depend>
+  <!-- kinematics from the arm URDF (core.kinematics): ROS 2 packages pinocchio (ros-jazzy-pinocchio); PyPI: pin -->
+  <exec_depend>pinocchio</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pywt</exec_depend>

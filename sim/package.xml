@@ -10,6 +10,7 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>geometry_msgs</exec_depend>
+  <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>avr_interfaces</exec_depend>
   <exec_depend>avr_nodes</exec_depend>
   <exec_depend>python3-numpy</exec_depend>

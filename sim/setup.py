@@ -21,7 +21,8 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            'simulator = avr_sim.sim_node:main'
+            'simulator = avr_sim.sim_node:main',
+            'robot = avr_sim.robot_node:main',
         ],
     },
 )

@@ -22,8 +22,10 @@ from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.qos import QoSProfile
-from sensor_msgs.msg import Image, JointState, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, String
+from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from . import frames, qos
 
@@ -149,6 +151,33 @@ TOPICS: tuple[Topic[Any], ...] = (
     NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
+
+# The robot boundary (docs/your-arm.md): the standard names a ros2_control arm and a camera driver use, between the
+# viewpoint_driver and the arm (or avr_sim's ``robot`` stand-in); not under ``avr/``, not in TOPICS. Subscribers of
+# the sensor streams use rclpy's sensor-data QoS (best effort: matches reliable and best-effort publishers).
+JOINT_TRAJECTORY = Topic(
+    "arm_controller/joint_trajectory", JointTrajectory, "lockstep", ("viewpoint_driver",), ("robot",), "",
+    "The arm's (and turntable's) goal: one point, positions in radians, time_from_start from the joint velocity "
+    "limits; what a ros2_control joint_trajectory_controller takes.")
+ROBOT_JOINT_STATES = Topic(
+    "joint_states", JointState, "lockstep", ("robot",), ("viewpoint_driver",), frames.BASE,
+    "The arm's measured joint positions (radians), stamped with the time of measurement, at the robot's rate.")
+CAMERA_IMAGE = Topic(
+    "camera/image_raw", Image, "lockstep", ("robot",), ("viewpoint_driver",), frames.CAMERA_OPTICAL,
+    "The camera's frames at its own resolution and encoding, stamped with the capture time.")
+CAMERA_INFO = Topic(
+    "camera/camera_info", CameraInfo, "lockstep", ("robot",), ("viewpoint_driver",), frames.CAMERA_OPTICAL,
+    "The camera's intrinsics (pinhole, no distortion), one per frame.")
+SIM_PLACE = Topic(
+    "avr/sim/place", String, "lockstep", ("viewpoint_driver",), ("robot",), "",
+    "Simulator only (evaluation episodes): JSON reset request {header, object, pose_deg, seed}; the stand-in robot "
+    "puts that object on the turntable and reseeds its noise. A real cell has no such topic.")
+MARKERS = Topic(
+    "avr/markers", MarkerArray, "latched", ("viewpoint_driver",), (), frames.OBJECT,
+    "The view hemisphere, the camera's path so far and the next planned viewpoint (RViz / Foxglove).")
+
+ARM_TOPICS: tuple[Topic[Any], ...] = (JOINT_TRAJECTORY, ROBOT_JOINT_STATES, CAMERA_IMAGE, CAMERA_INFO, SIM_PLACE,
+                                      MARKERS)
 
 
 def topic(name: str) -> Topic[Any]:

@@ -1,0 +1,46 @@
+"""The ``robot`` layout of the in-process graph: avr_sim's stand-in robot (standard interfaces only) and the
+``viewpoint_driver`` instead of the direct simulator node (docs/your-arm.md). The direct simulator stays the default
+(faster: no trajectory timing, no camera stream) for experiments and tests."""
+from __future__ import annotations
+
+from typing import Any
+
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from .. import components
+
+#: the in-process layouts: 'simulator' (avr_sim's simulator node answers avr/move itself) or 'robot'
+LAYOUTS = ("simulator", "robot")
+
+
+def robot_settings(parts: components.Components, **overrides: Any) -> dict[str, Any]:
+    """The stand-in robot's settings for a scenario: its object set and background; the camera at the scenario's
+    field of view (its own resolution, default 128 x 128); ``overrides`` win."""
+    sim = parts.simulator_settings
+    out: dict[str, Any] = {k: sim[k] for k in ("object_set", "fov_deg", "background", "image_noise_sigma") if k in sim}
+    out.update(overrides)
+    return out
+
+
+def make_robot_nodes(parts: components.Components, context: Context, robot: dict[str, Any] | None = None,
+                     driver: dict[str, Any] | None = None) -> list[Node]:
+    """[the stand-in robot, the viewpoint driver] for ``parts`` on ``context``; ``robot`` / ``driver`` are
+    parameter values of each (the driver places objects: evaluation on the simulator)."""
+    from avr_sim.objects import object_set
+    from avr_sim.robot_node import RobotNode
+
+    from ..viewpoint_driver import ViewpointDriverNode
+
+    sim = parts.simulator_settings
+    centre = float(object_set(str(sim.get("object_set", "cups"))).centre_height)
+    drv = {"place_objects": True, "centre_height": centre, **(driver or {})}
+    nodes: list[Node] = [RobotNode(robot_settings(parts, **(robot or {})), context=context)]
+    try:
+        nodes.append(ViewpointDriverNode(dict(sim), context=context,
+                                         parameter_overrides=[Parameter(k, value=v) for k, v in drv.items()]))
+    except BaseException:
+        nodes[0].destroy_node()
+        raise
+    return nodes
