@@ -3,16 +3,38 @@
 (faster: no trajectory timing, no camera stream) for experiments and tests."""
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from avr_interfaces import topics
+
 from .. import components
+
+if TYPE_CHECKING:
+    from .coordinator import PlannerNode
 
 #: the in-process layouts: 'simulator' (avr_sim's simulator node answers avr/move itself) or 'robot'
 LAYOUTS = ("simulator", "robot")
+#: who publishes the captures in the robot layout (the planner's per-step timeout names it)
+ROBOT_PRODUCERS = {topics.IMAGE.name: "viewpoint_driver", topics.CAMERA_POSE.name: "viewpoint_driver"}
+
+
+def check_layout(layout: str) -> str:
+    """``layout`` if it is one of LAYOUTS; ValueError naming them otherwise."""
+    if layout not in LAYOUTS:
+        raise ValueError(f"unknown layout {layout!r}: use one of {LAYOUTS}")
+    return layout
+
+
+def use_layout(planner: PlannerNode, layout: str) -> None:
+    """Tell ``planner`` the graph's layout: in the robot layout the viewpoint_driver publishes the captures, and no
+    simulator node announces render settings (the stand-in robot is configured by bring-up)."""
+    if check_layout(layout) == "robot":
+        planner.producers.update(ROBOT_PRODUCERS)
+        planner.graph_check.simulator = {}
 
 
 def robot_settings(parts: components.Components, **overrides: Any) -> dict[str, Any]:

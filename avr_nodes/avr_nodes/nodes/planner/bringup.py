@@ -50,9 +50,10 @@ class SimulatorFactory(Protocol):
 
 def make_graph_nodes(parts: components.Components, context: Context, policy: str | None = "rl",
                      with_simulator: bool = True, simulator_factory: SimulatorFactory | None = None,
-                     scenario: str | None = None) -> list[Node]:
+                     scenario: str | None = None, layout: str = "simulator") -> list[Node]:
     """Every node of the graph except the planner, on ``context`` (the simulator first).
 
+    ``layout`` 'robot' (``arm_layout``): avr_sim's stand-in robot and the viewpoint_driver instead of the simulator.
     ``policy`` None leaves the viewpoint_policy node's parameter to the parameter file (default rl);
     ``scenario`` sets every node's ``scenario`` parameter (they share ``parts``).
     """
@@ -64,9 +65,13 @@ def make_graph_nodes(parts: components.Components, context: Context, policy: str
     from ..viewpoint_policy import ViewpointPolicyNode
 
     common = [] if scenario is None else [Parameter("scenario", value=scenario)]
+    from .arm_layout import check_layout, make_robot_nodes
+
     nodes: list[Node] = []
     try:
-        if with_simulator:
+        if with_simulator and check_layout(layout) == "robot":
+            nodes.extend(make_robot_nodes(parts, context))
+        elif with_simulator:
             if simulator_factory is None:
                 from avr_sim.sim_node import SimulatorNode
 
@@ -206,6 +211,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--scenario", default="cups", help="scenario name or file (default cups)")
     p.add_argument("--policy", choices=POLICY_NAMES, default="rl", help="viewpoint policy (default rl)")
     p.add_argument("--executor", choices=EXECUTOR_KINDS, default="events", help="executor (default events)")
+    p.add_argument("--layout", choices=("simulator", "robot"), default="simulator",
+                   help="simulator (default) or robot: the stand-in robot and the viewpoint_driver (docs/your-arm.md)")
     ns = p.parse_args(list(sys.argv[1:] if argv is None else argv))
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -217,11 +224,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still stops the executor
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
-    nodes = make_graph_nodes(parts, ctx, ns.policy, scenario=ns.scenario)
+    nodes = make_graph_nodes(parts, ctx, ns.policy, scenario=ns.scenario, layout=ns.layout)
     spinner = GraphSpinner(ctx, nodes, ns.executor)
     try:
         spinner.start()
-        print(f"bringup: ready: simulator, feature_extractor, belief_fusion, viewpoint_policy ({ns.policy}) and "
+        first = "robot, viewpoint_driver" if ns.layout == "robot" else "simulator"
+        print(f"bringup: ready: {first}, feature_extractor, belief_fusion, viewpoint_policy ({ns.policy}) and "
               f"termination on scenario {ns.scenario} ({ns.executor} executor)", flush=True)
         while spinner.error is None and ctx.ok():
             threading.Event().wait(1.0)

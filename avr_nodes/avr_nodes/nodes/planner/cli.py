@@ -24,6 +24,7 @@ from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components, overrides
 from ..common import ParameterError, describe, ensure_local_discovery
+from .arm_layout import LAYOUTS, use_layout
 from .bringup import GraphSpinner, effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
 from .outcome import EpisodeList, FailedEpisode
@@ -31,6 +32,8 @@ from .records import GraphEpisode
 from .report import Printer, StepPrinter, console, plot_episode, print_decision, print_failure, print_summary
 
 log = logging.getLogger(__name__)
+#: the in-process graph of a plain ``planner`` run (``make demo``)
+DEFAULT_LAYOUT = "simulator"
 
 
 def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None,
@@ -127,6 +130,10 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
                    "cached one")
     p.add_argument("--coordinator-only", action="store_true",
                    help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
+    p.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
+                   help=f"in-process graph: simulator (avr_sim's simulator node) or robot (avr_sim's stand-in robot "
+                   f"behind the viewpoint_driver: JointTrajectory / JointState / Image / CameraInfo, "
+                   f"docs/your-arm.md); default {DEFAULT_LAYOUT}")
     add_recording_arguments(p)  # --runs-dir, --no-record: every run is recorded into a bag (docs/bags.md)
     ns, rest = p.parse_known_args(argv)
     if ns.episodes is not None and ns.episodes < 1:
@@ -193,10 +200,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         with overrides.together():
             planner = PlannerNode(parts, context=ctx, parameter_overrides=planner_params)
             nodes.append(planner)
+            use_layout(planner, ns.layout)
             if not ns.coordinator_only:
                 # train episodes move at random: no experience base needed (nor trained) to start the policy node
                 policy = "random" if planner.params["mode"] == "train" else ns.policy
-                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario))
+                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario, layout=ns.layout))
         # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
         recorder.set_custom_data("mode", str(planner.params["mode"]))
         recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))

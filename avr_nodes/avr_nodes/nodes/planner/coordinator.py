@@ -79,6 +79,8 @@ class PlannerNode(Node):
         ])
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.inbox = StepInbox()
+        #: who publishes each awaited topic (named in a timeout); the robot layout sets its own (arm_layout)
+        self.producers: dict[str, str] = dict(PRODUCER)
         self._last_stamp = 0
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
@@ -175,7 +177,7 @@ class PlannerNode(Node):
             raise StepError(
                 f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
                 f"{timeout:g} s (received for this step: {got}): is the "
-                f"{PRODUCER.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
+                f"{self.producers.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
                 f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)") from None
 
     # -- start-up -----------------------------------------------------------------------------
@@ -183,15 +185,16 @@ class PlannerNode(Node):
         """Wait until every node of the graph is matched and has announced what it runs with; raise StepError
         naming the missing ones, or at once naming the nodes whose settings differ from this planner's scenario."""
         timeout = self.params["startup_timeout"] if timeout is None else timeout
-        need = [(self.pub_reset, topics.SIM_RESET, 1, "simulator"),
-                (self.pub_move, topics.MOVE, 2, "simulator and belief_fusion"),
+        capture = self.producers[topics.IMAGE.name]
+        need = [(self.pub_reset, topics.SIM_RESET, 1, capture),
+                (self.pub_move, topics.MOVE, 2, f"{capture} and belief_fusion"),
                 (self.pub_episode, topics.EPISODE, 4,
                  "feature_extractor, belief_fusion, viewpoint_policy and termination")]
         deadline = time.monotonic() + timeout
         while True:
             missing = [f"'{t.name}' has {p.get_subscription_count()} of {n} subscribers ({who})"
                        for p, t, n, who in need if p.get_subscription_count() < n]
-            missing += [f"nobody publishes '{name}' ({who})" for name, who in PRODUCER.items()
+            missing += [f"nobody publishes '{name}' ({who})" for name, who in self.producers.items()
                         if self.count_publishers(name) < 1]
             if not missing:
                 missing = [f"{role} has not announced its settings on '{topics.NODE_INFO.name}'"

@@ -1,0 +1,90 @@
+"""The planner's ``--layout``: 'robot' brings up avr_sim's stand-in robot and the viewpoint_driver instead of the
+simulator node, and the planner then names the viewpoint_driver when a capture stays out."""
+from __future__ import annotations
+
+import pytest
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from avr_interfaces import topics
+from avr_nodes.nodes.planner import PlannerNode, StepError, make_graph_nodes
+from avr_nodes.nodes.planner.arm_layout import use_layout
+from avr_nodes.nodes.planner.cli import DEFAULT_LAYOUT, _parse
+from support.nodes_harness import spinning, synthetic_components
+
+pytestmark = pytest.mark.ros
+
+
+class SilentCapture(Node):
+    """Takes capture requests and never answers (a driver whose arm or camera is gone)."""
+
+    def __init__(self, **kw):
+        super().__init__("viewpoint_driver", **kw)
+        self.pubs = [topics.create_publisher(self, topics.IMAGE), topics.create_publisher(self, topics.CAMERA_POSE)]
+        self.subs = [topics.create_subscription(self, topics.SIM_RESET, lambda _: None),
+                     topics.create_subscription(self, topics.MOVE, lambda _: None)]
+
+
+def _planner(parts, ctx, **params):
+    return PlannerNode(parts, context=ctx, parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
+
+
+def test_the_layout_option_and_its_default():
+    assert DEFAULT_LAYOUT == "simulator"
+    assert _parse(["--layout", "robot"])[0].layout == "robot"
+    assert _parse([])[0].layout == DEFAULT_LAYOUT
+    with pytest.raises(SystemExit):
+        _parse(["--layout", "arm"])
+
+
+def test_in_the_robot_layout_a_missing_capture_names_the_viewpoint_driver(ros_context):
+    parts = synthetic_components()
+    nodes = make_graph_nodes(parts, ros_context, "random", with_simulator=False)
+    nodes.append(SilentCapture(context=ros_context))
+    planner = _planner(parts, ros_context, step_timeout=1.0)
+    use_layout(planner, "robot")
+    with spinning(ros_context, [*nodes, planner]):
+        planner.wait_for_graph(timeout=10.0)
+        with pytest.raises(StepError, match=r"no message on 'avr/image'.*is the viewpoint_driver node running"):
+            planner.run_episode(0, 1)
+
+
+def test_in_the_robot_layout_the_startup_check_names_the_viewpoint_driver(ros_context):
+    parts = synthetic_components()
+    nodes = make_graph_nodes(parts, ros_context, "random", with_simulator=False)
+    planner = _planner(parts, ros_context)
+    use_layout(planner, "robot")
+    with spinning(ros_context, [*nodes, planner]):
+        with pytest.raises(StepError, match=r"nobody publishes 'avr/image' \(viewpoint_driver\)"):
+            planner.wait_for_graph(timeout=0.5)
+
+
+def test_unknown_layout_is_refused(ros_context):
+    with pytest.raises(ValueError, match=r"unknown layout 'arm'.*'simulator', 'robot'"):
+        make_graph_nodes(synthetic_components(), ros_context, "random", layout="arm")
+
+
+@pytest.mark.sim
+def test_the_robot_layout_brings_up_the_robot_and_the_driver_and_decides(ros_context, tmp_path):
+    pytest.importorskip("pybullet")
+    from avr_nodes.nodes import components
+    from support.nodes_harness import quick_cups
+
+    pipe = quick_cups(tmp_path / "cache")
+    try:
+        parts = components.from_pipeline(pipe)
+        nodes = make_graph_nodes(parts, ros_context, "rl", layout="robot")
+        assert [n.get_name() for n in nodes[:2]] == ["robot", "viewpoint_driver"]
+        assert "simulator" not in [n.get_name() for n in nodes]
+        planner = _planner(parts, ros_context, step_timeout=60.0)
+        use_layout(planner, "robot")
+        try:
+            with spinning(ros_context, [*nodes, planner]):
+                planner.wait_for_graph(timeout=30.0)
+                res = planner.run_episode(0, 1)
+        finally:
+            for n in nodes:
+                n.destroy_node()
+        assert res.decision is not None and res.decision.class_name == res.true_class
+    finally:
+        pipe.close()
