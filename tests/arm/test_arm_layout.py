@@ -46,7 +46,7 @@ def test_in_the_robot_layout_a_missing_capture_names_the_viewpoint_driver(ros_co
     with spinning(ros_context, [*nodes, planner]):
         planner.wait_for_graph(timeout=10.0)
         with pytest.raises(StepError, match=r"no message on 'avr/image'.*is the viewpoint_driver node running"):
-            planner.run_episode(0, 1)
+            planner.run_episode(0, 1, "recognize")
 
 
 def test_in_the_robot_layout_the_startup_check_names_the_viewpoint_driver(ros_context):
@@ -81,7 +81,7 @@ def test_the_robot_layout_brings_up_the_robot_and_the_driver_and_decides(ros_con
         try:
             with spinning(ros_context, [*nodes, planner]):
                 planner.wait_for_graph(timeout=30.0)
-                res = planner.run_episode(0, 1)
+                res = planner.run_episode(0, 1, "evaluate")
         finally:
             for n in nodes:
                 n.destroy_node()

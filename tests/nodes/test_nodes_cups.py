@@ -117,7 +117,8 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     nodes = make_graph_nodes(parts, ros_context, "rl")
     with spinning(ros_context, nodes):
         out = subprocess.run([str(exe), "--coordinator-only", "--scenario", str(scenario_file), "--cache-dir",
-                              str(pipe.cache_dir), "--seed", str(CORRECT_SEEDS[0]), "--out", str(tmp_path / "png"),
+                              str(pipe.cache_dir), "--seed", str(CORRECT_SEEDS[0]), "--mode", "evaluate", "--out",
+                              str(tmp_path / "png"),
                               "--runs-dir", str(tmp_path / "runs")],
                              env=env, capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
@@ -128,7 +129,7 @@ def test_planner_executable_coordinates_nodes_in_another_process(cups, ros_conte
     from avr_nodes.bags import open_bag
 
     custom = open_bag(bags[0]).custom_data  # the effective settings, not the options left out
-    assert custom["mode"] == "recognize" and custom["policy"] == "external", custom
+    assert custom["mode"] == "evaluate" and custom["policy"] == "external", custom
 
 
 def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tmp_path):

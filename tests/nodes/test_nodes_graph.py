@@ -22,7 +22,7 @@ def test_an_episode_runs_lock_step_and_decides(ros_context, tmp_path):
     planner = _planner(parts, ros_context, step_timeout=5.0)
     lines: list[str] = []
     with spinning(ros_context, [*nodes, planner]):
-        results = run(planner, 2, 3, "recognize", tmp_path, printer=lines.append)
+        results = run(planner, 2, 3, "evaluate", tmp_path, printer=lines.append)
     for res in results:
         assert res.decision is not None and 1 <= res.decision.views <= 5
         assert [s.t for s in res.steps] == list(range(1, len(res.steps) + 1))

@@ -115,7 +115,8 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--scenario", help="scenario name (cups, figures, clutter) or parameter-file path; default: "
                    "the --params-file, else cups")
     p.add_argument("--policy", choices=POLICY_NAMES, help="viewpoint policy in recognize mode (default rl)")
-    p.add_argument("--mode", choices=MODES, help="recognize (default) or train")
+    p.add_argument("--mode", choices=MODES, help="recognize (default: the decision, no ground truth), evaluate "
+                   "(simulator only: the object placed, the decision scored) or train")
     p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
     p.add_argument("--seed", type=int, help="seed of the first episode (default 0)")
     p.add_argument("--params-file", type=Path, help="ROS 2 parameter file for every node (a scenario file is one)")
@@ -204,7 +205,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not ns.coordinator_only:
                 # train episodes move at random: no experience base needed (nor trained) to start the policy node
                 policy = "random" if planner.params["mode"] == "train" else ns.policy
-                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario, layout=ns.layout))
+                robot = {} if ns.layout == "simulator" else {"layout": ns.layout}  # the default: as before
+                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario, **robot))
         # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
         recorder.set_custom_data("mode", str(planner.params["mode"]))
         recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))

@@ -29,8 +29,12 @@ from ..consistency import ROLES, GraphCheck, how_to_start
 from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
 from .records import GraphEpisode, GraphStep
 
-#: the planner's modes, as the episode start carries them: ('recognize', 'train')
-MODES = tuple(sorted(cv.EpisodeStart.MODES))
+#: the planner's modes: 'recognize' (operation: the decision, no ground truth), 'evaluate' (simulator only: the
+#: object is placed and the decision scored) and 'train'
+MODES = ("evaluate", "recognize", "train")
+#: the mode an episode start carries on the wire (cv.EpisodeStart.MODES): the recognition nodes do the same in
+#: 'recognize' and 'evaluate'
+WIRE_MODE = {"evaluate": "recognize", "recognize": "recognize", "train": "train"}
 #: the order in which a step's answers arrive; the first one missing is the one to blame
 STEP_CHAIN = (topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION)
 #: the node that publishes each answer the planner waits for (named when the answer stays out)
@@ -70,8 +74,8 @@ class PlannerNode(Node):
         super().__init__("planner", **node_kwargs)
         self.params = declare(self, [
             scenario_param(),
-            Param("mode", "recognize", "recognize (use the policy) or train (random moves, write the experience "
-                  "base)", choices=MODES),
+            Param("mode", "recognize", "recognize (use the policy; no ground truth), evaluate (simulator only: "
+                  "score the decision) or train (random moves, write the experience base)", choices=MODES),
             Param("episodes", 1, "number of episodes to run", lo=1, hi=100000),
             Param("seed", 0, "seed of the first episode (episode i uses seed + i)", lo=0, hi=2**31 - 1),
             Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
@@ -220,22 +224,26 @@ class PlannerNode(Node):
                 f"{how_to_start(scenario, ['simulator', *self.parts.simulator_ros_args()])}")
 
     # -- episodes -----------------------------------------------------------------------------
-    def run_episode(self, episode: int, seed: int, mode: str = "recognize",
+    def run_episode(self, episode: int, seed: int, mode: str = "evaluate",
                     observer: EpisodeObserver | None = None) -> GraphEpisode:
         """One episode, lock-step; raises StepError on a timeout or a node's error (``observer`` has seen the
-        steps before it)."""
+        steps before it). ``mode`` 'recognize' keeps no true class and no pose error (the command's default);
+        this method's default, 'evaluate', scores against the class the seed places (simulator tests)."""
         if mode not in MODES:
             raise ParameterError(f"planner: mode must be one of {MODES}, got {mode!r}")
         parts = self.parts
         cls, start = parts.episode_start(seed, episode)
         start = np.asarray(start, dtype=np.float64)
-        result = GraphEpisode(episode, seed, mode, parts.class_names[cls], start)
+        scored = mode != "recognize"
+        if mode == "evaluate":
+            self.check_placement()
+        result = GraphEpisode(episode, seed, mode, parts.class_names[cls] if scored else None, start)
         if observer is not None:
             observer.started(result)
         self.refuse_mismatched_nodes()
         stamp = self._new_stamp()
         header = cv.make_header(stamp, frames.OBJECT)
-        self.pub_episode.publish(cv.EpisodeStart(episode, seed, mode, header, self.parts.scenario or
+        self.pub_episode.publish(cv.EpisodeStart(episode, seed, WIRE_MODE[mode], header, self.parts.scenario or
                                                  self.params["scenario"], self.graph_check.fingerprints).to_msg())
         # the episode start must be in every node's queue before the first capture's messages
         if not self.pub_episode.wait_for_all_acked(Duration(seconds=self.params["step_timeout"])):
@@ -243,6 +251,8 @@ class PlannerNode(Node):
                             f"within {self.params['step_timeout']:g} s by belief_fusion, viewpoint_policy and "
                             f"termination")
         env_seed = int(parts.episode_rngs(seed).get("env_seed", seed))  # the simulator's noise stream
+        # the seed's class: a simulator shows it (also in recognize mode: its world needs an object); a driver of a
+        # real arm ignores it
         self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header).to_msg())
         move: np.ndarray | None = None
         train = mode == "train"
@@ -251,7 +261,7 @@ class PlannerNode(Node):
         while True:
             t = len(result.steps) + 1
             verdict = cast(cv.Verdict, self._wait(stamp, topics.TERMINATION, STEP_CHAIN, t))
-            step = self._record(stamp, t, move, verdict)
+            step = self._record(stamp, t, move, verdict, scored)
             if train and move is not None:
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
             result.add(step)  # fills the executed move from the reached camera poses
@@ -270,7 +280,16 @@ class PlannerNode(Node):
         self.pub_decision.publish(result.decision.to_msg())
         return result
 
-    def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict) -> GraphStep:
+    def check_placement(self) -> None:
+        """Evaluation needs the simulator to place the object: in the robot layout someone must take
+        ``avr/sim/place`` (a real arm's graph has nobody there); StepError otherwise."""
+        if self.producers[topics.IMAGE.name] != "simulator" and self.count_subscribers(topics.SIM_PLACE.name) < 1:
+            raise StepError(f"mode evaluate needs a simulator that places the object, but nobody subscribes "
+                            f"'{topics.SIM_PLACE.name}' (a real arm cannot be scored: use --mode recognize, or start "
+                            f"avr_sim's robot and the viewpoint_driver with place_objects:=true)")
+
+    def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict,
+                scored: bool = True) -> GraphStep:
         space = self.parts.space
         # different publishers, no order between them: wait for the rest of the step's messages too
         self._wait(stamp, topics.BELIEF, (topics.BELIEF,), t)
@@ -281,6 +300,7 @@ class PlannerNode(Node):
         belief = cast(Belief, box[topics.BELIEF.name])
         est = cast("np.ndarray | None", box.get(topics.POSE_ESTIMATE.name))
         true = cast("np.ndarray | None", box.get(topics.CAMERA_POSE.name))
-        err = None if est is None or true is None else float(np.linalg.norm(space.difference(est, true)))
+        known = scored and est is not None and true is not None  # recognize: the camera pose is no ground truth
+        err = float(np.linalg.norm(space.difference(est, true))) if known else None
         return GraphStep(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
                          est, true, err, stamp)

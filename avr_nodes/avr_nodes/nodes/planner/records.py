@@ -46,7 +46,7 @@ class GraphEpisode:
     episode: int
     seed: int
     mode: str
-    true_class: str
+    true_class: str | None  # None in recognize mode (operation: no ground truth)
     start_pose: np.ndarray
     steps: list[GraphStep] = field(default_factory=list)
     decision: cv.Decision | None = None
@@ -75,4 +75,5 @@ class GraphEpisode:
 
     @property
     def correct(self) -> bool:
-        return self.decision is not None and self.decision.class_name == self.true_class
+        """The decision is the true class (never, without one: recognize mode)."""
+        return self.decision is not None and self.true_class is not None and self.decision.class_name == self.true_class

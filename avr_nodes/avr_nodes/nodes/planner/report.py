@@ -3,12 +3,16 @@ line, the summary and the per-episode plot.
 
 The table is the one ``replay`` prints too (with a ``match`` column); the planner's rows add the move
 actually executed (from the reached camera poses) beside the commanded one, marked ``reflected`` where
-the commanded target left the elevation band (``STEP_HEADER``, ``format_step``). The plot is a PNG
+the commanded target left the elevation band (``STEP_HEADER``, ``format_step``). In recognize mode (operation,
+no ground truth) the table has no true class and no pose error (``RECOGNIZE_HEADER``), the decision line gives
+the class, certainty, pose estimate and views without correct / WRONG, and the summary counts the decisions per
+class instead of a recognition rate. The plot is a PNG
 (matplotlib's Agg backend): per step the belief over pose per class, and the certainty curve (Eq. 16's
 maximum).
 """
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -23,6 +27,8 @@ TABLE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>
 
 #: the planner's table: ``TABLE_HEADER`` and the executed move (``format_step``)
 STEP_HEADER = f"{TABLE_HEADER}  {'executed (deg)':>18}"
+#: the planner's table in recognize mode: no true class, no pose error
+RECOGNIZE_HEADER = f"{'t':>3}  {'move (deg)':>18}  {'top class':>12}  {'certainty':>9}  {'executed (deg)':>18}"
 
 
 def _move_text(move: np.ndarray) -> str:
@@ -37,10 +43,15 @@ def format_row(t: int, move: np.ndarray | None, top_class: str, certainty: float
     return f"{t:>3}  {shown:>18}  {top_class:>12}  {certainty:9.3f}  {true_class:>12}  {err:>9}"
 
 
-def format_step(step: GraphStep, true_class: str) -> str:
-    """The table line of a planner step (under :data:`STEP_HEADER`): the commanded move, ..., the executed move
-    (blank when unknown) and ``reflected`` where the commanded target left the band."""
-    row = format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
+def format_step(step: GraphStep, true_class: str | None) -> str:
+    """The table line of a planner step (under :data:`STEP_HEADER`; without a true class, recognize mode, under
+    :data:`RECOGNIZE_HEADER`): the commanded move, ..., the executed move (blank when unknown) and ``reflected``
+    where the commanded target left the band."""
+    if true_class is None:
+        shown = "start" if step.move is None else _move_text(step.move)
+        row = f"{step.t:>3}  {shown:>18}  {step.top_class:>12}  {step.certainty:9.3f}"
+    else:
+        row = format_row(step.t, step.move, step.top_class, step.certainty, true_class, step.pose_error)
     if step.executed_move is None:
         return row
     return f"{row}  {_move_text(step.executed_move):>18}" + ("  reflected" if step.left_band else "")
@@ -53,17 +64,22 @@ def console(line: str) -> None:
 
 def print_heading(res: GraphEpisode, printer: Printer = console) -> None:
     """The episode's heading and the table header."""
-    printer(f"\nepisode {res.episode} (seed {res.seed}, {res.mode}): true class {res.true_class}, start pose "
+    truth = "" if res.true_class is None else f"true class {res.true_class}, "
+    printer(f"\nepisode {res.episode} (seed {res.seed}, {res.mode}): {truth}start pose "
             f"{np.round(res.start_pose, 1).tolist()} deg")
-    printer(STEP_HEADER)
+    printer(RECOGNIZE_HEADER if res.true_class is None else STEP_HEADER)
 
 
 def print_decision(res: GraphEpisode, printer: Printer = console) -> None:
     """The decision line of a completed episode."""
     d = res.decision
     assert d is not None
-    printer(f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
-            f" -- {'correct' if res.correct else 'WRONG, true ' + res.true_class}")
+    line = f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
+    if res.true_class is None:  # recognize: what was decided, nothing to score it against
+        pose = "unknown" if d.pose_deg is None else f"{np.round(d.pose_deg, 1).tolist()} deg"
+        printer(f"{line}, pose {pose}")
+        return
+    printer(f"{line} -- {'correct' if res.correct else 'WRONG, true ' + res.true_class}")
 
 
 def print_episode(res: GraphEpisode, printer: Printer = console) -> None:
@@ -108,9 +124,14 @@ def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
     if not results:
         printer(head + ", none completed")
         return
-    rate = np.mean([r.correct for r in results])
     views = np.mean([len(r.steps) for r in results])
     of = f" of the {len(results)} completed" if failures or not_run else ""
+    if any(r.true_class is None for r in results):  # recognize: no ground truth, the decisions per class
+        counts = Counter(r.decision.class_name for r in results if r.decision is not None)
+        decided = ", ".join(f"{name} x{n}" for name, n in sorted(counts.items()))
+        printer(f"{head}, mean views {views:.2f}{of}; decisions: {decided}")
+        return
+    rate = np.mean([r.correct for r in results])
     printer(f"{head}, recognition rate {rate:.3f}, mean views {views:.2f}{of}")
 
 
@@ -138,7 +159,7 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -
             else:  # azimuth x elevation: a dot per particle, its area in proportion to the weight
                 ax.scatter(b.poses[sel, 0], b.poses[sel, 1], s=0.5 + 40.0 * b.weights[sel] / wmax, label=name,
                            alpha=0.6, linewidths=0)
-        if step.true_pose is not None:
+        if step.true_pose is not None and result.true_class is not None:  # ground truth: evaluate / train only
             if b.space.dims == 1:
                 ax.axvline(step.true_pose[0], color="k", ls=":", lw=0.8)
             else:
@@ -148,7 +169,8 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -
         ax.set_xlim(0, 360)
         ax.set_ylabel(f"t={step.t}" + ("" if b.space.dims == 1 else "\nelev."))
     over = "azimuth" if result.steps[0].belief.space.dims == 1 else "azimuth x elevation"
-    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class (true: {result.true_class})")
+    truth = "" if result.true_class is None else f" (true: {result.true_class})"
+    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class{truth}")
     axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 6), loc="upper right")
     axes[n - 1, 0].set_xlabel("azimuth (deg)")
     ax = axes[n, 0]
