@@ -2,8 +2,9 @@
 
 The public facade (``from avr_interfaces import conversions as cv``): it re-exports and defines nothing.
 The conversions live by message family in :mod:`avr_interfaces.convert` (stamps, image, features,
-geometry, joints, belief, classes; the shared checks and :class:`ConversionError` in ``convert.checks``)
-and the JSON payloads of ``std_msgs/String`` topics in :mod:`avr_interfaces.payloads`.
+geometry, joints, trajectory and camera info, markers, belief, classes; the shared checks and
+:class:`ConversionError` in ``convert.checks``) and the JSON payloads of ``std_msgs/String`` topics in
+:mod:`avr_interfaces.payloads`.
 
 The core speaks numpy and degrees; messages speak radians (REP 103). This package does not import
 ``avr_nodes``: beliefs go in as any :class:`BeliefLike` (``class_names``, ``classes``, ``poses`` in degrees,
@@ -29,6 +30,7 @@ from .convert.features import FEATURE_ENCODINGS, features_to_msg, msg_to_feature
 from .convert.geometry import move_to_msg, msg_to_move, pose_msg_to_viewpoint, viewpoint_to_pose_msg
 from .convert.image import IMAGE_ENCODINGS, image_to_msg, msg_to_image
 from .convert.joints import joint_state_to_msg, msg_to_joint_state
+from .convert.markers import viewing_markers
 from .convert.stamps import (
     MAX_SEC,
     NS_PER_S,
@@ -40,6 +42,13 @@ from .convert.stamps import (
     ns_to_stamp,
     stamp_to_ns,
 )
+from .convert.trajectory import (
+    PinholeCamera,
+    camera_info_to_msg,
+    joint_trajectory_to_msg,
+    msg_to_camera_info,
+    msg_to_joint_trajectory,
+)
 from .payloads import Decision, EpisodeStart, NodeError, NodeInfo, ResetRequest, Status, Verdict, stamp_of
 
 __all__ = [
@@ -49,6 +58,8 @@ __all__ = [
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",
     "viewpoint_to_pose_msg", "pose_msg_to_viewpoint", "belief_to_cloud", "cloud_to_belief",
     "class_probabilities_to_msg", "msg_to_class_probabilities", "joint_state_to_msg", "msg_to_joint_state",
+    "joint_trajectory_to_msg", "msg_to_joint_trajectory", "PinholeCamera", "camera_info_to_msg", "msg_to_camera_info",
+    "viewing_markers",
     "IMAGE_ENCODINGS", "FEATURE_ENCODINGS", "CLASS_LABEL_PREFIX",
     "BeliefLike", "Stamped", "StampLike",
     "NS_PER_S", "MAX_SEC", "WEIGHT_SUM_TOLERANCE", "CLASS_SHELL_STEP", "EXACT_DEGREE_TOLERANCE_RAD",

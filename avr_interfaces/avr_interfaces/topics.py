@@ -146,15 +146,23 @@ NODE_INFO = Topic(
     "late subscriber; the planner refuses to start an episode while a node's settings differ from its scenario's.",
     reader_depth=64)
 
+SIM_PLACE = Topic(
+    "avr/sim/place", String, "lockstep", ("viewpoint_driver",), ("robot",), "",
+    "Simulator only (evaluation episodes): JSON reset request {header, object, pose_deg, seed}; the stand-in robot "
+    "puts that object on the turntable and reseeds its noise. A real cell has no such topic.")
+MARKERS = Topic(
+    "avr/markers", MarkerArray, "latched", ("viewpoint_driver",), (), frames.OBJECT,
+    "The view hemisphere, the camera's path so far and the next planned viewpoint (RViz / Foxglove).")
+
 TOPICS: tuple[Topic[Any], ...] = (
     MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
-    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO,
+    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO, SIM_PLACE, MARKERS,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 
 # The robot boundary (docs/your-arm.md): the standard names a ros2_control arm and a camera driver use, between the
-# viewpoint_driver and the arm (or avr_sim's ``robot`` stand-in); not under ``avr/``, not in TOPICS. Subscribers of
-# the sensor streams use rclpy's sensor-data QoS (best effort: matches reliable and best-effort publishers).
+# viewpoint_driver and the arm (or avr_sim's ``robot`` stand-in); not under ``avr/``, not in TOPICS but in ARM_TOPICS.
+# Subscribers of the sensor streams use rclpy's sensor-data QoS (best effort: matches reliable and best-effort publishers).
 JOINT_TRAJECTORY = Topic(
     "arm_controller/joint_trajectory", JointTrajectory, "lockstep", ("viewpoint_driver",), ("robot",), "",
     "The arm's (and turntable's) goal: one point, positions in radians, time_from_start from the joint velocity "
@@ -168,16 +176,9 @@ CAMERA_IMAGE = Topic(
 CAMERA_INFO = Topic(
     "camera/camera_info", CameraInfo, "lockstep", ("robot",), ("viewpoint_driver",), frames.CAMERA_OPTICAL,
     "The camera's intrinsics (pinhole, no distortion), one per frame.")
-SIM_PLACE = Topic(
-    "avr/sim/place", String, "lockstep", ("viewpoint_driver",), ("robot",), "",
-    "Simulator only (evaluation episodes): JSON reset request {header, object, pose_deg, seed}; the stand-in robot "
-    "puts that object on the turntable and reseeds its noise. A real cell has no such topic.")
-MARKERS = Topic(
-    "avr/markers", MarkerArray, "latched", ("viewpoint_driver",), (), frames.OBJECT,
-    "The view hemisphere, the camera's path so far and the next planned viewpoint (RViz / Foxglove).")
 
-ARM_TOPICS: tuple[Topic[Any], ...] = (JOINT_TRAJECTORY, ROBOT_JOINT_STATES, CAMERA_IMAGE, CAMERA_INFO, SIM_PLACE,
-                                      MARKERS)
+#: the robot boundary's topics (``avr/sim/place`` and ``avr/markers``, the driver's own, are in TOPICS)
+ARM_TOPICS: tuple[Topic[Any], ...] = (JOINT_TRAJECTORY, ROBOT_JOINT_STATES, CAMERA_IMAGE, CAMERA_INFO)
 
 
 def topic(name: str) -> Topic[Any]:

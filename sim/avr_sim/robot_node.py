@@ -143,7 +143,7 @@ class RobotNode(Node):
         scene.ik.set_joints(arm)
         scene.q = arm.copy()
         scene.stage.set_yaw(float(np.degrees(self.q[-1])))
-        scene._place_camera_body()  # the housing follows the hand (as Scene.reach_world does)
+        scene.place_camera_body()  # the housing follows the hand (as Scene.reach_world does)
         self._frame = None
 
     # ------------------------------------------------------------------ camera

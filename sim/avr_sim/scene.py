@@ -136,7 +136,7 @@ class Scene:
         i = int(np.argmin(np.abs(self._seed_elevations - elevation_deg)))
         self.q = self._seed_q[i].copy()
         self.ik.set_joints(self.q)
-        self._place_camera_body()
+        self.place_camera_body()
 
     def _clear_of_table(self, q: np.ndarray) -> bool:
         """No arm link above the shoulder (link 2 on) within 5 mm of the table top."""
@@ -156,7 +156,7 @@ class Scene:
         result = self.ik.solve(eye, rot, self.q)
         self.q = result.q
         self.last_ik = result
-        self._place_camera_body()
+        self.place_camera_body()
         return result
 
     def reach(self, azimuth_deg: float, elevation_deg: float) -> IKResult:
@@ -176,7 +176,8 @@ class Scene:
                 self.ik.set_joints(self.q)
             raise
 
-    def _place_camera_body(self) -> None:
+    def place_camera_body(self) -> None:
+        """Put the camera housing at the camera pose of the hand (after the arm joints were set directly)."""
         pos, rot = self.camera_pose_matrix()
         p.resetBasePositionAndOrientation(self.camera_body, pos.tolist(), Rotation.from_matrix(rot).as_quat().tolist(),
                                           physicsClientId=self.client)

@@ -26,8 +26,10 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import Image, JointState, PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String  # noqa: E402
+from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from avr_interfaces import topics as T  # noqa: E402
+from avr_interfaces.conversions import make_header  # noqa: E402
 from avr_nodes import bags as R  # noqa: E402
 from avr_nodes.bags.recorder import Recorder  # noqa: E402
 
@@ -58,6 +60,8 @@ def _sample(t: T.Topic, i: int):
         m = Float32MultiArray(data=[0.25, 0.75 - 0.01 * i])
         m.layout.dim = [MultiArrayDimension(label="class:a,b", size=2, stride=2)]
         return m
+    elif t.msg_type is MarkerArray:
+        return MarkerArray(markers=[Marker(header=make_header((100 + i) * 10**9 + 17 * i, t.frame_id), ns="avr", id=i)])
     else:
         return String(data=f'{{"topic": "{t.name}", "i": {i}}}')
     m.header.stamp.sec, m.header.stamp.nanosec = stamp["sec"], stamp["nanosec"]
