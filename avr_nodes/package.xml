@@ -12,6 +12,7 @@
   <exec_depend>geometry_msgs</exec_depend>
   <exec_depend>trajectory_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>avr_interfaces</exec_depend>
   <!-- avr_sim is used at run time (avr_nodes.assembly renders and simulates with it, the planner starts its
        node) but not declared: avr_sim depends on avr_nodes' core, and colcon refuses a dependency cycle. -->
@@ -24,6 +25,7 @@
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <exec_depend>python3-pywt</exec_depend>
+  <!-- pip keys (no apt package): on a ROS install give them to pip in a venv, not to rosdep (README) -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
 
