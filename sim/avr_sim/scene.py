@@ -24,6 +24,8 @@ import pybullet as p
 import pybullet_data
 from scipy.spatial.transform import Rotation
 
+from avr_nodes.core.kinematics import look_at as look_at_rotation  # the one look-at (the driver's IK uses it too)
+
 from . import assets
 from .ik import DLSIK, IKError, IKResult
 from .objects import ObjectSet
@@ -64,19 +66,6 @@ def panda_urdf(arm_meshes: str, cache_dir: str | os.PathLike[str] | None) -> str
     text = text.replace("package://meshes/visual/", meshes + "/collision/").replace("package://meshes/", meshes + "/")
     digest = hashlib.sha256(text.encode()).hexdigest()[:12]
     return str(assets.write_text(assets.asset_dir(cache_dir) / f"panda_coarse_{digest}.urdf", text))
-
-
-def look_at_rotation(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """Optical-frame rotation (columns: x right, y down, z forward) looking from eye to target, image up ~ +z."""
-    f = np.asarray(target, np.float64) - np.asarray(eye, np.float64)
-    f /= np.linalg.norm(f)
-    r = np.cross(f, [0.0, 0.0, 1.0])
-    n = np.linalg.norm(r)
-    if n < 1e-9:
-        raise ValueError("the optical axis is vertical: elevation 90 degrees is not supported")
-    r /= n
-    d = np.cross(f, r)
-    return np.column_stack([r, d, f])
 
 
 def in_sector(world_azimuth_deg: float, sector: Sequence[float] = ARM_SECTOR_DEG) -> bool:
