@@ -11,8 +11,10 @@ caches the expensive parts in the cache directory (``avr_nodes.core.cache.defaul
 - ``experience()``: trained on first use (``core.training``, random moves on noise-added model views,
   uniform background -- the paper trains on the plain images) and saved as
   ``experience/<scenario>_<key>.npz``; the key covers the model checksum and every training setting,
-  and the file records them (a mismatched file is refused on load). An explicit ``experience_file`` is
-  loaded when it exists (and refused if it does not match) and written only when it does not exist.
+  and the file records them (a mismatched file is refused on load). An explicit ``experience_file`` (the
+  argument, else the scenario's key) is only loaded: a missing one is an error naming how to create it.
+  ``store_experience`` (``planner --mode train``) writes a new versioned file, never over a base without
+  ``overwrite``.
 - ``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind="views"|"sim", seed)``,
   ``observation_model()``, ``termination()``, ``reward()``.
 
@@ -131,6 +133,10 @@ class Pipeline:
         self.scenario = scenario
         self.cache_dir = Path(cache_dir) if cache_dir is not None else default_cache_dir()
         self.progress = progress
+        if experience_file is None and scenario.experience_file:
+            experience_file = scenario.experience_file
+        if model_file is None and scenario.model_file:
+            model_file = scenario.model_file
         self.experience_file = Path(experience_file) if experience_file is not None else None
         self.model_file = Path(model_file) if model_file is not None else None
         self._object_set_classes = object_set_class_names(scenario.object_set)
@@ -334,13 +340,17 @@ class Pipeline:
                 "motion_sigma_deg": s.motion_sigma_deg, "image_noise_sigma": s.image_noise_sigma,
                 "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed}
 
-    def experience_path(self) -> Path:
-        if self.experience_file is not None:
-            return self.experience_file
+    def default_experience_path(self) -> Path:
+        """The cached base of this scenario: keyed by its experience configuration."""
         return self.cache_dir / "experience" / f"{self.scenario.name}_{_key(self.experience_config())[:20]}.npz"
 
+    def experience_path(self) -> Path:
+        """The base recognize runs load: the explicit ``experience_file``, else the cached one."""
+        return self.experience_file if self.experience_file is not None else self.default_experience_path()
+
     def experience(self) -> ExperienceBase:
-        """The experience base: loaded when cached (refused if it does not match), else trained and saved."""
+        """The experience base: an explicit ``experience_file`` is loaded (it must exist); else the cached base is
+        loaded, or trained and saved on first use. A file that does not match is refused."""
         if self._experience is not None:
             return self._experience
         config = self.experience_config()
@@ -349,6 +359,11 @@ class Pipeline:
             log.info("loading the experience base of scenario %s from %s", self.scenario.name, path)
             self._experience = ExperienceBase.load(path, expected_config=config)
             return self._experience
+        if self.experience_file is not None:
+            raise FileNotFoundError(
+                f"experience base file {path} does not exist (experience_file is only loaded); create it with "
+                f"`planner --scenario {self.scenario.name} --mode train --episodes N --experience-file {path}`, "
+                "or leave experience_file out to use the cached base (trained on first use)")
         from .core.training import train_experience
 
         s = self.scenario
@@ -366,10 +381,14 @@ class Pipeline:
         self._experience = ExperienceBase.load(path, expected_config=config)
         return self._experience
 
-    def store_experience(self, base: ExperienceBase) -> Path:
-        """Write an experience base trained elsewhere (e.g. ``planner --mode train``) where this scenario loads
-        it from (refused, before anything is written, if its configuration is not this scenario's); the next
-        ``experience()`` loads the file. Returns the path."""
+    def store_experience(self, base: ExperienceBase, overwrite: bool = False) -> Path:
+        """Write an experience base trained elsewhere (e.g. ``planner --mode train``); refused, before anything is
+        written, if its configuration is not this scenario's. Never over an existing base without ``overwrite``:
+        to the explicit ``experience_file`` when it does not exist yet, else to a new versioned file beside the
+        base (``<base>.train-NNN.npz``, ``core.experience.next_version_path``); with ``overwrite`` to the
+        explicit file, else over the cached base recognize runs load. Returns the path written."""
+        from .core.experience import next_version_path
+
         want = json.loads(json.dumps(self.experience_config(), sort_keys=True))
         have = json.loads(json.dumps(dict(base.config), sort_keys=True))
         diffs = [f"{k}: base has {have.get(k, '<missing>')!r}, scenario {want[k]!r}" for k in sorted(want)
@@ -377,11 +396,14 @@ class Pipeline:
         if diffs:
             raise ValueError(f"the experience base does not match scenario {self.scenario.name} ("
                              + "; ".join(diffs) + "); train it with this scenario's parameters")
-        path = self.experience_path()
-        if path.exists():
-            log.warning("replacing the experience base %s", path)
-        out = base.save(path)
-        self._experience = None
+        target = self.experience_path()
+        if not overwrite and (self.experience_file is None or target.exists()):
+            target = next_version_path(target)
+        elif target.exists():
+            log.warning("replacing the experience base %s (overwrite)", target)
+        out = base.save(target)
+        if out == self.experience_path():
+            self._experience = None  # the next experience() loads the new file
         return out
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:

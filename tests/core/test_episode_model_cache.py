@@ -55,7 +55,7 @@ def test_store_experience_writes_where_the_scenario_loads_and_refuses_another_sc
         assert not other.experience_path().exists()
         base.q[:] = 123.0  # a base "trained elsewhere": stored, then loaded by the next experience()
         base.config["trained_by"] = "test"
-        assert pipe.store_experience(base) == pipe.experience_path()
+        assert pipe.store_experience(base, overwrite=True) == pipe.experience_path()  # issue 16: only with overwrite
         loaded = pipe.experience()
         assert loaded is not base and float(loaded.q[0]) == 123.0 and loaded.config["trained_by"] == "test"
     finally:

@@ -118,12 +118,9 @@ class ExperienceBase:
     # ---------------------------------------------------------------------------------------- files
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write the base as a versioned ``.npz`` (atomically: a temporary file, then rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")  # unique per process: concurrent writers
-        np.savez_compressed(
-            tmp,
+        """Write the base as a versioned ``.npz`` (atomically: :func:`atomic_savez`)."""
+        return atomic_savez(
+            path,
             format_version=np.array(FORMAT_VERSION),
             config=np.array(json.dumps(self.config, sort_keys=True)),
             class_names=np.array(self.class_names, dtype=str),
@@ -137,12 +134,6 @@ class ExperienceBase:
             episode=self.episode,
             step=self.step,
         )
-        try:
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        return path
 
     @classmethod
     def load(cls, path: str | os.PathLike, expected_config: Mapping[str, Any] | None = None) -> ExperienceBase:
@@ -177,3 +168,32 @@ class ExperienceBase:
         base.weights = base.weights / base.weights.sum(axis=1, keepdims=True)
         log.info("loaded experience base %s: %d triples, %d particles per state", path, base.size, base.n_particles)
         return base
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> Path:
+    """``np.savez_compressed`` to ``path`` atomically: a temporary file in the same directory (unique per
+    process: concurrent writers), then ``os.replace``; the temporary file is removed when anything fails, so
+    ``path`` holds either its old contents or the complete new ones."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
+    try:
+        np.savez_compressed(tmp, **arrays)  # type: ignore[arg-type]
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def next_version_path(path: str | os.PathLike) -> Path:
+    """The first free ``<stem>.train-NNN.npz`` beside ``path`` (NNN from 001): where a training run writes a new
+    experience base instead of replacing ``path`` (the base recognize runs load)."""
+    path = Path(path)
+    stem = path.name[:-4] if path.name.endswith(".npz") else path.name
+    for n in range(1, 100000):
+        candidate = path.with_name(f"{stem}.train-{n:03d}.npz")
+        if not candidate.exists():
+            return candidate
+    raise FileExistsError(f"no free versioned name beside {path} (.train-001 .. .train-99999 all exist); "
+                          "delete old training runs")

@@ -39,6 +39,18 @@ EKLS = ("fast", "faithful")
 BACKGROUNDS = ("uniform", "mild", "heavy")
 
 
+#: scenario keys that may name a file (``object_set`` also takes a built-in set's name)
+FILE_KEYS = ("object_set", "model_file", "experience_file")
+#: file keys whose default (empty) means "the default": left out of :meth:`Scenario.to_params`
+OPTIONAL_FILE_KEYS = ("model_file", "experience_file")
+
+
+def is_file_reference(value: str) -> bool:
+    """Whether a scenario value names a file (a path with a directory or a YAML / npz suffix) rather than a
+    built-in name such as ``cups``."""
+    return "/" in value or os.sep in value or value.endswith((".yaml", ".yml", ".npz"))
+
+
 def config_dir() -> Path:
     """The scenario files: the source tree's ``avr_nodes/config``, else an installed ``share/avr_nodes/config``
     (an install prefix above this file, or one on ``AMENT_PREFIX_PATH``)."""
@@ -107,6 +119,10 @@ class Scenario:
     certainty_threshold: float = 0.9
     policy: str = "rl"
     seed: int = 0
+    # files (empty: the default). model_file: a model built elsewhere (build_model --from-bag) used instead of
+    # rendering one; experience_file: the experience base to load (it must exist) instead of the cached one.
+    model_file: str = ""
+    experience_file: str = ""
 
     def __post_init__(self) -> None:
         # a float parameter given as an int (YAML 10, --set key=10, replace(key=10)) is stored as a float, so
@@ -222,11 +238,18 @@ class Scenario:
                 or not isinstance(data["/**"].get("ros__parameters"), dict):
             raise ValueError(f"scenario file {path} must be a ROS 2 parameter file: "
                              "'/**: {ros__parameters: {key: value, ...}}'")
-        params = data["/**"]["ros__parameters"]
+        params = dict(data["/**"]["ros__parameters"])
+        for key in FILE_KEYS:  # a relative path in a scenario file is relative to that file
+            value = params.get(key)
+            if isinstance(value, str) and value and is_file_reference(value) and not os.path.isabs(value):
+                params[key] = str((path.parent / value).resolve())
         return cls.from_params(params, name=path.stem, source=str(path))
 
     def to_params(self) -> dict[str, Any]:
-        return {f.name: getattr(self, f.name) for f in fields(self) if f.name != "name"}
+        """The parameters; the file keys at their default (empty) are left out, so scenarios without them give
+        the same parameters (records, cache keys) as before those keys existed."""
+        return {f.name: getattr(self, f.name) for f in fields(self)
+                if f.name != "name" and not (f.name in OPTIONAL_FILE_KEYS and getattr(self, f.name) == "")}
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         p = Path(path)
@@ -279,8 +302,12 @@ def _params() -> dict[str, Param]:
 
     rules: dict[str, tuple[str, float | None, float | None, tuple[Any, ...] | None]] = {
         # name: (description, lo, hi, choices)
-        "object_set": ("the simulator's object set (avr_sim.objects; the composition root checks it)", None, None,
-                       None),
+        "object_set": ("the simulator's object set: a built-in name (cups, figures, objects10) or an object set "
+                       "YAML file (avr_sim.objects; the composition root checks it)", None, None, None),
+        "model_file": ("object model file used instead of rendering one (build_model --from-bag); empty: render "
+                       "and cache the model", None, None, None),
+        "experience_file": ("experience base file to load (it must exist; planner --mode train writes one); empty: "
+                            "the cached base, trained on first use", None, None, None),
         "dims": ("pose space: 1 (azimuth) or 2 (azimuth, elevation)", None, None, (1, 2)),
         "image_width": ("image width, pixels", 16, 1024, None),
         "image_height": ("image height, pixels", 16, 1024, None),

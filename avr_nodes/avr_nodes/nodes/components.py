@@ -46,7 +46,8 @@ class Components:
     episode_rngs: Callable[[int], dict[str, Any]]  # seed -> generators per role (and the int "env_seed")
     reward: Reward | None = None  # (belief, terminal, action) -> r, for train mode
     gamma: float = 0.5  # discount of the returns (Eq. 19), for train mode
-    save_experience: Callable[[ExperienceBase], Path] | None = None  # -> the path recognize runs load it from
+    # (base[, overwrite=True]) -> the path written (assembly.Pipeline.store_experience: a new file unless overwrite)
+    save_experience: Callable[..., Path] | None = None
     experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
     simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
@@ -160,8 +161,8 @@ def from_pipeline(pipe: Pipeline) -> Components:
     space = s.space
     names = tuple(pipe.class_names)
 
-    def save_experience(base: ExperienceBase) -> Path:
-        return pipe.store_experience(base)  # the next 'rl' policy loads the new file
+    def save_experience(base: ExperienceBase, overwrite: bool = False) -> Path:
+        return pipe.store_experience(base, overwrite=overwrite)  # a new file unless overwrite
 
     return Components(
         class_names=names, space=space, extractor=obs.extractor, likelihood=obs,

@@ -34,7 +34,7 @@ log = logging.getLogger(__name__)
 
 
 def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None,
-        printer: Printer = console) -> EpisodeList:
+        printer: Printer = console, overwrite: bool = False, scenario: str = "cups") -> EpisodeList:
     """Run ``episodes`` episodes, print each step as it happens and the decision, write PNGs into ``out``.
 
     A failed episode (StepError: a timeout, a node's error) is printed with its reason after the steps it had,
@@ -64,14 +64,27 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
         if mode != "train":  # training needs every belief for the experience base; recognition only the summary
             res.drop_beliefs()
         results.append(res)
-    if episodes > 1:
-        print_summary(results, printer, results.failures, results.not_run)
-    if mode == "train":
+    if mode == "train":  # every train episode runs to T_max: the summary says what was collected
         if results:
-            printer(f"experience base written: {save_training(planner.parts, results)}")
+            base = experience_from_results(results, planner.parts.gamma, planner.parts.experience_config)
+            path = save_training(planner.parts, base, overwrite)
+            printer(f"experience base written: {path}")
+            printer(train_summary(len(results), len(results.failures), base.size, path, scenario))
         else:
-            printer("no experience base written: no training episode completed")
+            printer(train_summary(0, len(results.failures), 0, None, scenario))
+    elif episodes > 1:
+        print_summary(results, printer, results.failures, results.not_run)
     return results
+
+
+def train_summary(completed: int, failed: int, triples: int, path: Path | None, scenario: str) -> str:
+    """Train mode's summary: what it collected and how to use it (instead of recognition figures)."""
+    head = f"train summary: {completed} episode(s) completed" + (f", {failed} failed" if failed else "")
+    if path is None:
+        return head + "; no experience base written (no training episode completed)"
+    return (f"{head}, {triples} (state, action, Q) triples -> {path}\n"
+            f"use it: planner --scenario {scenario} --experience-file {path}  (or experience_file: {path} in the "
+            "scenario); the default base is unchanged")
 
 
 def _graph_complete(planner: PlannerNode, printer: Printer) -> bool:
@@ -97,11 +110,12 @@ def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
         raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
 
 
-def save_training(parts: components.Components, results: list[GraphEpisode]) -> object:
-    """Turn train-mode episodes into the experience base and write it where recognize runs load it."""
+def save_training(parts: components.Components, base: ExperienceBase, overwrite: bool = False) -> Path:
+    """Write the experience base of train-mode episodes: a new file (``--experience-file`` when it does not
+    exist, else a new versioned one beside the base), never over a base without ``overwrite``."""
     if parts.save_experience is None:
         raise StepError("this scenario's components cannot store an experience base")
-    return parts.save_experience(experience_from_results(results, parts.gamma, parts.experience_config))
+    return Path(parts.save_experience(base, overwrite=True) if overwrite else parts.save_experience(base))
 
 
 def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
@@ -123,8 +137,11 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--step-timeout", type=float, help="seconds to wait for each answer (parameter step_timeout)")
     p.add_argument("--cache-dir", help="cache of models and experience bases (default $AVR_CACHE_DIR, else "
                    "$XDG_CACHE_HOME/avr, else ~/.cache/avr)")
-    p.add_argument("--experience-file", help="experience base to load (recognize) or write (train) instead of the "
-                   "cached one")
+    p.add_argument("--experience-file", help="recognize: the experience base to load instead of the cached one (it "
+                   "must exist); train: the new file to write (an existing one is kept: a versioned file is written "
+                   "beside it, unless --overwrite)")
+    p.add_argument("--overwrite", action="store_true", help="train: write over the --experience-file, else over "
+                   "the cached base recognize runs load (default: a new versioned file, the base is kept)")
     p.add_argument("--coordinator-only", action="store_true",
                    help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
     add_recording_arguments(p)  # --runs-dir, --no-record: every run is recorded into a bag (docs/bags.md)
@@ -167,6 +184,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
     print(f"planner: scenario {ns.scenario}; loading the object model (built on first use, then cached; a "
           f"recognize run with policy rl also trains the experience base on first use)", flush=True)
+    if ns.experience_file is not None and ns.mode != "train" and not Path(ns.experience_file).is_file():
+        print(f"planner: --experience-file {ns.experience_file} does not exist (it is only loaded); create it with "
+              f"`planner --scenario {ns.scenario} --mode train --episodes N --experience-file {ns.experience_file}`, "
+              "or leave the option out to use the cached base", file=sys.stderr)
+        return 2
     try:
         parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
     except Exception as err:  # an unknown scenario, a model file it refuses or cannot read, ...
@@ -211,7 +233,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
               + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
               flush=True)
-        results = run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else plot_folder(ns, recorder))
+        results = run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else plot_folder(ns, recorder),
+                      overwrite=ns.overwrite, scenario=ns.scenario)
         for failed in results.failures:  # on stdout beside the table; the errors of the run on stderr too
             print(f"planner: episode {failed.episode} (seed {failed.seed}) failed: {failed.reason}", file=sys.stderr)
         return 0 if results.ok else 1
