@@ -12,7 +12,9 @@ a camera at azimuth 90 degrees sits on the object's +y side.
   from its own side (about 120 degrees of azimuth), neither from the left or right (``figure_parts``).
 - ``objects10``: ten pybullet_data meshes with distinct shapes and colours, scaled to ~11 cm.
 
-``OBJECT_SETS`` maps names to sets; ``object_set(name)`` returns one and says which names exist.
+Each set is a YAML file (``avr_sim/object_sets/<name>.yaml``, schema in ``avr_sim.object_files``): objects10
+lists its meshes; cups and figures name their ``generator`` (the code below). ``OBJECT_SETS`` maps the built-in
+names to sets; ``object_set(name_or_path)`` returns a built-in set or reads a user's file.
 """
 from __future__ import annotations
 
@@ -21,11 +23,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 import pybullet as p
-import pybullet_data
 
 from . import assets
+from .object_files import ObjectSetFileError, ObjectSetSpec, load_mesh, parse_object_set_file
 
 CUP_WINDOW_DEG = 150.0  # each imprint is recognisable over this azimuth window (paper 6.1)
 # An imprint counts as visible (recognisable) when at least this fraction of its frontal pixel count shows.
@@ -80,6 +81,10 @@ class ObjectSet:
     # Bump when the set's geometry changes what an image looks like: it enters the render cache key
     # (avr_sim.views.ModelViewRenderer.settings) when > 0, so 0 leaves the other sets' keys as they were.
     geometry_version: int = 0
+    # A set from a user's file: SHA-256 of its settings and mesh / texture bytes (enters the render cache key
+    # when not empty); the built-in sets have none (their geometry is versioned by the code).
+    content_key: str = ""
+    source: str = ""  # the YAML file the set was read from
 
     def check_class(self, class_name: str) -> str:
         if class_name not in self.class_names and class_name not in self.extra_names:
@@ -115,11 +120,6 @@ def _load_cup(client: int, class_name: str, adir: Path) -> int:
     return body
 
 
-CUPS = ObjectSet(
-    name="cups", class_names=("A1", "A2", "B1", "B2"), centre_height=assets.CUP_HEIGHT / 2, default_radius=0.40,
-    description="identical cups, letter A/B at azimuth 90 deg, digit 1/2 at 270 deg (paper 6.1)",
-    _loader=_load_cup, extra_names=("blank", "only_A", "only_B", "only_1", "only_2"),
-)
 
 # ---------------------------------------------------------------------------------------------- figures
 _SKIN = [0.95, 0.78, 0.62, 1]
@@ -207,81 +207,58 @@ def _load_figure(client: int, class_name: str, adir: Path) -> int:
     return _compound(client, figure_parts(quiver, lamp))
 
 
-FIGURES = ObjectSet(
-    name="figures", class_names=tuple(FIGURE_VARIANTS), centre_height=0.075, default_radius=0.40,
-    description="one toy figure: bare, with a quiver in a recess of its back, with a lantern in a recess of its "
-                "front, with both "
-                "(paper 6.2)",
-    _loader=_load_figure, geometry_version=FIGURES_GEOMETRY_VERSION,
-)
 
 
-# ------------------------------------------------------------------------------------------- objects10
-@dataclass(frozen=True)
-class MeshSpec:
-    file: str  # relative to pybullet_data
-    rpy: tuple[float, float, float]  # rotation making the mesh stand upright (z up), radians
-    size: float  # m: largest extent after scaling
-    rgba: tuple[float, float, float, float]
-
-
-OBJECTS10: dict[str, MeshSpec] = {
-    "duck": MeshSpec("duck.obj", (np.pi / 2, 0, 0), 0.11, (1, 1, 1, 1)),  # own texture
-    "teddy": MeshSpec("teddy2_VHACD_CHs.obj", (np.pi / 2, 0, 0), 0.11, (0.62, 0.4, 0.2, 1)),
-    "bunny": MeshSpec("bunny.obj", (np.pi / 2, 0, 0), 0.11, (0.92, 0.88, 0.84, 1)),
-    "mug": MeshSpec("objects/mug.obj", (0, 0, 0), 0.10, (0.2, 0.35, 0.9, 1)),
-    "lego": MeshSpec("lego/lego.obj", (np.pi / 2, 0, 0), 0.08, (0.9, 0.1, 0.1, 1)),
-    "jenga": MeshSpec("jenga/jenga.obj", (0, 0, 0), 0.11, (1, 1, 1, 1)),  # wood texture; scaled below
-    "soccerball": MeshSpec("soccerball.obj", (0, 0, 0), 0.09, (1, 1, 1, 1)),
-    "torus": MeshSpec("torus/torus_textured.obj", (0, 0, 0), 0.11, (0.1, 0.75, 0.25, 1)),
-    "shape_sorter": MeshSpec("toys/shape_sorter.obj", (0, 0, 0), 0.09, (0.6, 0.3, 0.85, 1)),
-    "blob": MeshSpec("random_urdfs/000/000.obj", (0, 0, 0), 0.11, (1.0, 0.55, 0.1, 1)),
+# ------------------------------------------------------------------------------------------- the sets
+#: the code-drawn sets a set file may name as its ``generator``: (loader, the class names it draws (None: any
+#: letter + digit), diagnostics variants, geometry version)
+GENERATORS: dict[str, tuple[Callable[[int, str, Path], int], tuple[str, ...] | None, tuple[str, ...], int]] = {
+    "cups": (_load_cup, None, ("blank", "only_A", "only_B", "only_1", "only_2"), 0),
+    "figures": (_load_figure, tuple(FIGURE_VARIANTS), (), FIGURES_GEOMETRY_VERSION),
 }
-# jenga's block is a unit cube in the OBJ: give it the block's proportions (non-uniform scale).
-_NONUNIFORM = {"jenga": (0.03, 0.018, 0.09)}  # standing upright
+#: the built-in sets' files (package data of avr_sim)
+BUILTIN_DIR = Path(__file__).resolve().parent / "object_sets"
+BUILTIN_NAMES = ("cups", "figures", "objects10")
 
 
-def _obj_vertices(path: Path) -> np.ndarray:
-    rows = [line.split()[1:4] for line in path.read_text(errors="replace").splitlines() if line.startswith("v ")]
-    return np.asarray(rows, dtype=np.float64)
+def _cup_names(spec: ObjectSetSpec) -> None:
+    for name in spec.class_names:  # the cup draws a letter and a digit: "A1"
+        if not (len(name) == 2 and name[0].isalpha() and name[1].isdigit()):
+            raise ObjectSetFileError(f"object set file {spec.source}: class {name!r}: field 'name': generator 'cups' "
+                                     "draws names of a letter and a digit (e.g. A1)")
 
 
-def _load_mesh(client: int, class_name: str, adir: Path) -> int:
-    spec = OBJECTS10[class_name]
-    path = Path(pybullet_data.getDataPath()) / spec.file
-    if not path.exists():
-        raise FileNotFoundError(f"pybullet_data mesh {path} is missing; reinstall the pybullet package")
-    verts = _obj_vertices(path)
-    rot = np.asarray(p.getMatrixFromQuaternion(p.getQuaternionFromEuler(spec.rpy))).reshape(3, 3)
-    if class_name in _NONUNIFORM:
-        ext = verts.max(0) - verts.min(0)
-        scale = np.asarray(_NONUNIFORM[class_name]) / ext
+def load_object_set_file(path: str | os.PathLike[str], builtin: bool = False) -> ObjectSet:
+    """The object set of a YAML file (``avr_sim.object_files``; ObjectSetFileError naming the file, the class and
+    the field)."""
+    spec = parse_object_set_file(path, {k: v[1] for k, v in GENERATORS.items()}, builtin=builtin)
+    if spec.generator is not None:
+        loader, _, extra, version = GENERATORS[spec.generator]
+        if spec.generator == "cups":
+            _cup_names(spec)
     else:
-        w = verts @ rot.T
-        scale = np.full(3, spec.size / float(np.max(w.max(0) - w.min(0))))
-    w = (verts * scale) @ rot.T
-    lo, hi = w.min(0), w.max(0)
-    offset = [-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]]
-    vid = p.createVisualShape(p.GEOM_MESH, fileName=str(path), meshScale=scale.tolist(), rgbaColor=list(spec.rgba),
-                              visualFramePosition=offset, visualFrameOrientation=p.getQuaternionFromEuler(spec.rpy),
-                              physicsClientId=client)
-    if vid < 0:
-        raise RuntimeError(f"pybullet could not load the mesh {path}")
-    return p.createMultiBody(baseMass=0.0, baseVisualShapeIndex=vid, physicsClientId=client)
+        meshes = dict(spec.meshes)
+
+        def loader(client: int, class_name: str, adir: Path) -> int:
+            return load_mesh(client, meshes[class_name])
+        extra, version = (), 0
+    return ObjectSet(name=spec.name, class_names=spec.class_names, centre_height=spec.centre_height,
+                     default_radius=spec.default_radius, description=spec.description, _loader=loader,
+                     extra_names=extra, geometry_version=version, content_key=spec.content_key,
+                     source=str(spec.source))
 
 
-OBJECTS10_SET = ObjectSet(
-    name="objects10", class_names=tuple(OBJECTS10), centre_height=0.05, default_radius=0.40,
-    description="ten everyday objects (pybullet_data meshes) on uniform, mild or heavy clutter (paper 6.3)",
-    _loader=_load_mesh,
-)
-
-OBJECT_SETS: dict[str, ObjectSet] = {s.name: s for s in (CUPS, FIGURES, OBJECTS10_SET)}
+OBJECT_SETS: dict[str, ObjectSet] = {n: load_object_set_file(BUILTIN_DIR / f"{n}.yaml", builtin=True)
+                                     for n in BUILTIN_NAMES}
+CUPS, FIGURES, OBJECTS10_SET = (OBJECT_SETS[n] for n in BUILTIN_NAMES)
 
 
-def object_set(name: str) -> ObjectSet:
-    """The object set called ``name`` (one of ``OBJECT_SETS``)."""
-    try:
-        return OBJECT_SETS[name]
-    except KeyError:
-        raise ValueError(f"unknown object set {name!r}; choose one of {sorted(OBJECT_SETS)}") from None
+def object_set(name_or_path: str | os.PathLike[str]) -> ObjectSet:
+    """A built-in object set by name (``OBJECT_SETS``: cups, figures, objects10) or the set of a YAML file."""
+    text = str(name_or_path)
+    if text in OBJECT_SETS:
+        return OBJECT_SETS[text]
+    if text.endswith((".yaml", ".yml")) or os.sep in text or "/" in text:
+        return load_object_set_file(text)
+    raise ValueError(f"unknown object set {text!r}; choose one of {sorted(OBJECT_SETS)} or give the path of an "
+                     "object set YAML file (docs/your-objects.md)")

@@ -44,7 +44,7 @@ log = logging.getLogger(__name__)
 
 #: the simulator's parameters (read-only; a scenario file is a valid parameter file: see ``motion_sigma_deg``)
 PARAMETERS: tuple[Param, ...] = (
-    Param("object_set", "cups", "object set: cups, figures or objects10", choices=tuple(OBJECT_SETS)),
+    Param("object_set", "cups", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
     Param("object", "", "class put on the turntable at start ('' = the set's first class)"),
     Param("start_pose_deg", [0.0, 45.0], "pose at start, degrees: [azimuth] or [azimuth, elevation] (only the first "
           "value is used in 1-D)"),

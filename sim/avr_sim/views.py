@@ -164,6 +164,8 @@ class ModelViewRenderer(PybulletClientOwner):
             "object_shift_px": self.object_shift_px, "seed": self.seed, "pybullet_api": p.getAPIVersion(),
             # an object set's own geometry version, only when set (> 0): the other sets' keys stay as they were
             **({"geometry_version": self.object_set.geometry_version} if self.object_set.geometry_version else {}),
+            # a set from a user's file: the hash of its settings and mesh / texture bytes (built-in sets: none)
+            **({"object_set_content": self.object_set.content_key} if self.object_set.content_key else {}),
         }
 
     def cache_path(self, class_name: str, poses: np.ndarray) -> tuple[Path, str]:

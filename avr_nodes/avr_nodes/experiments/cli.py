@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from avr_nodes.core.params import did_you_mean
-from avr_nodes.core.scenario import Scenario
+from avr_nodes.core.scenario import FILE_KEYS, Scenario, is_file_reference
 
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
@@ -108,10 +108,12 @@ def _scenario(text: str) -> tuple[str, str, str]:
     except (OSError, ValueError) as exc:
         raise SystemExit(f"experiment: --scenario {text}: {exc}") from None
     family = next((n for n in SCENARIOS if Scenario.load(n).object_set == loaded.object_set), None)
+    if family is None and is_file_reference(loaded.object_set):
+        family = "cups"  # an object set of one's own (a YAML file): the cups tables (rl beside the baselines)
     if family is None:
         raise SystemExit(f"experiment: {path}: object set {loaded.object_set!r} is none of the paper's scenarios' "
-                         f"({', '.join(f'{n}: {Scenario.load(n).object_set}' for n in SCENARIOS)}), whose tables "
-                         "an experiment writes")
+                         f"({', '.join(f'{n}: {Scenario.load(n).object_set}' for n in SCENARIOS)}) nor an object set "
+                         "file, whose tables an experiment writes")
     return family, str(path.resolve()), loaded.name
 
 
@@ -126,6 +128,8 @@ def _parse_overrides(items: Sequence[str], scenario: str) -> dict[str, Any]:
         if not sep or not key:
             raise SystemExit(f"experiment: --set expects KEY=VALUE, got {item!r}")
         out[key.strip()] = yaml.safe_load(value)
+        if key.strip() in FILE_KEYS and isinstance(out[key.strip()], str) and is_file_reference(out[key.strip()]):
+            out[key.strip()] = str(Path(out[key.strip()]).resolve())  # the workers see the same file
     known = [f.name for f in fields(Scenario) if f.name != "name"]
     for key in out:
         if key not in known:
