@@ -30,6 +30,8 @@ setup(
             'termination = avr_nodes.nodes.termination:main',
             'replay = avr_nodes.bags.replay:main',
             'experiment = avr_nodes.experiments.cli:main',
+            'teach = avr_nodes.teach.teach:main',
+            'build_model = avr_nodes.teach.build_model:main',
         ],
     },
 )

@@ -135,6 +135,7 @@ class Pipeline:
         self.progress = progress
         if experience_file is None and scenario.experience_file:
             experience_file = scenario.experience_file
+        self._model_file_given = model_file is None and bool(scenario.model_file)  # the scenario's: load only
         if model_file is None and scenario.model_file:
             model_file = scenario.model_file
         self.experience_file = Path(experience_file) if experience_file is not None else None
@@ -190,13 +191,15 @@ class Pipeline:
     def _model_key(self) -> str:
         return _json_key(self.model_settings())
 
-    def model_build_settings(self) -> ModelBuildSettings:
+    def model_build_settings(self, render: Mapping[str, Any] | None = None) -> ModelBuildSettings:
         """How this scenario's model is built: one place for building the model and for checking a model file
-        against what would be built (a new extractor each time: the build fits it)."""
+        against what would be built (a new extractor each time: the build fits it). ``render``: where the views
+        come from (default the renderer's settings; ``build_model --from-bag``: the recorded views)."""
         s = self.scenario
+        source = dict(self.renderer().settings() if render is None else render)
         return ModelBuildSettings(extractor=self._new_extractor(), n_components=s.n_components, n_noisy=s.n_noisy,
                                   noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
-                                  checksum_settings=dict(self.model_settings(), render=self.renderer().settings()))
+                                  checksum_settings=dict(self.model_settings(), render=source))
 
     def expected_model_inputs(self) -> dict[str, Any]:
         """The inputs (``core.model.model_inputs``) of the model this scenario builds, code versions included."""
@@ -225,6 +228,10 @@ class Pipeline:
 
         path = self.model_path()
         s = self.scenario
+        if self._model_file_given:
+            loaded = self._load_model_file(path)
+            self.shared.models[key] = loaded
+            return loaded
         renderer = self.renderer()
         if path.is_file():
             # The file must be what this scenario would build (object set, grid, features, statistics and
@@ -239,6 +246,36 @@ class Pipeline:
                             settings=self.model_build_settings(), rng=s.seed, progress=self.progress)
         model.save(path, overwrite=self.model_file is None)
         self.shared.models[key] = model
+        return model
+
+    def _load_model_file(self, path: Path) -> ObjectModel:
+        """A scenario's ``model_file`` (e.g. ``build_model --from-bag``): loaded, never built; its recorded inputs
+        must be what this scenario builds (classes, grid, features, statistics, scenario settings) but where its
+        views came from (``settings.render``: a renderer or recorded views). ModelMismatchError names the rest."""
+        from .core.model import ModelMismatchError
+
+        if not path.is_file():
+            raise FileNotFoundError(
+                f"model file {path} (model_file of scenario {self.scenario.name}) does not exist; build it with "
+                f"`build_model --from-bag BAG... --scenario {self.scenario.name} --out {path}` (bags from `teach`), "
+                "or leave model_file out to render the model")
+        log.info("loading the object model of scenario %s from its model_file %s", self.scenario.name, path)
+        model = ObjectModel.load(path)
+
+        def comparable(inputs: Mapping[str, Any]) -> dict[str, Any]:
+            out = json.loads(json.dumps(dict(inputs), sort_keys=True, default=str))
+            out.get("settings", {}).pop("render", None)
+            return out
+
+        have, want = comparable(model.inputs), comparable(self.expected_model_inputs())
+        flat_have = {**{k: v for k, v in have.items() if k != "settings"}, **have.get("settings", {})}
+        flat_want = {**{k: v for k, v in want.items() if k != "settings"}, **want.get("settings", {})}
+        diffs = [f"{k}: file has {json.dumps(flat_have.get(k))[:60]}, scenario {json.dumps(flat_want.get(k))[:60]}"
+                 for k in sorted(set(flat_have) | set(flat_want)) if flat_have.get(k) != flat_want.get(k)]
+        if diffs:
+            raise ModelMismatchError(f"model file {path} was built for other settings than scenario "
+                                     f"{self.scenario.name} (" + "; ".join(diffs) + "); rebuild it with this "
+                                     "scenario (build_model --from-bag ... --scenario) or fix the scenario")
         return model
 
     def _new_extractor(self) -> PCAFeatures | WaveletFeatures:

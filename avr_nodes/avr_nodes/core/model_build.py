@@ -21,7 +21,7 @@ from .model import ObjectModel, model_checksum, model_inputs
 from .progress import bar as progress_bar
 from .types import PoseSpace
 
-__all__ = ["ModelBuildSettings", "build_inputs", "build_model"]
+__all__ = ["GridCoverageError", "ModelBuildSettings", "build_inputs", "build_model", "grid_poses", "views_on_grid"]
 
 log = logging.getLogger(__name__)
 
@@ -227,13 +227,7 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
     ext = s.new_extractor()
     az = np.asarray(azimuths, dtype=np.float64)
     el = None if elevations is None else np.asarray(elevations, dtype=np.float64)
-    if space.dims == 1:
-        poses = az[:, None]
-    else:
-        if el is None:
-            raise ValueError("a 2-D pose space needs the model's elevation list")
-        a2, e2 = np.meshgrid(az, el, indexing="ij")
-        poses = np.column_stack([a2.ravel(), e2.ravel()])
+    poses = grid_poses(space, az, el)
     inputs = build_inputs(names, space, az, el, s, seed, extractor=ext)
     view_shape = (az.size,) if space.dims == 1 else (az.size, el.size)  # type: ignore[union-attr]
     greys = []
@@ -309,3 +303,70 @@ def _view_statistics(grey: np.ndarray, ext: Extractor, view_shape: tuple[int, ..
     else:
         covs = covs + ridge[:, None]
     return means.reshape(k, *view_shape, f_dim), covs.reshape(k, *view_shape, *covs.shape[1:]), cov_kind
+
+
+def grid_poses(space: PoseSpace, azimuths: Sequence[float] | np.ndarray,
+               elevations: Sequence[float] | np.ndarray | None) -> np.ndarray:
+    """The model grid's poses in the order of the model views: (L, 1) azimuths, or (L_h * L_v, 2) azimuth-major."""
+    az = np.asarray(azimuths, dtype=np.float64)
+    if space.dims == 1:
+        return az[:, None]
+    if elevations is None:
+        raise ValueError("a 2-D pose space needs the model's elevation list")
+    a2, e2 = np.meshgrid(az, np.asarray(elevations, dtype=np.float64), indexing="ij")
+    return np.column_stack([a2.ravel(), e2.ravel()])
+
+
+class GridCoverageError(ValueError):
+    """Recorded views that leave grid points of the model without a view (the message lists them)."""
+
+
+def _runs(values: Sequence[float]) -> str:
+    return ", ".join(f"{v:g}" for v in values[:12]) + (f", ... ({len(values)} in all)" if len(values) > 12 else "")
+
+
+def views_on_grid(views: Sequence[tuple[str, np.ndarray, np.ndarray]], class_names: Sequence[str], space: PoseSpace,
+                  azimuths: Sequence[float] | np.ndarray, elevations: Sequence[float] | np.ndarray | None,
+                  tolerance: float = 0.5) -> Callable[[str, np.ndarray], np.ndarray]:
+    """Recorded views ``(class name, reached pose, image)`` onto the model grid (paper 2.2: the model is built
+    from recorded images): each grid point gets the recorded view of its class nearest to it, within
+    ``tolerance`` grid steps per axis. Returns ``render(class_name, grid_pose) -> image`` for :func:`build_model`,
+    which then estimates the Eq. 6 statistics exactly as for rendered views. Raises GridCoverageError listing,
+    per class, the grid points without a view (and views of unknown classes)."""
+    names = tuple(class_names)
+    az = np.asarray(azimuths, dtype=np.float64)
+    el = None if elevations is None else np.asarray(elevations, dtype=np.float64)
+    poses = grid_poses(space, az, el)
+    az_step = 360.0 / az.size
+    el_step = float(el[1] - el[0]) if el is not None and el.size > 1 else 1.0
+    best: dict[tuple[str, int], tuple[float, np.ndarray]] = {}
+    unknown = sorted({c for c, _, _ in views if c not in names})
+    if unknown:
+        raise GridCoverageError(f"recorded views of class(es) {', '.join(unknown)} that the scenario does not have "
+                                f"(its classes: {', '.join(names)})")
+    for cname, pose, image in views:
+        q = np.asarray(pose, dtype=np.float64).reshape(-1)
+        d_az = np.abs((poses[:, 0] - q[0] + 180.0) % 360.0 - 180.0) / az_step
+        dist = d_az if space.dims == 1 else np.maximum(d_az, np.abs(poses[:, 1] - q[1]) / el_step)
+        i = int(np.argmin(dist))
+        if dist[i] <= tolerance and ((cname, i) not in best or dist[i] < best[(cname, i)][0]):
+            best[(cname, i)] = (float(dist[i]), np.asarray(image))
+    gaps = []
+    for cname in names:
+        missing = [i for i in range(len(poses)) if (cname, i) not in best]
+        if missing:
+            where = [float(poses[i, 0]) for i in missing] if space.dims == 1 else []
+            text = _runs(where) if space.dims == 1 else ", ".join(
+                f"({poses[i, 0]:g}, {poses[i, 1]:g})" for i in missing[:12]) + (
+                f", ... ({len(missing)} in all)" if len(missing) > 12 else "")
+            gaps.append(f"class {cname}: {len(missing)} of {len(poses)} grid views missing at "
+                        f"{'azimuth' if space.dims == 1 else '(azimuth, elevation)'} {text}")
+    if gaps:
+        raise GridCoverageError("the recorded views do not cover the model grid (within half a grid step): "
+                                + "; ".join(gaps) + ". Record the missing views (teach resumes where it stopped)")
+    index = {tuple(np.round(p, 9)): i for i, p in enumerate(poses)}
+
+    def render(class_name: str, pose: np.ndarray) -> np.ndarray:
+        return best[(class_name, index[tuple(np.round(np.asarray(pose, dtype=np.float64).reshape(-1), 9))])][1]
+
+    return render

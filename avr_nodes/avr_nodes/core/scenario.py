@@ -345,3 +345,17 @@ def _params() -> dict[str, Param]:
 
 #: the scenario parameters with a plain range or set of choices (the others are checked in ``validate``)
 SCENARIO_PARAMS: dict[str, Param] = _params()
+
+
+def parse_set_items(items: Sequence[str], owner: str = "--set") -> dict[str, Any]:
+    """``--set KEY=VALUE`` items (values read as YAML: numbers, lists, names) as scenario overrides; ValueError
+    naming the item when one is not KEY=VALUE. The names are checked by :meth:`Scenario.replace`."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise ValueError(f"{owner} expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = yaml.safe_load(value)
+        if key.strip() in FILE_KEYS and isinstance(out[key.strip()], str) and is_file_reference(out[key.strip()]):
+            out[key.strip()] = str(Path(out[key.strip()]).resolve())  # every process sees the same file
+    return out

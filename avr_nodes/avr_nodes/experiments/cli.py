@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from avr_nodes.core.params import did_you_mean
-from avr_nodes.core.scenario import FILE_KEYS, Scenario, is_file_reference
+from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items
 
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
@@ -120,16 +120,10 @@ def _scenario(text: str) -> tuple[str, str, str]:
 def _parse_overrides(items: Sequence[str], scenario: str) -> dict[str, Any]:
     """``--set KEY=VALUE`` items as scenario parameters, checked against the scenario schema (one line naming
     the closest key for a misspelt one, or the allowed values)."""
-    import yaml
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"experiment: --set expects KEY=VALUE, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
-        if key.strip() in FILE_KEYS and isinstance(out[key.strip()], str) and is_file_reference(out[key.strip()]):
-            out[key.strip()] = str(Path(out[key.strip()]).resolve())  # the workers see the same file
+    try:
+        out = parse_set_items(items)
+    except ValueError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
     known = [f.name for f in fields(Scenario) if f.name != "name"]
     for key in out:
         if key not in known:
