@@ -134,3 +134,19 @@ def test_a_train_run_leaves_the_demo_result_unchanged(cups, tmp_path):
                          text=True, timeout=60)
     assert out.returncode == 2 and f"--experience-file {missing} does not exist" in out.stderr
     assert "--mode train" in out.stderr and not missing.exists()
+
+
+def test_a_truncated_or_another_scenarios_experience_file_is_refused_clearly(cups, tmp_path):
+    from avr_nodes.assembly import Pipeline
+
+    raw = cups.default_experience_path().read_bytes()
+    truncated = tmp_path / "truncated.npz"
+    truncated.write_bytes(raw[: len(raw) // 2])
+    pipe = Pipeline(cups.scenario, cache_dir=cups.cache_dir, experience_file=truncated, progress=False)
+    with pytest.raises(ValueError, match=re.escape(str(truncated)) + " is not a readable experience base"):
+        pipe.experience()
+    other = Pipeline(cups.scenario.replace(gamma=0.5), cache_dir=cups.cache_dir,
+                     experience_file=cups.default_experience_path(), progress=False)
+    with pytest.raises(ValueError, match=r"does not match the requested configuration \(gamma: file has 0.0, "
+                                         r"expected 0.5\)"):
+        other.experience()
