@@ -37,7 +37,7 @@ from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
 from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
-from .objects import OBJECT_SETS
+from .objects import OBJECT_SETS, object_set
 from .simulator import RADIUS_RANGE, Simulator, SimulatorError, simulator_arguments
 
 log = logging.getLogger(__name__)
@@ -117,6 +117,10 @@ class SimulatorNode(Node):
         if pr["elevation_min_deg"] >= pr["elevation_max_deg"]:
             raise ParameterError(f"simulator: elevation_min_deg ({pr['elevation_min_deg']}) must be below "
                                  f"elevation_max_deg ({pr['elevation_max_deg']})")
+        try:  # a built-in name or an object set file (avr_sim.objects)
+            object_set(pr["object_set"])
+        except ValueError as err:
+            raise ParameterError(f"simulator: parameter 'object_set': {err}") from None
         sigma = pr["motion_sigma_deg"]
         if len(sigma) not in (1, pr["dims"]):
             raise ParameterError(f"simulator: motion_sigma_deg must have 1 or {pr['dims']} values, got {sigma}")
