@@ -32,6 +32,8 @@ setup(
             'viewpoint_driver = avr_nodes.nodes.viewpoint_driver:main',
             'replay = avr_nodes.bags.replay:main',
             'experiment = avr_nodes.experiments.cli:main',
+            'teach = avr_nodes.teach.teach:main',
+            'build_model = avr_nodes.teach.build_model:main',
         ],
     },
 )

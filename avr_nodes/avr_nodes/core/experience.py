@@ -22,6 +22,7 @@ from typing import Any, TypeVar, cast
 
 import numpy as np
 
+from .files import write_npz
 from .types import Belief, PoseSpace
 
 FORMAT_VERSION = 1
@@ -118,12 +119,9 @@ class ExperienceBase:
     # ---------------------------------------------------------------------------------------- files
 
     def save(self, path: str | os.PathLike) -> Path:
-        """Write the base as a versioned ``.npz`` (atomically: a temporary file, then rename)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")  # unique per process: concurrent writers
-        np.savez_compressed(
-            tmp,
+        """Write the base as a versioned ``.npz`` (atomically: :func:`atomic_savez`)."""
+        return atomic_savez(
+            path,
             format_version=np.array(FORMAT_VERSION),
             config=np.array(json.dumps(self.config, sort_keys=True)),
             class_names=np.array(self.class_names, dtype=str),
@@ -137,12 +135,6 @@ class ExperienceBase:
             episode=self.episode,
             step=self.step,
         )
-        try:
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        return path
 
     @classmethod
     def load(cls, path: str | os.PathLike, expected_config: Mapping[str, Any] | None = None) -> ExperienceBase:
@@ -232,3 +224,24 @@ def _content_problem(data: Mapping[str, np.ndarray], config: Mapping[str, Any]) 
     if np.any(w < 0) or np.any(w.sum(axis=1) <= 0):
         return "array 'weights' holds negative weights or a state whose weights sum to 0"
     return None
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: np.ndarray) -> Path:
+    """``np.savez_compressed`` to ``path`` atomically (:func:`avr_nodes.core.files.write_npz`: a temporary file in
+    the same directory, unique per process, then ``os.replace``; removed when anything fails, so ``path`` holds
+    either its old contents or the complete new ones; an ``OSError`` becomes ``FileWriteError`` naming the base)."""
+    return write_npz(path, arrays, what="experience base", compressed=True,
+                     tmp_name=lambda p: p.with_name(f".{p.name}.{os.getpid()}.tmp.npz"))
+
+
+def next_version_path(path: str | os.PathLike) -> Path:
+    """The first free ``<stem>.train-NNN.npz`` beside ``path`` (NNN from 001): where a training run writes a new
+    experience base instead of replacing ``path`` (the base recognize runs load)."""
+    path = Path(path)
+    stem = path.name[:-4] if path.name.endswith(".npz") else path.name
+    for n in range(1, 100000):
+        candidate = path.with_name(f"{stem}.train-{n:03d}.npz")
+        if not candidate.exists():
+            return candidate
+    raise FileExistsError(f"no free versioned name beside {path} (.train-001 .. .train-99999 all exist); "
+                          "delete old training runs")

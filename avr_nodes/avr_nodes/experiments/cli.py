@@ -15,7 +15,7 @@ from typing import Any, TypeVar
 
 from avr_nodes.core.files import FileWriteError, check_writable_dir
 from avr_nodes.core.params import did_you_mean
-from avr_nodes.core.scenario import Scenario
+from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items
 
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
@@ -114,24 +114,22 @@ def _scenario(text: str) -> tuple[str, str, str]:
     except (OSError, ValueError) as exc:
         raise SystemExit(f"experiment: --scenario {text}: {exc}") from None
     family = next((n for n in SCENARIOS if Scenario.load(n).object_set == loaded.object_set), None)
+    if family is None and is_file_reference(loaded.object_set):
+        family = "cups"  # an object set of one's own (a YAML file): the cups tables (rl beside the baselines)
     if family is None:
         raise SystemExit(f"experiment: {path}: object set {loaded.object_set!r} is none of the paper's scenarios' "
-                         f"({', '.join(f'{n}: {Scenario.load(n).object_set}' for n in SCENARIOS)}), whose tables "
-                         "an experiment writes")
+                         f"({', '.join(f'{n}: {Scenario.load(n).object_set}' for n in SCENARIOS)}) nor an object set "
+                         "file, whose tables an experiment writes")
     return family, str(path.resolve()), loaded.name
 
 
 def _parse_overrides(items: Sequence[str], scenario: str) -> dict[str, Any]:
     """``--set KEY=VALUE`` items as scenario parameters, checked against the scenario schema (one line naming
     the closest key for a misspelt one, or the allowed values)."""
-    import yaml
-
-    out: dict[str, Any] = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise SystemExit(f"experiment: --set expects KEY=VALUE, got {item!r}")
-        out[key.strip()] = yaml.safe_load(value)
+    try:
+        out = parse_set_items(items)
+    except ValueError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
     known = [f.name for f in fields(Scenario) if f.name != "name"]
     for key in out:
         if key not in known:
