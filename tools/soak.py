@@ -75,7 +75,8 @@ def soak(layout: str, episodes: int, scenario: str, seed: int, domain_id: int, w
     runs = Path(tempfile.mkdtemp(prefix="avr_soak_"))
     helpers: list[subprocess.Popen] = []
     helper_err: list[str] = []
-    planner_args = ["--scenario", scenario, "--episodes", str(episodes), "--seed", str(seed), "--no-plots",
+    planner_args = ["--scenario", scenario, "--mode", "evaluate", "--episodes", str(episodes), "--seed", str(seed),
+                    "--no-plots",
                     "--runs-dir", str(runs), *extra]
     try:
         if layout == "processes":

@@ -44,6 +44,7 @@ from .core.episode import RenderEnvironment
 from .core.experience import FORMAT_VERSION as EXPERIENCE_FORMAT_VERSION
 from .core.experience import ExperienceBase
 from .core.features import PCAFeatures, WaveletFeatures
+from .core.files import check_writable_dir
 from .core.fusion import ParticleFilter
 from .core.likelihood import GaussianLikelihood, GibbsLikelihood
 from .core.model import ObjectModel
@@ -140,7 +141,14 @@ class Pipeline:
             model_file = scenario.model_file
         self.experience_file = Path(experience_file) if experience_file is not None else None
         self.model_file = Path(model_file) if model_file is not None else None
-        self._object_set_classes = object_set_class_names(scenario.object_set)
+        # A model_file of the scenario (taught from recorded views) is all the recognition nodes need: its class
+        # names, not the simulator's object set, so a node on a real arm never imports avr_sim or pybullet.
+        self._file_model: ObjectModel | None = None
+        if self._model_file_given and self.model_file is not None and self.model_file.is_file():
+            self._file_model = ObjectModel.load(self.model_file)
+            self._object_set_classes = tuple(self._file_model.class_names)
+        else:
+            self._object_set_classes = object_set_class_names(scenario.object_set)
         scenario.check_classes(self._object_set_classes)
         self.shared = shared if shared is not None else SharedParts()
         self._experience: ExperienceBase | None = None
@@ -206,6 +214,9 @@ class Pipeline:
         from .core.model_build import build_inputs
 
         s = self.scenario
+        if self._file_model is not None:  # where the file's views came from is not compared (settings.render)
+            return build_inputs(self._file_model.class_names, s.space, s.model_azimuths(), s.model_elevations(),
+                                self.model_build_settings(render={}), seed=s.seed)
         return build_inputs(self.renderer().class_names, s.space, s.model_azimuths(), s.model_elevations(),
                             self.model_build_settings(), seed=s.seed)
 
@@ -240,6 +251,7 @@ class Pipeline:
             loaded = ObjectModel.load(path, expected_inputs=self.expected_model_inputs())
             self.shared.models[key] = loaded
             return loaded
+        check_writable_dir(path.parent, "the model cache")  # a full or read-only cache: said before the build
         log.info("building the object model of scenario %s (%s, %d classes, %s features); it will be cached in %s",
                  s.name, s.object_set, len(renderer.class_names), s.features, path)
         model = build_model(renderer.render, renderer.class_names, s.space, s.model_azimuths(), s.model_elevations(),
@@ -260,7 +272,7 @@ class Pipeline:
                 f"`build_model --from-bag BAG... --scenario {self.scenario.name} --out {path}` (bags from `teach`), "
                 "or leave model_file out to render the model")
         log.info("loading the object model of scenario %s from its model_file %s", self.scenario.name, path)
-        model = ObjectModel.load(path)
+        model = self._file_model if self._file_model is not None and path == self.model_file else ObjectModel.load(path)
 
         def comparable(inputs: Mapping[str, Any]) -> dict[str, Any]:
             out = json.loads(json.dumps(dict(inputs), sort_keys=True, default=str))
@@ -403,6 +415,7 @@ class Pipeline:
                 "or leave experience_file out to use the cached base (trained on first use)")
         from .core.training import train_experience
 
+        check_writable_dir(path.parent, "the experience cache")  # a full or read-only cache: said before training
         s = self.scenario
         log.info("training the experience base of scenario %s: %d episodes per class x %d classes, T_max=%d, "
                  "reward %s, gamma %g; it will be saved to %s", s.name, s.n_train_episodes, len(self.class_names),

@@ -84,3 +84,30 @@ def test_write_npz_with_a_named_temporary_file_leaves_nothing_on_a_full_disk(tmp
         files.write_npz(target, {"q": np.zeros(3)}, what="experience base", compressed=True,
                         tmp_name=lambda p: p.with_name(f".{p.name}.1.tmp.npz"))
     assert sorted(p.name for p in tmp_path.iterdir()) == ["exp.npz"] and target.read_bytes() == before
+
+
+def test_a_full_cache_is_named_before_the_model_is_built_or_the_base_trained(tmp_path, monkeypatch):
+    from avr_nodes import assembly
+    from avr_nodes.core import model_build, training
+    from avr_nodes.core.scenario import Scenario
+
+    pipe = assembly.Pipeline(Scenario.load("cups"), cache_dir=tmp_path / "cache", progress=False)
+
+    def never(*args, **kwargs):
+        raise AssertionError("the work started although its output cannot be written")
+
+    usage = namedtuple("usage", "total used free")
+    real = shutil.disk_usage
+    monkeypatch.setattr(shutil, "disk_usage",
+                        lambda p: usage(10**9, 10**9 - 4096, 4096) if "cache" in str(p) else real(p))
+    monkeypatch.setattr(model_build, "build_model", never)
+    monkeypatch.setattr(training, "train_experience", never)
+    try:
+        with pytest.raises(FileWriteError, match="the model cache .* has only 4 KiB free"):
+            pipe.model()
+        monkeypatch.setattr(pipe, "experience_config", lambda: {})
+        monkeypatch.setattr(pipe, "experience_path", lambda: tmp_path / "cache" / "experience" / "base.npz")
+        with pytest.raises(FileWriteError, match="the experience cache .* has only 4 KiB free"):
+            pipe.experience()
+    finally:
+        pipe.close()

@@ -61,8 +61,8 @@ class BeliefFusionNode(RecognitionNode):
             self.errors.drop("duplicate", f"duplicate move for stamp {stamp} ignored")
             return
         try:
-            move = cv.msg_to_move(msg, self.parts.space.dims)
-        except cv.ConversionError as err:
+            move = self.parts.space.check_move(cv.msg_to_move(msg, self.parts.space.dims))
+        except ValueError as err:  # ConversionError (the message) or the pose space's refusal (non-finite, too far)
             self.errors.report(msg.header, f"bad move: {err}")
             return
         self.moves[stamp] = move

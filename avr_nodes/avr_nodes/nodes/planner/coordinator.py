@@ -99,6 +99,7 @@ class PlannerNode(Node):
         self.inbox = StepInbox()
         #: who publishes each awaited topic (named in a timeout); the robot layout sets its own (arm_layout)
         self.producers: dict[str, str] = dict(PRODUCER)
+        self._camera_pose_published = True  # run_episode looks it up in the graph once per episode
         self._last_stamp = 0
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
@@ -285,6 +286,8 @@ class PlannerNode(Node):
         self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header).to_msg())
         move: np.ndarray | None = None
         train = mode == "train"
+        # ground truth, when someone provides it: one graph query per episode, not per view
+        self._camera_pose_published = self.count_publishers(topics.CAMERA_POSE.name) > 0
         if train and parts.reward is None:
             raise StepError("train mode needs the scenario's reward function (components.reward)")
         while True:
@@ -327,7 +330,7 @@ class PlannerNode(Node):
         # different publishers, no order between them: wait for the rest of the step's messages too
         self._wait(stamp, topics.BELIEF, (topics.BELIEF,), t)
         self._wait(stamp, topics.POSE_ESTIMATE, (topics.POSE_ESTIMATE,), t)
-        if self.count_publishers(topics.CAMERA_POSE.name) > 0:  # ground truth, when someone provides it
+        if self._camera_pose_published:  # ground truth, when someone provides it (looked up per episode)
             self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
         box = self.inbox.received(stamp)
         belief = cast(Belief, box[topics.BELIEF.name])
