@@ -145,6 +145,10 @@ class Simulator(PybulletClientOwner):
         try:
             self.scene = Scene(self.client, self.object_set, self.radius, background, int(background_seed), cache_dir,
                                arm_meshes=arm_meshes)
+            # every object of the set loaded now (meshes, textures: a few MB each), in class order, the others
+            # parked: the first episodes cost no loading, and the memory a run needs is taken before its first one
+            for name in self.class_names:
+                self.scene.stage.set_object(name)
             self.scene.stage.set_object(object if object is not None else self.class_names[0])
         except BaseException:
             p.disconnect(self.client)
