@@ -1,8 +1,8 @@
 """``experiment``: reproduce the paper's tables and figures (Deinzer et al., section 6).
 
 Runs the core episode runner directly (no ROS, no DDS) for every setting of a scenario, with the
-random and information-gain baselines beside the planned (``rl``) policy, in parallel on all cores,
-and writes into ``--out``:
+random and information-gain baselines beside the planned (``rl``) policy, in parallel (worker processes,
+default min(2, cores), or a Ray cluster), and writes into ``--out``:
 
 - ``summary.json``: per policy setting the rate at t (share of episodes whose most probable class
   after t views is the true one; every episode runs T_max views), the mean number of views until the
@@ -24,8 +24,10 @@ from: an *episode source* (``EpisodeSource``) turns (setting, class, seed) into 
 
 Modules: ``settings`` (Setting, the paper's grids, the rows per scenario), ``records`` (EpisodeRecord,
 EpisodeSource), ``statistics`` (rate at t, views to decision, confidence interval, summary entry),
-``parallel`` (seeds, worker pool, the run of all settings), ``sources`` (the core and pipeline episode
-sources), ``tables`` (Markdown), ``plots`` (PNG), ``outputs`` (the files of a run), ``cli`` (the command).
+``parallel`` (seeds, the run of all settings), ``backends`` (where episodes run: the ``EpisodeBackend``
+Protocol, this process or a worker pool), ``ray_backend`` (a Ray cluster, docs/cluster.md), ``sources`` (the core
+and pipeline episode sources), ``tables`` (Markdown), ``plots`` (PNG), ``outputs`` (the files of a run), ``cli``
+(the command).
 """
 from __future__ import annotations
 
