@@ -88,11 +88,16 @@ def fuzz(node, before: Callable[[int], None] | None = None, examples: int = EXAM
     types = {s.topic_name.lstrip("/"): s.msg_type for s in node.subscriptions}
     topics = sorted(callbacks)
 
+    examples_run = [0]
+
     @fm.fuzz_settings(examples)
     @given(fm.SEEDS)
     def run(seed):
         rng = np.random.default_rng(seed)
-        stamp = START + int(rng.integers(0, 10**6)) * 1000
+        # each example's episode starts after the last one's (an older episode start is refused as stale, so
+        # random stamps would open almost no episode), its messages around that stamp
+        examples_run[0] += 1
+        stamp = START + (examples_run[0] * 10**6 + int(rng.integers(0, 10**5))) * 1000
         if before is not None:
             before(stamp)
         if "avr/episode" in callbacks and rng.random() < 0.8:
