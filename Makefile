@@ -11,9 +11,11 @@ export MPLBACKEND ?= Agg
 bootstrap:
 	@bash tools/bootstrap.sh
 
-## make demo: the planner on the default scenario (cups), through the ament index like `ros2 run`.
+## make demo: the planner on the default scenario (cups), through the ament index like `ros2 run`, in the robot
+## layout (the stand-in robot behind the viewpoint_driver: JointTrajectory / JointState / Image / CameraInfo on the
+## graph); ARGS="--layout simulator" for the direct simulator.
 demo: bootstrap
-	@$(VENV_PY) tools/ros2_run.py avr_nodes planner $(ARGS)
+	@$(VENV_PY) tools/ros2_run.py avr_nodes planner --layout robot $(ARGS)
 
 ## make test: lint, type check, then the whole test suite.
 test: bootstrap lint typecheck pytest

@@ -72,7 +72,8 @@ def test_robot_graph_reaches_the_direct_graphs_decisions(cups, ros_context):
 def test_a_320x240_camera_with_its_camera_info_works_end_to_end(cups, ros_context):
     parts = _noise_free(cups)
     robot, (bot, driver) = run_robot(parts, ros_context, SEEDS[:2],
-                                     {"joint_noise_sigma_rad": 0.0, "width": 320, "height": 240})
+                                     {"joint_noise_sigma_rad": 0.0, "width": 320, "height": 240,
+                                      "encoding": "rgb8"})
     assert driver.captures == sum(len(r.steps) for r in robot)
     for r in robot:
         assert r.decision.class_name == r.true_class

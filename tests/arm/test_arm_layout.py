@@ -88,3 +88,20 @@ def test_the_robot_layout_brings_up_the_robot_and_the_driver_and_decides(ros_con
         assert res.decision is not None and res.decision.class_name == res.true_class
     finally:
         pipe.close()
+
+
+def test_the_robot_layouts_camera_sees_exactly_the_models_input_and_executes_faster_than_real_time():
+    import dataclasses
+
+    from avr_nodes.nodes.planner.arm_layout import SIM_JOINT_NOISE_RAD, SIM_TIME_SCALE, robot_settings
+
+    cups = {"object_set": "cups", "dims": 1, "width": 64, "height": 48, "fov_deg": 25.0, "radius": 0.4,
+            "background": "mild", "image_noise_sigma": 2.0, "motion_sigma_deg": [1.0]}
+    parts = dataclasses.replace(synthetic_components(), simulator_settings=cups)
+    out = robot_settings(parts)
+    assert out == {"object_set": "cups", "width": 64, "height": 48, "fov_deg": 25.0, "encoding": "mono8",
+                   "background": "mild", "image_noise_sigma": 2.0, "time_scale": SIM_TIME_SCALE,
+                   "joint_noise_sigma_rad": SIM_JOINT_NOISE_RAD}
+    assert 0 < SIM_TIME_SCALE < 1 and 0 < SIM_JOINT_NOISE_RAD < 0.002  # faster than real time; a Panda's noise
+    other = robot_settings(parts, width=320, height=240, encoding="rgb8", time_scale=1.0)  # a camera of its own
+    assert (other["width"], other["height"], other["encoding"], other["time_scale"]) == (320, 240, "rgb8", 1.0)

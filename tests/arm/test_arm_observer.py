@@ -3,8 +3,11 @@ an outside observer -- this test's process -- that watches a ``planner --layout 
 sees the standard types of the robot boundary and the belief, pose estimate and next move in ``avr_object``."""
 from __future__ import annotations
 
+import shlex
+import shutil
 import subprocess
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -18,6 +21,8 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from support.nodes_harness import spinning
 from support.ros import installed
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def test_the_marker_array_shows_hemisphere_path_and_next_viewpoint_in_the_object_frame():
@@ -64,38 +69,57 @@ class Observer(Node):
         return keep
 
 
-@pytest.mark.ros
-@pytest.mark.sim
-def test_an_outside_process_sees_the_standard_types_during_a_robot_layout_run(ros_context, tmp_path):
-    pytest.importorskip("pybullet")
+def _quick_scenario(tmp_path):
+    """A quick cups scenario file whose model is built into ``tmp_path / 'cache'`` (the planner's process loads it)."""
     from avr_nodes.nodes import components
     from support.nodes_harness import quick_cups
 
     pipe = quick_cups(tmp_path / "cache")
     try:
-        components.from_pipeline(pipe)  # the model, built here: the planner's process loads it from the cache
-        scenario = pipe.scenario.save(tmp_path / "cups.yaml")
+        parts = components.from_pipeline(pipe)
+        return pipe.scenario.save(tmp_path / "cups.yaml"), parts.simulator_settings
     finally:
         pipe.close()
-    env, exe = installed("avr_nodes", "planner")
+
+
+def _watch(ros_context, argv, env):
+    """Run ``argv`` in another process while an Observer in this one watches the graph: (the run's stdout, the
+    messages it saw by topic, the topic types it saw on the graph)."""
     observer = Observer(context=ros_context)
+    types: dict[str, set[str]] = {}
     with spinning(ros_context, [observer]):
         time.sleep(0.5)
-        run = subprocess.run([str(exe), "--layout", "robot", "--mode", "evaluate", "--policy", "random", "--scenario",
-                              str(scenario), "--cache-dir", str(tmp_path / "cache"), "--seed", "1", "--no-record",
-                              "--no-plots", "--no-progress"], env=env, capture_output=True, text=True, timeout=300)
+        proc = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 300
+        while proc.poll() is None and time.monotonic() < deadline:  # what `ros2 topic list -t` would show
+            for name, kinds in observer.get_topic_names_and_types():
+                types.setdefault(name.lstrip("/"), set()).update(kinds)
+            time.sleep(0.05)
+        out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
         time.sleep(0.5)
-    assert run.returncode == 0, run.stderr[-3000:]
-    assert "decision:" in run.stdout and "planner: mode evaluate" in run.stdout
-    seen = observer.seen
-    missing = [n for n in (topics.JOINT_TRAJECTORY.name, topics.ROBOT_JOINT_STATES.name, topics.CAMERA_IMAGE.name,
+    assert proc.returncode == 0, err[-3000:]
+    assert "decision:" in out
+    return out, observer.seen, types
+
+
+def _check_standard_types(seen, types, camera_size):
+    """The robot boundary's standard types on the graph (the few trajectories may pass before this process's
+    subscription is matched: the graph shows their publisher and type), the camera at ``camera_size``, and belief,
+    pose estimate, next move and markers in ``avr_object``."""
+    expected = {topics.JOINT_TRAJECTORY.name: "trajectory_msgs/msg/JointTrajectory",
+                topics.ROBOT_JOINT_STATES.name: "sensor_msgs/msg/JointState", topics.CAMERA_IMAGE.name:
+                "sensor_msgs/msg/Image", topics.CAMERA_INFO.name: "sensor_msgs/msg/CameraInfo",
+                topics.MARKERS.name: "visualization_msgs/msg/MarkerArray"}
+    absent = {n: k for n, k in expected.items() if k not in types.get(n, set())}
+    assert not absent, f"not on the graph: {absent}; it had {types}"
+    missing = [n for n in (topics.ROBOT_JOINT_STATES.name, topics.CAMERA_IMAGE.name,
                            topics.CAMERA_INFO.name, topics.MARKERS.name, topics.BELIEF.name, topics.POSE_ESTIMATE.name,
                            topics.IMAGE.name) if not seen.get(n)]
     assert not missing, f"the observer saw nothing on {missing}; it saw {sorted(seen)}"
-    assert isinstance(seen[topics.JOINT_TRAJECTORY.name][0], JointTrajectory)
+    assert all(isinstance(m, JointTrajectory) for m in seen.get(topics.JOINT_TRAJECTORY.name, []))
     assert "panda_joint1" in seen[topics.ROBOT_JOINT_STATES.name][-1].name
     info = seen[topics.CAMERA_INFO.name][-1]
-    assert info.header.frame_id == frames.CAMERA_OPTICAL and (info.width, info.height) == (128, 128)
+    assert info.header.frame_id == frames.CAMERA_OPTICAL and (info.width, info.height) == camera_size
     for name in (topics.BELIEF.name, topics.POSE_ESTIMATE.name, topics.MARKERS.name):
         msgs = seen[name]
         frame_ids = {m.markers[0].header.frame_id for m in msgs} if name == topics.MARKERS.name else \
@@ -104,5 +128,43 @@ def test_an_outside_process_sees_the_standard_types_during_a_robot_layout_run(ro
     views = len(seen[topics.IMAGE.name])
     assert seen.get(topics.NEXT_MOVE.name), "no next move (cups decides after 2 or more views with random moves)"
     assert {m.header.frame_id for m in seen[topics.NEXT_MOVE.name]} == {frames.OBJECT}
-    last_markers = seen[topics.MARKERS.name][-1].markers
-    assert len(last_markers[1].points) == views  # the camera path: one point per capture
+    path = seen[topics.MARKERS.name][-1].markers[1].points
+    assert 1 <= len(path) <= views  # the camera path of the last episode: one point per capture of it
+
+
+@pytest.mark.ros
+@pytest.mark.sim
+def test_an_outside_process_sees_the_standard_types_during_a_robot_layout_run(ros_context, tmp_path):
+    pytest.importorskip("pybullet")
+    scenario, sim = _quick_scenario(tmp_path)
+    env, exe = installed("avr_nodes", "planner")
+    out, seen, types = _watch(ros_context, [str(exe), "--layout", "robot", "--mode", "evaluate", "--policy", "random",
+                                     "--scenario", str(scenario), "--cache-dir", str(tmp_path / "cache"), "--seed",
+                                     "1", "--no-record", "--no-plots", "--no-progress"], env)
+    assert "planner: mode evaluate" in out
+    _check_standard_types(seen, types, (sim["width"], sim["height"]))  # the robot layout's camera: the model's size
+    assert len(seen[topics.MARKERS.name][-1].markers[1].points) == len(seen[topics.IMAGE.name])  # one episode
+
+
+def _demo_command(args):
+    """What ``make demo ARGS=...`` runs (``make -n``: printed, not run): the command after the bootstrap."""
+    out = subprocess.run(["make", "-n", "-s", "demo", f"ARGS={args}"], cwd=REPO, capture_output=True, text=True,
+                         timeout=60, check=True).stdout.strip().splitlines()
+    return shlex.split(out[-1])
+
+
+@pytest.mark.ros
+@pytest.mark.sim
+def test_an_outside_process_sees_the_standard_types_during_make_demo(ros_context, tmp_path):
+    pytest.importorskip("pybullet")
+    if shutil.which("make") is None:
+        pytest.skip("no make on this machine")
+    scenario, sim = _quick_scenario(tmp_path)
+    argv = _demo_command(f"--episodes 2 --scenario {scenario} --cache-dir {tmp_path / 'cache'} --policy random "
+                         "--no-record --no-plots --no-progress")
+    assert argv[1:4] == ["tools/ros2_run.py", "avr_nodes", "planner"] and "--layout" in argv
+    env, exe = installed("avr_nodes", "planner")
+    out, seen, types = _watch(ros_context, [str(exe), *argv[4:]], env)
+    assert "planner: mode recognize, 2 episode(s)" in out  # the demo: operation, no scoring
+    assert out.count("decision:") == 2 and "WRONG" not in out
+    _check_standard_types(seen, types, (sim["width"], sim["height"]))

@@ -1,6 +1,7 @@
 """The ``robot`` layout of the in-process graph: avr_sim's stand-in robot (standard interfaces only) and the
-``viewpoint_driver`` instead of the direct simulator node (docs/your-arm.md). The direct simulator stays the default
-(faster: no trajectory timing, no camera stream) for experiments and tests."""
+``viewpoint_driver`` instead of the direct simulator node (docs/your-arm.md). The direct simulator stays the planner's
+default (faster: no trajectory timing, no camera stream) for experiments and tests; ``make demo`` passes
+``--layout robot``."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any
@@ -37,11 +38,26 @@ def use_layout(planner: PlannerNode, layout: str) -> None:
         planner.graph_check.simulator = {}
 
 
+#: the stand-in robot's execution speed in the in-process graph: trajectories run in a tenth of their timed duration
+#: (the driver's timing, settling and camera checks are the same; a real arm takes the full duration)
+SIM_TIME_SCALE = 0.1
+#: the stand-in robot's joint noise in the in-process graph, rad: ~0.3 mm at the camera, the order of a Panda's
+#: pose repeatability. The robot node's own default (0.002 rad, ~3 mm) moves the camera off the scenario's fixed
+#: elevation by up to ~0.3 degrees, which a 1-D model does not represent: 12 of 16 cups episodes decided right
+#: against 16 of 16 without it (docs/your-arm.md)
+SIM_JOINT_NOISE_RAD = 0.0002
+
+
 def robot_settings(parts: components.Components, **overrides: Any) -> dict[str, Any]:
-    """The stand-in robot's settings for a scenario: its object set and background; the camera at the scenario's
-    field of view (its own resolution, default 128 x 128); ``overrides`` win."""
+    """The stand-in robot's settings for a scenario: its object set and background, and a camera that sees exactly
+    the model's input (the scenario's width, height, field of view and encoding, default mono8: the driver passes
+    its frames through unchanged, so a capture is the direct simulator's image up to the arm's pose), executing
+    trajectories ``SIM_TIME_SCALE`` times their duration with joint noise ``SIM_JOINT_NOISE_RAD``; ``overrides`` win (e.g. a 320 x 240 rgb8 camera)."""
     sim = parts.simulator_settings
-    out: dict[str, Any] = {k: sim[k] for k in ("object_set", "fov_deg", "background", "image_noise_sigma") if k in sim}
+    keys = ("object_set", "width", "height", "fov_deg", "background", "image_noise_sigma")
+    out: dict[str, Any] = {k: sim[k] for k in keys if k in sim}
+    out.update(encoding=str(sim.get("encoding", "mono8")), time_scale=SIM_TIME_SCALE,
+               joint_noise_sigma_rad=SIM_JOINT_NOISE_RAD)
     out.update(overrides)
     return out
 

@@ -33,7 +33,7 @@ from .records import GraphEpisode
 from .report import Printer, StepPrinter, console, plot_episode, print_decision, print_failure, print_summary
 
 log = logging.getLogger(__name__)
-#: the in-process graph of a plain ``planner`` run (``make demo``)
+#: the in-process graph of a plain ``planner`` run (``make demo`` passes ``--layout robot``)
 DEFAULT_LAYOUT = "simulator"
 
 
