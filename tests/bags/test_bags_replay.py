@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[2]
 SAMPLE = REPO / "bags" / "cups_sample"
 
 
-def _record_run(ctx, bag: Path, episodes: int = 2, seed: int = 3):
+def _record_run(ctx, bag: Path, episodes: int = 2, seed: int = 3, custom_data: dict[str, str] | None = None):
     """A synthetic-scenario run of the whole graph with a Recorder on every topic (like the planner's)."""
     from avr_nodes.nodes.belief_fusion import BeliefFusionNode
     from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
@@ -37,7 +37,7 @@ def _record_run(ctx, bag: Path, episodes: int = 2, seed: int = 3):
              ViewpointPolicyNode(parts, context=ctx, namespace=ns,
                                  parameter_overrides=[Parameter("policy", value="random")]),
              TerminationNode(parts, context=ctx, namespace=ns)]
-    recorder = Recorder(context=ctx, bag_path=bag, namespace=ns, custom_data={"scenario": "synthetic"})
+    recorder = Recorder(context=ctx, bag_path=bag, namespace=ns, custom_data={"scenario": "synthetic", **(custom_data or {})})
     planner = PlannerNode(parts, context=ctx, namespace=ns, parameter_overrides=[Parameter("step_timeout", value=10.0)])
     with spinning(ctx, [*graph, recorder, planner]):
         results = run(planner, episodes, seed, "recognize", None, printer=lambda *_: None)
@@ -76,6 +76,27 @@ def test_replay_reproduces_a_recorded_run(ros_context_factory, tmp_path: Path) -
     text = "\n".join(lines)
     assert "top class" in text and "match" in text and "MISMATCH" not in text and "NO:" not in text
     assert text.count(": match") == len(results)
+
+
+def test_a_recognize_mode_bag_has_no_true_class_though_its_resets_name_the_object(ros_context_factory,
+                                                                                  tmp_path: Path) -> None:
+    bag = tmp_path / "recognize"
+    _record_run(ros_context_factory(), bag, episodes=1, custom_data={"mode": "recognize"})
+    resets = [m for m in R.read_messages(bag) if m.topic.endswith("/avr/sim/reset")]
+    assert resets, "the reset request names the object the simulator places"
+    episodes, _ = load_recording(bag)
+    assert [e.true_class for e in episodes] == [None]
+    lines: list[str] = []
+    replayed = replay(bag, synthetic_components(), ros_context_factory(), printer=lines.append)
+    assert replayed[0].true_class is None and replayed[0].match
+    text = "\n".join(lines)
+    assert "(seed 3, recognize): no true class," in text
+    classes = set(synthetic_components().class_names)
+    rows = [line.split() for line in text.splitlines() if line[:3].strip().isdigit()]
+    assert rows and all(sum(w in classes for w in r) == 1 for r in rows)  # the top class only: the true one blank
+    evaluated = tmp_path / "evaluate"  # an evaluate-mode bag: the placed object is the true class
+    _record_run(ros_context_factory(), evaluated, episodes=1, custom_data={"mode": "evaluate"})
+    assert load_recording(evaluated)[0][0].true_class is not None
 
 
 def test_replay_detects_a_different_belief(ros_context_factory, tmp_path: Path) -> None:

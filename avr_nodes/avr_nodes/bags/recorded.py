@@ -9,6 +9,11 @@ nodes refused (they do not convert), images of stamps nobody asked for (no move,
 a stamp. Those are skipped and counted per episode (``RecordedEpisode.skipped``; payloads that do not convert,
 which carry no usable stamp, on the first episode), not taken for a sign that the bag is incomplete; the first
 message per stamp and topic is the one kept, as the planner keeps it.
+
+The true class of an episode is the object the simulator was told to place (the reset request's), else the
+recorded decision's. A bag the planner recorded in ``recognize`` mode (its ``custom_data["mode"]``: operation, no
+ground truth) has none, although the reset request names an object (the simulator's placement is no knowledge of a
+real cell); a bag without the entry (older recordings) is read as before.
 """
 from __future__ import annotations
 
@@ -29,6 +34,8 @@ from .reader import open_bag, read_messages
 
 # the topics replay needs from a bag (moves only when an episode has more than one view)
 NEEDED = (topics.EPISODE, topics.IMAGE, topics.BELIEF, topics.TERMINATION)
+#: the planner's modes (the bag's custom_data "mode") whose episodes have no true class
+NO_GROUND_TRUTH_MODES = ("recognize",)
 
 
 @dataclass
@@ -147,7 +154,9 @@ def load_recording(bag: str | Path, namespace: str | None = None) -> tuple[list[
                 camera_pose=poses.get(s)))
         last = stamps[-1]
         rec.decision = next((d for d in decisions if cv.stamp_to_ns(d.header) == last and d.episode == ep.episode), None)
-        if lo in resets:
+        if info.custom_data.get("mode") in NO_GROUND_TRUTH_MODES:
+            rec.true_class = None
+        elif lo in resets:
             rec.true_class = resets[lo].object
         elif rec.decision is not None:
             rec.true_class = rec.decision.true_class

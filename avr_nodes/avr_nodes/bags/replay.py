@@ -235,9 +235,10 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
     if not source.pub_episode.wait_for_all_acked(Duration(seconds=pace.step_timeout)):
         raise ReplayError(f"episode {rec.start.episode}: the episode start was not acknowledged within "
                           f"{pace.step_timeout:g} s")
-    true_class = rec.true_class or "?"
-    printer(f"\nreplay of episode {rec.start.episode} (seed {rec.start.seed}, {rec.start.mode}): true class "
-            f"{true_class}, {len(rec.steps)} recorded views")
+    true_class = rec.true_class or ""  # none in a recognize-mode bag (bags.recorded): the column stays blank
+    truth = f"true class {true_class}" if true_class else "no true class"
+    printer(f"\nreplay of episode {rec.start.episode} (seed {rec.start.seed}, {rec.start.mode}): {truth}, "
+            f"{len(rec.steps)} recorded views")
     if rec.skipped:  # recorded but no part of any step (a flood of refused messages, strays): not replayed
         printer("skipped (no part of any step): " + ", ".join(f"{n} {what}" for what, n in sorted(rec.skipped.items())))
     printer(f"{TABLE_HEADER}  match")
