@@ -193,6 +193,8 @@ class SimulatorNode(Node):
         try:
             self._publish(image, stamp)
         except Exception as err:  # reading the state back failed (e.g. the client died just now)
+            if not self.context.ok():  # shutting down (Ctrl-C): nobody to answer, nothing to restart
+                return
             self._recover(kind, header, err)
 
     def _recover(self, kind: str, header: Header, err: Exception) -> None:

@@ -275,7 +275,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as err:  # e.g. policy rl without an experience base, a scenario the nodes refuse
         print(f"planner: {err}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C: the episodes decided so far are printed already
+        print("planner: interrupted", file=sys.stderr)
         return 130
     except RCLError:  # Ctrl-C shut the context down under a node being made or a publish: a normal end
         if rclpy.ok(context=ctx):
