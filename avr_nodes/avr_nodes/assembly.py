@@ -387,7 +387,10 @@ class Pipeline:
                 "action_cost": s.action_cost, "gamma": s.gamma, "n_train_episodes": s.n_train_episodes,
                 "t_max": s.t_max, "certainty_threshold": s.certainty_threshold, "n_particles": s.n_particles,
                 "motion_sigma_deg": s.motion_sigma_deg, "image_noise_sigma": s.image_noise_sigma,
-                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed}
+                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed,
+                # only when not the default, so the bases trained before the key existed keep their cache key
+                # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
+                **({} if s.train_returns == "t_max" else {"train_returns": s.train_returns})}
 
     def default_experience_path(self) -> Path:
         """The cached base of this scenario: keyed by its experience configuration."""
@@ -424,7 +427,8 @@ class Pipeline:
         base = train_experience(self.make_environment("views", np.random.default_rng(seeds[0]), training=True),
                                 self.observation_model(), self.make_filter(np.random.default_rng(seeds[1])),
                                 self.reward(), self.termination(), s.n_train_episodes, s.gamma,
-                                np.random.default_rng(seeds[2]), config=config, progress=self.progress)
+                                np.random.default_rng(seeds[2]), config=config, progress=self.progress,
+                                returns=s.train_returns)
         base.save(path)
         # use the saved file's contents (float32 particles), so a run that trains and a run that loads the
         # cache make the same decisions
@@ -437,12 +441,9 @@ class Pipeline:
         to the explicit ``experience_file`` when it does not exist yet, else to a new versioned file beside the
         base (``<base>.train-NNN.npz``, ``core.experience.next_version_path``); with ``overwrite`` to the
         explicit file, else over the cached base recognize runs load. Returns the path written."""
-        from .core.experience import next_version_path
+        from .core.experience import config_differences, next_version_path
 
-        want = json.loads(json.dumps(self.experience_config(), sort_keys=True))
-        have = json.loads(json.dumps(dict(base.config), sort_keys=True))
-        diffs = [f"{k}: base has {have.get(k, '<missing>')!r}, scenario {want[k]!r}" for k in sorted(want)
-                 if have.get(k, "<missing>") != want[k]]
+        diffs = config_differences(base.config, self.experience_config(), "base", "scenario")
         if diffs:
             raise ValueError(f"the experience base does not match scenario {self.scenario.name} ("
                              + "; ".join(diffs) + "); train it with this scenario's parameters")

@@ -162,9 +162,7 @@ class ExperienceBase:
         except ValueError as exc:
             raise ValueError(f"{path}: experience base array 'config' is not JSON ({exc}): delete it to retrain") from exc
         if expected_config is not None:
-            want = json.loads(json.dumps(dict(expected_config), sort_keys=True))
-            diffs = [f"{k}: file has {config.get(k, '<missing>')!r}, expected {want[k]!r}"
-                     for k in sorted(want) if config.get(k, "<missing>") != want[k]]
+            diffs = config_differences(config, expected_config)
             if diffs:
                 raise ValueError(f"{path}: experience base does not match the requested configuration ("
                                  + "; ".join(diffs) + "); retrain it or point to the matching file")
@@ -180,6 +178,26 @@ class ExperienceBase:
         base.weights = base.weights / base.weights.sum(axis=1, keepdims=True)
         log.info("loaded experience base %s: %d triples, %d particles per state", path, base.size, base.n_particles)
         return base
+
+
+#: recorded settings whose absence means this value (bases written before the key existed; a configuration may
+#: leave them out at their default): compared like the others, so bases of two values never mix
+CONFIG_DEFAULTS: dict[str, Any] = {"train_returns": "t_max"}
+
+
+def config_differences(have: Mapping[str, Any], want: Mapping[str, Any], have_name: str = "file",
+                       want_name: str = "expected") -> list[str]:
+    """``"key: file has X, expected Y"`` for every key of ``want`` (and of ``CONFIG_DEFAULTS``) whose value in
+    ``have`` differs; a key missing from either side counts as its ``CONFIG_DEFAULTS`` value, else as missing."""
+    have_j = json.loads(json.dumps(dict(have), sort_keys=True))
+    want_j = json.loads(json.dumps(dict(want), sort_keys=True))
+    out = []
+    for k in sorted(set(want_j) | set(CONFIG_DEFAULTS)):
+        a = have_j.get(k, CONFIG_DEFAULTS.get(k, "<missing>"))
+        b = want_j.get(k, CONFIG_DEFAULTS.get(k, "<missing>"))
+        if a != b:
+            out.append(f"{k}: {have_name} has {a!r}, {want_name} {b!r}")
+    return out
 
 
 _ARRAYS = ("config", "class_names", "dims", "elevation_range", "classes", "poses", "weights", "actions", "q",

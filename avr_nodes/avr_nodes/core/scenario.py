@@ -117,6 +117,8 @@ class Scenario:
     # the EKL distances are multiplied by this before the kernel of Eq. 31 (a normalisation of D; 1: none)
     ekl_distance_scale: float = 1.0
     n_train_episodes: int = 10
+    # where a training episode ends: t_max (every view) or terminal (the class certainty, core.training)
+    train_returns: str = "t_max"
     t_max: int = 8
     certainty_threshold: float = 0.9
     policy: str = "rl"
@@ -302,6 +304,7 @@ class Scenario:
 def _params() -> dict[str, Param]:
     """One Param per scenario parameter that has a plain range or set of choices (the default is the field's)."""
     from .rewards import REWARDS
+    from .training import TRAIN_RETURNS
 
     rules: dict[str, tuple[str, float | None, float | None, tuple[Any, ...] | None]] = {
         # name: (description, lo, hi, choices)
@@ -339,6 +342,9 @@ def _params() -> dict[str, Param]:
         "parzen_bandwidth_deg": ("Parzen bandwidth of the EKL densities, degrees (0: automatic, the spacing of "
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),
+        "train_returns": ("where a training episode ends, so where its returns (Eq. 19) stop: t_max (every view) or "
+                          "terminal (the first view at the certainty threshold; core.training)", None, None,
+                          TRAIN_RETURNS),
         "seed": ("seed of every random choice the scenario makes", 0, None, None),
     }
     defaults = {f.name: f.default for f in fields(Scenario)}

@@ -1,10 +1,18 @@
 """Reinforcement-learning training (paper 5.1): random episodes -> experience base of (s_t, a_t, R_t).
 
-``N_R`` episodes per class, each ``T_max`` views (``run_to_t_max``: the paper's 6.1 runs all steps; the
-pair counts 4 x 10 x 7 = 280 and 4 x 25 x 7 = 700 follow), random moves (``RandomPolicy``), the same
+``N_R`` episodes per class, each ``T_max`` views (``run_to_t_max``), random moves (``RandomPolicy``), the same
 episode runner as evaluation. After each move the chosen reward r_{t+1} is computed on the fused belief;
 the return ``R_t = sum_n gamma^n r_{t+n+1}`` (Eq. 19) runs to the end of the episode. The triple stores
 the belief *before* the move (s_t), the commanded move a_t and R_t.
+
+Where a training episode ends (``returns``, the scenario's ``train_returns``; ``TRAIN_RETURNS``):
+
+- ``t_max`` (default): at T_max views, also past the class certainty (4 x 10 x 7 = 280 pairs on cups).
+- ``terminal``: at the first terminal state (class certainty >= the threshold, Eq. 32's terminal state) or at
+  T_max, as the paper's termination component does "in both reinforcement learning training and evaluation"
+  (paper 2.1; 6.2: "the episode is terminated accordingly"): the moves after it are not stored and their rewards
+  enter no return, so with gamma = 1 R_t sums the rewards up to the terminal state. The episodes still run to
+  T_max (both rules see the same random draws); an episode certain at its first view stores no pair.
 
 Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
 """
@@ -25,6 +33,9 @@ from .types import Belief, PoseSpace
 
 log = logging.getLogger(__name__)
 
+#: where a training episode ends (module doc); the first is the default
+TRAIN_RETURNS = ("t_max", "terminal")
+
 
 def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
     az = rng.uniform(0.0, 360.0)
@@ -38,14 +49,16 @@ def train_experience(env: Environment, observation_model: ObservationModel, filt
                      reward: RewardFunction, termination: TerminationRule,
                      n_episodes_per_class: int, gamma: float, rng: np.random.Generator,
                      config: Mapping[str, Any] | None = None, run_to_t_max: bool = True,
-                     progress: bool = True) -> ExperienceBase:
-    """Run the training episodes and return the experience base (``config`` is stored with it)."""
+                     progress: bool = True, returns: str = "t_max") -> ExperienceBase:
+    """Run the training episodes and return the experience base (``config`` is stored with it; ``returns``:
+    where an episode ends, see the module doc)."""
     if int(n_episodes_per_class) < 1:
         raise ValueError(f"n_train_episodes (N_R) must be >= 1, got {n_episodes_per_class}")
     if not 0.0 <= float(gamma) <= 1.0:
         raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
     if termination.t_max < 2:
         raise ValueError(f"t_max must be >= 2 for training (at least one move per episode), got {termination.t_max}")
+    _check_returns(returns)
     policy = RandomPolicy()
     k = len(env.class_names)
     jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
@@ -54,7 +67,8 @@ def train_experience(env: Environment, observation_model: ObservationModel, filt
         results.append(run_episode(env, observation_model, filter, policy, termination, c,
                                    random_start_pose(env.space, rng), rng, run_to_t_max=run_to_t_max,
                                    reward=reward, keep_beliefs=True))
-    base = experience_from_episodes(results, gamma, config)
+    base = experience_from_episodes(results, gamma, config,
+                                    termination if returns == "terminal" else None)
     log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(results), base.size,
              float(base.q.min()), float(base.q.max()))
     return base
@@ -63,16 +77,41 @@ def train_experience(env: Environment, observation_model: ObservationModel, filt
 Episode = tuple[int, Sequence[Belief | None], Sequence[np.ndarray | None], Sequence[float] | np.ndarray]
 
 
+def _check_returns(returns: object) -> str:
+    if returns not in TRAIN_RETURNS:
+        raise ValueError(f"train_returns must be one of {', '.join(TRAIN_RETURNS)}, got {returns!r}")
+    return str(returns)
+
+
+def first_terminal_view(terminal: Sequence[bool]) -> int | None:
+    """Index of the first terminal view of an episode (``terminal[j]``: view j + 1 reached the class certainty),
+    None when there is none: with ``train_returns: terminal`` the episode keeps its moves 0 .. j - 1."""
+    for j, flag in enumerate(terminal):
+        if flag:
+            return j
+    return None
+
+
 def experience_from_sequences(episodes: Iterable[Episode],
-                              gamma: float, config: Mapping[str, Any] | None = None) -> ExperienceBase:
+                              gamma: float, config: Mapping[str, Any] | None = None,
+                              terminal: Iterable[Sequence[bool]] | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
     ``beliefs[t]`` is the belief after view t + 1 (s_t), ``moves[t]`` the move made from it (a_t), ``rewards[t]``
     the reward r_{t+1} of that move; Eq. 19 within each episode: ``R_t = sum_n gamma^n r_{t+n+1}``. The one
     place both the core's training and the nodes' training mode (``planner --mode train``) build their bases.
+
+    The rule is ``config["train_returns"]`` (missing: ``t_max``, module doc). With ``terminal``, ``terminal``
+    gives per episode one flag per view (len(moves) + 1; view j terminal: the class certainty reached): each
+    episode ends at its first terminal view (``first_terminal_view``) before Eq. 19 is summed.
     """
     if not 0.0 <= float(gamma) <= 1.0:
         raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+    rule = _check_returns((config or {}).get("train_returns", "t_max"))
+    if rule == "terminal" and terminal is None:
+        raise ValueError("train_returns is 'terminal' but the episodes come without their terminal flags (one per "
+                         "view): pass terminal=..., or train with train_returns: t_max")
+    flags = iter(terminal) if rule == "terminal" and terminal is not None else None
     beliefs: list[Belief] = []
     actions: list[np.ndarray] = []
     returns: list[float] = []
@@ -85,6 +124,13 @@ def experience_from_sequences(episodes: Iterable[Episode],
                              "match (one move and one reward per belief but the last)")
         if np.any(np.isnan(r)):
             raise ValueError(f"episode {ep} has moves without a reward: run it with a reward function")
+        if flags is not None:
+            views = list(next(flags, ()))
+            if len(views) != r.size + 1:
+                raise ValueError(f"episode {ep}: {len(views)} terminal flags for {r.size + 1} views (one per view)")
+            end = first_terminal_view(views)
+            if end is not None:
+                r = r[:end]
         big_r = discounted_returns(r, float(gamma))
         for t in range(r.size):
             state, act = states[t], moves[t]
@@ -102,11 +148,18 @@ def experience_from_sequences(episodes: Iterable[Episode],
 
 
 def experience_from_episodes(results: list[EpisodeResult], gamma: float,
-                             config: Mapping[str, Any] | None = None) -> ExperienceBase:
+                             config: Mapping[str, Any] | None = None,
+                             termination: TerminationRule | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of finished core episodes (run with ``keep_beliefs=True`` and a reward).
 
-    s_t is the belief before move a_t (see ``experience_from_sequences``).
+    s_t is the belief before move a_t (see ``experience_from_sequences``). ``termination``: each episode ends at
+    its first view this rule calls the class certainty (``train_returns: terminal``; ``config`` records it).
     """
+    if termination is not None:
+        config = {**(config or {}), "train_returns": "terminal"}
+    terminal = None if termination is None else [
+        [s.belief is not None and termination.check(s.belief, s.t).reason == "certainty" for s in res.steps]
+        for res in results]
     return experience_from_sequences(
         ((ep, [s.belief for s in res.steps[:-1]], [s.action for s in res.steps[1:]], res.rewards)
-         for ep, res in enumerate(results)), gamma, config)
+         for ep, res in enumerate(results)), gamma, config, terminal)

@@ -1,0 +1,147 @@
+"""Where a training episode ends (scenario ``train_returns``, core.training): at T_max or at the terminal state.
+
+The paper's termination component ends an episode at the class certainty "in both reinforcement learning training
+and evaluation" (paper 2.1); with ``train_returns: terminal`` the moves after the first terminal view are not stored
+and their rewards enter no return (Eq. 19).
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from avr_nodes.core.episode import RenderEnvironment
+from avr_nodes.core.experience import ExperienceBase, config_differences
+from avr_nodes.core.fusion import ParticleFilter
+from avr_nodes.core.rewards import make_reward
+from avr_nodes.core.scenario import Scenario
+from avr_nodes.core.termination import Termination
+from avr_nodes.core.training import TRAIN_RETURNS, experience_from_sequences, first_terminal_view, train_experience
+from avr_nodes.core.types import Belief, PoseSpace
+
+NAMES = ("p", "q")
+
+
+def _belief(i: int) -> Belief:
+    return Belief(NAMES, np.array([0, 1]), np.array([[float(i)], [180.0]]), np.array([0.5, 0.5]), PoseSpace(1))
+
+
+def _toy_episode() -> tuple[int, list[Belief], list[np.ndarray], list[float]]:
+    """Five views, four moves; rewards r_1..r_4 (Eq. 19's r_{t+1} of move t)."""
+    return 0, [_belief(i) for i in range(4)], [np.array([10.0 * (i + 1)]) for i in range(4)], [-3.0, -2.0, -1.0, -0.5]
+
+
+# view 3 (index 2) is the first terminal one: the episode keeps moves 0 and 1 (rewards r_1, r_2)
+FLAGS = [False, False, True, False, True]
+
+
+def test_terminal_returns_stop_at_the_first_terminal_view():
+    ep = _toy_episode()
+    full = experience_from_sequences([ep], gamma=1.0)
+    cut = experience_from_sequences([ep], gamma=1.0, config={"train_returns": "terminal"}, terminal=[FLAGS])
+    np.testing.assert_allclose(full.q, [-6.5, -3.5, -1.5, -0.5])  # every remaining reward up to T_max
+    np.testing.assert_allclose(cut.q, [-5.0, -2.0])  # only the rewards up to the terminal view
+    np.testing.assert_array_equal(cut.step, [0, 1])
+    np.testing.assert_array_equal(cut.actions, full.actions[:2])
+    half = experience_from_sequences([ep], gamma=0.5, config={"train_returns": "terminal"}, terminal=[FLAGS])
+    np.testing.assert_allclose(half.q, [-3.0 + 0.5 * -2.0, -2.0])
+    assert cut.config == {"train_returns": "terminal"}
+
+
+def test_terminal_rule_edge_cases_and_errors():
+    ep = _toy_episode()
+    never = experience_from_sequences([ep], 1.0, {"train_returns": "terminal"}, [[False] * 5])
+    np.testing.assert_allclose(never.q, experience_from_sequences([ep], 1.0).q)  # no terminal view: as t_max
+    assert first_terminal_view([True, False]) == 0 and first_terminal_view([False]) is None
+    # an episode certain at its first view stores no pair (the paper's episode ends before any move)
+    other = (1, *_toy_episode()[1:])
+    only = experience_from_sequences([ep, other], 1.0, {"train_returns": "terminal"}, [[True] * 5, FLAGS])
+    np.testing.assert_array_equal(only.episode, [1, 1])
+    with pytest.raises(ValueError, match="terminal flags"):
+        experience_from_sequences([ep], 1.0, {"train_returns": "terminal"})
+    with pytest.raises(ValueError, match="one per view"):
+        experience_from_sequences([ep], 1.0, {"train_returns": "terminal"}, [FLAGS[:4]])
+    with pytest.raises(ValueError, match="train_returns must be one of t_max, terminal"):
+        experience_from_sequences([ep], 1.0, {"train_returns": "end"})
+
+
+class _Model:
+    """Features (cos az, sin az, a weak class mark): the class certainty grows over a few views."""
+
+    def _mean(self, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        az = np.deg2rad(np.asarray(poses, dtype=np.float64).reshape(len(np.atleast_1d(classes)), -1)[:, 0])
+        mark = np.where(np.asarray(classes).reshape(-1) == 0, 0.15, -0.15)
+        return np.column_stack([np.cos(az), np.sin(az), mark])
+
+    def render(self, name: str, pose: np.ndarray) -> np.ndarray:
+        return self._mean(np.array([NAMES.index(name)]), np.asarray(pose).reshape(1, -1))[0]
+
+    def observe(self, image: np.ndarray) -> np.ndarray:
+        return np.asarray(image, dtype=np.float64)
+
+    def log_likelihood(self, features: np.ndarray, classes: np.ndarray, poses: np.ndarray) -> np.ndarray:
+        d = self._mean(classes, poses) - features[None, :]
+        return -0.5 * np.sum(d * d, axis=1) / 0.2**2
+
+
+def _train(returns: str) -> ExperienceBase:
+    model, space = _Model(), PoseSpace(1)
+    env = RenderEnvironment(model.render, NAMES, space, motion_sigma=1.0, rng=1)
+    pf = ParticleFilter(NAMES, space, 180, motion_sigma=1.0, rng=2)
+    return train_experience(env, model, pf, make_reward("entropy"), Termination(0.9, 6), 3, 1.0,
+                            np.random.default_rng(3), progress=False, returns=returns)
+
+
+def test_train_experience_terminal_is_the_t_max_run_cut_at_the_certainty():
+    full, cut = _train("t_max"), _train("terminal")
+    assert full.size == 2 * 3 * 5 and 0 < cut.size < full.size
+    assert cut.config == {"train_returns": "terminal"}
+    for ep in range(6):
+        f, c = full.episode == ep, cut.episode == ep
+        n = int(c.sum())
+        np.testing.assert_array_equal(cut.actions[c], full.actions[f][:n])  # the same random draws
+        np.testing.assert_array_equal(cut.weights[c], full.weights[f][:n])
+        if n < 5:  # ended at a terminal view: the return lacks the rewards after it (all < 0: entropy)
+            assert np.all(cut.q[c] > full.q[f][:n])
+            # R_t(t_max) - R_t(terminal) is the same for every kept step: the rewards after the terminal view
+            gap = full.q[f][:n] - cut.q[c]
+            np.testing.assert_allclose(gap, gap[0])
+            np.testing.assert_allclose(gap[0], full.q[f][n] if n < 5 else 0.0)
+        else:
+            np.testing.assert_allclose(cut.q[c], full.q[f])
+
+
+def test_scenario_key_and_config_comparison():
+    s = Scenario.load("cups")
+    assert s.train_returns == "t_max" == TRAIN_RETURNS[0]
+    assert s.replace(train_returns="terminal").train_returns == "terminal"
+    with pytest.raises(ValueError, match="train_returns"):
+        s.replace(train_returns="certainty")
+    # a base recorded without the key is a t_max base: it matches a t_max configuration, not a terminal one
+    assert config_differences({"gamma": 1.0}, {"gamma": 1.0}) == []
+    assert config_differences({"gamma": 1.0}, {"gamma": 1.0, "train_returns": "terminal"}) == [
+        "train_returns: file has 't_max', expected 'terminal'"]
+    assert config_differences({"gamma": 1.0, "train_returns": "terminal"}, {"gamma": 1.0}) == [
+        "train_returns: file has 'terminal', expected 't_max'"]
+
+
+def test_experience_config_records_the_rule_only_off_default(tmp_path):
+    from avr_nodes.assembly import Pipeline
+
+    class _Stub:
+        checksum = "c"
+
+    pipes = [Pipeline(Scenario.load("cups").replace(train_returns=r), cache_dir=tmp_path) for r in TRAIN_RETURNS]
+    for p in pipes:
+        p.model = lambda: _Stub()  # type: ignore[method-assign]
+    plain, terminal = (p.experience_config() for p in pipes)
+    assert "train_returns" not in plain  # unchanged key: the cached t_max bases stay valid
+    assert terminal == {**plain, "train_returns": "terminal"}
+    assert pipes[0].default_experience_path() != pipes[1].default_experience_path()
+    plain, terminal = ({**c, "n_particles": 2} for c in (plain, terminal))  # the toy belief's two particles
+    base = ExperienceBase.from_triples([_belief(0)], np.array([[1.0]]), np.array([-1.0]), config=plain)
+    path = base.save(tmp_path / "b.npz")
+    ExperienceBase.load(path, expected_config=plain)
+    with pytest.raises(ValueError, match="train_returns: file has 't_max', expected 'terminal'"):
+        ExperienceBase.load(path, expected_config=terminal)
+    with pytest.raises(ValueError, match="train_returns: base has 't_max', scenario 'terminal'"):
+        pipes[1].store_experience(base)
