@@ -145,3 +145,11 @@ def test_experience_config_records_the_rule_only_off_default(tmp_path):
         ExperienceBase.load(path, expected_config=terminal)
     with pytest.raises(ValueError, match="train_returns: base has 't_max', scenario 'terminal'"):
         pipes[1].store_experience(base)
+
+
+def test_the_planner_compares_the_distance_scale():
+    from avr_nodes.nodes.components import POLICY_SETTINGS
+
+    s = Scenario.load("cups")
+    settings = [{k: getattr(x, k) for k in POLICY_SETTINGS} for x in (s, s.replace(ekl_distance_scale=10))]
+    assert settings[0]["ekl_distance_scale"] == 1.0 and settings[0] != settings[1]  # what from_pipeline sends

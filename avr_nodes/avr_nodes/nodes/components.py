@@ -128,8 +128,9 @@ NODE_ROLES = ("feature_extractor", "belief_fusion", "viewpoint_policy", "termina
 FUSION_SETTINGS = ("n_particles", "motion_sigma_deg")
 #: the scenario settings the kernel-Q policy is built with (``avr_nodes.assembly.Pipeline.make_policy``) beyond the
 #: experience base's configuration: part of the viewpoint_policy node's settings
+#: (``train_returns`` needs no entry: it is in the experience base's configuration, ``experience`` above)
 POLICY_SETTINGS = ("kernel_width_d", "ekl", "parzen_bandwidth_deg", "ekl_azimuth_step_deg", "ekl_elevation_step_deg",
-                   "q_prior_weight")
+                   "q_prior_weight", "ekl_distance_scale")
 
 _CACHE: dict[tuple[str, str | None, str | None], Components] = {}
 
