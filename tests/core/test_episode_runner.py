@@ -150,3 +150,13 @@ def test_experience_from_sequences_is_the_one_builder_and_checks_lengths():
     graph.steps[2].reward = None
     with pytest.raises(StepError, match="without a reward"):
         experience_from_results([graph], 1.0, {})
+    # train_returns: terminal: the episode ends at its first view of certainty >= the threshold, as in the core
+    graph.steps[2].reward = res.steps[2].reward
+    for step, certainty in zip(graph.steps, (0.5, 0.6, 0.95, 0.97, 0.4, 0.99, 0.99, 0.99)):
+        step.certainty = certainty
+    flags = [[c >= 0.9 for c in (0.5, 0.6, 0.95, 0.97, 0.4, 0.99, 0.99, 0.99)][: len(graph.steps)]]
+    d = experience_from_results([graph], 1.0, {"train_returns": "terminal"}, threshold=0.9)
+    e = experience_from_sequences([(7, beliefs, moves, res.rewards)], 1.0, {"train_returns": "terminal"},
+                                  terminal=flags)
+    np.testing.assert_array_equal(d.q, e.q)
+    assert d.q.size == 2 < c.q.size  # the moves from views 1 and 2; view 3 is terminal

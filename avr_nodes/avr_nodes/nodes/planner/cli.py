@@ -70,7 +70,8 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
         results.append(res)
     if mode == "train":  # every train episode runs to T_max: the summary says what was collected
         if results:
-            base = experience_from_results(results, planner.parts.gamma, planner.parts.experience_config)
+            base = experience_from_results(results, planner.parts.gamma, planner.parts.experience_config,
+                                          planner.parts.termination.threshold)
             path = save_training(planner.parts, base, overwrite)
             printer(f"experience base written: {path}")
             printer(train_summary(len(results), len(results.failures), base.size, path, scenario))
@@ -102,14 +103,19 @@ def _graph_complete(planner: PlannerNode, printer: Printer) -> bool:
 
 
 def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
-                            config: dict[str, object]) -> ExperienceBase:
-    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.training)."""
+                            config: dict[str, object], threshold: float = 0.9) -> ExperienceBase:
+    """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.training). Under
+    ``train_returns: terminal`` a view is terminal when its class certainty reached ``threshold`` (the
+    termination's), and each episode ends at its first terminal view, as the core's training does."""
     from avr_nodes.core.training import experience_from_sequences
 
+    terminal = ([[s.certainty >= threshold for s in res.steps] for res in results]
+                if config.get("train_returns") == "terminal" else None)
     try:
         return experience_from_sequences(
             ((res.episode, [s.belief for s in res.steps[:-1]], [s.move for s in res.steps[1:]],
-              [np.nan if s.reward is None else s.reward for s in res.steps[1:]]) for res in results), gamma, config)
+              [np.nan if s.reward is None else s.reward for s in res.steps[1:]]) for res in results), gamma, config,
+            terminal=terminal)
     except ValueError as exc:
         raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
 
