@@ -29,9 +29,10 @@ import numpy as np
 from .fusion import pose_estimates
 from .policy.base import Policy
 from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
+from .termination import TerminationDecision
 from .types import Belief, PoseSpace
 
-__all__ = ["EpisodeResult", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
+__all__ = ["EpisodeResult", "EpisodeRun", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -136,6 +137,76 @@ class EpisodeResult:
         return np.array([np.nan if s.reward is None else s.reward for s in self.steps[1:]], dtype=np.float64)
 
 
+class EpisodeRun:
+    """One episode step by step: the loop of :func:`run_episode`, for callers that choose the moves themselves
+    (``avr_nodes.gym``: an agent's action per step). Construction resets the filter and the environment and
+    fuses the first view; ``advance(action)`` executes a move, fuses its view and records the step.
+
+    ``done`` (certainty reached, or T_max) and ``reason`` follow :func:`run_episode`: the episode is over at
+    ``t >= t_max``, or at certainty unless ``run_to_t_max``.
+    """
+
+    def __init__(self, env: Environment, observation_model: ObservationModel, filter: BeliefFilter,
+                 termination: TerminationRule, class_index: int, start_pose: np.ndarray,
+                 run_to_t_max: bool = False, reward: RewardFunction | None = None, keep_beliefs: bool = False) -> None:
+        self.env = env
+        self.observation_model = observation_model
+        self.filter = filter
+        self.termination = termination
+        self.run_to_t_max = bool(run_to_t_max)
+        self.reward = reward
+        self.keep_beliefs = bool(keep_beliefs)
+        start = np.asarray(start_pose, dtype=np.float64).reshape(-1)
+        self.result = EpisodeResult(int(class_index), start.copy())
+        self.t = 0
+        self.done = False
+        self.decision: TerminationDecision | None = None
+        filter.reset()
+        self._view(env.reset(int(class_index), start), None)
+
+    @property
+    def belief(self) -> Belief:
+        return self.filter.belief
+
+    @property
+    def last(self) -> StepRecord:
+        return self.result.steps[-1]
+
+    def _view(self, image: np.ndarray, action: np.ndarray | None) -> StepRecord:
+        obs = self.observation_model
+        features = obs.observe(image)
+
+        def loglik(classes: np.ndarray, poses: np.ndarray, _f: np.ndarray = features) -> np.ndarray:
+            return obs.log_likelihood(_f, classes, poses)
+
+        informative = self.filter.step(action, loglik)
+        self.t += 1
+        belief = self.filter.belief
+        decision = self.termination.check(belief, self.t)
+        self.decision = decision
+        r = None
+        if self.reward is not None and action is not None:
+            r = float(self.reward(belief, decision.reason == "certainty", action))
+        step = StepRecord(
+            t=self.t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
+            true_pose=np.asarray(self.env.true_pose, dtype=np.float64).copy(),
+            class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
+            certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
+            reward=r, informative=bool(informative), belief=belief if self.keep_beliefs else None)
+        self.result.steps.append(step)
+        if self.t >= self.termination.t_max or (decision.done and not self.run_to_t_max):
+            self.result.reason = decision.reason or "t_max"
+            self.done = True
+        return step
+
+    def advance(self, action: np.ndarray) -> StepRecord:
+        """Execute ``action`` (a move, degrees), fuse the view it gives and return its step record."""
+        if self.done:
+            raise RuntimeError(f"the episode is over ({self.result.reason} at t = {self.t}): start a new one")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        return self._view(self.env.move(a), a)
+
+
 def run_episode(env: Environment, observation_model: ObservationModel, filter: BeliefFilter, policy: Policy,
                 termination: TerminationRule, class_index: int, start_pose: np.ndarray, rng: np.random.Generator,
                 run_to_t_max: bool = False, reward: RewardFunction | None = None,
@@ -146,34 +217,8 @@ def run_episode(env: Environment, observation_model: ObservationModel, filter: B
     (training). ``reward(belief, terminal, action)``: recorded per move. ``keep_beliefs``: keep a belief
     snapshot per step (training needs them).
     """
-    start = np.asarray(start_pose, dtype=np.float64).reshape(-1)
-    result = EpisodeResult(int(class_index), start.copy())
-    filter.reset()
-    image = env.reset(int(class_index), start)
-    t = 0
-    action: np.ndarray | None = None
-    while True:
-        features = observation_model.observe(image)
-
-        def loglik(classes: np.ndarray, poses: np.ndarray, _f: np.ndarray = features) -> np.ndarray:
-            return observation_model.log_likelihood(_f, classes, poses)
-
-        informative = filter.step(action, loglik)
-        t += 1
-        belief = filter.belief
-        decision = termination.check(belief, t)
-        r = None
-        if reward is not None and action is not None:
-            r = float(reward(belief, decision.reason == "certainty", action))
-        result.steps.append(StepRecord(
-            t=t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
-            true_pose=np.asarray(env.true_pose, dtype=np.float64).copy(),
-            class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
-            certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
-            reward=r, informative=bool(informative), belief=belief if keep_beliefs else None))
-        if t >= termination.t_max or (decision.done and not run_to_t_max):
-            result.reason = decision.reason or "t_max"
-            break
-        action = np.asarray(policy.select(belief, rng), dtype=np.float64).reshape(-1)
-        image = env.move(action)
-    return result
+    run = EpisodeRun(env, observation_model, filter, termination, class_index, start_pose,
+                     run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=keep_beliefs)
+    while not run.done:
+        run.advance(policy.select(run.belief, rng))
+    return run.result
