@@ -53,10 +53,13 @@ from .core.policy import Policy, make_policy
 from .core.rewards import Reward
 from .core.scenario import Scenario
 from .core.termination import Termination
+from .core.travel import ArmTravel, ExpectedTravel
 
 if TYPE_CHECKING:
     from avr_sim.simulator import Simulator
     from avr_sim.views import ModelViewRenderer
+
+    from .core.kinematics import ArmKinematics
 
 __all__ = ["ENVIRONMENTS", "Likelihood", "Pipeline", "object_set_class_names", "simulator_settings"]
 
@@ -153,6 +156,7 @@ class Pipeline:
         self.shared = shared if shared is not None else SharedParts()
         self._experience: ExperienceBase | None = None
         self._gibbs_mu: float | None = None
+        self._kinematics: ArmKinematics | None = None
 
     # ------------------------------------------------------------------------------ rendering
     def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> ModelViewRenderer:
@@ -348,7 +352,20 @@ class Pipeline:
         if s.reward == "entropy":
             params = {"azimuth_step": s.ekl_azimuth_step_deg,
                       "elevation_step": s.ekl_elevation_step_deg if s.dims == 2 else None}
-        return make_reward(s.reward, action_cost=s.action_cost, **params)
+        return make_reward(s.reward, action_cost=s.action_cost, travel_cost_per_rad=s.travel_cost_per_rad, **params)
+
+    def travel_model(self) -> ArmTravel | None:
+        """The arm that executes the moves (scenario ``arm``; ``core.travel``), a new one per environment (it
+        follows one episode's joint configuration); None when the scenario has no arm."""
+        s = self.scenario
+        if not s.arm:
+            return None
+        if self._kinematics is None:
+            from .core.arm_config import load_arm_config
+            from .core.kinematics import ArmKinematics
+
+            self._kinematics = ArmKinematics(load_arm_config(s.arm))
+        return ArmTravel(self._kinematics, s.radius, s.fixed_elevation_deg)
 
     @overload
     def make_environment(self, kind: Literal["views"] = "views", seed: int | np.random.Generator | None = None,
@@ -369,7 +386,8 @@ class Pipeline:
             bg = "uniform" if training else s.background
             shift = 0.0 if training else s.object_shift_px
             return RenderEnvironment(self.renderer(bg, shift).render, self.class_names, s.space,
-                                     motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma)
+                                     motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma,
+                                     travel=self.travel_model())
         if kind == "sim":
             try:
                 from avr_sim.simulator import Simulator, simulator_arguments
@@ -387,7 +405,8 @@ class Pipeline:
                 "action_cost": s.action_cost, "gamma": s.gamma, "n_train_episodes": s.n_train_episodes,
                 "t_max": s.t_max, "certainty_threshold": s.certainty_threshold, "n_particles": s.n_particles,
                 "motion_sigma_deg": s.motion_sigma_deg, "image_noise_sigma": s.image_noise_sigma,
-                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed}
+                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed,
+                **({"arm": s.arm, "travel_cost_per_rad": s.travel_cost_per_rad} if s.arm else {})}
 
     def default_experience_path(self) -> Path:
         """The cached base of this scenario: keyed by its experience configuration."""
@@ -457,7 +476,8 @@ class Pipeline:
         return out
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:
-        """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``."""
+        """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``, ``info_gain_cost`` (needs the
+        scenario's ``arm``; its lambda is ``travel_cost_per_rad``)."""
         s = self.scenario
         name = s.policy if name is None else name
         if name == "rl":
@@ -469,4 +489,11 @@ class Pipeline:
             return make_policy("rl", experience=self.experience(), **kwargs)
         if name == "info_gain":
             return make_policy("info_gain", observation_model=self.observation_model(), **overrides)
+        if name == "info_gain_cost":
+            arm = self.travel_model()
+            if arm is None:
+                raise ValueError(f"policy 'info_gain_cost' needs an arm: scenario {s.name} has none (set arm, e.g. "
+                                 "panda_turntable, and travel_cost_per_rad)")
+            return make_policy("info_gain_cost", observation_model=self.observation_model(),
+                               travel=ExpectedTravel(arm), travel_cost_per_rad=s.travel_cost_per_rad, **overrides)
         return make_policy(name, **overrides)

@@ -139,3 +139,31 @@ def test_the_gym_module_imports_no_rclpy():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
                          env={"PYTHONPATH": f"{REPO / 'avr_nodes'}:{REPO / 'sim'}", "PATH": "/usr/bin:/bin"})
     assert out.returncode == 0, out.stderr
+
+
+def test_with_an_arm_info_reports_travel_and_the_reward_charges_it(cache, shared):
+    free = make(cache, shared, overrides={"arm": "panda_turntable"})
+    paid = make(cache, shared, overrides={"arm": "panda_turntable", "travel_cost_per_rad": 0.5})
+    free.reset(seed=5, options={"class_index": 0, "start_pose": [100.0]})
+    paid.reset(seed=5, options={"class_index": 0, "start_pose": [100.0]})
+    _, r_free, *_, info = free.step(np.array([60.0], np.float32))
+    _, r_paid, *_, info_paid = paid.step(np.array([60.0], np.float32))
+    assert info["travel_rad"] > 0 and info["duration_s"] > 0
+    assert info_paid["travel_rad"] == pytest.approx(info["travel_rad"])
+    assert r_paid == pytest.approx(r_free - 0.5 * info["travel_rad"])
+    _, info0 = make(cache, shared).reset(seed=5)
+    assert info0["travel_rad"] is None
+
+
+def test_the_pipeline_builds_info_gain_cost_only_with_an_arm(cache, shared):
+    from avr_nodes.core.policy import InformationGainCostPolicy
+
+    with pytest.raises(ValueError, match="needs an arm"):
+        make(cache, shared).unwrapped.pipeline.make_policy("info_gain_cost")
+    pipe = make(cache, shared, overrides={"arm": "panda_turntable", "travel_cost_per_rad": 0.2}).unwrapped.pipeline
+    pol = pipe.make_policy("info_gain_cost", n_hypotheses=4, n_support=64)
+    assert isinstance(pol, InformationGainCostPolicy) and pol.travel_cost_per_rad == 0.2
+    env = make(cache, shared, overrides={"arm": "panda_turntable", "travel_cost_per_rad": 0.2})
+    env.reset(seed=2)
+    a = pol.select(env.unwrapped.episode.belief, np.random.default_rng(0))
+    assert a.shape == (1,) and -180 < a[0] <= 180

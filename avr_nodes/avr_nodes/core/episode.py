@@ -16,7 +16,10 @@ motion noise), and repeats. No ROS.
 Step records: ``t`` counts the views fused so far (1 after the first image; the Termination
 convention). Step ``t = 1`` has no move. ``reward`` (when a reward function is given) is r_t of the
 move that led to the view, computed on the fused belief with ``terminal`` = "class certainty reached"
-(the goal of Eq. 32; reaching T_max alone is not the goal).
+(the goal of Eq. 32; reaching T_max alone is not the goal). An environment with a ``last_travel``
+(``core.travel.Travel``, e.g. ``RenderEnvironment(travel=...)``) reports each move's joint travel and duration:
+they are recorded (``StepRecord.travel_rad``, ``duration_s``) and given to a ``rewards.Reward`` (``travel_rad=``,
+its ``travel_cost_per_rad`` term).
 """
 from __future__ import annotations
 
@@ -29,7 +32,9 @@ import numpy as np
 from .fusion import pose_estimates
 from .policy.base import Policy
 from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
+from .rewards import Reward
 from .termination import TerminationDecision
+from .travel import Travel, TravelModel
 from .types import Belief, PoseSpace
 
 __all__ = ["EpisodeResult", "EpisodeRun", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
@@ -44,12 +49,14 @@ class RenderEnvironment:
     pose (azimuth wrapped, elevation reflected into the band: the one rule of ``PoseSpace.wrap``; a target
     outside the band is reflected, never refused; ``PoseSpace.check_move`` refuses only real faults). ``image_noise_sigma`` (intensity units of
     a uint8 image, default 0) adds Gaussian pixel noise to every returned image. ``rng``: a Generator or
-    a seed.
+    a seed. ``travel`` (optional, ``core.travel.TravelModel``): the arm that executes the moves; each move's
+    joint travel and duration are then ``last_travel`` (None without a travel model, and after reset).
     """
 
     def __init__(self, render_fn: Callable[[str, np.ndarray], np.ndarray], class_names: Sequence[str],
                  space: PoseSpace, motion_sigma: float | Sequence[float] = 1.0,
-                 rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0) -> None:
+                 rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0,
+                 travel: TravelModel | None = None) -> None:
         self.render_fn = render_fn
         self.class_names = tuple(class_names)
         if not self.class_names:
@@ -62,6 +69,8 @@ class RenderEnvironment:
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self._class: int | None = None
         self._pose: np.ndarray | None = None
+        self.travel = travel
+        self.last_travel: Travel | None = None
 
     def _image(self) -> np.ndarray:
         assert self._class is not None and self._pose is not None
@@ -76,6 +85,9 @@ class RenderEnvironment:
             raise ValueError(f"class_index must be in [0, {len(self.class_names)}), got {class_index}")
         self._class = int(class_index)
         self._pose = self.space.wrap(self.space.check_pose(start_pose))
+        self.last_travel = None
+        if self.travel is not None:
+            self.travel.start(self._pose)
         return self._image()
 
     def move(self, action: np.ndarray) -> np.ndarray:
@@ -84,6 +96,8 @@ class RenderEnvironment:
         a = self.space.check_move(action)
         noise = self.rng.normal(0.0, 1.0, size=a.shape) * self.motion_sigma
         self._pose = self.space.wrap(self._pose + a + noise)
+        if self.travel is not None:
+            self.last_travel = self.travel.move_to(self._pose)
         return self._image()
 
     @property
@@ -105,6 +119,8 @@ class StepRecord:
     reward: float | None = None
     informative: bool = True  # the filter's update flag
     belief: Belief | None = None  # snapshot, when asked for
+    travel_rad: float | None = None  # joint travel of the move (rad), when the environment reports it
+    duration_s: float | None = None  # its duration at the velocity limits (s)
 
 
 @dataclass
@@ -184,15 +200,21 @@ class EpisodeRun:
         belief = self.filter.belief
         decision = self.termination.check(belief, self.t)
         self.decision = decision
+        travel = getattr(self.env, "last_travel", None) if action is not None else None
         r = None
         if self.reward is not None and action is not None:
-            r = float(self.reward(belief, decision.reason == "certainty", action))
+            terminal = decision.reason == "certainty"
+            if travel is not None and isinstance(self.reward, Reward):
+                r = float(self.reward(belief, terminal, action, travel_rad=travel.joint_rad))
+            else:
+                r = float(self.reward(belief, terminal, action))
         step = StepRecord(
             t=self.t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
             true_pose=np.asarray(self.env.true_pose, dtype=np.float64).copy(),
             class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
             certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
-            reward=r, informative=bool(informative), belief=belief if self.keep_beliefs else None)
+            reward=r, informative=bool(informative), belief=belief if self.keep_beliefs else None,
+            travel_rad=None if travel is None else travel.joint_rad, duration_s=None if travel is None else travel.duration_s)
         self.result.steps.append(step)
         if self.t >= self.termination.t_max or (decision.done and not self.run_to_t_max):
             self.result.reason = decision.reason or "t_max"

@@ -15,7 +15,11 @@
 - ``end_value``: ``C`` on the terminal state, 0 otherwise (Eq. 32); param ``C`` (> 0, default 1).
 
 Every reward takes ``action_cost`` (default 0): that many reward units per degree of the move
-(Euclidean length of the action, azimuth wrapped to (-180, 180]) are subtracted when ``action`` is given.
+(Euclidean length of the action, azimuth wrapped to (-180, 180]) are subtracted when ``action`` is given,
+and ``travel_cost_per_rad`` (lambda, default 0): that many reward units per radian of the move's joint-space
+travel as the arm executes it (``core.travel``: sum over the arm joints and the turntable of ``|delta q|``) are
+subtracted when ``travel_rad`` is given (the episode gives it when its environment has a travel model). Both
+terms apply to every reward above: ``r = r_name - action_cost * |a| - travel_cost_per_rad * travel``.
 """
 from __future__ import annotations
 
@@ -57,23 +61,33 @@ class Reward:
     """A named reward ``(belief, terminal, action=None) -> float`` with its parameters."""
 
     def __init__(self, name: str, fn: Callable[[Belief, bool], float], params: dict[str, Any],
-                 action_cost: float = 0.0) -> None:
+                 action_cost: float = 0.0, travel_cost_per_rad: float = 0.0) -> None:
         if not (np.isfinite(action_cost) and action_cost >= 0):
             raise ValueError(f"action_cost must be >= 0 (reward per degree of move), got {action_cost}")
+        if not (np.isfinite(travel_cost_per_rad) and travel_cost_per_rad >= 0):
+            raise ValueError(f"travel_cost_per_rad must be >= 0 (reward per radian of joint travel), got "
+                             f"{travel_cost_per_rad}")
+        self.travel_cost_per_rad = float(travel_cost_per_rad)
         self.name = name
         self._fn = fn
         self.params = dict(params)
         self.action_cost = float(action_cost)
 
-    def __call__(self, belief: Belief, terminal: bool, action: np.ndarray | None = None) -> float:
+    def __call__(self, belief: Belief, terminal: bool, action: np.ndarray | None = None,
+                 travel_rad: float | None = None) -> float:
         r = float(self._fn(belief, bool(terminal)))
         if action is not None and self.action_cost:
             r -= self.action_cost * _move_length(action)
+        if travel_rad is not None and self.travel_cost_per_rad:
+            r -= self.travel_cost_per_rad * float(travel_rad)
         return r
 
     def config(self) -> dict[str, Any]:
-        return {"name": self.name, **{k: v for k, v in self.params.items() if k != "rng"},
-                "action_cost": self.action_cost}
+        out = {"name": self.name, **{k: v for k, v in self.params.items() if k != "rng"},
+               "action_cost": self.action_cost}
+        if self.travel_cost_per_rad:  # left out at 0: the configs of every reward without it stay as they were
+            out["travel_cost_per_rad"] = self.travel_cost_per_rad
+        return out
 
     def __repr__(self) -> str:
         return f"Reward({self.config()})"
@@ -134,7 +148,7 @@ REWARDS: dict[str, Callable[..., Callable[[Belief, bool], float]]] = {
 }
 
 
-def make_reward(name: str, action_cost: float = 0.0, **params: Any) -> Reward:
+def make_reward(name: str, action_cost: float = 0.0, travel_cost_per_rad: float = 0.0, **params: Any) -> Reward:
     """The reward called ``name`` (see the module doc) with its parameters."""
     if name not in REWARDS:
         raise ValueError(f"unknown reward {name!r}; known rewards: {', '.join(sorted(REWARDS))}")
@@ -142,4 +156,4 @@ def make_reward(name: str, action_cost: float = 0.0, **params: Any) -> Reward:
         fn = REWARDS[name](**params)
     except TypeError as exc:
         raise ValueError(f"bad parameters {sorted(params)} for reward {name!r}: {exc}") from exc
-    return Reward(name, fn, params, action_cost)
+    return Reward(name, fn, params, action_cost, travel_cost_per_rad)

@@ -40,9 +40,12 @@ BACKGROUNDS = ("uniform", "mild", "heavy")
 
 
 #: scenario keys that may name a file (``object_set`` also takes a built-in set's name)
-FILE_KEYS = ("object_set", "model_file", "experience_file")
+FILE_KEYS = ("object_set", "model_file", "experience_file", "arm")
 #: file keys whose default (empty) means "the default": left out of :meth:`Scenario.to_params`
-OPTIONAL_FILE_KEYS = ("model_file", "experience_file")
+OPTIONAL_FILE_KEYS = ("model_file", "experience_file", "arm")
+#: keys added after the records of the shipped scenarios: left out of :meth:`Scenario.to_params` at their default,
+#: so scenarios without them give the same parameters (records, cache keys) as before
+OPTIONAL_KEYS = (*OPTIONAL_FILE_KEYS, "travel_cost_per_rad")
 
 
 def is_file_reference(value: str) -> bool:
@@ -106,6 +109,8 @@ class Scenario:
     motion_sigma_deg: float = 1.0
     reward: str = "entropy"
     action_cost: float = 0.0
+    # reward units per radian of joint travel of a move (core.travel; needs an arm); 0: none
+    travel_cost_per_rad: float = 0.0
     gamma: float = 0.0
     kernel_width_d: float = 10.0
     # pessimistic pseudo-pair of Q-hat; 0: Eq. 22 exactly. The one default is the policy's (KernelQConfig)
@@ -125,6 +130,9 @@ class Scenario:
     # rendering one; experience_file: the experience base to load (it must exist) instead of the cached one.
     model_file: str = ""
     experience_file: str = ""
+    # the arm that executes the moves (core.arm_config: a shipped name such as panda_turntable, or a file); the
+    # views environment then reports each move's joint travel and duration (core.travel). Empty: no arm, no travel
+    arm: str = ""
 
     def __post_init__(self) -> None:
         # a float parameter given as an int (YAML 10, --set key=10, replace(key=10)) is stored as a float, so
@@ -197,6 +205,8 @@ class Scenario:
         from .policy import POLICY_NAMES
 
         self._choice("policy", POLICY_NAMES)
+        if self.travel_cost_per_rad > 0 and not self.arm:
+            raise self._err("travel_cost_per_rad", "0 without an arm (set arm, e.g. panda_turntable, to count travel)")
         return self
 
     def check_classes(self, class_names: Sequence[str]) -> Scenario:
@@ -252,7 +262,7 @@ class Scenario:
         """The parameters; the file keys at their default (empty) are left out, so scenarios without them give
         the same parameters (records, cache keys) as before those keys existed."""
         return {f.name: getattr(self, f.name) for f in fields(self)
-                if f.name != "name" and not (f.name in OPTIONAL_FILE_KEYS and getattr(self, f.name) == "")}
+                if f.name != "name" and not (f.name in OPTIONAL_KEYS and getattr(self, f.name) == f.default)}
 
     def save(self, path: str | os.PathLike[str]) -> Path:
         p = Path(path)
@@ -333,6 +343,10 @@ def _params() -> dict[str, Param]:
         "motion_sigma_deg": ("motion noise sigma of the Eq. 15 motion model, degrees", 0, 90, None),
         "reward": ("reward of the learning (paper 5)", None, None, tuple(REWARDS)),
         "action_cost": ("cost subtracted per move", 0, None, None),
+        "travel_cost_per_rad": ("lambda: reward units subtracted per radian of a move's joint travel (sum over the "
+                                "arm joints and the turntable of |delta q|; core.travel; needs arm)", 0, None, None),
+        "arm": ("arm configuration that executes the moves (core.arm_config: a name in config/arms or a file); the "
+                "views environment reports travel; empty: none", None, None, None),
         "gamma": ("discount gamma of the returns (Eq. 19)", 0, 1, None),
         "q_prior_weight": ("weight of the pessimistic pseudo-pair of Q-hat (core.policy.KernelQPolicy); 0: the "
                            "paper's Eq. 22 without a prior pseudo-pair", 0, 1, None),

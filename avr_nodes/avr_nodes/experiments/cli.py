@@ -20,7 +20,15 @@ from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items
 from .outputs import write_outputs
 from .parallel import SourceSpec, run_experiment
 from .records import FORMAT_VERSION
-from .settings import BACKGROUNDS, PAPER_EPISODES_PER_CLASS, POLICIES, SCENARIOS, Setting, default_settings
+from .settings import (
+    BACKGROUNDS,
+    PAPER_EPISODES_PER_CLASS,
+    PAPER_POLICIES,
+    POLICIES,
+    SCENARIOS,
+    Setting,
+    default_settings,
+)
 from .tables import markdown_tables
 
 __all__ = ["DEFAULT_EPISODES_PER_CLASS", "DEFAULT_POLICIES", "build_parser", "main"]
@@ -30,7 +38,7 @@ __all__ = ["DEFAULT_EPISODES_PER_CLASS", "DEFAULT_POLICIES", "build_parser", "ma
 DEFAULT_EPISODES_PER_CLASS = {"cups": 100, "figures": 10, "clutter": 5}
 #: Default policies per scenario. Clutter: the information-gain look-ahead evaluates the wavelet likelihood
 #: (25-shift search over 16800 model views) ~600 times per decision, minutes per step; ask for it explicitly.
-DEFAULT_POLICIES = {"cups": POLICIES, "figures": POLICIES, "clutter": ("rl", "random")}
+DEFAULT_POLICIES = {"cups": PAPER_POLICIES, "figures": PAPER_POLICIES, "clutter": ("rl", "random")}
 #: The episode source the command line runs (``--source``, hidden: tests give a fake one).
 DEFAULT_SOURCE = "avr_nodes.experiments.sources:PipelineEpisodeSource"
 

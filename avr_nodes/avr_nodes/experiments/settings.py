@@ -10,6 +10,9 @@ from avr_nodes.core.policy import POLICY_NAMES as POLICIES
 from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.core.scenario import SCENARIO_NAMES as SCENARIOS
 
+#: the paper's policies, run by default (``info_gain_cost`` needs a scenario with an arm: only with --policies)
+PAPER_POLICIES = ("rl", "random", "info_gain")
+
 __all__ = [
     "BACKGROUNDS",
     "CUPS_THEORETICAL_MIN_VIEWS",
@@ -18,6 +21,7 @@ __all__ = [
     "PAPER_GAMMAS",
     "PAPER_KERNEL_WIDTHS",
     "PAPER_N_TRAIN_SWEEP",
+    "PAPER_POLICIES",
     "POLICIES",
     "SCENARIOS",
     "Setting",
@@ -106,7 +110,7 @@ def fmt_num(v: object) -> str:
     return str(v)
 
 
-def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = POLICIES,
+def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = PAPER_POLICIES,
                      gammas: Sequence[float] | None = None, kernel_widths: Sequence[float] | None = None,
                      n_train: Sequence[int] | None = None, n_components: Sequence[int] | None = None,
                      backgrounds: Sequence[str] | None = None) -> list[Setting]:

@@ -15,7 +15,9 @@
   An episode whose first view (reset) is already certain ends at the first step: it returns ``terminated``
   with reward 0 and executes no move (``info["t"]`` stays 1), as the core episode stops there.
 - ``info``: ``t`` (views fused), ``true_class``, ``top_class``, ``certainty``, ``pose_estimate`` (degrees, of
-  the top class), ``true_pose`` (degrees), ``travel_rad`` / ``duration_s`` (None: no travel model).
+  the top class), ``true_pose`` (degrees), ``travel_rad`` / ``duration_s``: the move's joint-space travel (rad,
+  sum over the arm joints and the turntable) and duration at the velocity limits (s) when the scenario names an
+  ``arm`` (``core.travel``; the reward then charges ``travel_cost_per_rad`` per radian), else None.
 
 Seeding: ``reset(seed=s)`` seeds the environment's generator (``self.np_random``); each reset draws the true
 class (uniform) and an episode seed from it, and the episode's streams (start pose, motion and image noise,
@@ -178,7 +180,7 @@ class ActiveRecognitionEnv(gymnasium.Env[Observation, np.ndarray]):
         return {"t": int(rec.t), "true_class": int(self._run.result.class_index), "top_class": int(rec.top_class),
                 "certainty": float(rec.certainty), "pose_estimate": np.asarray(rec.pose_estimate, np.float64),
                 "true_pose": np.asarray(rec.true_pose, np.float64),
-                "travel_rad": getattr(rec, "travel_rad", None), "duration_s": getattr(rec, "duration_s", None)}
+                "travel_rad": rec.travel_rad, "duration_s": rec.duration_s}
 
     @property
     def episode(self) -> EpisodeRun | None:

@@ -6,6 +6,8 @@
   expected entropy of the next class distribution (or of the whole particle distribution,
   ``target="belief"``), predicting the next observation from the observation model's expected features at
   hypotheses drawn from the current belief.
+- ``info_gain_cost``: :class:`~.info_gain_cost.InformationGainCostPolicy`: the same look-ahead, the move
+  maximising expected information gain minus lambda x expected arm travel (needs a travel estimate).
 
 Moves, bounds and tie rules: :mod:`.base`. Nothing here imports rclpy.
 """
@@ -17,20 +19,24 @@ from ..experience import ExperienceBase
 from ..protocols import PredictiveObservationModel
 from .base import Policy, action_bounds, best_indices, first_best, pick_best, uniform_moves, wrap_move
 from .info_gain import InformationGainPolicy
+from .info_gain_cost import InformationGainCostPolicy, TravelEstimate
 from .kernel_q import REFINE_METHODS, SEARCH_METHODS, KernelQConfig, KernelQPolicy, QDiagnostics
 from .random import RandomPolicy
 
-__all__ = ["POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHODS", "InformationGainPolicy", "KernelQConfig",
+__all__ = ["POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHODS", "InformationGainCostPolicy", "InformationGainPolicy",
+           "KernelQConfig", "TravelEstimate",
            "KernelQPolicy", "Policy", "QDiagnostics", "RandomPolicy", "action_bounds", "best_indices", "first_best",
            "make_policy", "pick_best", "uniform_moves", "wrap_move"]
 
-POLICY_NAMES = ("rl", "random", "info_gain")
+POLICY_NAMES = ("rl", "random", "info_gain", "info_gain_cost")
 
 
 def make_policy(name: str, experience: ExperienceBase | None = None,
-                observation_model: PredictiveObservationModel | None = None, **knobs: Any) -> Policy:
+                observation_model: PredictiveObservationModel | None = None, travel: TravelEstimate | None = None,
+                travel_cost_per_rad: float = 0.0, **knobs: Any) -> Policy:
     """A policy by name: ``rl`` (needs ``experience``; ``knobs``: the fields of ``KernelQConfig``), ``random``,
-    ``info_gain`` (needs ``observation_model``; ``knobs``: ``InformationGainPolicy``'s keywords)."""
+    ``info_gain`` (needs ``observation_model``; ``knobs``: ``InformationGainPolicy``'s keywords),
+    ``info_gain_cost`` (also ``travel``, the expected travel of moves, and ``travel_cost_per_rad``)."""
     if name == "random":
         return RandomPolicy()
     if name == "rl":
@@ -41,4 +47,9 @@ def make_policy(name: str, experience: ExperienceBase | None = None,
         if observation_model is None:
             raise ValueError("policy 'info_gain' needs an observation model")
         return InformationGainPolicy(observation_model, **knobs)
+    if name == "info_gain_cost":
+        if observation_model is None or travel is None:
+            raise ValueError("policy 'info_gain_cost' needs an observation model and a travel estimate (a scenario "
+                             "with an arm, e.g. arm: panda_turntable)")
+        return InformationGainCostPolicy(observation_model, travel, travel_cost_per_rad, **knobs)
     raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICY_NAMES)}")
