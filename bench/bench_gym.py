@@ -6,7 +6,7 @@ cached model is built on first use): ``--steps`` (1000) uniform random actions, 
 where the time goes (the cumulative seconds of the main parts: rendering, feature extraction and fusion,
 reward, belief summary, reset).
 
-    .venv/bin/python bench/bench_gym.py [--scenario cups] [--steps 1000] [--seed 0] [--profile]
+    .venv/bin/python bench/bench_gym.py [--scenario cups] [--steps 1000] [--seed 0] [--profile] [--set KEY=VALUE]
 """
 from __future__ import annotations
 
@@ -26,6 +26,7 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 import gymnasium  # noqa: E402
 
 import avr_nodes.gym  # noqa: E402, F401  (registers the id)
+from avr_nodes.core.scenario import parse_set_items  # noqa: E402
 
 #: (label, function name as pstats prints it) of the parts reported by --profile
 PARTS = (("render (pybullet model view)", "avr_sim/views.py", "render"),
@@ -52,8 +53,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=1000)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--profile", action="store_true")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="scenario parameter overrides, e.g. --set reward=class_certainty --set arm=panda_turntable")
     args = ap.parse_args(argv)
-    env = gymnasium.make("avr/ActiveRecognition-v0", scenario=args.scenario)
+    overrides = parse_set_items(args.set)
+    env = gymnasium.make("avr/ActiveRecognition-v0", scenario=args.scenario, overrides=overrides)
     env.reset(seed=args.seed)
     env.action_space.seed(args.seed)
     run(env, 20)  # warm-up: caches, first renders
@@ -63,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     n, resets, sec = run(env, args.steps)
     if prof:
         prof.disable()
-    print(f"scenario {args.scenario}: {n} random steps, {resets} resets, {sec:.2f} s")
+    print(f"scenario {args.scenario} {overrides or ''}: {n} random steps, {resets} resets, {sec:.2f} s")
     print(f"steps_per_second {n / sec:.1f}")
     if prof:
         stats = pstats.Stats(prof).stats  # type: ignore[attr-defined]

@@ -139,3 +139,13 @@ def test_preview_is_the_travel_of_the_move_without_making_it(panda):
     assert arm.move_to(np.array([15.0])).joint_rad == pytest.approx(seen.joint_rad)
     expected = ExpectedTravel(ArmTravel(panda, 0.4, 20.0))(np.array([0.0]), np.array([[0.0], [15.0]]))
     assert expected[0] < 0.05 and expected[1] == pytest.approx(seen.joint_rad)
+
+
+def test_the_figures_cost_scenario_prices_travel_and_plans_ahead():
+    from avr_nodes.core.scenario import config_dir
+
+    s = Scenario.load(config_dir() / "figures_cost.yaml")
+    figures = Scenario.load("figures")
+    assert s.name == "figures_cost" and s.arm == "panda_turntable" and s.travel_cost_per_rad > 0 and s.gamma > 0
+    same = {k: v for k, v in s.to_params().items() if k not in ("arm", "travel_cost_per_rad", "gamma")}
+    assert same == {k: v for k, v in figures.to_params().items() if k != "gamma"}

@@ -1,0 +1,58 @@
+# Issue 18 (beyond the paper, its future work "action costs"): the figures set of scenario 6.2 (2-D), with the
+# price of arm travel in the reward and gamma > 0. Everything else is figures.yaml's. A file scenario: give its
+# path (experiment --scenario avr_nodes/config/figures_cost.yaml --policies rl,info_gain,info_gain_cost). Its model
+# cache is keyed by this file's name, so the first run builds the figures model again (minutes).
+/**:
+  ros__parameters:
+    object_set: figures
+    dims: 2
+    image_width: 64
+    image_height: 64
+    fov_deg: 30.0
+    radius: 0.40
+    fixed_elevation_deg: 30.0
+    elevation_min_deg: 10.0
+    elevation_max_deg: 80.0
+    background: uniform
+    object_shift_px: 0.0
+    # model: every other view of the paper's 1.125-degree grid in azimuth (160 views); 2.5 degrees in elevation
+    model_azimuth_step_deg: 2.25
+    model_elevation_step_deg: 2.5
+    features: pca
+    # PCA N_c: the paper tests 5 and 20; 5 components do not resolve the items (docs/results/figures/NOTES.md)
+    n_components: 20
+    wavelet_shift_step_px: 0
+    likelihood: gibbs
+    # Eq. 5's mu for N_c = 20, calibrated (core.likelihood.estimate_gibbs_mu, "calibrated") on 200 training-side
+    # views at random continuous poses with the image noise below (tools/quality/figures_quality.py --scenario-mu;
+    # N_c = 5 gives 0.0558). 0 would mean the pipeline's mean-distance rule (about 1.2 here: far too flat).
+    gibbs_mu: 0.0272
+    n_noisy: 0
+    model_noise_sigma: 0.02
+    model_max_shift_px: 1
+    image_noise_sigma: 12.0
+    # fusion: M = 6720 particles (1680 per class), sigma = 1 degree per axis
+    n_particles: 6720
+    motion_sigma_deg: 1.0
+    # learning: class certainty reward, N_R = 25, T_max = 8
+    reward: class_certainty
+    action_cost: 0.0
+    # issue 18: the moves are executed by the shipped Panda and turntable; each radian of joint travel (sum over
+    # the seven arm joints and the turntable of |delta q|) costs lambda = 0.05 reward units (class_certainty
+    # rewards are 0.25..1 per view; a move costs 0.5..4 rad, so 0.03..0.2). A first value, not tuned.
+    arm: panda_turntable
+    travel_cost_per_rad: 0.05
+    # gamma > 0: the learned policy can trade a costly move now against fewer views later
+    gamma: 0.5
+    kernel_width_d: 2.0
+    # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
+    q_prior_weight: 0.01
+    ekl: fast
+    ekl_azimuth_step_deg: 5.0
+    ekl_elevation_step_deg: 5.0
+    parzen_bandwidth_deg: 0.0
+    n_train_episodes: 25
+    t_max: 8
+    certainty_threshold: 0.9
+    policy: rl
+    seed: 0
