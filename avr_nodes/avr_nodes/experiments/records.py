@@ -36,6 +36,8 @@ class EpisodeRecord:
     ``probs[t-1]`` are the class probabilities (Eq. 16) after t fused views, shape (T, K); an
     episode always has T = T_max rows. ``pose_error[t-1]`` is the absolute error (degrees, per axis;
     azimuth wrapped to [0, 180]) of the pose estimate of the true class after t views, or None.
+    ``travel_rad[t-2]`` / ``duration_s[t-2]``: the joint travel (rad) and duration (s) of the move before view t
+    (shape (T-1,)), when the environment reports travel (a scenario with an ``arm``, ``core.travel``), else None.
     """
 
     class_index: int
@@ -45,6 +47,8 @@ class EpisodeRecord:
     seconds: float = 0.0
     moves: np.ndarray | None = None
     pose_error_true_class: np.ndarray | None = None
+    travel_rad: np.ndarray | None = None
+    duration_s: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.probs = np.asarray(self.probs, dtype=np.float64)
@@ -55,6 +59,10 @@ class EpisodeRecord:
             self.pose_error = np.asarray(self.pose_error, dtype=np.float64).reshape(t, -1)
         if self.pose_error_true_class is not None:
             self.pose_error_true_class = np.asarray(self.pose_error_true_class, dtype=np.float64).reshape(t, -1)
+        for name in ("travel_rad", "duration_s"):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, np.asarray(v, dtype=np.float64).reshape(t - 1))
 
 
 class EpisodeSource(Protocol):

@@ -92,7 +92,12 @@ def record_from_result(result: EpisodeResult, episode: int, t_max: int) -> Episo
         err_true = np.stack([_pose_error(pose_estimates(st.belief)[c], st.true_pose) for st in steps
                              if st.belief is not None])
     moves = np.array([np.asarray(st.action, dtype=np.float64) for st in steps[1:]]).reshape(len(steps) - 1, -1)
-    return EpisodeRecord(c, int(episode), probs, pose_error=err, moves=moves, pose_error_true_class=err_true)
+    travel = duration = None
+    if len(steps) > 1 and all(st.travel_rad is not None for st in steps[1:]):  # an environment with an arm
+        travel = np.array([st.travel_rad for st in steps[1:]], dtype=np.float64)
+        duration = np.array([st.duration_s for st in steps[1:]], dtype=np.float64)
+    return EpisodeRecord(c, int(episode), probs, pose_error=err, moves=moves, pose_error_true_class=err_true,
+                         travel_rad=travel, duration_s=duration)
 
 
 class CoreEpisodeSource:

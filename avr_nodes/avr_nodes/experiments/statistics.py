@@ -21,6 +21,7 @@ __all__ = [
     "rate_at_t",
     "stack_records",
     "summarize",
+    "travel_summary",
     "views_to_decision",
 ]
 
@@ -121,6 +122,7 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
         axes = ("azimuth", "elevation")[: mv.shape[2]]
         out["abs_move_before_t"] = {a: _floats(mv[:, :, i].mean(axis=0)) for i, a in enumerate(axes)}
         out["small_move_share"] = finite_or_none(np.mean(mv[:, :, 0] < 5.0))
+    out.update(travel_summary(records, views, probs.shape[1]))
     for key, attr in (("pose_error_at_t", "pose_error"), ("pose_error_true_class_at_t", "pose_error_true_class")):
         errs = [getattr(r, attr) for r in records]
         if errs and all(e is not None for e in errs):
@@ -130,6 +132,20 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
                 warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN steps give NaN -> null
                 out[key] = {a: _floats(np.nanmean(e[:, :, i], axis=0)) for i, a in enumerate(axes)}
     return out
+
+
+def travel_summary(records: Sequence[EpisodeRecord], views: np.ndarray, t_max: int) -> dict[str, Any]:
+    """``mean_travel_rad`` / ``mean_duration_s``: the mean over episodes of the joint travel (rad) and duration (s)
+    of the moves until the decision (the first ``views - 1`` moves; an undecided episode: all ``T_max - 1``), when
+    every record has travel (a scenario with an arm); no keys otherwise, so other summaries stay as they were."""
+    if not records or any(r.travel_rad is None or r.duration_s is None for r in records):
+        return {}
+    n_moves = np.where(views > 0, views, t_max) - 1
+    steps = np.arange(t_max - 1)[None, :] < n_moves[:, None]  # (N, T-1): the moves made until the decision
+    travel = np.stack([np.asarray(r.travel_rad) for r in records])
+    duration = np.stack([np.asarray(r.duration_s) for r in records])
+    return {"mean_travel_rad": finite_or_none(np.mean(np.sum(travel * steps, axis=1))),
+            "mean_duration_s": finite_or_none(np.mean(np.sum(duration * steps, axis=1)))}
 
 
 def quality_summary(records: Sequence[EpisodeRecord], threshold: float) -> dict[str, Any]:
