@@ -16,7 +16,10 @@ motion noise), and repeats. No ROS.
 Step records: ``t`` counts the views fused so far (1 after the first image; the Termination
 convention). Step ``t = 1`` has no move. ``reward`` (when a reward function is given) is r_t of the
 move that led to the view, computed on the fused belief with ``terminal`` = "class certainty reached"
-(the goal of Eq. 32; reaching T_max alone is not the goal).
+(the goal of Eq. 32; reaching T_max alone is not the goal). An environment with a ``last_travel``
+(``core.travel.Travel``, e.g. ``RenderEnvironment(travel=...)``) reports each move's joint travel and duration:
+they are recorded (``StepRecord.travel_rad``, ``duration_s``) and given to a ``rewards.Reward`` (``travel_rad=``,
+its ``travel_cost_per_rad`` term).
 """
 from __future__ import annotations
 
@@ -29,9 +32,12 @@ import numpy as np
 from .fusion import pose_estimates
 from .policy.base import Policy
 from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
+from .rewards import Reward
+from .termination import TerminationDecision
+from .travel import Travel, TravelModel
 from .types import Belief, PoseSpace
 
-__all__ = ["EpisodeResult", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
+__all__ = ["EpisodeResult", "EpisodeRun", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
 
 log = logging.getLogger(__name__)
 
@@ -43,12 +49,14 @@ class RenderEnvironment:
     pose (azimuth wrapped, elevation reflected into the band: the one rule of ``PoseSpace.wrap``; a target
     outside the band is reflected, never refused; ``PoseSpace.check_move`` refuses only real faults). ``image_noise_sigma`` (intensity units of
     a uint8 image, default 0) adds Gaussian pixel noise to every returned image. ``rng``: a Generator or
-    a seed.
+    a seed. ``travel`` (optional, ``core.travel.TravelModel``): the arm that executes the moves; each move's
+    joint travel and duration are then ``last_travel`` (None without a travel model, and after reset).
     """
 
     def __init__(self, render_fn: Callable[[str, np.ndarray], np.ndarray], class_names: Sequence[str],
                  space: PoseSpace, motion_sigma: float | Sequence[float] = 1.0,
-                 rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0) -> None:
+                 rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0,
+                 travel: TravelModel | None = None) -> None:
         self.render_fn = render_fn
         self.class_names = tuple(class_names)
         if not self.class_names:
@@ -61,6 +69,8 @@ class RenderEnvironment:
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
         self._class: int | None = None
         self._pose: np.ndarray | None = None
+        self.travel = travel
+        self.last_travel: Travel | None = None
 
     def _image(self) -> np.ndarray:
         assert self._class is not None and self._pose is not None
@@ -75,6 +85,9 @@ class RenderEnvironment:
             raise ValueError(f"class_index must be in [0, {len(self.class_names)}), got {class_index}")
         self._class = int(class_index)
         self._pose = self.space.wrap(self.space.check_pose(start_pose))
+        self.last_travel = None
+        if self.travel is not None:
+            self.travel.start(self._pose)
         return self._image()
 
     def move(self, action: np.ndarray) -> np.ndarray:
@@ -83,6 +96,8 @@ class RenderEnvironment:
         a = self.space.check_move(action)
         noise = self.rng.normal(0.0, 1.0, size=a.shape) * self.motion_sigma
         self._pose = self.space.wrap(self._pose + a + noise)
+        if self.travel is not None:
+            self.last_travel = self.travel.move_to(self._pose)
         return self._image()
 
     @property
@@ -104,6 +119,8 @@ class StepRecord:
     reward: float | None = None
     informative: bool = True  # the filter's update flag
     belief: Belief | None = None  # snapshot, when asked for
+    travel_rad: float | None = None  # joint travel of the move (rad), when the environment reports it
+    duration_s: float | None = None  # its duration at the velocity limits (s)
 
 
 @dataclass
@@ -136,6 +153,82 @@ class EpisodeResult:
         return np.array([np.nan if s.reward is None else s.reward for s in self.steps[1:]], dtype=np.float64)
 
 
+class EpisodeRun:
+    """One episode step by step: the loop of :func:`run_episode`, for callers that choose the moves themselves
+    (``avr_nodes.gym``: an agent's action per step). Construction resets the filter and the environment and
+    fuses the first view; ``advance(action)`` executes a move, fuses its view and records the step.
+
+    ``done`` (certainty reached, or T_max) and ``reason`` follow :func:`run_episode`: the episode is over at
+    ``t >= t_max``, or at certainty unless ``run_to_t_max``.
+    """
+
+    def __init__(self, env: Environment, observation_model: ObservationModel, filter: BeliefFilter,
+                 termination: TerminationRule, class_index: int, start_pose: np.ndarray,
+                 run_to_t_max: bool = False, reward: RewardFunction | None = None, keep_beliefs: bool = False) -> None:
+        self.env = env
+        self.observation_model = observation_model
+        self.filter = filter
+        self.termination = termination
+        self.run_to_t_max = bool(run_to_t_max)
+        self.reward = reward
+        self.keep_beliefs = bool(keep_beliefs)
+        start = np.asarray(start_pose, dtype=np.float64).reshape(-1)
+        self.result = EpisodeResult(int(class_index), start.copy())
+        self.t = 0
+        self.done = False
+        self.decision: TerminationDecision | None = None
+        filter.reset()
+        self._view(env.reset(int(class_index), start), None)
+
+    @property
+    def belief(self) -> Belief:
+        return self.filter.belief
+
+    @property
+    def last(self) -> StepRecord:
+        return self.result.steps[-1]
+
+    def _view(self, image: np.ndarray, action: np.ndarray | None) -> StepRecord:
+        obs = self.observation_model
+        features = obs.observe(image)
+
+        def loglik(classes: np.ndarray, poses: np.ndarray, _f: np.ndarray = features) -> np.ndarray:
+            return obs.log_likelihood(_f, classes, poses)
+
+        informative = self.filter.step(action, loglik)
+        self.t += 1
+        belief = self.filter.belief
+        decision = self.termination.check(belief, self.t)
+        self.decision = decision
+        travel = getattr(self.env, "last_travel", None) if action is not None else None
+        r = None
+        if self.reward is not None and action is not None:
+            terminal = decision.reason == "certainty"
+            if travel is not None and isinstance(self.reward, Reward):
+                r = float(self.reward(belief, terminal, action, travel_rad=travel.joint_rad))
+            else:
+                r = float(self.reward(belief, terminal, action))
+        step = StepRecord(
+            t=self.t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
+            true_pose=np.asarray(self.env.true_pose, dtype=np.float64).copy(),
+            class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
+            certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
+            reward=r, informative=bool(informative), belief=belief if self.keep_beliefs else None,
+            travel_rad=None if travel is None else travel.joint_rad, duration_s=None if travel is None else travel.duration_s)
+        self.result.steps.append(step)
+        if self.t >= self.termination.t_max or (decision.done and not self.run_to_t_max):
+            self.result.reason = decision.reason or "t_max"
+            self.done = True
+        return step
+
+    def advance(self, action: np.ndarray) -> StepRecord:
+        """Execute ``action`` (a move, degrees), fuse the view it gives and return its step record."""
+        if self.done:
+            raise RuntimeError(f"the episode is over ({self.result.reason} at t = {self.t}): start a new one")
+        a = np.asarray(action, dtype=np.float64).reshape(-1)
+        return self._view(self.env.move(a), a)
+
+
 def run_episode(env: Environment, observation_model: ObservationModel, filter: BeliefFilter, policy: Policy,
                 termination: TerminationRule, class_index: int, start_pose: np.ndarray, rng: np.random.Generator,
                 run_to_t_max: bool = False, reward: RewardFunction | None = None,
@@ -146,34 +239,8 @@ def run_episode(env: Environment, observation_model: ObservationModel, filter: B
     (training). ``reward(belief, terminal, action)``: recorded per move. ``keep_beliefs``: keep a belief
     snapshot per step (training needs them).
     """
-    start = np.asarray(start_pose, dtype=np.float64).reshape(-1)
-    result = EpisodeResult(int(class_index), start.copy())
-    filter.reset()
-    image = env.reset(int(class_index), start)
-    t = 0
-    action: np.ndarray | None = None
-    while True:
-        features = observation_model.observe(image)
-
-        def loglik(classes: np.ndarray, poses: np.ndarray, _f: np.ndarray = features) -> np.ndarray:
-            return observation_model.log_likelihood(_f, classes, poses)
-
-        informative = filter.step(action, loglik)
-        t += 1
-        belief = filter.belief
-        decision = termination.check(belief, t)
-        r = None
-        if reward is not None and action is not None:
-            r = float(reward(belief, decision.reason == "certainty", action))
-        result.steps.append(StepRecord(
-            t=t, action=None if action is None else np.asarray(action, dtype=np.float64).copy(),
-            true_pose=np.asarray(env.true_pose, dtype=np.float64).copy(),
-            class_probabilities=belief.class_probabilities(), top_class=decision.top_class,
-            certainty=decision.certainty, pose_estimate=pose_estimates(belief, decision.top_class),
-            reward=r, informative=bool(informative), belief=belief if keep_beliefs else None))
-        if t >= termination.t_max or (decision.done and not run_to_t_max):
-            result.reason = decision.reason or "t_max"
-            break
-        action = np.asarray(policy.select(belief, rng), dtype=np.float64).reshape(-1)
-        image = env.move(action)
-    return result
+    run = EpisodeRun(env, observation_model, filter, termination, class_index, start_pose,
+                     run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=keep_beliefs)
+    while not run.done:
+        run.advance(policy.select(run.belief, rng))
+    return run.result
