@@ -17,8 +17,6 @@ from typing import Any
 
 import yaml
 
-from .scenario import config_dir
-
 #: the shipped configuration: the Franka Panda and the turntable of avr_sim's scene
 DEFAULT_ARM = "panda_turntable"
 
@@ -75,6 +73,8 @@ def arm_config_file(name_or_path: str | os.PathLike[str]) -> Path:
     """The file of a shipped arm name (``panda_turntable``) or the path itself."""
     text = str(name_or_path)
     if text and os.sep not in text and not text.endswith((".yaml", ".yml")):
+        from .scenario import config_dir  # here, not at import: scenario -> training -> episode -> travel -> here
+
         return config_dir() / "arms" / f"{text}.yaml"
     return Path(text)
 
