@@ -25,11 +25,13 @@ import pybullet_data
 from scipy.spatial.transform import Rotation
 
 from avr_nodes.core.kinematics import look_at as look_at_rotation  # the one look-at (the driver's IK uses it too)
+from avr_nodes.core.kinematics import spherical_offset
+from avr_nodes.core.kinematics import viewpoint_of as relative_pose
 
 from . import assets
 from .ik import DLSIK, IKError, IKResult
 from .objects import ObjectSet
-from .stage import Stage, relative_pose, spherical_offset
+from .stage import Stage
 
 ARM_BASE_DISTANCE = 0.60  # m from the turntable axis
 ARM_BASE_AZIMUTH_DEG = 180.0  # the base stands on the -x side of the object

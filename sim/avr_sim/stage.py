@@ -20,6 +20,7 @@ import cv2
 import numpy as np
 import pybullet as p
 
+from avr_nodes.core.kinematics import spherical_offset
 from avr_nodes.core.scenario import BACKGROUNDS
 
 from . import assets
@@ -34,18 +35,6 @@ ENCODINGS = ("mono8", "rgb8")
 SHIFT_REFERENCE_PX = 256  # object_shift_px is given at this resolution and scaled with the image width
 
 
-def spherical_offset(azimuth_deg: float, elevation_deg: float, radius: float) -> np.ndarray:
-    a, e = np.radians(azimuth_deg), np.radians(elevation_deg)
-    return radius * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
-
-
-def relative_pose(camera_position: np.ndarray, centre: np.ndarray, yaw_deg: float) -> tuple[float, float, float]:
-    """(azimuth, elevation, radius) of a world camera position in the object frame (turntable at yaw_deg)."""
-    d = np.asarray(camera_position, np.float64) - np.asarray(centre, np.float64)
-    rng = float(np.linalg.norm(d))
-    az = float(np.mod(np.degrees(np.arctan2(d[1], d[0])) - yaw_deg, 360.0))
-    el = float(np.degrees(np.arcsin(np.clip(d[2] / rng, -1.0, 1.0))))
-    return az, el, rng
 
 
 def finish_image(rgb: np.ndarray, encoding: str, noise_sigma: float, rng: np.random.Generator | None) -> np.ndarray:
