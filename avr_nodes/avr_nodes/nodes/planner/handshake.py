@@ -38,7 +38,8 @@ def other_planners(node: Node, pub_episode: Publisher) -> list[str]:
     too: ``node`` has one publisher there, so a second one of its name is another node's)."""
     me = _full(node.get_name(), node.get_namespace())
     names = [_full(i.node_name, i.node_namespace) for i in node.get_publishers_info_by_topic(pub_episode.topic_name)]
-    others = [n for n in names if n != me]
+    # an endpoint whose node is not (or no longer) known (a leftover of a process that ended) is no planner
+    others = [n for n in names if n != me and "_NODE_NAME_UNKNOWN_" not in n]
     if names.count(me) > 1:
         others.append(f"{me} (another node of this planner's name)")
     return sorted(set(others))
