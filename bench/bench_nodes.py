@@ -5,7 +5,8 @@ policy's own cost does not dominate: the same episodes (same seeds) run
 
 - through the whole graph in one process (avr_sim's simulator node and the five avr_nodes nodes on the
   graph's executor, ``GraphSpinner``: rclpy's EventsExecutor; messages through DDS on this machine),
-- through ``core.episode.run_episode`` on a Simulator of the same settings, and
+- through ``core.episode.run_episode`` on a Simulator of the same settings, each core episode right before
+  the graph's episode of the same seed (paired: a slow stretch of the machine hits both of a pair), and
 - with the simulator and the four recognition nodes in a second process
   (``python -m avr_nodes.nodes.planner.bringup``, started and stopped by pid here) and the planner in this
   one (localhost discovery, this process's ROS_DOMAIN_ID).
@@ -14,7 +15,9 @@ Episode 0 is the cold start (first render, first messages, lazily built caches):
 (``*_cold_*``); the steady-state figures are medians over episodes 1..N-1.
 
 Figures: graph_step_ms (median wall time per view in the graph), core_step_ms (the same in the core
-runner), graph_overhead_ms (their difference: conversions, DDS and the lock-step hand-offs per view),
+runner), graph_overhead_ms (the median over episodes of the difference graph - core per view, same seed:
+conversions, DDS and the lock-step hand-offs; graph_overhead_of_medians_ms is the difference of the two
+medians, the figure's definition before the pairing),
 graph_episode_s (median episode wall time), graph_hop_<from>_<to>_ms (median time between the publish calls
 of one capture: the planner's request (reset or move) -> the image -> the features -> the belief -> the
 verdict and the next move -> the planner's next request, i.e. the planner having seen every answer),
@@ -48,7 +51,7 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
 import numpy as np  # noqa: E402
 
-EPISODES = 8  # seeds 0..7; episode 0 is the cold start
+EPISODES = 16  # seeds 0..15; episode 0 is the cold start
 #: the publish calls of one capture, in protocol order ("request" = the planner's reset or move)
 HOPS = (("request", "image"), ("image", "features"), ("features", "belief"), ("belief", "termination"),
         ("belief", "next_move"), ("answers", "next_request"))
@@ -112,20 +115,50 @@ class PublishClock:
         return out
 
 
-def _episodes(planner: Any, n: int) -> tuple[list[float], list[float]]:
-    """Per episode: wall time (s) and wall time per view (s), seeds 0..n-1."""
-    walls, steps = [], []
+class CoreRunner:
+    """``core.episode.run_episode`` on a Simulator of the graph's settings, one episode at a time."""
+
+    def __init__(self, parts: Any) -> None:
+        self.parts = parts
+        self.env = _core_simulator(parts.simulator_settings)
+        self.policy = parts.make_policy("random")
+
+    def step_s(self, i: int) -> float:
+        """Episode ``i`` (seed i): its wall time per view (s)."""
+        from avr_nodes.core.episode import run_episode
+
+        parts = self.parts
+        cls, start = parts.episode_start(i, i)
+        rngs = parts.episode_rngs(i)
+        self.env.rng = np.random.default_rng(rngs["env_seed"])
+        t0 = time.perf_counter()
+        res = run_episode(self.env, parts.likelihood, parts.make_filter(rngs["fusion"]), self.policy,
+                          parts.termination, cls, start, rngs["policy"])
+        return (time.perf_counter() - t0) / res.n_views
+
+    def close(self) -> None:
+        self.env.close()
+
+
+def _episodes(planner: Any, n: int, core: CoreRunner | None = None
+              ) -> tuple[list[float], list[float], list[float]]:
+    """Per episode (seeds 0..n-1): graph wall time (s), graph wall time per view (s) and, with ``core``, the
+    core runner's wall time per view for the same seed, run right before the graph's (paired: a slow stretch
+    of the machine hits both sides of a pair, not one side of the comparison)."""
+    walls, steps, core_steps = [], [], []
     for i in range(n):
+        if core is not None:
+            core_steps.append(core.step_s(i))
         t0 = time.perf_counter()
         res = planner.run_episode(i, i)
         dt = time.perf_counter() - t0
         walls.append(dt)
         steps.append(dt / len(res.steps))
-    return walls, steps
+    return walls, steps, core_steps
 
 
-def graph_in_process(parts: Any, n: int, executor: str = "events", clock: PublishClock | None = None
-                     ) -> tuple[list[float], list[float]]:
+def graph_in_process(parts: Any, n: int, executor: str = "events", clock: PublishClock | None = None,
+                     core: CoreRunner | None = None) -> tuple[list[float], list[float], list[float]]:
     import rclpy
 
     from avr_nodes.nodes.planner import PlannerNode, make_graph_nodes
@@ -140,7 +173,7 @@ def graph_in_process(parts: Any, n: int, executor: str = "events", clock: Publis
     try:
         with GraphSpinner(ctx, [*nodes, planner], executor):
             planner.wait_for_graph()
-            return _episodes(planner, n)
+            return _episodes(planner, n, core)
     finally:
         for node in (*nodes, planner):
             node.destroy_node()
@@ -164,7 +197,8 @@ def graph_two_process(parts: Any, n: int) -> tuple[list[float], list[float]]:
     try:
         with GraphSpinner(ctx, [planner]):
             planner.wait_for_graph(timeout=120.0)
-            return _episodes(planner, n)
+            walls, steps, _ = _episodes(planner, n)
+            return walls, steps
     finally:
         child.terminate()
         try:
@@ -177,23 +211,12 @@ def graph_two_process(parts: Any, n: int) -> tuple[list[float], list[float]]:
 
 
 def core_runner(parts: Any, n: int) -> list[float]:
-    from avr_nodes.core.episode import run_episode
-
-    env = _core_simulator(parts.simulator_settings)
-    policy = parts.make_policy("random")
-    core_step = []
+    """The core runner alone: wall time per view (s) of episodes 0..n-1."""
+    runner = CoreRunner(parts)
     try:
-        for i in range(n):
-            cls, start = parts.episode_start(i, i)
-            rngs = parts.episode_rngs(i)
-            env.rng = np.random.default_rng(rngs["env_seed"])
-            t0 = time.perf_counter()
-            res = run_episode(env, parts.likelihood, parts.make_filter(rngs["fusion"]), policy, parts.termination,
-                              cls, start, rngs["policy"])
-            core_step.append((time.perf_counter() - t0) / res.n_views)
+        return [runner.step_s(i) for i in range(n)]
     finally:
-        env.close()
-    return core_step
+        runner.close()
 
 
 def _ms(values: Sequence[float]) -> float:
@@ -206,23 +229,30 @@ def run(executors: Sequence[str] = ("events",), episodes: int = EPISODES, two_pr
 
     parts = components.load("cups")
     out: dict[str, float] = {}
-    core = core_runner(parts, episodes)
-    c = _ms(core[1:])
-    for kind in executors:
-        suffix = "" if kind == executors[0] else f"_{kind}"
-        clock = PublishClock() if kind == executors[0] else None
-        walls, steps = graph_in_process(parts, episodes, kind, clock)
-        g = _ms(steps[1:])
-        out[f"graph_step{suffix}_ms"] = g
-        if kind == executors[0]:
-            out["core_step_ms"] = c
-        out[f"graph_overhead{suffix}_ms"] = g - c
-        out[f"graph_episode{suffix}_s"] = float(np.median(walls[1:]))
-        out[f"graph_cold_episode{suffix}_s"] = walls[0]
-        out[f"graph_cold_step{suffix}_ms"] = steps[0] * 1e3
-        if clock is not None:
-            for name, values in clock.hops().items():
-                out[f"graph_hop_{name}_ms"] = float(np.median(values))
+    core = CoreRunner(parts)
+    try:
+        c = 0.0
+        for kind in executors:
+            first = kind == executors[0]
+            suffix = "" if first else f"_{kind}"
+            clock = PublishClock() if first else None
+            walls, steps, core_steps = graph_in_process(parts, episodes, kind, clock, core)
+            g = _ms(steps[1:])
+            if first:
+                c = _ms(core_steps[1:])
+                out["core_step_ms"] = c
+            out[f"graph_step{suffix}_ms"] = g
+            # the median of the per-episode differences (same seed, same views, run back to back)
+            out[f"graph_overhead{suffix}_ms"] = _ms([gs - cs for gs, cs in zip(steps[1:], core_steps[1:])])
+            out[f"graph_overhead_of_medians{suffix}_ms"] = g - c  # the figure's earlier definition, for comparison
+            out[f"graph_episode{suffix}_s"] = float(np.median(walls[1:]))
+            out[f"graph_cold_episode{suffix}_s"] = walls[0]
+            out[f"graph_cold_step{suffix}_ms"] = steps[0] * 1e3
+            if clock is not None:
+                for name, values in clock.hops().items():
+                    out[f"graph_hop_{name}_ms"] = float(np.median(values))
+    finally:
+        core.close()
     if two_process:
         walls, steps = graph_two_process(parts, episodes)
         out["graph_two_process_step_ms"] = _ms(steps[1:])
