@@ -40,6 +40,7 @@ from .convert.stamps import (
     header_to_dict,
     make_header,
     ns_to_stamp,
+    serialized_stamp_ns,
     stamp_to_ns,
 )
 from .convert.trajectory import (
@@ -54,7 +55,7 @@ from .payloads import Decision, EpisodeStart, NodeError, NodeInfo, ResetRequest,
 __all__ = [
     "ConversionError", "BeliefData", "ResetRequest", "Status", "Verdict", "Decision", "EpisodeStart", "NodeError",
     "NodeInfo",
-    "stamp_to_ns", "ns_to_stamp", "stamp_of", "make_header", "header_to_dict", "header_from_dict",
+    "stamp_to_ns", "ns_to_stamp", "stamp_of", "serialized_stamp_ns", "make_header", "header_to_dict", "header_from_dict",
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",
     "viewpoint_to_pose_msg", "pose_msg_to_viewpoint", "belief_to_cloud", "cloud_to_belief",
     "class_probabilities_to_msg", "msg_to_class_probabilities", "joint_state_to_msg", "msg_to_joint_state",

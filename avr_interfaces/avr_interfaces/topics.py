@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING, Any, Generic, TypeVar
 
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2
 from std_msgs.msg import Float32MultiArray, String
 from trajectory_msgs.msg import JointTrajectory
@@ -52,6 +53,9 @@ class Topic(Generic[M]):
     frame_id: str
     meaning: str
     reader_depth: int = 0  # > 0: subscribers keep this many messages (a latched topic with many publishers)
+    #: several subscribers in one process (the in-process graph): each message is taken serialized and
+    #: deserialized once per process, not once per subscriber (see :func:`create_subscription`)
+    shared: bool = False
 
     @property
     def type_name(self) -> str:
@@ -79,7 +83,7 @@ MOVE = Topic(
     "avr/move", Vector3Stamped, "lockstep", ("planner",), ("simulator", "belief_fusion", "termination"),
     frames.OBJECT,
     "The camera move commanded for the next capture, radians: x = d_azimuth, y = d_elevation (0 in a 1-D "
-    "pose space), z = 0. Its stamp is the stamp of the capture it produces.")
+    "pose space), z = 0. Its stamp is the stamp of the capture it produces.", shared=True)
 IMAGE = Topic(
     "avr/image", Image, "lockstep", ("simulator",), ("feature_extractor",), frames.CAMERA_OPTICAL,
     "The camera image of one capture (mono8, rgb8 or bgr8), stamped with the reset request's or move's stamp.",
@@ -101,7 +105,7 @@ BELIEF = Topic(
     "The particle set after fusing the capture: float32 fields x, y, z (the viewpoint on a per-class shell, "
     "radius 1 + 0.5 * class, for RViz/Foxglove), class, azimuth, elevation (2-D pose spaces only; radians) "
     "and weight (sums to 1); float64 clouds add azimuth_deg (elevation_deg), the exact core degrees. Same stamp "
-    "as the image.")
+    "as the image.", shared=True)
 CLASS_PROBABILITIES = Topic(
     "avr/class_probabilities", Float32MultiArray, "latched", ("belief_fusion",), ("planner",), "",
     "p(class) of the latest belief (Eq. 16): one dimension of size K whose label is 'class:' followed by "
@@ -199,5 +203,32 @@ def create_publisher(node: Node, t: Topic[M], **kwargs: Any) -> Publisher:
 
 def create_subscription(node: Node, t: Topic[M], callback: Callable[[M], None], **kwargs: Any) -> Subscription:
     """``node.create_subscription`` with the topic's type, name and subscriber QoS (:attr:`Topic.reader_qos`);
-    ``callback`` gets each ``M`` message."""
-    return node.create_subscription(t.msg_type, t.name, callback, t.reader_qos, **kwargs)
+    ``callback`` gets each ``M`` message. On a :attr:`Topic.shared` topic the message is taken serialized and
+    deserialized once per process: the subscribers of one process get the same message object (read it, never
+    change it). ``raw=True`` (bytes to ``callback``) is passed through."""
+    raw = bool(kwargs.pop("raw", False))
+    if t.shared and not raw:
+        return node.create_subscription(t.msg_type, t.name, _deserialized_once(node, t, callback), t.reader_qos, raw=True,
+                                        **kwargs)
+    return node.create_subscription(t.msg_type, t.name, callback, t.reader_qos, raw=raw, **kwargs)
+
+
+#: per shared topic: the last message deserialized in this process and its bytes (one message per topic)
+_last_shared: dict[str, tuple[bytes, Any]] = {}
+
+
+def _deserialized_once(node: Node, t: Topic[M], callback: Callable[[M], None]) -> Callable[[bytes], None]:
+    def on_serialized(data: bytes) -> None:
+        last = _last_shared.get(t.name)
+        if last is not None and last[0] == data:
+            msg = last[1]
+        else:
+            try:
+                msg = deserialize_message(data, t.msg_type)
+            except Exception as err:  # noqa: BLE001 - bytes DDS would not deliver as this type: drop, say so
+                node.get_logger().warning(f"{t.name}: a message of {len(data)} bytes is not a {t.type_name}: {err}; dropped",
+                                      throttle_duration_sec=1.0)
+                return
+            _last_shared[t.name] = (bytes(data), msg)  # one assignment: safe for concurrent executor threads
+        callback(msg)
+    return on_serialized

@@ -34,7 +34,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
 from avr_nodes.core.scenario import BACKGROUNDS
-from avr_nodes.nodes.common import LOG_THROTTLE_S, MAX_REPORT, clip, declare, run_single
+from avr_nodes.nodes.common import LOG_THROTTLE_S, MAX_REPORT, clip, declare, heard, run_single
 from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
 from .objects import OBJECT_SETS, object_set
@@ -183,8 +183,9 @@ class SimulatorNode(Node):
         reached = self.sim.scene.relative_viewpoint()  # azimuth, elevation, radius from forward kinematics
         self.pub_pose.publish(cv.viewpoint_to_pose_msg([reached[0], reached[1]], cv.make_header(stamp, frames.OBJECT),
                                                        radius=reached[2]))
-        names, positions = self.sim.joint_state()
-        self.pub_joints.publish(cv.joint_state_to_msg(names, positions, cv.make_header(stamp, frames.BASE)))
+        if heard(self.pub_joints):
+            names, positions = self.sim.joint_state()
+            self.pub_joints.publish(cv.joint_state_to_msg(names, positions, cv.make_header(stamp, frames.BASE)))
         self.pub_image.publish(cv.image_to_msg(image, cv.make_header(stamp, frames.CAMERA_OPTICAL),
                                                encoding=self.params["encoding"]))
         self.requests_done += 1

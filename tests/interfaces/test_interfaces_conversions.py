@@ -29,6 +29,25 @@ def test_stamp_round_trip_and_header():
         cv.header_from_dict({"stamp": {"sec": 1, "nanosec": 2_000_000_000}})
 
 
+def test_the_stamp_of_a_serialized_message_is_read_from_its_bytes():
+    from rclpy.serialization import serialize_message
+
+    stamps = (0, STAMP, (2**31 - 1) * cv.NS_PER_S + 999_999_999)
+    for stamp in stamps:
+        msgs = (cv.image_to_msg(np.zeros((3, 4), np.uint8), stamp), cv.viewpoint_to_pose_msg([10.0, 20.0], stamp),
+                cv.features_to_msg(np.arange(5.0), cv.make_header(stamp, frames.CAMERA_OPTICAL)),
+                cv.move_to_msg([5.0], cv.make_header(stamp, frames.OBJECT)))
+        for msg in msgs:
+            assert cv.serialized_stamp_ns(serialize_message(msg)) == stamp, type(msg).__name__
+    raw = serialize_message(cv.viewpoint_to_pose_msg([10.0], STAMP))
+    big = b"\x00\x00\x00\x00" + (1234).to_bytes(4, "big") + (567_890_123).to_bytes(4, "big")
+    assert cv.serialized_stamp_ns(big) == STAMP  # big-endian CDR
+    for bad in (b"", raw[:11], b"\x00\x07" + raw[2:], raw[:8] + (2_000_000_000).to_bytes(4, "little"),
+                raw[:4] + (-1).to_bytes(4, "little", signed=True) + raw[8:]):
+        with pytest.raises(ConversionError, match="header.stamp"):
+            cv.serialized_stamp_ns(bad)
+
+
 # ------------------------------------------------------------------------------------------ images
 @pytest.mark.parametrize("shape", [(5, 7), (4, 6, 3)])
 def test_image_round_trip(shape):

@@ -92,3 +92,40 @@ def test_messages_cross_the_wire_with_the_table_qos(ros_context):
         ex.shutdown()
         pub_node.destroy_node()
         sub_node.destroy_node()
+
+
+def test_a_shared_topic_is_deserialized_once_per_process_and_bad_bytes_are_dropped(ros_context):
+    """Three subscribers of the belief in one process get one message object per belief (equal to what was
+    sent); a different belief is a new object; bytes that are no PointCloud2 reach no callback."""
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+
+    assert topics.BELIEF.shared and topics.MOVE.shared and not topics.IMAGE.shared
+    pub_node = Node("shared_pub", context=ros_context)
+    subs = [Node(f"shared_sub{i}", context=ros_context) for i in range(3)]
+    got: list[list] = [[] for _ in subs]
+    made = [topics.create_subscription(n, topics.BELIEF, g.append) for n, g in zip(subs, got)]
+    assert all(s.raw for s in made)  # taken serialized
+    pub = topics.create_publisher(pub_node, topics.BELIEF)
+    ex = SingleThreadedExecutor(context=ros_context)
+    for n in (pub_node, *subs):
+        ex.add_node(n)
+    try:
+        assert spin_until(ex, lambda: pub.get_subscription_count() >= 3)
+        beliefs = [cv.BeliefData(("a", "b"), np.array([0, 1]), np.array([[10.0 * k], [200.0]]), np.array([0.5, 0.5]))
+                   for k in (1, 2)]
+        for stamp, belief in zip((5, 6), beliefs):
+            pub.publish(cv.belief_to_cloud(belief, stamp))
+            assert spin_until(ex, lambda n=stamp - 4: all(len(g) == n for g in got))
+        for k in range(2):
+            assert got[0][k] is got[1][k] is got[2][k]  # one deserialization per belief
+            back = cv.cloud_to_belief(got[0][k], ("a", "b"))
+            assert cv.stamp_to_ns(got[0][k].header) == 5 + k
+            np.testing.assert_allclose(back.poses, beliefs[k].poses, atol=1e-4)
+        assert got[0][0] is not got[0][1]
+        made[0].callback(b"\x00\x01\x00\x00garbage")  # what DDS would not deliver: logged and dropped
+        assert len(got[0]) == 2
+    finally:
+        ex.shutdown()
+        for n in (pub_node, *subs):
+            n.destroy_node()

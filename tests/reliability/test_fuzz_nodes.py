@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import payloads
@@ -86,6 +87,7 @@ def fuzz(node, before: Callable[[int], None] | None = None, examples: int = EXAM
     """Call every subscription callback of ``node`` with generated messages; any exception fails the test."""
     callbacks = _callbacks(node)
     types = {s.topic_name.lstrip("/"): s.msg_type for s in node.subscriptions}
+    raw = {s.topic_name.lstrip("/") for s in node.subscriptions if s.raw}  # they get serialized bytes
     topics = sorted(callbacks)
 
     examples_run = [0]
@@ -106,7 +108,10 @@ def fuzz(node, before: Callable[[int], None] | None = None, examples: int = EXAM
         for _ in range(fm.PER_EXAMPLE):
             topic = topics[int(rng.integers(len(topics)))]
             step = stamp + int(rng.integers(-2, 4)) * 1000
-            callbacks[topic](_message(topic, types[topic], rng, node, max(step, 0)))
+            msg = _message(topic, types[topic], rng, node, max(step, 0))
+            if topic in raw:  # the serialized message, or (one in five) bytes of any kind
+                msg = serialize_message(msg) if rng.random() < 0.8 else rng.bytes(int(rng.integers(0, 40)))
+            callbacks[topic](msg)
 
     run()
 

@@ -200,7 +200,10 @@ def test_an_unforeseen_simulation_error_is_reported_and_the_node_restarts(node_b
     def boom(*args, **kwargs):
         raise p.error("Not connected to physics server.")
 
-    monkeypatch.setattr(b.node.sim, "move" if where == "move" else "joint_state", boom)
+    # 'publish': reading the reached pose back for the answer fails (the joint states are read only when someone
+    # subscribes to them)
+    target = b.node.sim if where == "move" else b.node.sim.scene
+    monkeypatch.setattr(target, "move" if where == "move" else "relative_viewpoint", boom)
     pr.publish(topics.MOVE, cv.move_to_msg([10.0, 0.0], header(2)))
     assert b.spin_until(lambda: _errors(b))
     err = _errors(b)[0]

@@ -12,7 +12,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 
 from .. import frames
-from .checks import ConversionError, check_dims, finite, pose_components
+from .checks import ConversionError, check_dims, pose_components
 from .stamps import StampLike, as_header
 
 MAX_MOVE_RAD = 2.0 * math.pi  # no camera move turns more than a full circle (the core's MAX_MOVE_DEG, 360 deg)
@@ -32,16 +32,17 @@ def move_to_msg(action_deg: Sequence[float] | np.ndarray, header: StampLike | No
 def msg_to_move(msg: Vector3Stamped, dims: int) -> np.ndarray:
     """A Vector3Stamped move (radians) as a core move of ``dims`` components (degrees)."""
     check_dims(dims)
-    v = np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=np.float64)
-    finite(v, "vector")
-    if v[2] != 0.0:
-        raise ConversionError("vector.z", f"must be 0 (a move has only azimuth and elevation), got {v[2]}")
-    if dims == 1 and v[1] != 0.0:
-        raise ConversionError("vector.y", f"must be 0 in a 1-D (azimuth only) pose space, got {v[1]} rad")
-    if np.any(np.abs(v) > MAX_MOVE_RAD):
-        raise ConversionError("vector", f"move ({v[0]:.6g}, {v[1]:.6g}) rad has a component beyond +-2 pi rad (360 deg): "
+    x, y, z = float(msg.vector.x), float(msg.vector.y), float(msg.vector.z)  # a few per view: no array checks
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ConversionError("vector", f"must be finite (no NaN or inf), got {[x, y, z]}")
+    if z != 0.0:
+        raise ConversionError("vector.z", f"must be 0 (a move has only azimuth and elevation), got {z}")
+    if dims == 1 and y != 0.0:
+        raise ConversionError("vector.y", f"must be 0 in a 1-D (azimuth only) pose space, got {y} rad")
+    if abs(x) > MAX_MOVE_RAD or abs(y) > MAX_MOVE_RAD:
+        raise ConversionError("vector", f"move ({x:.6g}, {y:.6g}) rad has a component beyond +-2 pi rad (360 deg): "
                                         "no camera move is that large (degrees for radians? moves are radians in messages)")
-    return np.degrees(v[:dims])
+    return np.degrees(np.array((x, y)[:dims], dtype=np.float64))
 
 
 def quat_from_yaw_pitch(yaw: float, pitch: float) -> tuple[float, float, float, float]:
@@ -78,12 +79,14 @@ def pose_msg_to_viewpoint(msg: PoseStamped, dims: int) -> np.ndarray:
     """The viewpoint (degrees; azimuth in [0, 360)) of a camera pose in ``avr_object`` (from its position)."""
     check_dims(dims)
     pos = msg.pose.position
-    xyz = np.array([pos.x, pos.y, pos.z], dtype=np.float64)
-    finite(xyz, "pose.position")
-    if float(np.hypot(xyz[0], xyz[1])) <= 1e-12:
-        raise ConversionError("pose.position", f"camera straight above/below the object has no azimuth: {xyz.tolist()}")
-    az = math.degrees(math.atan2(xyz[1], xyz[0])) % 360.0
+    x, y, z = float(pos.x), float(pos.y), float(pos.z)
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise ConversionError("pose.position", f"must be finite (no NaN or inf), got {[x, y, z]}")
+    ground = math.hypot(x, y)
+    if ground <= 1e-12:
+        raise ConversionError("pose.position", f"camera straight above/below the object has no azimuth: {[x, y, z]}")
+    az = math.degrees(math.atan2(y, x)) % 360.0
     if az >= 360.0:  # a tiny negative angle rounds up to 360.0
         az = 0.0
-    el = math.degrees(math.atan2(xyz[2], math.hypot(xyz[0], xyz[1])))
+    el = math.degrees(math.atan2(z, ground))
     return np.array([az, el][:dims], dtype=np.float64)

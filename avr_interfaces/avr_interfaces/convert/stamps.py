@@ -40,6 +40,29 @@ def stamp_to_ns(stamp: StampLike) -> int:
     raise ConversionError("header.stamp", f"expected builtin_interfaces/Time or int nanoseconds, got {type(stamp).__name__}")
 
 
+#: CDR encapsulation identifiers (the first two bytes of a serialized message): byte order of what follows
+_CDR_BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}
+
+
+def serialized_stamp_ns(data: bytes) -> int:
+    """The header stamp (ns) of a serialized (CDR) message that starts with a ``std_msgs/Header`` (Image,
+    PointCloud2, PoseStamped, ...), read from its first 12 bytes without deserializing it: a subscriber that
+    needs only the stamp (``raw=True``) skips building the message.
+
+    Layout: 2 bytes encapsulation id (CDR big or little endian), 2 bytes options, then the header's
+    ``builtin_interfaces/Time``: int32 sec, uint32 nanosec. Anything else is a ConversionError.
+    """
+    buf = bytes(data[:12])
+    order = _CDR_BYTE_ORDER.get(buf[:2])
+    if order is None or len(buf) < 12:
+        raise ConversionError("header.stamp", f"not a plain CDR message with a header (first bytes {buf.hex()})")
+    sec = int.from_bytes(buf[4:8], "little" if order == "<" else "big", signed=True)
+    nanosec = int.from_bytes(buf[8:12], "little" if order == "<" else "big")
+    if sec < 0 or nanosec >= NS_PER_S:
+        raise ConversionError("header.stamp", f"sec must be >= 0 and nanosec < 1e9, got sec {sec}, nanosec {nanosec}")
+    return sec * NS_PER_S + nanosec
+
+
 def ns_to_stamp(ns: int) -> Time:
     """Integer nanoseconds as ``builtin_interfaces/Time``."""
     ns = stamp_to_ns(ns)

@@ -22,6 +22,7 @@ from . import overrides
 if TYPE_CHECKING:
     from rcl_interfaces.msg import ParameterDescriptor
     from rclpy.node import Node
+    from rclpy.publisher import Publisher
     from sensor_msgs.msg import PointCloud2
     from std_msgs.msg import Header, String
 
@@ -152,6 +153,14 @@ def read_episode_start(msg: String, errors: ErrorReporter) -> cv.EpisodeStart | 
     except cv.ConversionError as err:
         errors.report(None, f"bad episode start: {err}")
         return None
+
+
+def heard(publisher: Publisher) -> bool:
+    """Whether any subscription is matched to ``publisher``: an output of a volatile topic that only observers
+    read (the simulator's joint states) is converted and written only then; a subscriber that joins later gets
+    the next message, as it would anyway (a bag recorder subscribes before the first episode). Not for latched
+    topics: their late subscribers expect the last message."""
+    return publisher.get_subscription_count() > 0
 
 
 def cloud_belief(parts: Components, cloud: PointCloud2) -> Belief:

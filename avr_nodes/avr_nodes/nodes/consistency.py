@@ -111,11 +111,15 @@ class GraphCheck:
         self.fingerprints = {role: fingerprint(s) for role, s in self.expected.items()}
         self.simulator = dict(simulator)
         self.infos: dict[tuple[str, str, str], cv.NodeInfo] = {}
+        #: the mismatch line of each announcement (None: it matches), worked out once: checked every episode
+        self._lines: dict[tuple[str, str, str], str | None] = {}
 
     def add(self, info: cv.NodeInfo) -> None:
         """Keep an announcement (two nodes of one name, e.g. in two processes, are told apart by their
         settings)."""
-        self.infos[(info.node, info.role, info.fingerprint)] = info
+        key = (info.node, info.role, info.fingerprint)
+        self.infos[key] = info
+        self._lines.pop(key, None)  # a repeated announcement may carry other settings under the same fingerprint
 
     def present(self, nodes: Iterable[str] | None = None) -> list[cv.NodeInfo]:
         """The announcements of the nodes in ``nodes`` (the graph's node names now; None: every one heard)."""
@@ -130,18 +134,30 @@ class GraphCheck:
 
     def mismatches(self, nodes: Iterable[str] | None = None) -> list[str]:
         """One line per node whose settings differ from the planner's: the node, its scenario, the settings."""
+        alive = None if nodes is None else set(nodes)
         out = []
-        for info in self.present(nodes):
-            if info.role == SIMULATOR:
-                keys = [k for k in self.simulator if k not in UNCOMPARED_SIMULATOR_SETTINGS]
-                diffs = differences(self.simulator, info.settings, keys)
-            elif info.role in self.expected and info.fingerprint != self.fingerprints[info.role]:
-                diffs = differences(self.expected[info.role], info.settings) or [
-                    f"fingerprint {info.fingerprint} (planner: {self.fingerprints[info.role]})"]
-            else:
+        for key, info in sorted(self.infos.items()):
+            if alive is not None and key[0] not in alive:
                 continue
-            if diffs:
-                who = f"{info.node} (scenario {info.scenario!r}, fingerprint {info.fingerprint})" if info.scenario \
-                    else f"{info.node} (fingerprint {info.fingerprint})"
-                out.append(f"{who}: {', '.join(diffs)}")
+            if key not in self._lines:
+                self._lines[key] = self._mismatch(info)
+            line = self._lines[key]
+            if line is not None:
+                out.append(line)
         return out
+
+    def _mismatch(self, info: cv.NodeInfo) -> str | None:
+        """The line naming how ``info``'s settings differ from the planner's; None when they do not."""
+        if info.role == SIMULATOR:
+            keys = [k for k in self.simulator if k not in UNCOMPARED_SIMULATOR_SETTINGS]
+            diffs = differences(self.simulator, info.settings, keys)
+        elif info.role in self.expected and info.fingerprint != self.fingerprints[info.role]:
+            diffs = differences(self.expected[info.role], info.settings) or [
+                f"fingerprint {info.fingerprint} (planner: {self.fingerprints[info.role]})"]
+        else:
+            return None
+        if not diffs:
+            return None
+        who = f"{info.node} (scenario {info.scenario!r}, fingerprint {info.fingerprint})" if info.scenario \
+            else f"{info.node} (fingerprint {info.fingerprint})"
+        return f"{who}: {', '.join(diffs)}"

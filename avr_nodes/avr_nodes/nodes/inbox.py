@@ -70,6 +70,9 @@ class StepInbox:
         self._boxes: dict[int, dict[str, object]] = {}
         self._errors: dict[int, str] = {}
         self._current: int | None = None
+        #: what each blocked :meth:`wait` waits for (stamp, names): a put wakes the waiters only when it completes
+        #: one of them (a step has ~7 answers; waking the coordinator's thread at each would contend for the GIL)
+        self._waiting: list[tuple[int, Collection[str]]] = []
 
     @property
     def current(self) -> int | None:
@@ -98,7 +101,8 @@ class StepInbox:
             if box is None or name in box:
                 return False
             box[name] = value
-            self._cond.notify_all()
+            if any(s == stamp and name in names and all(n in box for n in names) for s, names in self._waiting):
+                self._cond.notify_all()
             return True
 
     def fail(self, stamp: int, reason: str) -> bool:
@@ -132,7 +136,12 @@ class StepInbox:
                 left = deadline - time.monotonic()
                 if left <= 0:
                     raise StepTimedOut(stamp, box, timeout)
-                self._cond.wait(min(left, 0.5))
+                waiting = (stamp, names)
+                self._waiting.append(waiting)
+                try:
+                    self._cond.wait(min(left, 0.5))
+                finally:
+                    self._waiting.remove(waiting)
 
 
 class Solicited(Generic[M]):

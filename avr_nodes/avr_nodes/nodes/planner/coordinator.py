@@ -117,7 +117,9 @@ class PlannerNode(Node):
             topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.NEXT_MOVE: lambda m: self.parts.space.check_move(cv.msg_to_move(m, dims)),
         }
-        self.subs = [topics.create_subscription(self, t, self._store(t.name, d)) for t, d in decoders.items()]
+        # the stamp-only topics arrive serialized (raw): their stamp is read from the bytes, no message is built
+        self.subs = [topics.create_subscription(self, t, self._store(t.name, d), raw=d is None)
+                     for t, d in decoders.items()]
         self.subs.append(topics.create_subscription(self, topics.ERRORS, self._on_error))
         self.subs.append(topics.create_subscription(self, topics.SIM_STATUS, self._on_status))
         # what the other nodes run with (latched announcements), compared with what this planner's scenario gives
@@ -135,10 +137,11 @@ class PlannerNode(Node):
             self.get_logger().warning(text, throttle_duration_sec=LOG_THROTTLE_S)
 
     def _store(self, name: str, decode: Decoder | None) -> Callable[[Any], None]:
-        """A callback keeping the first *valid* message of the current step on ``name``, decoded."""
+        """A callback keeping the first *valid* message of the current step on ``name``, decoded (``decode`` None:
+        a serialized message, of which only the stamp counts)."""
         def callback(msg: Any) -> None:
             try:
-                stamp = cv.stamp_of(msg)
+                stamp = cv.serialized_stamp_ns(msg) if decode is None else cv.stamp_of(msg)
             except cv.ConversionError as err:
                 self._drop("refused", f"message on {name} without a usable stamp ignored: {err}", error=True)
                 return
