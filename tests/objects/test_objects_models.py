@@ -109,3 +109,64 @@ def test_teach_resumes_and_build_model_from_its_bags_is_used_through_model_file(
     finally:
         pipe.close()
         rendered.close()
+
+
+def _recognised(pipe, episodes: int = 160, t: int = 2) -> list[bool]:
+    """Per episode (fixed seeds, start poses and world): whether the top class after ``t`` views (or at an earlier
+    decision) is the true one; random moves, so that no experience base enters the comparison."""
+    from avr_nodes.core.episode import run_episode
+
+    env = pipe.make_environment("views", seed=7)
+    lik, term, policy = pipe.observation_model(), pipe.termination(), pipe.make_policy("random")
+    starts = np.random.default_rng(8).uniform(0.0, 360.0, episodes)
+    hits = []
+    for i in range(episodes):
+        cls = i % len(pipe.class_names)
+        res = run_episode(env, lik, pipe.make_filter(100 + i), policy, term, cls, np.array([starts[i]]),
+                          np.random.default_rng(200 + i))
+        hits.append(res.steps[min(t, res.n_views) - 1].top_class == cls)
+    return hits
+
+
+@pytest.mark.sim
+def test_a_model_of_the_simulators_captures_recognises_like_the_rendered_model(tmp_path):
+    """What teach records (the simulator's images, through the arm, at the poses it reached) built into a model
+    (views_on_grid + build_model, as build_model --from-bag does) recognises the cups like the rendered model:
+    the same episodes, the rate after two views within 5 points (measured: 109 and 110 of 160). The full-size
+    figure (100 episodes per class, the learned policy: 97.5 against 97.2 %) is in docs/your-objects.md."""
+    pytest.importorskip("pybullet")
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
+
+    scenario = Scenario.load("cups").replace(model_azimuth_step_deg=5.0, n_noisy=30)
+    rendered = Pipeline(scenario, cache_dir=tmp_path / "cache", progress=False)
+    sim = rendered.make_environment("sim", seed=0)
+    try:
+        views = []
+        for name in rendered.class_names:
+            for a in scenario.model_azimuths():
+                image = sim.reset(name, [float(a)])
+                views.append((name, sim.true_pose, image))  # the reached pose, not the commanded one
+    finally:
+        sim.close()
+    assert max(abs((p[0] - a + 180.0) % 360.0 - 180.0) for (_, p, _), a in
+               zip(views, np.tile(scenario.model_azimuths(), 4))) > 0.0  # the arm reaches near, not on, the grid
+    lookup = views_on_grid(views, rendered.class_names, scenario.space, scenario.model_azimuths(), None)
+    model = build_model(lookup, rendered.class_names, scenario.space, scenario.model_azimuths(), None,
+                        settings=rendered.model_build_settings(render={"source": "recorded views"}), rng=scenario.seed,
+                        progress=False)
+    path = model.save(tmp_path / "taught.npz")
+    taught = Pipeline(scenario.replace(model_file=str(path)), cache_dir=tmp_path / "cache", progress=False)
+    try:
+        with_taught, with_rendered = _recognised(taught), _recognised(rendered)
+    finally:
+        taught.close()
+        rendered.close()
+    n = len(with_rendered)
+    print(f"after two views: taught {sum(with_taught)}, rendered {sum(with_rendered)} of {n}, "
+          f"alike {sum(a == b for a, b in zip(with_taught, with_rendered))}")
+    assert sum(with_rendered) >= 0.6 * n  # a comparison of models that recognise something
+    assert abs(sum(with_taught) - sum(with_rendered)) <= 0.05 * n
+    # one differing likelihood value sends a particle filter elsewhere, so single episodes part ways; two
+    # independent recognisers at this rate would agree in ~57 % of the episodes
+    assert sum(a == b for a, b in zip(with_taught, with_rendered)) >= 0.65 * n
