@@ -186,3 +186,35 @@ def test_truncated_sum_equals_dense_sum(dims):
     lone = ParzenDensity(Belief(("a",), [0], [[0.0] * dims if dims == 1 else [0.0, 10.0]], [1.0], b.space), 1.0)
     far = lone.logpdf([0], [[180.0] if dims == 1 else [180.0, 80.0]])
     assert np.isfinite(far[0]) and far[0] < -1e4
+
+
+def test_the_one_dimensional_bandwidth_is_the_k_d_tree_figure_to_the_bit():
+    """The 1-D path (neighbours in sorted order) gives exactly what a periodic k-d tree gives, for clustered,
+    spread, wrapping, duplicated and two-point particle sets."""
+    from scipy.spatial import cKDTree
+
+    from avr_nodes.core.density import _nearest_on_circle
+
+    rng = np.random.default_rng(5)
+    cases = [np.array([0.0, 359.9]), np.array([10.0, 200.0]), np.array([0.0, 180.0]), np.array([1.0, 181.0, 181.5])]
+    for _ in range(300):
+        n = int(rng.integers(2, 400))
+        centre, spread = rng.uniform(0, 360), rng.choice([0.01, 1.0, 30.0, 400.0])
+        pts = np.mod(centre + rng.normal(0, spread, n), 360.0)
+        pts[rng.random(n) < 0.2] = pts[0]  # duplicates, as after resampling
+        cases.append(pts)
+    for pts in cases:
+        u = np.unique(pts)
+        if u.size < 2:
+            continue
+        expected = cKDTree(u[:, None], boxsize=[360.0]).query(u[:, None], k=2)[0][:, 1]
+        np.testing.assert_array_equal(_nearest_on_circle(u), expected)
+    # and through parzen_bandwidth, several classes
+    classes = rng.integers(0, 3, 600)
+    belief = Belief(("a", "b", "c"), classes, rng.uniform(0, 360, (600, 1)), np.full(600, 1 / 600), PoseSpace(1))
+    total = count = 0.0
+    for k in range(3):
+        u = np.unique(belief.poses[classes == k, 0])
+        total += float(cKDTree(u[:, None], boxsize=[360.0]).query(u[:, None], k=2)[0][:, 1].sum())
+        count += u.size
+    assert parzen_bandwidth(belief)[0] == total / count

@@ -74,12 +74,17 @@ def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np
     total = 0.0
     count = 0
     for k in np.unique(classes):
-        pts = np.unique(data[classes == k], axis=0)
-        if pts.shape[0] < 2:
-            continue
-        tree = cKDTree(pts, boxsize=boxsize)
-        dist, _ = tree.query(pts, k=2)
-        total += float(dist[:, 1].sum())
+        if d == 1:  # on the circle the nearest distinct neighbour is one of the two beside it in sorted order
+            pts = np.unique(data[classes == k, AZIMUTH])
+            if pts.shape[0] < 2:
+                continue
+            nearest = _nearest_on_circle(pts)
+        else:
+            pts = np.unique(data[classes == k], axis=0)
+            if pts.shape[0] < 2:
+                continue
+            nearest = cKDTree(pts, boxsize=boxsize).query(pts, k=2)[0][:, 1]
+        total += float(nearest.sum())
         count += pts.shape[0]
     sigma = total / count if count else min_sigma
     out = np.full(d, max(sigma, min_sigma), dtype=np.float64)
@@ -88,6 +93,23 @@ def parzen_bandwidth(belief: Belief, min_sigma: float = MIN_BANDWIDTH_DEG) -> np
         lo, hi = space.elevation_range
         out[ELEVATION] = min(out[ELEVATION], max(hi - lo, min_sigma))
     return out
+
+
+def _nearest_on_circle(pts: np.ndarray) -> np.ndarray:
+    """For sorted distinct azimuths in [0, 360) (at least two), the distance of each to its nearest other one on
+    the circle: what ``cKDTree(pts[:, None], boxsize=[360]).query(k=2)`` gives, to the bit (the same
+    differences, wrapped by the same rule: beyond +-180 by 360), without building a tree per class per step."""
+    half, full = 180.0, 360.0
+
+    def wrapped(diff: np.ndarray) -> np.ndarray:
+        out = diff.copy()
+        out[diff < -half] = full + diff[diff < -half]
+        out[diff > half] = diff[diff > half] - full
+        return np.abs(out)
+
+    left = wrapped(pts - np.roll(pts, 1))  # to the neighbour below (the last one for the first)
+    right = wrapped(pts - np.roll(pts, -1))  # to the neighbour above (the first one for the last)
+    return np.minimum(left, right)
 
 
 def _check_bandwidth(bandwidth: np.ndarray | float | None, belief: Belief) -> np.ndarray:
