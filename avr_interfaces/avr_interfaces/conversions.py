@@ -50,10 +50,21 @@ from .convert.trajectory import (
     msg_to_camera_info,
     msg_to_joint_trajectory,
 )
-from .payloads import Decision, EpisodeStart, NodeError, NodeInfo, ResetRequest, Status, Verdict, stamp_of
+from .payloads import (
+    Decision,
+    EpisodeStart,
+    NodeError,
+    NodeInfo,
+    ResetRequest,
+    Status,
+    TravelReport,
+    Verdict,
+    stamp_of,
+)
 
 __all__ = [
     "ConversionError", "BeliefData", "ResetRequest", "Status", "Verdict", "Decision", "EpisodeStart", "NodeError",
+    "TravelReport",
     "NodeInfo",
     "stamp_to_ns", "ns_to_stamp", "stamp_of", "serialized_stamp_ns", "make_header", "header_to_dict", "header_from_dict",
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",

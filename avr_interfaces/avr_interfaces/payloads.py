@@ -245,6 +245,31 @@ class Verdict:
 
 
 @dataclass
+class TravelReport:
+    """``travel``: the joint-space travel (rad: sum over the arm's joints and the turntable of ``|delta q|``) and the
+    duration (s, at the arm's velocity limits) of the move that produced the capture with ``header``'s stamp; 0
+    and 0 for an episode's first capture (issue 18, ``core.travel``)."""
+
+    joint_rad: float
+    duration_s: float
+    header: Header = field(default_factory=Header)
+
+    def to_msg(self) -> String:
+        for name, v in (("joint_rad", self.joint_rad), ("duration_s", self.duration_s)):
+            if not (math.isfinite(float(v)) and float(v) >= 0.0):
+                raise ConversionError(name, f"must be a finite number >= 0, got {v}")
+        return dump({"header": header_to_dict(self.header), "joint_rad": float(self.joint_rad),
+                     "duration_s": float(self.duration_s)})
+
+    @classmethod
+    def from_msg(cls, msg: String) -> TravelReport:
+        d = Fields.load(msg, "travel")
+        t = cls(d.number("joint_rad"), d.number("duration_s"), d.header())
+        t.to_msg()  # the same validation as on the way out
+        return t
+
+
+@dataclass
 class Decision:
     """``decision``: the result of one episode."""
 

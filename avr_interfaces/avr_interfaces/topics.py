@@ -95,6 +95,11 @@ CAMERA_POSE = Topic(
 JOINT_STATES = Topic(
     "avr/joint_states", JointState, "lockstep", ("simulator",), (), frames.BASE,
     "The arm's joint positions (radians) at the capture, same stamp as the image; for RViz and bags.")
+TRAVEL = Topic(
+    "avr/travel", String, "lockstep", ("simulator",), ("planner",), "",
+    "JSON {header, joint_rad, duration_s}: the joint-space travel (sum over the arm's joints and the turntable of "
+    "|delta q|, rad) and the duration at the arm's velocity limits (s) of the move that produced the capture; 0 "
+    "and 0 for an episode's first capture. Same stamp as the image.")
 FEATURES = Topic(
     "avr/features", Image, "lockstep", ("feature_extractor",), ("belief_fusion",), frames.CAMERA_OPTICAL,
     "The feature vector of one image: 32FC1 (height 1 for a vector) or 32FC2 (wavelet blocks, two "
@@ -161,7 +166,7 @@ MARKERS = Topic(
     "The view hemisphere, the camera's path so far and the next planned viewpoint (RViz / Foxglove).")
 
 TOPICS: tuple[Topic[Any], ...] = (
-    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
+    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, TRAVEL, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
     NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO, SIM_PLACE, MARKERS,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}

@@ -183,6 +183,10 @@ class Scene:
         pos, _ = self.camera_pose_matrix()
         return relative_pose(pos, self.stage.centre, self.stage.yaw_deg)
 
+    def velocity_limits(self) -> np.ndarray:
+        """The URDF's velocity limits of arm joints 1-7 (rad/s)."""
+        return np.array([p.getJointInfo(self.robot, j, physicsClientId=self.client)[11] for j in ARM_JOINTS])
+
     def joint_positions(self) -> np.ndarray:
         """Arm joints 1-7 and fingers (rad, m), then the turntable (rad)."""
         states = p.getJointStates(self.robot, [*ARM_JOINTS, *FINGER_JOINTS], physicsClientId=self.client)

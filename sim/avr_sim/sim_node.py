@@ -98,6 +98,7 @@ class SimulatorNode(Node):
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_joints = topics.create_publisher(self, topics.JOINT_STATES)
+        self.pub_travel = topics.create_publisher(self, topics.TRAVEL)
         self.pub_status = topics.create_publisher(self, topics.SIM_STATUS)
         self.sub_reset = topics.create_subscription(self, topics.SIM_RESET, self.on_reset)
         self.sub_move = topics.create_subscription(self, topics.MOVE, self.on_move)
@@ -186,6 +187,8 @@ class SimulatorNode(Node):
         if heard(self.pub_joints):
             names, positions = self.sim.joint_state()
             self.pub_joints.publish(cv.joint_state_to_msg(names, positions, cv.make_header(stamp, frames.BASE)))
+        travel = self.sim.last_travel
+        self.pub_travel.publish(cv.TravelReport(travel.joint_rad, travel.duration_s, cv.make_header(stamp)).to_msg())
         self.pub_image.publish(cv.image_to_msg(image, cv.make_header(stamp, frames.CAMERA_OPTICAL),
                                                encoding=self.params["encoding"]))
         self.requests_done += 1

@@ -24,6 +24,8 @@ import numpy as np
 import pybullet as p
 from scipy.spatial.transform import Rotation
 
+from avr_nodes.core.arm_config import load_arm_config
+from avr_nodes.core.travel import Travel, joint_travel
 from avr_nodes.core.types import PoseSpace
 
 from .client import PybulletClientOwner
@@ -159,6 +161,12 @@ class Simulator(PybulletClientOwner):
         self._reached: np.ndarray | None = None
         self._shift = (0.0, 0.0)
         self.last_executed_action: np.ndarray | None = None
+        #: the last capture's joint-space travel and duration (a reset: none; issue 18, ``core.travel``)
+        self.last_travel = Travel(0.0, 0.0)
+        # timing as the shipped arm configuration (config/arms/panda_turntable.yaml) times this Panda's moves
+        arm = load_arm_config()
+        self._velocity_limits = self.scene.velocity_limits() * arm.velocity_scale
+        self._turntable_velocity = arm.turntable_velocity_rad_s
 
     # ------------------------------------------------------------------ helpers
     def _check_open(self) -> None:
@@ -176,11 +184,17 @@ class Simulator(PybulletClientOwner):
             raise ValueError(f"{what}: elevation {elevation:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
 
     def _go(self, full: np.ndarray, render: bool = True) -> np.ndarray:
+        q0 = self.scene.joint_positions()
         try:
             self.scene.reach(float(full[0]), float(full[1]))
         except IKError as exc:  # should not happen inside the band; keep the simulator usable
             raise ValueError(f"viewpoint azimuth {full[0]:.2f}, elevation {full[1]:.2f} deg is not reachable: {exc}") from exc
         self._target = full
+        q1 = self.scene.joint_positions()  # arm joints 1-7, two fingers, the turntable
+        dq = np.abs(q1[:7] - q0[:7])
+        turn = abs(float(np.arctan2(np.sin(q1[-1] - q0[-1]), np.cos(q1[-1] - q0[-1]))))
+        self.last_travel = Travel(joint_travel(q0[:7], q1[:7], float(q0[-1]), float(q1[-1])),
+                                  float(max(np.max(dq / self._velocity_limits), turn / self._turntable_velocity)))
         az, el, _ = self.scene.relative_viewpoint()
         self._reached = np.array([az, el])
         if self.object_shift_px > 0:
@@ -221,7 +235,9 @@ class Simulator(PybulletClientOwner):
         self.class_index = self.class_names.index(name) if name in self.class_names else -1
         full[0] = np.mod(full[0], 360.0)
         self.last_executed_action = None
-        return self._go(full)
+        image = self._go(full)
+        self.last_travel = Travel(0.0, 0.0)  # the start of an episode: the arm's way there is not the policy's
+        return image
 
     def move(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
         """Execute the relative move ``action`` (degrees) plus Gaussian noise; return the new image. A target

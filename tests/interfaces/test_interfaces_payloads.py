@@ -1,6 +1,8 @@
 """avr_interfaces.payloads: the JSON payloads of std_msgs/String topics, their one decoder and field reader."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from std_msgs.msg import String
@@ -45,6 +47,17 @@ def test_status_verdict_decision_episode_error_round_trips():
     assert (e.episode, e.seed, e.mode) == (1, 42, "train")
     n = cv.NodeError.from_msg(cv.NodeError("feature_extractor", "bad image", h).to_msg())
     assert n.node == "feature_extractor" and cv.stamp_to_ns(n.header) == STAMP
+
+
+def test_travel_report_round_trip_and_errors():
+    h = cv.make_header(STAMP)
+    t = cv.TravelReport.from_msg(cv.TravelReport(1.25, 0.5, h).to_msg())
+    assert (t.joint_rad, t.duration_s, cv.stamp_to_ns(t.header)) == (1.25, 0.5, STAMP)
+    for bad, field in ((cv.TravelReport(-0.1, 0.5, h), "joint_rad"), (cv.TravelReport(1.0, float("nan"), h), "duration_s")):
+        with pytest.raises(ConversionError, match=field):
+            bad.to_msg()
+    with pytest.raises(ConversionError, match="travel needs 'duration_s'"):
+        cv.TravelReport.from_msg(String(data=json.dumps({"header": cv.header_to_dict(h), "joint_rad": 1.0})))
 
 
 def test_json_payload_errors():

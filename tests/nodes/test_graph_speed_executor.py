@@ -147,6 +147,10 @@ def test_nodes_host_process_serves_a_planner_in_this_process(cups, ros_context, 
     for res in results:
         assert res.decision is not None and res.decision.views == len(res.steps) >= 1
         assert all(s.true_pose is not None for s in res.steps)
+        # the simulator's arm travel, from the other process, with every capture (none for the first)
+        assert res.steps[0].travel_rad == 0.0 and res.steps[0].duration_s == 0.0
+        assert all(s.travel_rad is not None and s.travel_rad > 0.0 and s.duration_s > 0.0 for s in res.steps[1:])
+        assert res.travel_rad == pytest.approx(sum(s.travel_rad for s in res.steps))
     assert "bringup: ready" in out and "random" in out, out
     assert "Traceback" not in err, err
     assert host.returncode in (0, -15, 143), (host.returncode, err)

@@ -60,7 +60,8 @@ def _valid_payloads(node, stamp: int) -> dict[str, dict]:
            "avr/termination": payloads.Verdict(False, "", nh.CLASSES[0], 0, 0.5, 1, header),
            "avr/errors": payloads.NodeError("belief_fusion", "cannot fuse", header),
            "avr/sim/status": payloads.Status("error", "no", header, {"request": "move"}),
-           "avr/node_info": payloads.NodeInfo("termination", "termination", "cups", "f", {"t_max": 5})}
+           "avr/node_info": payloads.NodeInfo("termination", "termination", "cups", "f", {"t_max": 5}),
+           "avr/travel": payloads.TravelReport(0.7, 0.35, header)}
     return {k: json.loads(v.to_msg().data) for k, v in out.items()}
 
 

@@ -29,6 +29,7 @@ class Client:
         self.images: dict[int, object] = {}
         self.poses: dict[int, object] = {}
         self.joints: dict[int, object] = {}
+        self.travel: dict[int, cv.TravelReport] = {}
         self.status: list[cv.Status] = []
         self.subs = [
             topics.create_subscription(self.node, topics.IMAGE, lambda m: self.images.__setitem__(cv.stamp_of(m), m)),
@@ -38,7 +39,12 @@ class Client:
                                        lambda m: self.joints.__setitem__(cv.stamp_of(m), m)),
             topics.create_subscription(self.node, topics.SIM_STATUS,
                                        lambda m: self.status.append(cv.Status.from_msg(m))),
+            topics.create_subscription(self.node, topics.TRAVEL, self._on_travel),
         ]
+
+    def _on_travel(self, msg):
+        t = cv.TravelReport.from_msg(msg)
+        self.travel[cv.stamp_to_ns(t.header)] = t
 
     def errors(self):
         return [s for s in self.status if s.level == "error"]
@@ -88,6 +94,13 @@ def test_reset_and_moves_are_answered_with_their_stamps(graph, spin):
     np.testing.assert_allclose(cv.pose_msg_to_viewpoint(client.poses[2000], 2), [110.0, 40.0], atol=0.2)
     # the image equals the simulator's own render of that state
     np.testing.assert_array_equal(cv.msg_to_image(client.images[2000]), node.sim.image())
+    # the arm's travel comes with each capture: none for the reset, the joints' |delta q| for the move
+    assert spin(ex, lambda: 1000 in client.travel and 2000 in client.travel and 2000 in client.joints)
+    assert (client.travel[1000].joint_rad, client.travel[1000].duration_s) == (0.0, 0.0)
+    (_, q0), (_, q1) = cv.msg_to_joint_state(client.joints[1000]), cv.msg_to_joint_state(client.joints[2000])
+    turn = abs(float(np.arctan2(np.sin(q1[-1] - q0[-1]), np.cos(q1[-1] - q0[-1]))))
+    assert client.travel[2000].joint_rad == pytest.approx(float(np.abs(q1[:7] - q0[:7]).sum()) + turn)
+    assert client.travel[2000].joint_rad > 0.1 and client.travel[2000].duration_s > 0.0
     assert not client.errors()
 
 

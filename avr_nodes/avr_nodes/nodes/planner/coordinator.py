@@ -99,7 +99,8 @@ class PlannerNode(Node):
         self.inbox = StepInbox()
         #: who publishes each awaited topic (named in a timeout); the robot layout sets its own (arm_layout)
         self.producers: dict[str, str] = dict(PRODUCER)
-        self._camera_pose_published = True  # run_episode looks it up in the graph once per episode
+        self._camera_pose_published = True  # run_episode looks them up in the graph once per episode
+        self._travel_published = True
         self._last_stamp = 0
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
@@ -116,6 +117,7 @@ class PlannerNode(Node):
             topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.NEXT_MOVE: lambda m: self.parts.space.check_move(cv.msg_to_move(m, dims)),
+            topics.TRAVEL: cv.TravelReport.from_msg,
         }
         # the stamp-only topics arrive serialized (raw): their stamp is read from the bytes, no message is built
         self.subs = [topics.create_subscription(self, t, self._store(t.name, d), raw=d is None)
@@ -291,6 +293,7 @@ class PlannerNode(Node):
         train = mode == "train"
         # ground truth, when someone provides it: one graph query per episode, not per view
         self._camera_pose_published = self.count_publishers(topics.CAMERA_POSE.name) > 0
+        self._travel_published = self.count_publishers(topics.TRAVEL.name) > 0  # the simulator's; not every driver's
         if train and parts.reward is None:
             raise StepError("train mode needs the scenario's reward function (components.reward)")
         while True:
@@ -335,11 +338,15 @@ class PlannerNode(Node):
         self._wait(stamp, topics.POSE_ESTIMATE, (topics.POSE_ESTIMATE,), t)
         if self._camera_pose_published:  # ground truth, when someone provides it (looked up per episode)
             self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
+        if self._travel_published:
+            self._wait(stamp, topics.TRAVEL, (topics.TRAVEL,), t)
         box = self.inbox.received(stamp)
         belief = cast(Belief, box[topics.BELIEF.name])
+        travel = cast("cv.TravelReport | None", box.get(topics.TRAVEL.name))
         est = cast("np.ndarray | None", box.get(topics.POSE_ESTIMATE.name))
         true = cast("np.ndarray | None", box.get(topics.CAMERA_POSE.name))
         known = scored and est is not None and true is not None  # recognize: the camera pose is no ground truth
         err = float(np.linalg.norm(space.difference(est, true))) if known else None
         return GraphStep(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
-                         est, true, err, stamp)
+                         est, true, err, stamp, travel_rad=None if travel is None else travel.joint_rad,
+                         duration_s=None if travel is None else travel.duration_s)

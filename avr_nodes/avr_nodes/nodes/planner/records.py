@@ -37,6 +37,10 @@ class GraphStep:
     executed_move: np.ndarray | None = None
     #: the commanded target (previous reached pose + move) left the elevation band: executed to the reflected pose
     left_band: bool = False
+    #: the arm's joint-space travel (rad) and its duration (s) for the move before this view (``avr/travel``; 0 for
+    #: the first view); None when nobody reports travel (a driver without it)
+    travel_rad: float | None = None
+    duration_s: float | None = None
 
 
 @dataclass
@@ -68,6 +72,12 @@ class GraphEpisode:
         set, ~30-60 KB a view), so a long run's memory does not grow with its episodes."""
         for s in self.steps:
             s.belief = None
+
+    @property
+    def travel_rad(self) -> float | None:
+        """The joint-space travel of the episode's moves until the decision (rad); None unless every view has it."""
+        values = [s.travel_rad for s in self.steps]
+        return None if not values or any(v is None for v in values) else float(sum(v for v in values if v is not None))
 
     @property
     def moves(self) -> list[np.ndarray]:

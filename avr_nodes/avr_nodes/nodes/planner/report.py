@@ -126,6 +126,9 @@ def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
         return
     views = np.mean([len(r.steps) for r in results])
     of = f" of the {len(results)} completed" if failures or not_run else ""
+    travels = [r.travel_rad for r in results]
+    if all(t is not None for t in travels):  # the arm's travel, when the simulator (or a driver) reports it
+        of += f", mean arm travel {np.mean([t for t in travels if t is not None]):.2f} rad"
     if any(r.true_class is None for r in results):  # recognize: no ground truth, the decisions per class
         counts = Counter(r.decision.class_name for r in results if r.decision is not None)
         decided = ", ".join(f"{name} x{n}" for name, n in sorted(counts.items()))
