@@ -25,6 +25,7 @@ import pybullet as p
 from scipy.spatial.transform import Rotation
 
 from avr_nodes.core.arm_config import load_arm_config
+from avr_nodes.core.kinematics import move_duration
 from avr_nodes.core.travel import Travel, joint_travel
 from avr_nodes.core.types import PoseSpace
 
@@ -191,10 +192,9 @@ class Simulator(PybulletClientOwner):
             raise ValueError(f"viewpoint azimuth {full[0]:.2f}, elevation {full[1]:.2f} deg is not reachable: {exc}") from exc
         self._target = full
         q1 = self.scene.joint_positions()  # arm joints 1-7, two fingers, the turntable
-        dq = np.abs(q1[:7] - q0[:7])
-        turn = abs(float(np.arctan2(np.sin(q1[-1] - q0[-1]), np.cos(q1[-1] - q0[-1]))))
         self.last_travel = Travel(joint_travel(q0[:7], q1[:7], float(q0[-1]), float(q1[-1])),
-                                  float(max(np.max(dq / self._velocity_limits), turn / self._turntable_velocity)))
+                                  move_duration(q0[:7], q1[:7], float(q0[-1]), float(q1[-1]), self._velocity_limits,
+                                                self._turntable_velocity))
         az, el, _ = self.scene.relative_viewpoint()
         self._reached = np.array([az, el])
         if self.object_shift_px > 0:

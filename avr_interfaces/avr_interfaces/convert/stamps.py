@@ -5,7 +5,7 @@ the nodes handle it as integer nanoseconds.
 """
 from __future__ import annotations
 
-from typing import Any, Protocol, TypeAlias
+from typing import Any, Literal, Protocol, TypeAlias
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -41,7 +41,7 @@ def stamp_to_ns(stamp: StampLike) -> int:
 
 
 #: CDR encapsulation identifiers (the first two bytes of a serialized message): byte order of what follows
-_CDR_BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}
+_CDR_BYTE_ORDER: dict[bytes, Literal["big", "little"]] = {b"\x00\x00": "big", b"\x00\x01": "little"}
 
 
 def serialized_stamp_ns(data: bytes) -> int:
@@ -56,8 +56,8 @@ def serialized_stamp_ns(data: bytes) -> int:
     order = _CDR_BYTE_ORDER.get(buf[:2])
     if order is None or len(buf) < 12:
         raise ConversionError("header.stamp", f"not a plain CDR message with a header (first bytes {buf.hex()})")
-    sec = int.from_bytes(buf[4:8], "little" if order == "<" else "big", signed=True)
-    nanosec = int.from_bytes(buf[8:12], "little" if order == "<" else "big")
+    sec = int.from_bytes(buf[4:8], order, signed=True)
+    nanosec = int.from_bytes(buf[8:12], order)
     if sec < 0 or nanosec >= NS_PER_S:
         raise ConversionError("header.stamp", f"sec must be >= 0 and nanosec < 1e9, got sec {sec}, nanosec {nanosec}")
     return sec * NS_PER_S + nanosec

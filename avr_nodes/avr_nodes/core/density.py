@@ -102,10 +102,7 @@ def _nearest_on_circle(pts: np.ndarray) -> np.ndarray:
     half, full = 180.0, 360.0
 
     def wrapped(diff: np.ndarray) -> np.ndarray:
-        out = diff.copy()
-        out[diff < -half] = full + diff[diff < -half]
-        out[diff > half] = diff[diff > half] - full
-        return np.abs(out)
+        return np.abs(np.where(diff < -half, full + diff, np.where(diff > half, diff - full, diff)))
 
     left = wrapped(pts - np.roll(pts, 1))  # to the neighbour below (the last one for the first)
     right = wrapped(pts - np.roll(pts, -1))  # to the neighbour above (the first one for the last)

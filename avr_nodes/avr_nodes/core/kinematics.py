@@ -39,6 +39,15 @@ def spherical_offset(azimuth_deg: float, elevation_deg: float, radius: float) ->
     return radius * np.array([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
 
 
+def move_duration(q_from: np.ndarray, q_to: np.ndarray, turntable_from: float, turntable_to: float,
+                  velocity_limits: np.ndarray, turntable_velocity: float) -> float:
+    """Seconds for a joint-space move at ``velocity_limits`` (rad/s per arm joint) and ``turntable_velocity``
+    (rad/s; the turntable the short way): the slowest joint decides."""
+    arm = np.abs(np.asarray(q_to) - np.asarray(q_from)) / np.asarray(velocity_limits)
+    dt = abs(float(np.arctan2(np.sin(turntable_to - turntable_from), np.cos(turntable_to - turntable_from))))
+    return float(max(np.max(arm, initial=0.0), dt / float(turntable_velocity)))
+
+
 def look_at(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
     """The optical-frame rotation (columns x right, y down, z forward) looking from ``eye`` at ``target``, image
     up toward +z; ValueError for a vertical optical axis."""
@@ -233,6 +242,5 @@ class ArmKinematics:
 
     def duration(self, q_from: np.ndarray, q_to: np.ndarray, turntable_from: float, turntable_to: float) -> float:
         """Seconds for a joint-space move at the configured velocity limits (the slowest joint decides)."""
-        arm = np.abs(np.asarray(q_to) - np.asarray(q_from)) / self.velocity_limits
-        dt = abs(float(np.arctan2(np.sin(turntable_to - turntable_from), np.cos(turntable_to - turntable_from))))
-        return float(max(np.max(arm, initial=0.0), dt / self.config.turntable_velocity_rad_s))
+        return move_duration(q_from, q_to, turntable_from, turntable_to, self.velocity_limits,
+                             self.config.turntable_velocity_rad_s)
