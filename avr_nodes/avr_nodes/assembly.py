@@ -15,14 +15,12 @@ caches the expensive parts in the cache directory (``avr_nodes.core.cache.defaul
   argument, else the scenario's key) is only loaded: a missing one is an error naming how to create it.
   ``store_experience`` (``planner --mode train``) writes a new versioned file, never over a base without
   ``overwrite``.
-- ``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind="views"|"sim", seed)``,
-  ``observation_model()``, ``termination()``, ``reward()``.
+- ``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind)``, ``observation_model()``, ``reward()``...
 
 The object sets are the simulator's: the pipeline learns the class names from the object set (or, once
 built, from the model) and checks the scenario's class-dependent parameters with them
 (``Scenario.check_classes``). :func:`simulator_settings` is the one translation of a scenario into the
-simulator's parameters (the node's names; ``avr_sim.simulator.simulator_arguments`` turns them into
-``Simulator`` arguments).
+simulator's parameters (``avr_sim.simulator.simulator_arguments`` turns them into ``Simulator`` arguments).
 
 Each step says what it does through the ``avr_nodes.assembly`` logger.
 """
@@ -409,7 +407,8 @@ class Pipeline:
                 # only when not the default, so the bases trained before the keys existed keep their cache key
                 # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
                 **({} if s.train_returns == "t_max" else {"train_returns": s.train_returns}),
-                **({"arm": s.arm, "travel_cost_per_rad": s.travel_cost_per_rad} if s.arm else {})}
+                # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
+                **({"arm": s.arm, "travel_cost_per_rad": s.travel_cost_per_rad, "pair_travel": True} if s.arm else {})}
 
     def default_experience_path(self) -> Path:
         """The cached base of this scenario: keyed by its experience configuration."""
@@ -477,24 +476,25 @@ class Pipeline:
         return out
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:
-        """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``, ``info_gain_cost`` (needs the
-        scenario's ``arm``; its lambda is ``travel_cost_per_rad``)."""
+        """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``, ``info_gain_cost`` (needs an
+        ``arm``); with an arm, rl and info_gain_cost price travel at ``travel_cost_per_rad``."""
         s = self.scenario
         name = s.policy if name is None else name
+        arm = self.travel_model() if name in ("rl", "info_gain_cost") else None
+        priced: dict[str, Any] = {} if arm is None else {"travel": ExpectedTravel(arm),
+                                                         "travel_cost_per_rad": s.travel_cost_per_rad}
         if name == "rl":
             kwargs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl,
                                       "bandwidth": s.bandwidth(len(self.class_names)),
                                       "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
-                                      "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale}
-            kwargs.update(overrides)
-            return make_policy("rl", experience=self.experience(), **kwargs)
+                                      "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
+                                      **overrides}
+            return make_policy("rl", experience=self.experience(), **priced, **kwargs)
         if name == "info_gain":
             return make_policy("info_gain", observation_model=self.observation_model(), **overrides)
         if name == "info_gain_cost":
-            arm = self.travel_model()
             if arm is None:
                 raise ValueError(f"policy 'info_gain_cost' needs an arm: scenario {s.name} has none (set arm, e.g. "
                                  "panda_turntable, and travel_cost_per_rad)")
-            return make_policy("info_gain_cost", observation_model=self.observation_model(),
-                               travel=ExpectedTravel(arm), travel_cost_per_rad=s.travel_cost_per_rad, **overrides)
+            return make_policy("info_gain_cost", observation_model=self.observation_model(), **priced, **overrides)
         return make_policy(name, **overrides)

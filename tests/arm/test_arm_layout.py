@@ -2,11 +2,15 @@
 simulator node, and the planner then names the viewpoint_driver when a capture stays out."""
 from __future__ import annotations
 
+import time
+
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
+from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.travel import joint_travel
 from avr_nodes.nodes.planner import PlannerNode, StepError, make_graph_nodes
 from avr_nodes.nodes.planner.arm_layout import use_layout
 from avr_nodes.nodes.planner.cli import DEFAULT_LAYOUT, _parse
@@ -78,14 +82,35 @@ def test_the_robot_layout_brings_up_the_robot_and_the_driver_and_decides(ros_con
         assert "simulator" not in [n.get_name() for n in nodes]
         planner = _planner(parts, ros_context, step_timeout=60.0)
         use_layout(planner, "robot")
+        seen = Node("travel_probe", context=ros_context)
+        joints: dict[int, object] = {}
+        travel: dict[int, cv.TravelReport] = {}
+        seen.subs = [  # type: ignore[attr-defined]
+            topics.create_subscription(seen, topics.JOINT_STATES, lambda m: joints.__setitem__(cv.stamp_of(m), m)),
+            topics.create_subscription(seen, topics.TRAVEL, lambda m: travel.__setitem__(cv.stamp_of(m),
+                                                                                          cv.TravelReport.from_msg(m)))]
         try:
-            with spinning(ros_context, [*nodes, planner]):
+            with spinning(ros_context, [*nodes, planner, seen]):
                 planner.wait_for_graph(timeout=30.0)
                 res = planner.run_episode(0, 1, "evaluate")
+                deadline = time.monotonic() + 5.0
+                while len(travel) < len(res.steps) and time.monotonic() < deadline:
+                    time.sleep(0.02)
         finally:
-            for n in nodes:
+            for n in [*nodes, seen]:
                 n.destroy_node()
         assert res.decision is not None and res.decision.class_name == res.true_class
+        # the driver reports the arm's travel with every capture, from the joints it measured: none for the
+        # episode's start, |delta q| (turntable wrapped) between two settled captures for each move
+        assert len(res.steps) >= 2 and res.steps[0].travel_rad == 0.0 and res.steps[0].duration_s == 0.0
+        assert all(s.travel_rad is not None and s.travel_rad > 0.0 and s.duration_s > 0.0 for s in res.steps[1:])
+        assert res.travel_rad == pytest.approx(sum(s.travel_rad for s in res.steps))
+        stamps = sorted(travel)
+        assert len(stamps) == len(res.steps) and set(stamps) <= set(joints)
+        for a, b in zip(stamps, stamps[1:]):
+            (_, q0), (_, q1) = cv.msg_to_joint_state(joints[a]), cv.msg_to_joint_state(joints[b])
+            assert travel[b].joint_rad == pytest.approx(joint_travel(q0[:-1], q1[:-1], q0[-1], q1[-1]))
+        assert [travel[s].joint_rad for s in stamps] == pytest.approx([s.travel_rad for s in res.steps])
     finally:
         pipe.close()
 

@@ -46,3 +46,37 @@ def test_record_from_result_keeps_the_moves_travel():
     np.testing.assert_allclose(rec.duration_s, [1.0, 3.0])
     plain = EpisodeResult(0, np.array([0.0]), [step(1, None), step(2, None)], "t_max")
     assert record_from_result(plain, 0, 2).travel_rad is None
+
+
+def _entry(policy, rates, travel):
+    return {"policy": policy, "setting": {}, "rate_at_t": rates, "mean_travel_rad": travel, "episodes": 8,
+            "undecided": 0, "mean_views": 2.0, "mean_views_ci95": [1.9, 2.1], "mean_views_undecided_as_t_max": 2.0}
+
+
+def _summary(lam, rl, greedy, blind):
+    return {"scenario": "figures_cost", "t_max": 3, "config": {"parameters": {"travel_cost_per_rad": lam}},
+            "policies": {"rl": _entry("rl", [0.4, rl[0], rl[1]], rl[2]),
+                         "info_gain_cost": _entry("info_gain_cost", [0.4, greedy[0], greedy[1]], greedy[2]),
+                         "info_gain": _entry("info_gain", [0.4, blind[0], blind[1]], blind[2])}}
+
+
+def test_every_baseline_row_is_labelled_by_its_policy():
+    from avr_nodes.experiments.tables import BASELINE_LABELS, row_label
+
+    assert row_label(_entry("info_gain_cost", [1.0], 1.0)) == BASELINE_LABELS["info_gain_cost"]
+    assert "planned" not in row_label(_entry("info_gain_cost", [1.0], 1.0))
+    assert row_label(_entry("rl", [1.0], 1.0)) == "planned (rl) (scenario defaults)"
+    assert row_label(_entry("some_new_policy", [1.0], 1.0)) == "some_new_policy"
+
+
+def test_the_rate_against_travel_of_a_lambda_sweep(tmp_path):
+    from avr_nodes.experiments.plots import plot_rate_against_travel, travel_points
+
+    sweep = [_summary(0.2, (0.7, 0.9, 4.0), (0.6, 0.85, 3.0), (0.8, 0.95, 6.0)),
+             _summary(0.05, (0.75, 0.95, 5.0), (0.7, 0.9, 4.5), (0.8, 0.95, 6.0))]
+    pts = travel_points(sweep)  # rate at T_max, sorted by lambda
+    assert pts["rl"] == [(0.05, 5.0, 0.95), (0.2, 4.0, 0.9)]
+    assert pts["info_gain_cost"] == [(0.05, 4.5, 0.9), (0.2, 3.0, 0.85)]
+    assert [p[2] for p in travel_points(sweep, t=2)["rl"]] == [0.75, 0.7]
+    out = plot_rate_against_travel(sweep, tmp_path / "sweep.png")
+    assert out.is_file() and out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

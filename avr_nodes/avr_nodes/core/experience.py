@@ -6,8 +6,10 @@ within the training episode. All states of one base have the same number of part
 File format (``.npz``, ``allow_pickle=False``): ``format_version``, ``config`` (a JSON object: the
 model checksum, reward, gamma, ... -- whatever the trainer records), ``class_names``, ``dims``,
 ``elevation_range``, ``classes`` (N, M) int16, ``poses`` (N, M, D) float32, ``weights`` (N, M)
-float32, ``actions`` (N, D), ``q`` (N,), ``episode`` (N,), ``step`` (N,). The gridded densities and
-the Monte Carlo samples of the distance backends are derived on load (:meth:`prepared`), not stored.
+float32, ``actions`` (N, D), ``q`` (N,), ``episode`` (N,), ``step`` (N,), and, in bases trained on an arm
+(issue 18), ``travel_rad`` (N,): the joint-space travel of each stored move a_t (rad, ``core.travel``), which
+a travel-aware policy takes out of Q (``policy.kernel_q``). The gridded densities and the Monte Carlo samples
+of the distance backends are derived on load (:meth:`prepared`), not stored.
 """
 from __future__ import annotations
 
@@ -62,6 +64,7 @@ class ExperienceBase:
     episode: np.ndarray  # (N,)
     step: np.ndarray  # (N,)
     config: dict[str, Any] = field(default_factory=dict)
+    travel: np.ndarray | None = None  # (N,) rad: each stored move's joint-space travel (None: not recorded)
     _prepared: dict[tuple[object, ...], object] = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -78,11 +81,15 @@ class ExperienceBase:
         self.step = np.asarray(self.step, dtype=np.int64).reshape(n)
         if not np.all(np.isfinite(self.q)):
             raise ValueError("experience base Q values must be finite")
+        if self.travel is not None:
+            self.travel = np.asarray(self.travel, dtype=np.float64).reshape(n)
+            if not np.all(np.isfinite(self.travel) & (self.travel >= 0)):
+                raise ValueError("experience base travel values must be finite and >= 0 (radians of joint travel)")
 
     @classmethod
     def from_triples(cls, beliefs: list[Belief], actions: np.ndarray, q: np.ndarray,
                      episode: np.ndarray | None = None, step: np.ndarray | None = None,
-                     config: Mapping[str, Any] | None = None) -> ExperienceBase:
+                     config: Mapping[str, Any] | None = None, travel: np.ndarray | None = None) -> ExperienceBase:
         if not beliefs:
             raise ValueError("an experience base needs at least one (state, action, Q) triple")
         sizes = {b.size for b in beliefs}
@@ -94,7 +101,8 @@ class ExperienceBase:
                    np.stack([b.poses for b in beliefs]), np.stack([b.weights for b in beliefs]),
                    np.asarray(actions), np.asarray(q),
                    np.zeros(n, dtype=np.int64) if episode is None else np.asarray(episode),
-                   np.arange(n) if step is None else np.asarray(step), dict(config or {}))
+                   np.arange(n) if step is None else np.asarray(step), dict(config or {}),
+                   None if travel is None else np.asarray(travel, dtype=np.float64))
 
     @property
     def size(self) -> int:
@@ -134,6 +142,7 @@ class ExperienceBase:
             q=self.q,
             episode=self.episode,
             step=self.step,
+            **({} if self.travel is None else {"travel_rad": self.travel}),
         )
 
     @classmethod
@@ -173,7 +182,8 @@ class ExperienceBase:
         er = data["elevation_range"]
         space = PoseSpace(int(data["dims"]), (float(er[0]), float(er[1])))
         base = cls(tuple(str(s) for s in data["class_names"]), space, data["classes"], data["poses"],
-                   data["weights"], data["actions"], data["q"], data["episode"], data["step"], config)
+                   data["weights"], data["actions"], data["q"], data["episode"], data["step"], config,
+                   data.get("travel_rad"))
         # float32 storage: renormalise the weights of each state.
         base.weights = base.weights / base.weights.sum(axis=1, keepdims=True)
         log.info("loaded experience base %s: %d triples, %d particles per state", path, base.size, base.n_particles)
@@ -232,7 +242,12 @@ def _content_problem(data: Mapping[str, np.ndarray], config: Mapping[str, Any]) 
     recorded = config.get("n_particles")
     if isinstance(recorded, int) and recorded != m:
         return f"array 'classes' has {m} particles per state, the recorded settings (config) have {recorded}"
-    for key in ("poses", "weights", "actions", "q"):
+    if "travel_rad" in data:
+        if data["travel_rad"].shape != (n,):
+            return f"array 'travel_rad' has shape {data['travel_rad'].shape}, expected {(n,)} ({n} triples)"
+        if np.any(data["travel_rad"] < 0):
+            return "array 'travel_rad' holds a negative travel"
+    for key in ("poses", "weights", "actions", "q", *(["travel_rad"] if "travel_rad" in data else [])):
         if not np.all(np.isfinite(data[key])):
             bad = np.argwhere(~np.isfinite(data[key]))[0]
             return f"array '{key}' holds a non-finite value at index {tuple(int(i) for i in bad)}"

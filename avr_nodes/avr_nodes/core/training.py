@@ -94,7 +94,8 @@ def first_terminal_view(terminal: Sequence[bool]) -> int | None:
 
 def experience_from_sequences(episodes: Iterable[Episode],
                               gamma: float, config: Mapping[str, Any] | None = None,
-                              terminal: Iterable[Sequence[bool]] | None = None) -> ExperienceBase:
+                              terminal: Iterable[Sequence[bool]] | None = None,
+                              travel: Iterable[Sequence[float]] | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
     ``beliefs[t]`` is the belief after view t + 1 (s_t), ``moves[t]`` the move made from it (a_t), ``rewards[t]``
@@ -103,7 +104,9 @@ def experience_from_sequences(episodes: Iterable[Episode],
 
     The rule is ``config["train_returns"]`` (missing: ``t_max``, module doc). With ``terminal``, ``terminal``
     gives per episode one flag per view (len(moves) + 1; view j terminal: the class certainty reached): each
-    episode ends at its first terminal view (``first_terminal_view``) before Eq. 19 is summed.
+    episode ends at its first terminal view (``first_terminal_view``) before Eq. 19 is summed. ``travel`` (optional)
+    gives per episode each move's joint-space travel (rad, one per move): stored with the pairs
+    (``ExperienceBase.travel``), for a policy that prices its own move (``policy.kernel_q``).
     """
     if not 0.0 <= float(gamma) <= 1.0:
         raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
@@ -112,6 +115,8 @@ def experience_from_sequences(episodes: Iterable[Episode],
         raise ValueError("train_returns is 'terminal' but the episodes come without their terminal flags (one per "
                          "view): pass terminal=..., or train with train_returns: t_max")
     flags = iter(terminal) if rule == "terminal" and terminal is not None else None
+    travels = None if travel is None else iter(travel)
+    pair_travel: list[float] = []
     beliefs: list[Belief] = []
     actions: list[np.ndarray] = []
     returns: list[float] = []
@@ -131,6 +136,11 @@ def experience_from_sequences(episodes: Iterable[Episode],
             end = first_terminal_view(views)
             if end is not None:
                 r = r[:end]
+        if travels is not None:
+            moved = np.asarray(list(next(travels, ())), dtype=np.float64).reshape(-1)
+            if moved.size != len(moves):
+                raise ValueError(f"episode {ep}: {moved.size} travel values for {len(moves)} moves (one per move)")
+            pair_travel.extend(float(v) for v in moved[:r.size])
         big_r = discounted_returns(r, float(gamma))
         for t in range(r.size):
             state, act = states[t], moves[t]
@@ -144,7 +154,7 @@ def experience_from_sequences(episodes: Iterable[Episode],
     if not beliefs:
         raise ValueError("the episodes hold no (state, action, Q) triple: they ended before the first move")
     return ExperienceBase.from_triples(beliefs, np.array(actions), np.array(returns), np.array(episode_ids),
-                                      np.array(steps), config)
+                                      np.array(steps), config, None if travels is None else np.array(pair_travel))
 
 
 def experience_from_episodes(results: list[EpisodeResult], gamma: float,
@@ -160,6 +170,9 @@ def experience_from_episodes(results: list[EpisodeResult], gamma: float,
     terminal = None if termination is None else [
         [s.belief is not None and termination.check(s.belief, s.t).reason == "certainty" for s in res.steps]
         for res in results]
+    # each move's travel, when the environment reported it for every move (an arm scenario)
+    reported = all(s.travel_rad is not None for res in results for s in res.steps[1:])
+    travel = [[float(s.travel_rad or 0.0) for s in res.steps[1:]] for res in results] if reported else None
     return experience_from_sequences(
         ((ep, [s.belief for s in res.steps[:-1]], [s.action for s in res.steps[1:]], res.rewards)
-         for ep, res in enumerate(results)), gamma, config, terminal)
+         for ep, res in enumerate(results)), gamma, config, terminal, travel)

@@ -80,7 +80,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "default: the scenario's quick budget, see docs/results/README.md)")
     p.add_argument("--out", type=Path, required=True, help="output directory (created)")
     p.add_argument("--policies", type=_names_arg(POLICIES), default=None,
-                   help="comma-separated among rl,random,info_gain (default all; clutter: rl,random)")
+                   help=f"comma-separated among {','.join(POLICIES)} (default rl,random,info_gain; clutter: "
+                        "rl,random)")
     p.add_argument("--gammas", type=floats, default=None, help="rl: gamma grid, e.g. 0,0.5,1")
     p.add_argument("--kernel-widths", type=floats, default=None, help="rl: kernel width D grid, e.g. 2,5,10")
     p.add_argument("--n-train", type=ints, default=None,

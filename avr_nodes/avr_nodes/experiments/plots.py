@@ -1,5 +1,6 @@
 """PNG plots of a summary (matplotlib, Agg backend): the rate against t per table, the mean views against
-N_R (the paper's Fig. 5), and the rate and pose errors per step and background (Fig. 11)."""
+N_R (the paper's Fig. 5), the rate and pose errors per step and background (Fig. 11), and the rate against arm
+travel of a travel-cost sweep (issue 18: one summary per lambda, ``plot_rate_against_travel``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -12,7 +13,16 @@ import numpy as np
 from .settings import BACKGROUNDS
 from .tables import Summary, best_planned, fig5_series, row_label, table_groups
 
-__all__ = ["write_plots"]
+__all__ = ["BASELINE_STYLES", "POLICY_COLORS", "plot_rate_against_travel", "travel_points", "write_plots"]
+
+#: one colour per policy in every plot
+POLICY_COLORS = {"rl": "tab:blue", "random": "black", "info_gain": "tab:red", "info_gain_cost": "tab:orange"}
+#: the baselines' line styles in the rate plots
+BASELINE_STYLES: dict[str, dict[str, Any]] = {
+    "random": {"color": POLICY_COLORS["random"], "ls": "--"},
+    "info_gain": {"color": POLICY_COLORS["info_gain"], "ls": ":"},
+    "info_gain_cost": {"color": POLICY_COLORS["info_gain_cost"], "ls": "-."},
+}
 
 
 def write_plots(summary: Summary, out: Path) -> list[Path]:
@@ -48,10 +58,8 @@ def _plot_rates(summary: Summary, g: str, names: Sequence[str], out: Path, plt: 
     for n in names:
         e = pols[n]
         style: dict[str, Any] = {"marker": "o", "lw": 2.0}
-        if e["policy"] == "random":
-            style.update(color="black", ls="--")
-        elif e["policy"] == "info_gain":
-            style.update(color="tab:red", ls=":")
+        if e["policy"] in BASELINE_STYLES:
+            style.update(BASELINE_STYLES[e["policy"]])
         elif many:
             style.update(lw=0.8, marker=None, alpha=0.6)
         label = row_label(e) if not (many and e["policy"] == "rl") else None
@@ -94,14 +102,13 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
     t = np.arange(1, summary["t_max"] + 1)
     bgs = [b for b in BACKGROUNDS if any(pols[n]["setting"].get("background") == b for n in names)]
     fig, axes = plt.subplots(2, len(bgs), figsize=(4.2 * len(bgs), 6.5), squeeze=False, sharex=True)
-    colors = {"rl": "tab:blue", "random": "black", "info_gain": "tab:red"}
     for j, bg in enumerate(bgs):
         for n in names:
             e = pols[n]
             if e["setting"].get("background") != bg:
                 continue
-            c = colors[e["policy"]]
-            lab = {"rl": "planned", "random": "random", "info_gain": "info gain"}[e["policy"]]
+            c = POLICY_COLORS.get(e["policy"], "tab:gray")
+            lab = "planned" if e["policy"] == "rl" else e["policy"].replace("_", " ")
             axes[0, j].plot(t, _percent(e["rate_at_t"]),
                             color=c, marker="o", label=lab)
             pe = e.get("pose_error_at_t", {})
@@ -120,6 +127,49 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
         axes[1, j].legend(fontsize=6)
     return _save(plt, fig, out / f"{summary['scenario']}_fig11.png",
                  f"{summary['scenario']}: Fig. 11, planned against random")
+
+
+def travel_points(summaries: Sequence[Summary], t: int | None = None) -> dict[str, list[tuple[float, float, float]]]:
+    """Per policy, ``(lambda, mean travel [rad], rate)`` of every summary that has a travel figure, sorted by lambda:
+    lambda is the run's ``travel_cost_per_rad``, the rate the one after ``t`` views (default T_max)."""
+    out: dict[str, list[tuple[float, float, float]]] = {}
+    for summary in summaries:
+        lam = float((summary.get("config") or {}).get("parameters", {}).get("travel_cost_per_rad", 0.0))
+        for e in summary["policies"].values():
+            rates = e["rate_at_t"]
+            rate = rates[-1] if t is None else rates[min(t, len(rates)) - 1]
+            if e.get("mean_travel_rad") is None or rate is None:
+                continue
+            out.setdefault(e["policy"], []).append((lam, float(e["mean_travel_rad"]), float(rate)))
+    return {k: sorted(v) for k, v in out.items()}
+
+
+def plot_rate_against_travel(summaries: Sequence[Summary], path: Path, title: str = "") -> Path:
+    """The rate (after 2 views and at T_max) against the mean arm travel until the decision, one point per policy
+    and lambda, the points of one policy joined in lambda order and labelled with it: the learned policy and the
+    greedy cost-aware one side by side, the cost-blind baselines as they are."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
+    for ax, t, name in ((axes[0], 2, "after t = 2 views"), (axes[1], None, "at T_max")):
+        for policy, pts in travel_points(summaries, t).items():
+            if policy in ("info_gain", "random"):  # cost-blind: lambda does not change them; one point per run
+                pts = pts[:1]
+            lam, travel, rate = (np.array(v) for v in zip(*pts))
+            c = POLICY_COLORS.get(policy, "tab:gray")
+            ax.plot(travel, 100.0 * rate, marker="o" if len(pts) > 1 else "*", ms=6 if len(pts) > 1 else 12,
+                    color=c, label=policy)
+            if policy not in ("info_gain", "random"):
+                for x, y, lv in zip(travel, 100.0 * rate, lam):
+                    ax.annotate(f"λ={lv:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=c)
+        ax.set_xlabel("mean arm travel until the decision [rad]")
+        ax.set_ylabel(f"classification rate [%] {name}")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    return _save(plt, fig, path, title or "rate against arm travel, one point per travel cost λ")
 
 
 def _save(plt: ModuleType, fig: Any, path: Path, title: str | None = None) -> Path:

@@ -12,7 +12,7 @@ import numpy as np
 
 from .settings import fmt_num
 
-__all__ = ["best_planned", "fig5_series", "markdown_tables", "row_label", "table_groups"]
+__all__ = ["BASELINE_LABELS", "best_planned", "fig5_series", "markdown_tables", "row_label", "table_groups"]
 
 #: A summary (``summary.json``) as a dict; its schema is in docs/results/README.md.
 Summary = dict[str, Any]
@@ -44,10 +44,14 @@ def _rate_row(entry: dict[str, Any]) -> str:
             f"{entry['undecided']} | {entry['episodes']} |")
 
 
+#: the row label of each baseline (every policy but the planned rl), as in the paper's tables
+BASELINE_LABELS = {"random": "Unplanned (random)", "info_gain": "Information gain",
+                   "info_gain_cost": "Information gain − λ × travel (info_gain_cost)"}
+
+
 def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
-    names = {"random": "Unplanned (random)", "info_gain": "Information gain"}
-    if entry["policy"] in names:
-        label = names[entry["policy"]]
+    if entry["policy"] != "rl":
+        label = BASELINE_LABELS.get(entry["policy"], entry["policy"])
         extra = {k: v for k, v in entry["setting"].items() if k not in drop}
         return label + (" " + ", ".join(f"{k}={fmt_num(v)}" for k, v in extra.items()) if extra else "")
     short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "reward": "reward",

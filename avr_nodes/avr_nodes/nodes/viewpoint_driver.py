@@ -9,7 +9,9 @@ timeout is an error), takes the first ``camera/image_raw`` frame stamped at or a
 stays silent, or sends only older frames, is an error), converts it by its ``camera/camera_info`` to the model's
 input (``core.camera_input``: crop to the model's field of view, resize, encoding) and publishes the capture as
 avr_sim's simulator does: ``avr/image``, ``avr/camera_pose`` (the viewpoint reached, from forward kinematics of the
-measured joints) and ``avr/joint_states``, all with the request's stamp; ``avr/markers`` shows the hemisphere, the
+measured joints), ``avr/joint_states`` and ``avr/travel`` (the arm's joint-space travel since the previous capture,
+from the measured joints at both settles, and the measured time from command to settle; zero for a reset, as the
+simulator's), all with the request's stamp; ``avr/markers`` shows the hemisphere, the
 path and the next viewpoint. Errors go to ``avr/errors`` with the request's stamp (the planner stops the episode at
 once). A viewpoint the arm cannot reach is replaced by the nearest reachable one (logged; the capture's camera pose
 is where the camera went). With ``place_objects`` (the simulator only) a reset request is also forwarded to
@@ -37,6 +39,7 @@ from avr_nodes.core.camera_input import Intrinsics, ModelInput, to_model_input
 from avr_nodes.core.kinematics import ArmKinematics, Reach
 from avr_nodes.core.params import Param, ParameterError
 from avr_nodes.core.scenario import Scenario
+from avr_nodes.core.travel import Travel, joint_travel
 from avr_nodes.core.types import PoseSpace
 
 from .common import LOG_THROTTLE_S, ErrorReporter, declare, describe, run_single, scenario_param
@@ -73,6 +76,7 @@ class Pending:
     image_by_ns: int = 0
     stale: list[int] = field(default_factory=list)  # stamps of frames older than the settle time
     joints: np.ndarray | None = None  # measured positions at settling (ArmConfig.joint_names order)
+    reset: bool = False  # an episode's start viewpoint: its travel is not the policy's (reported as 0)
 
 
 class ViewpointDriverNode(Node):
@@ -109,6 +113,7 @@ class ViewpointDriverNode(Node):
         self._measured: tuple[int, np.ndarray] | None = None  # (stamp, positions) of the last joint state
         self._info: CameraInfo | None = None
         self._path: list[np.ndarray] = []
+        self._settled: np.ndarray | None = None  # measured joints (turntable last) at the last capture
         self.pending: Pending | None = None
         self.captures = 0
         self.errors = ErrorReporter(self)
@@ -118,6 +123,7 @@ class ViewpointDriverNode(Node):
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_joints = topics.create_publisher(self, topics.JOINT_STATES)
         self.pub_markers = topics.create_publisher(self, topics.MARKERS)
+        self.pub_travel = topics.create_publisher(self, topics.TRAVEL)
         sensor = qos_profile_sensor_data
         self.subs = [
             topics.create_subscription(self, topics.SIM_RESET, self.on_reset),
@@ -148,7 +154,7 @@ class ViewpointDriverNode(Node):
             self.pub_place.publish(msg)
         self._path = []
         # history-free: every episode starts from the home configuration and the turntable at 0
-        self._go(req.header, np.asarray(pose, np.float64), self.arm.home_q, 0.0)
+        self._go(req.header, np.asarray(pose, np.float64), self.arm.home_q, 0.0, reset=True)
 
     def on_move(self, msg: Vector3Stamped) -> None:
         if self._target is None:
@@ -173,7 +179,8 @@ class ViewpointDriverNode(Node):
     def _full(self, pose: np.ndarray) -> tuple[float, float]:
         return float(pose[0]), float(pose[1]) if self.space.dims == 2 else self.fixed_elevation
 
-    def _go(self, header: Header, pose: np.ndarray, q_start: np.ndarray, turntable: float) -> None:
+    def _go(self, header: Header, pose: np.ndarray, q_start: np.ndarray, turntable: float,
+            reset: bool = False) -> None:
         if self.pending is not None:
             self.get_logger().warning(f"request {cv.stamp_to_ns(header)} replaces the unfinished "
                                       f"{cv.stamp_to_ns(self.pending.header)}", throttle_duration_sec=LOG_THROTTLE_S)
@@ -192,7 +199,7 @@ class ViewpointDriverNode(Node):
         now = self._now()
         self._target, self._q, self._turntable = pose, reach.q, reach.turntable_rad
         self.pending = Pending(header, reach, pose, now, now + int((duration + self.params["settle_timeout_s"]) * 1e9),
-                               now)
+                               now, reset=reset)
         self.pub_traj.publish(joint_trajectory_to_msg(self.names, reach.positions, duration, frame_id=frames.BASE))
 
     # ------------------------------------------------------------------ feedback
@@ -258,11 +265,24 @@ class ViewpointDriverNode(Node):
         az, el, r = self.arm.viewpoint(pend.joints[:-1], float(pend.joints[-1]))  # forward kinematics, measured
         self.pub_pose.publish(cv.viewpoint_to_pose_msg([az, el], cv.make_header(stamp, frames.OBJECT), radius=r))
         self.pub_joints.publish(cv.joint_state_to_msg(self.names, pend.joints, cv.make_header(stamp, frames.BASE)))
+        travel = self._travel(pend)
+        self.pub_travel.publish(cv.TravelReport(travel.joint_rad, travel.duration_s, cv.make_header(stamp)).to_msg())
         self.pub_image.publish(cv.image_to_msg(image, cv.make_header(stamp, frames.CAMERA_OPTICAL),
                                                encoding=self.model_input.encoding))
         self._path.append(np.array([az, el][: self.space.dims]))
         self.captures += 1
         self._markers(pend.header, None)
+
+    def _travel(self, pend: Pending) -> Travel:
+        """The capture's travel (``core.travel``): |delta q| summed over the measured joints between the previous
+        capture's settle and this one's (the turntable wrapped), and the measured time from command to settle; a
+        reset's is zero (the way to an episode's start is not the policy's)."""
+        assert pend.joints is not None and pend.settled_ns is not None
+        previous, self._settled = self._settled, pend.joints.copy()
+        if pend.reset or previous is None:
+            return Travel(0.0, 0.0)
+        return Travel(joint_travel(previous[:-1], pend.joints[:-1], float(previous[-1]), float(pend.joints[-1])),
+                      max(0.0, (pend.settled_ns - pend.sent_ns) / 1e9))
 
     def _markers(self, header: Header, next_pose: np.ndarray | None) -> None:
         lo, hi = self.space.elevation_range

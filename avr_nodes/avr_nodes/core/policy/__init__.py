@@ -34,7 +34,8 @@ POLICY_NAMES = ("rl", "random", "info_gain", "info_gain_cost")
 def make_policy(name: str, experience: ExperienceBase | None = None,
                 observation_model: PredictiveObservationModel | None = None, travel: TravelEstimate | None = None,
                 travel_cost_per_rad: float = 0.0, **knobs: Any) -> Policy:
-    """A policy by name: ``rl`` (needs ``experience``; ``knobs``: the fields of ``KernelQConfig``), ``random``,
+    """A policy by name: ``rl`` (needs ``experience``; ``knobs``: the fields of ``KernelQConfig``; with
+    ``travel_cost_per_rad`` > 0 also ``travel``: it prices its moves, ``KernelQPolicy``), ``random``,
     ``info_gain`` (needs ``observation_model``; ``knobs``: ``InformationGainPolicy``'s keywords),
     ``info_gain_cost`` (also ``travel``, the expected travel of moves, and ``travel_cost_per_rad``)."""
     if name == "random":
@@ -42,7 +43,7 @@ def make_policy(name: str, experience: ExperienceBase | None = None,
     if name == "rl":
         if experience is None:
             raise ValueError("policy 'rl' needs an experience base (train one first)")
-        return KernelQPolicy(experience, KernelQConfig.from_knobs(**knobs))
+        return KernelQPolicy(experience, KernelQConfig.from_knobs(**knobs), travel, travel_cost_per_rad)
     if name == "info_gain":
         if observation_model is None:
             raise ValueError("policy 'info_gain' needs an observation model")

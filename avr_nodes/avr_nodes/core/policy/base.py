@@ -15,14 +15,20 @@ Nothing here imports rclpy.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from ..angles import ELEVATION, wrap_move
+from ..fusion import pose_estimates
 from ..types import Belief
 
-__all__ = ["Policy", "action_bounds", "best_indices", "first_best", "pick_best", "uniform_moves", "wrap_move"]
+__all__ = ["Policy", "TravelEstimate", "action_bounds", "best_indices", "expected_travel", "first_best", "pick_best",
+           "uniform_moves", "wrap_move"]
+
+#: ``(pose_estimate (D,), moves (C, D)) -> expected joint travel (C,)`` in radians (``core.travel.ExpectedTravel``)
+TravelEstimate = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 @runtime_checkable
@@ -40,6 +46,14 @@ def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
     w = belief.weights / belief.weights.sum()
     e = float(np.clip(np.dot(w, belief.poses[:, ELEVATION]), lo, hi))
     return np.array([-180.0, lo - e]), np.array([180.0, hi - e])
+
+
+def expected_travel(travel: TravelEstimate, belief: Belief, moves: np.ndarray) -> np.ndarray:
+    """The expected joint travel (rad) of each move (C, D) from the belief's pose estimate of its most probable
+    class (what a policy that prices motion can know: it sees the belief, not the arm)."""
+    m = np.asarray(moves, dtype=np.float64).reshape(-1, belief.space.dims)
+    top = int(np.argmax(belief.class_probabilities()))
+    return np.asarray(travel(pose_estimates(belief, top), m), dtype=np.float64).reshape(len(m))
 
 
 def _near_best(values: np.ndarray, maximise: bool, rel_tol: float) -> np.ndarray | None:

@@ -1,20 +1,14 @@
 """The cost-aware greedy baseline (issue 18): expected information gain minus lambda x expected arm travel."""
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
-from ..fusion import pose_estimates
 from ..protocols import PredictiveObservationModel
 from ..types import Belief
-from .base import first_best, wrap_move
+from .base import TravelEstimate, expected_travel, first_best, wrap_move
 from .info_gain import InformationGainPolicy
 
 __all__ = ["InformationGainCostPolicy", "TravelEstimate"]
-
-#: ``(pose_estimate (D,), moves (C, D)) -> expected joint travel (C,)`` in radians (``core.travel.ExpectedTravel``)
-TravelEstimate = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
 class InformationGainCostPolicy(InformationGainPolicy):
@@ -48,9 +42,7 @@ class InformationGainCostPolicy(InformationGainPolicy):
             p = belief.weights / belief.weights.sum()
         nz = p[p > 0]
         gain = float(-(nz * np.log(nz)).sum()) - ent
-        top = int(np.argmax(belief.class_probabilities()))
-        travel = np.asarray(self.travel(pose_estimates(belief, top), cands), dtype=np.float64).reshape(len(cands))
-        return cands, gain, travel
+        return cands, gain, expected_travel(self.travel, belief, cands)
 
     def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
         cands, gain, travel = self.scores(belief, rng)

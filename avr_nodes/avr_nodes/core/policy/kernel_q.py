@@ -19,6 +19,18 @@ late, already certain state with a high Q), so unexplored moves win; measured on
 extrapolation came from the EKL's Parzen window (``bandwidth``) at the 1-degree particle spacing; with the
 cups' 30-degree window (config/cups.yaml, docs/policy.md) Eq. 22 alone does as well and the cups ship w0 = 0.
 
+**The price of motion** (issue 18, beyond the paper): with ``travel_cost_per_rad`` lambda > 0 the rewards of
+training carry ``- lambda x travel`` of each move (``core.rewards``). Eq. 22 compares the *moved* states
+theta(s, a) only, so a stored pair reached by a long move and one reached by a short move look alike, and the
+cost of the move itself, part of each stored Q, averages out instead of steering the choice (measured on
+figures_cost: the learned policy travelled as much as cost-blind information gain at every lambda, and lost
+rate as lambda grew). The policy therefore takes each stored move's own price out of its Q (``Q_k + lambda x
+travel_k``, ``ExperienceBase.travel``) and puts the price of the candidate move back in:
+``Q-hat(s, a) - lambda x T(s, a)``, with T the expected travel of ``travel`` (``core.travel.ExpectedTravel``
+from the belief's pose estimate, as ``info_gain_cost``). The prices of later moves stay in the stored returns
+(gamma > 0): they belong to the state reached. T is evaluated only for the candidates that can still win
+(Q-hat above the best Q-hat minus the best's price; the price is never negative), then in the refinement.
+
 **Fallback**: when no stored pair is near (the largest kernel weight over all candidate actions is below
 ``min_weight``), Q-hat is 0/0 in the paper's formula; the policy then makes a uniform random move (the
 training distribution), logs it at INFO level and counts it in ``n_fallbacks``.
@@ -28,6 +40,7 @@ training distribution), logs it at INFO level and counts it in ``n_fallbacks``.
 from __future__ import annotations
 
 import logging
+from collections.abc import Callable
 from dataclasses import dataclass, fields
 
 import numpy as np
@@ -36,10 +49,13 @@ from scipy.optimize import minimize
 from ..ekl import EKL_BACKENDS, EKLBackend, PairDistances, StoredPairs, default_bandwidth, make_ekl
 from ..experience import ExperienceBase
 from ..types import AZIMUTH, Belief, PoseSpace
-from .base import action_bounds, first_best, pick_best, wrap_move
+from .base import TravelEstimate, action_bounds, expected_travel, first_best, pick_best, wrap_move
 from .random import RandomPolicy
 
 __all__ = ["REFINE_METHODS", "SEARCH_METHODS", "KernelQConfig", "KernelQPolicy", "QDiagnostics"]
+
+#: ``moves (C, D) -> lambda x expected travel (C,)``: the price of candidate moves from the current belief
+Price = Callable[[np.ndarray], np.ndarray]
 
 log = logging.getLogger(__name__)
 
@@ -133,9 +149,22 @@ class KernelQPolicy:
 
     name = "rl"
 
-    def __init__(self, experience: ExperienceBase, config: KernelQConfig | None = None) -> None:
+    def __init__(self, experience: ExperienceBase, config: KernelQConfig | None = None,
+                 travel: TravelEstimate | None = None, travel_cost_per_rad: float = 0.0) -> None:
         if experience.size == 0:
             raise ValueError("KernelQPolicy needs a non-empty experience base")
+        lam = float(travel_cost_per_rad)
+        if not (np.isfinite(lam) and lam >= 0):
+            raise ValueError(f"travel_cost_per_rad must be >= 0 (reward per radian of joint travel), got {lam}")
+        if lam > 0 and travel is None:
+            raise ValueError("a kernel-Q policy with travel_cost_per_rad > 0 needs a travel estimate (travel=...: "
+                             "core.travel.ExpectedTravel of the scenario's arm)")
+        if lam > 0 and experience.travel is None:
+            raise ValueError("the experience base does not record its moves' travel (trained without an arm, or "
+                             "before issue 18's travel_rad array), but the policy prices travel "
+                             f"(travel_cost_per_rad {lam:g}): retrain the base with the scenario's arm")
+        self.travel = travel
+        self.travel_cost_per_rad = lam
         cfg = KernelQConfig() if config is None else config
         self.config = cfg
         self.experience = experience
@@ -149,7 +178,9 @@ class KernelQPolicy:
         az_step = cfg.az_step if cfg.az_step is not None else (1.0 if self.space.dims == 1 else 5.0)
         self.min_weight = float(cfg.min_weight)
         self.prior_weight = float(cfg.prior_weight)
-        self.prior_q = float(np.min(experience.q))
+        # the stored returns without their own move's price (module doc); lambda = 0: Eq. 22's Q as stored
+        self._q = experience.q if lam == 0 or experience.travel is None else experience.q + lam * experience.travel
+        self.prior_q = float(np.min(self._q))
         fast = cfg.ekl == "fast"
         self.refine = cfg.refine if cfg.refine != "auto" else (
             "subgrid" if (fast and self.space.dims == 1) else "nelder-mead")
@@ -158,7 +189,6 @@ class KernelQPolicy:
         self.grid_stride = int(cfg.grid_stride)
         self.n_fallbacks = 0
         self._fallback = RandomPolicy()
-        self._q = experience.q
         self.backend: EKLBackend = make_ekl(cfg.ekl, self.space, self.bandwidth, az_step=az_step, el_step=cfg.el_step,
                                             n_mc=cfg.n_mc, floor_ratio=cfg.floor_ratio,
                                             single_precision=cfg.single_precision)
@@ -232,7 +262,7 @@ class KernelQPolicy:
     # ---------------------------------------------------------------------------------- selection
 
     def _refine_subgrid(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                        scale: np.ndarray) -> tuple[np.ndarray, float]:
+                        scale: np.ndarray, price: Price | None = None) -> tuple[np.ndarray, float]:
         """Q-hat at every point of a sub-grid of ``subgrid_step`` degrees within +-1 grid cell of ``start``
         (one vectorised evaluation); the best point (the centre first: it wins near-ties)."""
         axes = []
@@ -246,13 +276,16 @@ class KernelQPolicy:
         inside = np.all((cands >= lo - 1e-12) & (cands <= hi + 1e-12), axis=1)
         cands = cands[inside]
         q = self._q_hat(query.at_moves(cands))[0]
+        if price is not None:
+            q = q - price(cands)
         j = first_best(q)
         return cands[j].copy(), float(q[j])
 
     def _refine(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                scale: np.ndarray) -> tuple[np.ndarray, float]:
+                scale: np.ndarray, price: Price | None = None) -> tuple[np.ndarray, float]:
         def objective(x: np.ndarray) -> float:
-            return -float(self._q_hat(query.at_moves(x[None, :]))[0][0])
+            q = float(self._q_hat(query.at_moves(x[None, :]))[0][0])
+            return -(q - float(price(x[None, :])[0]) if price is not None else q)
 
         simplex = [start]
         for i in range(start.size):
@@ -282,12 +315,35 @@ class KernelQPolicy:
         # ties: within 1e-9 of the best; the 1-D single-precision grid Q-hat (float32 sums over the stored
         # pairs) is good to a few 1e-7, so there ties are values within 1e-6 (2-D keeps 1e-9, its rule before)
         one_d_single = self.space.dims == 1 and q.dtype != np.float64
+        price = self._price(belief) if self.travel_cost_per_rad > 0 else None
+        if price is not None:
+            q = self._net_of_price(cand, q, price)
         best = pick_best(q, rng, rel_tol=1e-6 if one_d_single else 1e-9)
         refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
-        x, qx = refine(query, cand[best].copy(), lo, hi, scale)
+        x, qx = refine(query, cand[best].copy(), lo, hi, scale, price)
         if qx < q[best]:
             x = cand[best]
         return wrap_move(x)
+
+    def _price(self, belief: Belief) -> Price:
+        """lambda x the expected travel of moves (C, D) from this belief (module doc, "The price of motion")."""
+        assert self.travel is not None
+        travel, lam = self.travel, self.travel_cost_per_rad
+        return lambda moves: lam * expected_travel(travel, belief, moves)
+
+    @staticmethod
+    def _net_of_price(cand: np.ndarray, q: np.ndarray, price: Price) -> np.ndarray:
+        """Q-hat minus the price for every candidate that can still win; -inf for the others (a price is >= 0,
+        so a candidate below the best Q-hat minus the best's price cannot beat the best)."""
+        q = np.asarray(q, dtype=np.float64)
+        finite = np.isfinite(q)
+        if not finite.any():
+            return q
+        b = int(np.argmax(np.where(finite, q, -np.inf)))
+        need = finite & (q >= q[b] - float(price(cand[b:b + 1])[0]))
+        net = np.full(q.shape, -np.inf)
+        net[need] = q[need] - price(cand[need])
+        return net
 
     def _random_search(self, query: PairDistances, lo: np.ndarray, hi: np.ndarray,
                        rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

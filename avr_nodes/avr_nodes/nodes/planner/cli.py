@@ -111,11 +111,21 @@ def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
 
     terminal = ([[s.certainty >= threshold for s in res.steps] for res in results]
                 if config.get("train_returns") == "terminal" else None)
+    # each move's arm travel (avr/travel), stored with the pairs when the scenario records it (an arm scenario:
+    # ``pair_travel``, assembly.Pipeline.experience_config); every move must have reported one
+    travel = None
+    if config.get("pair_travel"):
+        missing = [(res.episode, s.t) for res in results for s in res.steps[1:] if s.travel_rad is None]
+        if missing:
+            raise StepError(f"the scenario prices arm travel, but {len(missing)} move(s) came without avr/travel "
+                            f"(first: episode {missing[0][0]}, view {missing[0][1]}); is the simulator or the "
+                            "viewpoint_driver publishing it?")
+        travel = [[float(s.travel_rad or 0.0) for s in res.steps[1:]] for res in results]
     try:
         return experience_from_sequences(
             ((res.episode, [s.belief for s in res.steps[:-1]], [s.move for s in res.steps[1:]],
               [np.nan if s.reward is None else s.reward for s in res.steps[1:]]) for res in results), gamma, config,
-            terminal=terminal)
+            terminal=terminal, travel=travel)
     except ValueError as exc:
         raise StepError(f"cannot build the experience base from the training episodes: {exc}") from exc
 

@@ -305,7 +305,9 @@ class PlannerNode(Node):
                                 f"planner never asked for reach termination?)")
             step = self._record(stamp, t, move, verdict, scored)
             if train and move is not None:
-                step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move))
+                # the move's travel (avr/travel) enters the reward's travel price, as in the core's training
+                step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move,
+                                                 travel_rad=step.travel_rad))
             result.add(step)  # fills the executed move from the reached camera poses
             if observer is not None:
                 observer.stepped(result, step)
