@@ -12,11 +12,15 @@ Figures:
   (task submission, transfer, the worker's first source build) at the chunk size the backend uses.
 - ray_empty_task_ms: the round trip of one empty Ray task (the floor of the per-task cost).
 - load_1min: the machine's 1-minute load average when the run started (other work on the cores).
+- episode_ms: the mean wall time of one episode on the local pool of 1 worker (how much work a task is).
 
-Usage: ``.venv/bin/python bench/bench_ray.py [EPISODES_PER_CLASS]`` (default 16).
+Usage: ``.venv/bin/python bench/bench_ray.py [EPISODES_PER_CLASS] [--policies rl,random]`` (default 16 and rl,random;
+cups episodes take about 0.1 s, the worst case for the per-task overhead and the workers' start; ``--policies
+info_gain`` gives episodes of about a second, closer to the paper-size runs a cluster is for).
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -44,10 +48,10 @@ def _episodes_per_second(backend: EpisodeBackend, spec: ex.SourceSpec, source: e
     return n / (time.perf_counter() - t0), n
 
 
-def run(epc: int = 16) -> dict[str, float]:
+def run(epc: int = 16, policies: tuple[str, ...] = ("rl", "random")) -> dict[str, float]:
     load = os.getloadavg()[0]
     spec = ex.SourceSpec(DEFAULT_SOURCE, {"scenario": "cups"})
-    settings = [ex.Setting("rl"), ex.Setting("random")]
+    settings = [ex.Setting(p) for p in policies]
     source = spec.build()
     for s in settings:
         source.prepare(s)
@@ -67,6 +71,7 @@ def run(epc: int = 16) -> dict[str, float]:
                     ray.get(noop.remote(), timeout=120)
                 out["ray_empty_task_ms"] = (time.perf_counter() - t0) / 50 * 1000.0
     out["ray_bench_episodes"] = float(n)
+    out["episode_ms"] = 1000.0 / out["local_1w_eps"]
     out["ray_scaling_2w_over_1w"] = out["ray_2w_eps"] / out["ray_1w_eps"]
     out["ray_overhead_ms_per_episode"] = (1.0 / out["ray_1w_eps"] - 1.0 / out["local_1w_eps"]) * 1000.0
     return out
@@ -77,6 +82,11 @@ def _noop() -> None:
 
 
 if __name__ == "__main__":
-    figures = run(int(sys.argv[1]) if len(sys.argv) > 1 else 16)
+    ap = argparse.ArgumentParser(description="the Ray backend against the local pool, 1 and 2 workers")
+    ap.add_argument("episodes_per_class", nargs="?", type=int, default=16)
+    ap.add_argument("--policies", default="rl,random", help="comma-separated policies (default rl,random)")
+    a = ap.parse_args()
+    print(f"policies: {a.policies}, {a.episodes_per_class} episodes per class")
+    figures = run(a.episodes_per_class, tuple(p for p in a.policies.split(",") if p))
     for k, v in figures.items():
         print(f"{k}: {v:.3f}")

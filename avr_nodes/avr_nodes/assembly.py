@@ -51,6 +51,7 @@ from .core.policy import Policy, make_policy
 from .core.rewards import Reward
 from .core.scenario import Scenario
 from .core.termination import Termination
+from .core.training import TrainingParts, train_experience
 from .core.travel import ArmTravel, ExpectedTravel
 
 if TYPE_CHECKING:
@@ -107,10 +108,8 @@ def _json_key(value: object) -> str:
 
 @dataclass
 class SharedParts:
-    """Renderers, object models and observation models that pipelines of scenarios agreeing in the relevant
-    settings share (e.g. the settings of one experiment, which differ in learning parameters, not in the
-    views): one pybullet client per render setting and one model in memory. Keys are the JSON of the settings
-    each part depends on; a pipeline without one given gets its own."""
+    """Renderers, object models and observation models shared by pipelines whose scenarios agree in the settings
+    each depends on (the JSON of them is the key): e.g. one experiment's settings; without one, a pipeline's own."""
 
     renderers: dict[str, ModelViewRenderer] = field(default_factory=dict)
     models: dict[str, ObjectModel] = field(default_factory=dict)
@@ -124,10 +123,8 @@ class SharedParts:
 
 
 class Pipeline:
-    """Model, experience base, filter, policies and environments of one scenario (cached).
-
-    The scenario's parameters that depend on the number of classes are checked here, against the object
-    set's classes, before anything is built (ValueError naming the parameter)."""
+    """Model, experience base, filter, policies and environments of one scenario (cached). The parameters that
+    depend on the number of classes are checked against the object set's first (ValueError naming the parameter)."""
 
     def __init__(self, scenario: Scenario, cache_dir: str | os.PathLike[str] | None = None, progress: bool = True,
                  experience_file: str | os.PathLike[str] | None = None,
@@ -361,7 +358,6 @@ class Pipeline:
         if self._kinematics is None:
             from .core.arm_config import load_arm_config
             from .core.kinematics import ArmKinematics
-
             self._kinematics = ArmKinematics(load_arm_config(s.arm))
         return ArmTravel(self._kinematics, s.radius, s.fixed_elevation_deg)
 
@@ -411,8 +407,10 @@ class Pipeline:
                 **({"arm": s.arm, "travel_cost_per_rad": s.travel_cost_per_rad, "pair_travel": True} if s.arm else {})}
 
     def default_experience_path(self) -> Path:
-        """The cached base of this scenario: keyed by its experience configuration."""
-        return self.cache_dir / "experience" / f"{self.scenario.name}_{_key(self.experience_config())[:20]}.npz"
+        """The cached base: keyed by its experience configuration and the training's seeding (per episode since
+        issue 19, so no base trained before is taken for one of today's)."""
+        key = _key({**self.experience_config(), "training_seeds": "per_episode"})
+        return self.cache_dir / "experience" / f"{self.scenario.name}_{key[:20]}.npz"
 
     def experience_path(self) -> Path:
         """The base recognize runs load: the explicit ``experience_file``, else the cached one."""
@@ -434,24 +432,26 @@ class Pipeline:
                 f"experience base file {path} does not exist (experience_file is only loaded); create it with "
                 f"`planner --scenario {self.scenario.name} --mode train --episodes N --experience-file {path}`, "
                 "or leave experience_file out to use the cached base (trained on first use)")
-        from .core.training import train_experience
-
         check_writable_dir(path.parent, "the experience cache")  # a full or read-only cache: said before training
         s = self.scenario
         log.info("training the experience base of scenario %s: %d episodes per class x %d classes, T_max=%d, "
                  "reward %s, gamma %g; it will be saved to %s", s.name, s.n_train_episodes, len(self.class_names),
                  s.t_max, s.reward, s.gamma, path)
-        seeds = np.random.SeedSequence([s.seed, 1]).spawn(3)
-        base = train_experience(self.make_environment("views", np.random.default_rng(seeds[0]), training=True),
-                                self.observation_model(), self.make_filter(np.random.default_rng(seeds[1])),
-                                self.reward(), self.termination(), s.n_train_episodes, s.gamma,
-                                np.random.default_rng(seeds[2]), config=config, progress=self.progress,
-                                returns=s.train_returns)
+        p = self.training_parts()
+        base = train_experience(p.env, p.observation_model, p.filter, p.reward, p.termination, s.n_train_episodes,
+                                s.gamma, s.seed, config=config, progress=self.progress, returns=s.train_returns,
+                                reseed=p.reseed)
         base.save(path)
         # use the saved file's contents (float32 particles), so a run that trains and a run that loads the
         # cache make the same decisions
         self._experience = ExperienceBase.load(path, expected_config=config)
         return self._experience
+
+    def training_parts(self) -> TrainingParts:
+        """What the training episodes run on (``core.training``; the same wherever they run): model views on the
+        uniform background, the renderer reseeded per episode."""
+        return TrainingParts(self.make_environment("views", 0, training=True), self.observation_model(),
+                             self.make_filter(0), self.reward(), self.termination(), (self.renderer("uniform", 0.0),))
 
     def store_experience(self, base: ExperienceBase, overwrite: bool = False) -> Path:
         """Write an experience base trained elsewhere (e.g. ``planner --mode train``); refused, before anything is

@@ -184,17 +184,22 @@ class Simulator(PybulletClientOwner):
         if not lo - 1e-9 <= elevation <= hi + 1e-9:
             raise ValueError(f"{what}: elevation {elevation:.3f} deg is outside the allowed band [{lo}, {hi}] deg")
 
-    def _go(self, full: np.ndarray, render: bool = True) -> np.ndarray:
-        q0 = self.scene.joint_positions()
+    def _go(self, full: np.ndarray, render: bool = True, start: bool = False) -> np.ndarray:
+        """Reach the viewpoint ``full``; its travel is ``last_travel`` (none for an episode's ``start``: the arm's
+        way there is not the policy's)."""
+        q0 = None if start else self.scene.joint_positions()
         try:
             self.scene.reach(float(full[0]), float(full[1]))
         except IKError as exc:  # should not happen inside the band; keep the simulator usable
             raise ValueError(f"viewpoint azimuth {full[0]:.2f}, elevation {full[1]:.2f} deg is not reachable: {exc}") from exc
         self._target = full
-        q1 = self.scene.joint_positions()  # arm joints 1-7, two fingers, the turntable
-        self.last_travel = Travel(joint_travel(q0[:7], q1[:7], float(q0[-1]), float(q1[-1])),
-                                  move_duration(q0[:7], q1[:7], float(q0[-1]), float(q1[-1]), self._velocity_limits,
-                                                self._turntable_velocity))
+        if q0 is None:
+            self.last_travel = Travel(0.0, 0.0)
+        else:
+            q1 = self.scene.joint_positions()  # arm joints 1-7, two fingers, the turntable
+            self.last_travel = Travel(joint_travel(q0[:7], q1[:7], float(q0[-1]), float(q1[-1])),
+                                      move_duration(q0[:7], q1[:7], float(q0[-1]), float(q1[-1]),
+                                                    self._velocity_limits, self._turntable_velocity))
         az, el, _ = self.scene.relative_viewpoint()
         self._reached = np.array([az, el])
         if self.object_shift_px > 0:
@@ -235,9 +240,7 @@ class Simulator(PybulletClientOwner):
         self.class_index = self.class_names.index(name) if name in self.class_names else -1
         full[0] = np.mod(full[0], 360.0)
         self.last_executed_action = None
-        image = self._go(full)
-        self.last_travel = Travel(0.0, 0.0)  # the start of an episode: the arm's way there is not the policy's
-        return image
+        return self._go(full, start=True)
 
     def move(self, action: np.ndarray | Sequence[float]) -> np.ndarray:
         """Execute the relative move ``action`` (degrees) plus Gaussian noise; return the new image. A target

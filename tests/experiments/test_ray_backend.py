@@ -20,6 +20,7 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from avr_nodes import experiments as ex
@@ -62,10 +63,19 @@ def cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return tmp_path / "cache"
 
 
-def test_cups_same_records_on_a_local_ray_instance_as_on_the_local_backend(tmp_path: Path, cache: Path) -> None:
+def test_cups_same_records_on_a_local_ray_instance_as_on_the_local_backend(tmp_path: Path, cache: Path,
+                                                                           monkeypatch: pytest.MonkeyPatch) -> None:
     local = _run(tmp_path / "local", "cups", CUPS, 3, "--workers", "1")
+    # a cache of its own: the Ray run trains its experience bases on Ray (the training episodes as tasks)
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "ray-cache"))
     ray_run = _run(tmp_path / "ray", "cups", CUPS, 3, "--workers", "2", "--backend", "ray")
     assert _records(ray_run) == _records(local)  # rates, views, moves-derived statistics, per setting
+    bases = {p.name: p for p in (cache / "experience").glob("*.npz")}
+    assert bases and sorted(bases) == sorted(p.name for p in (tmp_path / "ray-cache" / "experience").glob("*.npz"))
+    for name, path in bases.items():  # the same bases, bit for bit in their arrays
+        with np.load(path) as a, np.load(tmp_path / "ray-cache" / "experience" / name) as b:
+            for key in ("poses", "weights", "actions", "q"):
+                np.testing.assert_array_equal(a[key], b[key], err_msg=f"{name}: {key}")
     assert ray_run["machine"]["backend"]["name"] == "ray"  # type: ignore[index]
     assert "backend" not in local["machine"]  # type: ignore[operator]
 

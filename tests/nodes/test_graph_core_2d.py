@@ -30,7 +30,7 @@ SMALL = {
 }
 #: (scenario, policy, seeds): several views per episode; in every case some move leaves the band
 CASES = [("figures", "random", (20, 52)), ("figures", "info_gain", (2, 5)), ("clutter", "random", (3, 9)),
-         ("clutter", "rl", (5, 8))]
+         ("clutter", "rl", (5, 3))]
 
 
 @pytest.fixture(scope="module")

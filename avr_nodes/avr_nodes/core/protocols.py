@@ -22,7 +22,7 @@ from .termination import TerminationDecision
 from .types import Belief, PoseSpace
 
 __all__ = ["BatchedLikelihood", "BeliefFilter", "Environment", "LogLikelihoodFn", "ObservationModel", "PredictiveObservationModel",
-           "RewardFunction", "TerminationRule"]
+           "RewardFunction", "Seeded", "SeededEnvironment", "SeededFilter", "TerminationRule"]
 
 #: ``(classes (M,), poses (M, D)) -> log likelihood (M,)`` of one observation
 LogLikelihoodFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -39,6 +39,18 @@ class Environment(Protocol):
 
     @property
     def true_pose(self) -> np.ndarray: ...
+
+
+class Seeded(Protocol):
+    """An object that draws its randomness from its ``rng`` attribute (reseeded per episode)."""
+
+    rng: np.random.Generator
+
+
+class SeededEnvironment(Environment, Protocol):
+    """An environment whose motion and image noise come from its ``rng`` (``core.episode.RenderEnvironment``)."""
+
+    rng: np.random.Generator
 
 
 @runtime_checkable
@@ -72,6 +84,12 @@ class BeliefFilter(Protocol):
 
     @property
     def belief(self) -> Belief: ...
+
+
+class SeededFilter(BeliefFilter, Protocol):
+    """A belief filter whose noise comes from its ``rng`` (``core.fusion.ParticleFilter``)."""
+
+    rng: np.random.Generator
 
 
 @runtime_checkable

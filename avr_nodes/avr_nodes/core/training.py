@@ -15,11 +15,18 @@ Where a training episode ends (``returns``, the scenario's ``train_returns``; ``
   T_max (both rules see the same random draws); an episode certain at its first view stores no pair.
 
 Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
+
+**Randomness per episode** (issue 19): training episode (class c, episode e) draws everything (start pose, motion
+and image noise, filter noise, random moves, a renderer's own noise) from ``training_seed(seed, c, e)`` alone
+(the streams of ``core.seeds.episode_seeds``), so the N_R x classes episodes can run anywhere and in any order
+(``experiment``'s backends spread them) and give the same base as :func:`train_experience` in one process. A
+finished episode travels as a :class:`TrainingEpisode` (its beliefs in float32, as the base stores them).
 """
 from __future__ import annotations
 
 import logging
 from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -28,10 +35,14 @@ from .episode import EpisodeResult, run_episode
 from .experience import ExperienceBase, discounted_returns
 from .policy import RandomPolicy
 from .progress import bar as progress_bar
-from .protocols import BeliefFilter, Environment, ObservationModel, RewardFunction, TerminationRule
+from .protocols import ObservationModel, RewardFunction, Seeded, SeededEnvironment, SeededFilter, TerminationRule
+from .seeds import episode_seeds
 from .types import Belief, PoseSpace
 
 log = logging.getLogger(__name__)
+
+#: the first spawn-key entry of every training episode's seed (evaluation episodes have (class, episode) only)
+TRAINING_STREAM = 1
 
 #: where a training episode ends (module doc); the first is the default
 TRAIN_RETURNS = ("t_max", "terminal")
@@ -45,13 +56,100 @@ def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
     return np.array([az, rng.uniform(lo, hi)])
 
 
-def train_experience(env: Environment, observation_model: ObservationModel, filter: BeliefFilter,
+@dataclass
+class TrainingParts:
+    """What a training episode runs on (built once, reseeded per episode): the environment and the filter draw
+    from their ``rng``, and so does every object in ``reseed`` (e.g. a renderer's noise)."""
+
+    env: SeededEnvironment
+    observation_model: ObservationModel
+    filter: SeededFilter
+    reward: RewardFunction
+    termination: TerminationRule
+    reseed: tuple[Seeded, ...] = ()
+
+
+@dataclass(frozen=True)
+class TrainingEpisode:
+    """One finished training episode, as plain arrays (it crosses processes): the belief after each of its V views
+    (``classes`` (V, M) int16, ``poses`` (V, M, D) float32, ``weights`` (V, M) float32), the V - 1 moves and their
+    rewards, per view whether it reached the class certainty (``terminal``), and each move's travel (rad, None
+    without an arm)."""
+
+    class_index: int
+    classes: np.ndarray
+    poses: np.ndarray
+    weights: np.ndarray
+    moves: np.ndarray
+    rewards: np.ndarray
+    terminal: np.ndarray
+    travel: np.ndarray | None = None
+
+    def beliefs(self, class_names: Sequence[str], space: PoseSpace) -> list[Belief]:
+        return [Belief(tuple(class_names), self.classes[v], self.poses[v], self.weights[v], space)
+                for v in range(len(self.classes))]
+
+
+def training_seed(seed: int, class_index: int, episode: int) -> np.random.SeedSequence:
+    """The randomness of training episode ``episode`` of class ``class_index`` (module doc)."""
+    return np.random.SeedSequence(entropy=int(seed), spawn_key=(TRAINING_STREAM, int(class_index), int(episode)))
+
+
+def run_training_episode(parts: TrainingParts, class_index: int, seed: np.random.SeedSequence,
+                         run_to_t_max: bool = True) -> TrainingEpisode:
+    """One training episode (random moves, the reward per move) on ``parts``, all its randomness from ``seed``."""
+    seeds = episode_seeds(seed, n_extra=len(parts.reseed))
+    parts.env.rng = np.random.default_rng(seeds.environment)
+    parts.filter.rng = np.random.default_rng(seeds.filter)
+    for obj, ss in zip(parts.reseed, seeds.extra):
+        obj.rng = np.random.default_rng(ss)
+    start = random_start_pose(parts.env.space, np.random.default_rng(seeds.start))
+    res = run_episode(parts.env, parts.observation_model, parts.filter, RandomPolicy(), parts.termination,
+                      int(class_index), start, np.random.default_rng(seeds.policy), run_to_t_max=run_to_t_max,
+                      reward=parts.reward, keep_beliefs=True)
+    return training_episode_of(res, parts.termination)
+
+
+def training_episode_of(res: EpisodeResult, termination: TerminationRule) -> TrainingEpisode:
+    """A finished core episode (run with ``keep_beliefs=True`` and a reward) as a :class:`TrainingEpisode`."""
+    beliefs = [s.belief for s in res.steps]
+    if any(b is None for b in beliefs):
+        raise ValueError("a training episode needs a belief snapshot per view: run it with keep_beliefs=True")
+    bs = [b for b in beliefs if b is not None]
+    moved = [s.travel_rad for s in res.steps[1:]]
+    d = bs[0].space.dims
+    return TrainingEpisode(
+        int(res.class_index), np.stack([b.classes for b in bs]).astype(np.int16),
+        np.stack([b.poses for b in bs]).astype(np.float32), np.stack([b.weights for b in bs]).astype(np.float32),
+        np.array([np.asarray(s.action, dtype=np.float64) for s in res.steps[1:]]).reshape(-1, d),
+        np.asarray(res.rewards, dtype=np.float64).reshape(-1),
+        np.array([termination.check(b, s.t).reason == "certainty" for b, s in zip(bs, res.steps)]),
+        None if not moved or any(v is None for v in moved) else np.array(moved, dtype=np.float64))
+
+
+def experience_from_training(episodes: Sequence[TrainingEpisode], class_names: Sequence[str], space: PoseSpace,
+                             gamma: float, config: Mapping[str, Any] | None = None,
+                             returns: str = "t_max") -> ExperienceBase:
+    """The experience base of finished training episodes (in their order; ``returns``: where an episode ends, the
+    module doc). The moves' travel is stored when every episode has it."""
+    rule = _check_returns(returns)
+    if rule == "terminal":
+        config = {**(config or {}), "train_returns": "terminal"}
+    travel = [e.travel for e in episodes]
+    return experience_from_sequences(
+        ((ep, e.beliefs(class_names, space)[:-1], list(e.moves), e.rewards) for ep, e in enumerate(episodes)),
+        gamma, config, [list(e.terminal) for e in episodes] if rule == "terminal" else None,
+        [list(t) for t in travel if t is not None] if all(t is not None for t in travel) else None)
+
+
+def train_experience(env: SeededEnvironment, observation_model: ObservationModel, filter: SeededFilter,
                      reward: RewardFunction, termination: TerminationRule,
-                     n_episodes_per_class: int, gamma: float, rng: np.random.Generator,
+                     n_episodes_per_class: int, gamma: float, rng: int | np.random.Generator,
                      config: Mapping[str, Any] | None = None, run_to_t_max: bool = True,
-                     progress: bool = True, returns: str = "t_max") -> ExperienceBase:
-    """Run the training episodes and return the experience base (``config`` is stored with it; ``returns``:
-    where an episode ends, see the module doc)."""
+                     progress: bool = True, returns: str = "t_max", reseed: tuple[Seeded, ...] = ()) -> ExperienceBase:
+    """Run the training episodes in this process and return the experience base (``config`` is stored with it;
+    ``returns``: where an episode ends, see the module doc). ``rng``: the training seed (a Generator gives one
+    draw of it); each episode's randomness is ``training_seed(seed, class, episode)``."""
     if int(n_episodes_per_class) < 1:
         raise ValueError(f"n_train_episodes (N_R) must be >= 1, got {n_episodes_per_class}")
     if not 0.0 <= float(gamma) <= 1.0:
@@ -59,17 +157,13 @@ def train_experience(env: Environment, observation_model: ObservationModel, filt
     if termination.t_max < 2:
         raise ValueError(f"t_max must be >= 2 for training (at least one move per episode), got {termination.t_max}")
     _check_returns(returns)
-    policy = RandomPolicy()
-    k = len(env.class_names)
-    jobs = [(c, e) for c in range(k) for e in range(int(n_episodes_per_class))]
-    results: list[EpisodeResult] = []
-    for c, _ in progress_bar(jobs, enabled=progress, desc="training episodes", unit="episode"):
-        results.append(run_episode(env, observation_model, filter, policy, termination, c,
-                                   random_start_pose(env.space, rng), rng, run_to_t_max=run_to_t_max,
-                                   reward=reward, keep_beliefs=True))
-    base = experience_from_episodes(results, gamma, config,
-                                    termination if returns == "terminal" else None)
-    log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(results), base.size,
+    seed = int(rng.integers(2**63 - 1)) if isinstance(rng, np.random.Generator) else int(rng)
+    parts = TrainingParts(env, observation_model, filter, reward, termination, tuple(reseed))
+    jobs = [(c, e) for c in range(len(env.class_names)) for e in range(int(n_episodes_per_class))]
+    episodes = [run_training_episode(parts, c, training_seed(seed, c, e), run_to_t_max)
+                for c, e in progress_bar(jobs, enabled=progress, desc="training episodes", unit="episode")]
+    base = experience_from_training(episodes, env.class_names, env.space, gamma, config, returns)
+    log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(episodes), base.size,
              float(base.q.min()), float(base.q.max()))
     return base
 

@@ -1,9 +1,10 @@
 """Where the experiment's episodes run: the ``EpisodeBackend`` Protocol and the local backends (this process, or a
 pool of spawned worker processes with one BLAS thread each). ``ray_backend.RayBackend`` runs them on a Ray cluster.
 
-A backend gets every task at once and yields ``(task index, record)`` as episodes finish, in any order: an
+A backend gets every task at once and yields ``(task index, outcome)`` as episodes finish, in any order: an
 episode's randomness comes from its (seed, class, episode) alone (:func:`episode_seed`), so where and when a task
-runs changes no record.
+runs changes no record. The same holds for training episodes (``work="train"``: experience collection, paper 5.1;
+``core.training.training_seed``), whose outcome is a ``core.training.TrainingEpisode`` (:func:`run_task`).
 """
 from __future__ import annotations
 
@@ -15,20 +16,27 @@ import os
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from functools import partial
+from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
+
+from avr_nodes.core.training import TrainingEpisode, training_seed
 
 from .records import EpisodeRecord, EpisodeSource
 from .settings import Setting
 
-__all__ = ["BLOCK", "EpisodeBackend", "InProcessBackend", "PoolBackend", "SourceSpec", "Task", "episode_seed",
-           "limit_threads", "local_backend", "run_timed"]
+__all__ = ["BLOCK", "WORK", "EpisodeBackend", "InProcessBackend", "Outcome", "PoolBackend", "SourceSpec", "Task",
+           "TrainingSource", "Work", "episode_seed", "limit_threads", "local_backend", "run_task", "run_timed"]
 
 log = logging.getLogger("avr.experiment")
 
 #: One task: (index, setting, class, episode, master seed).
 Task = tuple[int, Setting, int, int, int]
+#: What a task does: run an evaluation episode (an ``EpisodeRecord``) or a training episode (a ``TrainingEpisode``)
+Work = Literal["evaluate", "train"]
+WORK: tuple[Work, ...] = ("evaluate", "train")
+Outcome = EpisodeRecord | TrainingEpisode
 
 BLOCK = 8  # episodes per setting run back to back (the task order of run_episodes; a worker's chunk)
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -64,6 +72,27 @@ def run_timed(source: EpisodeSource, task: Task) -> EpisodeRecord:
     return rec
 
 
+@runtime_checkable
+class TrainingSource(Protocol):
+    """A source whose rl settings' training episodes can run as tasks (``PipelineEpisodeSource``)."""
+
+    def train_episode(self, setting: Setting, class_index: int, episode: int,
+                      seed: np.random.SeedSequence) -> TrainingEpisode: ...
+
+
+def run_task(source: EpisodeSource, task: Task, work: Work = "evaluate") -> Outcome:
+    """One task on ``source``: its evaluation episode (:func:`run_timed`) or, ``work="train"``, its training
+    episode (``source.train_episode`` with ``training_seed(seed, class, episode)``)."""
+    if work == "evaluate":
+        return run_timed(source, task)
+    if work != "train":
+        raise ValueError(f"unknown work {work!r}; known: {', '.join(WORK)}")
+    if not isinstance(source, TrainingSource):
+        raise TypeError(f"{type(source).__name__} cannot run training episodes (it has no train_episode)")
+    _, setting, class_index, episode, seed = task
+    return source.train_episode(setting, class_index, episode, training_seed(seed, class_index, episode))
+
+
 def limit_threads() -> None:
     """One BLAS thread in this process: one worker per core, and BLAS reductions over more threads round
     differently (a different last bit can flip a near-tie decision)."""
@@ -79,12 +108,13 @@ def single_thread_env() -> dict[str, str]:
 
 
 class EpisodeBackend(Protocol):
-    """Runs tasks and yields ``(task index, record)`` as they finish (any order)."""
+    """Runs tasks and yields ``(task index, outcome)`` as they finish (any order); ``work``: :func:`run_task`."""
 
     @property
     def workers(self) -> int: ...  # what the summary reports as its worker count
 
-    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task],
+            work: Work = "evaluate") -> Iterator[tuple[int, Outcome]]:
         ...
 
 
@@ -94,9 +124,10 @@ class InProcessBackend:
 
     workers = 0
 
-    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task],
+            work: Work = "evaluate") -> Iterator[tuple[int, Outcome]]:
         for task in tasks:
-            yield task[0], run_timed(source, task)
+            yield task[0], run_task(source, task, work)
 
 
 _WORKER: dict[str, EpisodeSource] = {}
@@ -108,8 +139,8 @@ def _worker_init(spec: SourceSpec, log_level: int) -> None:
     _WORKER["source"] = spec.build()
 
 
-def _worker_run(task: Task) -> tuple[int, EpisodeRecord]:
-    return task[0], run_timed(_WORKER["source"], task)
+def _worker_run(work: Work, task: Task) -> tuple[int, Outcome]:
+    return task[0], run_task(_WORKER["source"], task, work)
 
 
 @contextlib.contextmanager
@@ -141,14 +172,15 @@ class PoolBackend:
         if self.start_method not in ("spawn", "forkserver"):
             raise ValueError(f"start_method must be 'spawn' or 'forkserver', got {self.start_method!r}")
 
-    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task],
+            work: Work = "evaluate") -> Iterator[tuple[int, Outcome]]:
         ctx = mp.get_context(self.start_method)
         # Chunks keep the scheduling overhead small; interleaving settings balances the load.
         chunk = max(1, min(BLOCK, len(tasks) // (self.workers * 16)))
         with _single_threaded_children():
             pool = ctx.Pool(self.workers, initializer=_worker_init, initargs=(spec, log.getEffectiveLevel()))
         with pool:
-            yield from pool.imap_unordered(_worker_run, tasks, chunksize=chunk)
+            yield from pool.imap_unordered(partial(_worker_run, work), tasks, chunksize=chunk)
 
 
 def local_backend(workers: int, start_method: str = "spawn") -> EpisodeBackend:

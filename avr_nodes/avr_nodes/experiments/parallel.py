@@ -1,6 +1,7 @@
 """Running the experiment: every (setting, class, episode) on a backend (``backends``: this process or a pool of
 worker processes with one BLAS thread each; ``ray_backend``: a Ray cluster), the randomness of an episode from its
-(seed, class, episode) alone, and the summary of all settings."""
+(seed, class, episode) alone, and the summary of all settings. The training episodes of the rl settings whose
+experience base is not cached yet run on the same backend first (:func:`train_settings`)."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,16 +10,30 @@ import os
 import platform
 import time
 from collections.abc import Hashable, Sequence
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 from avr_nodes.core.progress import bar as progress_bar
+from avr_nodes.core.training import TrainingEpisode
 
 from .backends import BLOCK, EpisodeBackend, SourceSpec, Task, episode_seed, local_backend
 from .records import FORMAT_VERSION, EpisodeRecord, EpisodeSource
 from .settings import CUPS_THEORETICAL_MIN_VIEWS, PAPER_EPISODES_PER_CLASS, Setting, dedupe_settings
 from .statistics import summarize
 
-__all__ = ["SourceSpec", "episode_seed", "run_episodes", "run_experiment"]
+__all__ = ["SourceSpec", "TrainableSource", "episode_seed", "run_episodes", "run_experiment", "train_settings"]
+
+
+@runtime_checkable
+class TrainableSource(Protocol):
+    """A source that says which settings still need their experience base and stores one built elsewhere
+    (``sources.PipelineEpisodeSource``); ``train_episode`` runs in the workers (``backends.TrainingSource``)."""
+
+    def prepare_model(self, setting: Setting) -> None: ...  # what the workers load (the model), built or loaded
+
+    # (episodes per class (0: none needed), training seed, the base's identity: settings of one base train once)
+    def training_needed(self, setting: Setting) -> tuple[int, int, str]: ...
+
+    def store_training(self, setting: Setting, episodes: Sequence[TrainingEpisode]) -> None: ...
 
 log = logging.getLogger("avr.experiment")
 
@@ -52,6 +67,7 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     bar = progress_bar(total=len(tasks), enabled=progress, desc="episodes", unit="ep", smoothing=0.05)
     try:
         for i, rec in backend.run(spec, source, tasks):
+            assert isinstance(rec, EpisodeRecord)
             results[i] = rec
             bar.update(1)
     finally:
@@ -65,6 +81,49 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
         assert maybe is not None
         out[s].append(maybe)
     return out
+
+
+def train_settings(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Setting],
+                   backend: EpisodeBackend, progress: bool = True) -> dict[str, float]:
+    """Run the training episodes of every rl setting whose base the source still needs on ``backend`` (all
+    settings' episodes in one run, so the workers stay busy), then store each setting's base. Returns the wall
+    time per trained setting (the run's time shared by their episode counts). A source that cannot take bases
+    built elsewhere trains in ``prepare``. The training seed is the setting's (its scenario's ``seed``), not the
+    experiment's: a base is the same for every experiment seed, as the cache key says."""
+    if not isinstance(source, TrainableSource):
+        return {}
+    k = len(source.class_names)
+    plans: dict[str, tuple[Setting, int, int]] = {}
+    for s in settings:
+        if s.policy == "rl":
+            n, seed, key = source.training_needed(s)
+            if n > 0 and key not in plans:
+                plans[key] = (s, int(n), int(seed))
+    todo = [(s, n) for s, n, _ in plans.values()]
+    seeds = {s: seed for s, _, seed in plans.values()}
+    if not todo:
+        return {}
+    t0 = time.perf_counter()
+    tasks: list[Task] = [(i, s, c, e, seeds[s]) for i, (s, c, e) in
+                         enumerate((s, c, e) for s, n in todo for c in range(k) for e in range(n))]
+    done: list[TrainingEpisode | None] = [None] * len(tasks)
+    bar = progress_bar(total=len(tasks), enabled=progress, desc="training episodes", unit="ep", smoothing=0.05)
+    try:
+        for i, ep in backend.run(spec, source, tasks, work="train"):
+            assert isinstance(ep, TrainingEpisode)
+            done[i] = ep
+            bar.update(1)
+    finally:
+        bar.close()
+    if any(d is None for d in done):
+        raise RuntimeError(f"the backend returned {sum(d is None for d in done)} of {len(tasks)} training episodes "
+                           "without a result")
+    start = 0
+    for s, n in todo:
+        source.store_training(s, [d for d in done[start:start + n * k] if d is not None])
+        start += n * k
+    wall = time.perf_counter() - t0
+    return {s.name: wall * n * k / len(tasks) for s, n in todo}
 
 
 def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_class: int, seed: int,
@@ -87,10 +146,17 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
         same_as[s] = first.setdefault(key, s)
     unique = list(first.values())
     prepare_times: dict[str, float] = {}
+    if isinstance(source, TrainableSource):  # the models first, then every missing base's training on the backend
+        for s in unique:
+            t0 = time.perf_counter()
+            source.prepare_model(s)
+            prepare_times[s.name] = time.perf_counter() - t0
+        for name, wall in train_settings(spec, source, unique, backend, progress).items():
+            prepare_times[name] += wall
     for s in progress_bar(unique, enabled=progress, desc="prepare (model, training)", unit="setting"):
         t0 = time.perf_counter()
         source.prepare(s)
-        prepare_times[s.name] = time.perf_counter() - t0
+        prepare_times[s.name] = prepare_times.get(s.name, 0.0) + time.perf_counter() - t0
     t_prepared = time.perf_counter()
     ran = run_episodes(spec, source, unique, episodes_per_class, seed, workers, progress, backend=backend)
     t_done = time.perf_counter()

@@ -31,8 +31,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol, runtime_checkable
 
-from .backends import BLOCK, SourceSpec, Task, limit_threads, run_timed, single_thread_env
-from .records import EpisodeRecord, EpisodeSource
+from .backends import BLOCK, Outcome, SourceSpec, Task, Work, limit_threads, run_task, single_thread_env
+from .records import EpisodeSource
 from .settings import Setting
 
 __all__ = ["RayBackend", "RayClusterError", "RaySettings", "cache_files"]
@@ -127,11 +127,11 @@ def _worker_source(run_id: str, box: list[Any]) -> EpisodeSource:
     return source
 
 
-def _run_chunk(run_id: str, box: list[Any], chunk: list[Task]) -> list[tuple[int, EpisodeRecord]]:
-    """A Ray task: consecutive episodes on this worker's source (``box`` holds the payload's reference, so Ray does
-    not fetch the payload for every task)."""
+def _run_chunk(run_id: str, box: list[Any], chunk: list[Task], work: Work = "evaluate") -> list[tuple[int, Outcome]]:
+    """A Ray task: consecutive episodes (``work``: ``backends.run_task``) on this worker's source (``box`` holds the
+    payload's reference, so Ray does not fetch the payload for every task)."""
     source = _worker_source(run_id, box)
-    return [(t[0], run_timed(source, t)) for t in chunk]
+    return [(t[0], run_task(source, t, work)) for t in chunk]
 
 
 def _host_port(address: str) -> tuple[str, int] | None:
@@ -253,7 +253,8 @@ class RayBackend:
         per = max(1, min(BLOCK, len(tasks) // (max(1, self.workers) * 16)))
         return [list(tasks[i:i + per]) for i in range(0, len(tasks), per)]
 
-    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task]) -> Iterator[tuple[int, EpisodeRecord]]:
+    def run(self, spec: SourceSpec, source: EpisodeSource, tasks: Sequence[Task],
+            work: Work = "evaluate") -> Iterator[tuple[int, Outcome]]:
         if not self._connected:
             raise RayClusterError("the Ray backend is not started: use it as 'with RayBackend(...) as backend'")
         import ray
@@ -262,7 +263,7 @@ class RayBackend:
         payload = ray.put((spec, cache_files(source, settings)))  # once per run, fetched once per worker process
         remote = ray.remote(num_cpus=1, max_retries=self.settings.max_retries, retry_exceptions=False)(_run_chunk)
         run_id = payload.hex()
-        pending = {remote.remote(run_id, [payload], chunk): len(chunk) for chunk in self.chunks(tasks)}
+        pending = {remote.remote(run_id, [payload], chunk, work): len(chunk) for chunk in self.chunks(tasks)}
         try:
             while pending:
                 done, _ = ray.wait(list(pending), num_returns=1, timeout=self.settings.stall_timeout_s)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
-from collections.abc import Callable, Hashable, Iterator
+from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -19,7 +19,13 @@ from avr_nodes.core.policy import Policy
 from avr_nodes.core.scenario import Scenario
 from avr_nodes.core.seeds import episode_seeds
 from avr_nodes.core.termination import Termination
-from avr_nodes.core.training import random_start_pose
+from avr_nodes.core.training import (
+    TrainingEpisode,
+    TrainingParts,
+    experience_from_training,
+    random_start_pose,
+    run_training_episode,
+)
 from avr_nodes.core.types import PoseSpace
 
 from .records import EpisodeRecord
@@ -201,6 +207,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         self.pose_dims = int(self.scenario.dims)
         self.pool = PipelinePool(cache_dir)
         self._memo: dict[int, MemoRender] = {}
+        self._training: dict[str, TrainingParts] = {}
         with self.pipeline(Setting("random")) as pipe:
             self.class_names = tuple(pipe.class_names)
 
@@ -231,6 +238,36 @@ class PipelineEpisodeSource(CoreEpisodeSource):
             pipe.observation_model()
             if setting.policy == "rl":
                 pipe.experience()
+
+    def prepare_model(self, setting: Setting) -> None:
+        """Build (or load) the model only (the training episodes' workers load it)."""
+        with self.pipeline(setting) as pipe:
+            pipe.observation_model()
+
+    def training_needed(self, setting: Setting) -> tuple[int, int, str]:
+        """(training episodes per class, training seed, the base's file) when the setting's experience base is
+        neither cached nor given; (0, seed, file) otherwise."""
+        with self.pipeline(setting) as pipe:
+            s, path = pipe.scenario, pipe.experience_path()
+            missing = pipe.experience_file is None and not path.is_file()
+            return (int(s.n_train_episodes) if missing else 0), int(s.seed), str(path)
+
+    def train_episode(self, setting: Setting, class_index: int, episode: int,
+                      seed: np.random.SeedSequence) -> TrainingEpisode:
+        """One training episode of the setting's base (in a worker; ``core.training.run_training_episode``)."""
+        with self.pipeline(setting) as pipe:
+            key = str(pipe.experience_path())
+            if key not in self._training:
+                self._training[key] = pipe.training_parts()
+            return run_training_episode(self._training[key], class_index, seed)
+
+    def store_training(self, setting: Setting, episodes: Sequence[TrainingEpisode]) -> None:
+        """The setting's experience base from its training episodes (in task order), saved to the cache."""
+        with self.pipeline(setting) as pipe:
+            s = pipe.scenario
+            base = experience_from_training(episodes, pipe.class_names, s.space, s.gamma, pipe.experience_config(),
+                                            s.train_returns)
+            pipe.store_experience(base, overwrite=True)
 
     def build_parts(self, setting: Setting) -> EpisodeParts:
         with self.pipeline(setting) as pipe:

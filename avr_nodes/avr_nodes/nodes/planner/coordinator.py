@@ -48,6 +48,9 @@ MODES = ("evaluate", "recognize", "train")
 WIRE_MODE = {"evaluate": "recognize", "recognize": "recognize", "train": "train"}
 #: the order in which a step's answers arrive; the first one missing is the one to blame
 STEP_CHAIN = (topics.IMAGE, topics.FEATURES, topics.BELIEF, topics.TERMINATION)
+#: a step's messages that only some captures have (the simulator's ground truth and arm travel; a driver's travel):
+#: waited for when someone publishes them
+OPTIONAL_STEP_TOPICS: tuple[topics.Topic[Any], ...] = (topics.CAMERA_POSE, topics.TRAVEL)
 #: the node that publishes each answer the planner waits for (named when the answer stays out)
 PRODUCER = {topics.IMAGE.name: "simulator", topics.FEATURES.name: "feature_extractor",
             topics.BELIEF.name: "belief_fusion", topics.TERMINATION.name: "termination",
@@ -99,8 +102,8 @@ class PlannerNode(Node):
         self.inbox = StepInbox()
         #: who publishes each awaited topic (named in a timeout); the robot layout sets its own (arm_layout)
         self.producers: dict[str, str] = dict(PRODUCER)
-        self._camera_pose_published = True  # run_episode looks them up in the graph once per episode
-        self._travel_published = True
+        # the optional topics someone publishes (ground truth, arm travel): run_episode looks them up once per episode
+        self._optional: tuple[topics.Topic[Any], ...] = OPTIONAL_STEP_TOPICS
         self._last_stamp = 0
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
@@ -292,8 +295,7 @@ class PlannerNode(Node):
         move: np.ndarray | None = None
         train = mode == "train"
         # ground truth, when someone provides it: one graph query per episode, not per view
-        self._camera_pose_published = self.count_publishers(topics.CAMERA_POSE.name) > 0
-        self._travel_published = self.count_publishers(topics.TRAVEL.name) > 0  # the simulator's; not every driver's
+        self._optional = tuple(o for o in OPTIONAL_STEP_TOPICS if self.count_publishers(o.name) > 0)
         if train and parts.reward is None:
             raise StepError("train mode needs the scenario's reward function (components.reward)")
         while True:
@@ -338,10 +340,8 @@ class PlannerNode(Node):
         # different publishers, no order between them: wait for the rest of the step's messages too
         self._wait(stamp, topics.BELIEF, (topics.BELIEF,), t)
         self._wait(stamp, topics.POSE_ESTIMATE, (topics.POSE_ESTIMATE,), t)
-        if self._camera_pose_published:  # ground truth, when someone provides it (looked up per episode)
-            self._wait(stamp, topics.CAMERA_POSE, (topics.CAMERA_POSE,), t)
-        if self._travel_published:
-            self._wait(stamp, topics.TRAVEL, (topics.TRAVEL,), t)
+        for optional in self._optional:  # when someone provides it (looked up per episode)
+            self._wait(stamp, optional, (optional,), t)
         box = self.inbox.received(stamp)
         belief = cast(Belief, box[topics.BELIEF.name])
         travel = cast("cv.TravelReport | None", box.get(topics.TRAVEL.name))
