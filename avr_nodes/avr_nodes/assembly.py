@@ -488,7 +488,7 @@ class Pipeline:
                                       "bandwidth": s.bandwidth(len(self.class_names)),
                                       "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
                                       "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
-                                      **overrides}
+                                      "min_move_deg": s.min_move_deg, **overrides}
             return make_policy("rl", experience=self.experience(), **priced, **kwargs)
         if name == "info_gain":
             return make_policy("info_gain", observation_model=self.observation_model(), **overrides)

@@ -135,3 +135,17 @@ def test_the_price_shortens_the_moves_to_the_near_side_of_the_mark():
     assert np.mean(np.abs(moves["priced"])) < np.mean(np.abs(moves["free"])) - 20.0, moves
     near_side = np.sign(offsets["priced"]) == np.sign(wrap180(starts - 180.0))
     assert near_side.all() and np.max(np.abs(offsets["priced"])) <= 60.0, offsets
+
+
+def test_a_minimum_move_keeps_a_priced_policy_from_staying(bases):
+    """With a high price the shortest move is the best; min_move_deg leaves out the moves shorter than it."""
+    free = KernelQPolicy(bases[0.3], KernelQConfig(kernel_width=2.0), expected_azimuth_travel, 100.0)
+    assert min(abs(float(free.select(first_view(p), np.random.default_rng(0))[0])) for p in (10.0, 100.0, 250.0)) < 20
+    for floor in (20.0, 60.0):
+        pol = KernelQPolicy(bases[0.3], KernelQConfig(kernel_width=2.0, min_move_deg=floor), expected_azimuth_travel,
+                            100.0)
+        for pose in (10.0, 100.0, 250.0):
+            a = abs(float(pol.select(first_view(pose), np.random.default_rng(0))[0]))
+            assert a >= floor - 1e-9, (floor, pose, a)
+    with pytest.raises(ValueError, match="min_move_deg"):
+        KernelQConfig(min_move_deg=-1.0)

@@ -121,6 +121,8 @@ class Scenario:
     parzen_bandwidth_deg: float = 0.0  # 0: the spacing of evenly spread particles
     # the EKL distances are multiplied by this before the kernel of Eq. 31 (a normalisation of D; 1: none)
     ekl_distance_scale: float = 1.0
+    # the shortest move the learned policy considers, degrees (0: every move; for a priced policy, issue 18)
+    min_move_deg: float = 0.0
     n_train_episodes: int = 10
     # where a training episode ends: t_max (every view) or terminal (the class certainty, core.training)
     train_returns: str = "t_max"
@@ -353,6 +355,8 @@ def _params() -> dict[str, Param]:
         "gamma": ("discount gamma of the returns (Eq. 19)", 0, 1, None),
         "q_prior_weight": ("weight of the pessimistic pseudo-pair of Q-hat (core.policy.KernelQPolicy); 0: the "
                            "paper's Eq. 22 without a prior pseudo-pair", 0, 1, None),
+        "min_move_deg": ("the shortest move the learned policy considers, degrees (0: every move; core.policy."
+                         "kernel_q, 'The price of motion')", 0, 180, None),
         "parzen_bandwidth_deg": ("Parzen bandwidth of the EKL densities, degrees (0: automatic, the spacing of "
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),

@@ -30,6 +30,12 @@ travel_k``, ``ExperienceBase.travel``) and puts the price of the candidate move 
 from the belief's pose estimate, as ``info_gain_cost``). The prices of later moves stay in the stored returns
 (gamma > 0): they belong to the state reached. T is evaluated only for the candidates that can still win
 (Q-hat above the best Q-hat minus the best's price; the price is never negative), then in the refinement.
+A price also exposes what Eq. 22 cannot see: whether the view a move leads to was already taken. The moved state
+of a (near) zero move is the current belief, which looks like the stored post-move states of long moves, so a
+(near) zero move inherits their returns, and with a price it costs nothing: the policy stays, the evidence
+stops growing, and the episode ends undecided (measured on figures_cost, ``docs/policy.md``). ``min_move_deg``
+(default 0: every move) therefore leaves out the moves shorter than it (the Euclidean length of the move in
+degrees), so a priced policy still looks somewhere new.
 
 **Fallback**: when no stored pair is near (the largest kernel weight over all candidate actions is below
 ``min_weight``), Q-hat is 0/0 in the paper's formula; the policy then makes a uniform random move (the
@@ -74,7 +80,8 @@ class KernelQConfig:
     floor; ``single_precision``: the fast backend's complex64 spectra. ``min_weight``: the fallback threshold;
     ``prior_weight``: the pessimistic pseudo-pair (0: Eq. 22 exactly; the one default of it). ``search``,
     ``search_rounds``, ``search_candidates``: the global search; ``refine``, ``subgrid_step``, ``nm_maxfev``:
-    the refinement; ``grid_stride``: 1-D grid cells per candidate move. ``distance_scale``: the EKL distances
+    the refinement; ``grid_stride``: 1-D grid cells per candidate move. ``min_move_deg``: the shortest move
+    considered (0: every move; module doc, "The price of motion"). ``distance_scale``: the EKL distances
     are multiplied by it before the kernel (a normalisation of the distance scale, i.e. Eq. 31 with D /
     distance_scale; 1: none; docs/policy.md).
     """
@@ -94,6 +101,7 @@ class KernelQConfig:
     nm_maxfev: int = 40
     base_seed: int = 0
     prior_weight: float = 0.0
+    min_move_deg: float = 0.0
     refine: str = "auto"
     subgrid_step: float = 0.1
     grid_stride: int = 1
@@ -116,6 +124,8 @@ class KernelQConfig:
             raise ValueError('refine="subgrid" needs ekl="fast" (the faithful backend refines with Nelder-Mead)')
         if not (np.isfinite(self.subgrid_step) and self.subgrid_step > 0):
             raise ValueError(f"subgrid_step (degrees) must be > 0, got {self.subgrid_step}")
+        if not (np.isfinite(self.min_move_deg) and 0 <= self.min_move_deg < 180):
+            raise ValueError(f"min_move_deg must be in [0, 180) degrees, got {self.min_move_deg}")
         if int(self.grid_stride) < 1 or int(self.grid_stride) != self.grid_stride:
             raise ValueError(f"grid_stride must be an integer >= 1 (EKL grid cells per candidate move), "
                              f"got {self.grid_stride}")
@@ -316,14 +326,24 @@ class KernelQPolicy:
         # pairs) is good to a few 1e-7, so there ties are values within 1e-6 (2-D keeps 1e-9, its rule before)
         one_d_single = self.space.dims == 1 and q.dtype != np.float64
         price = self._price(belief) if self.travel_cost_per_rad > 0 else None
+        short = self._too_short(cand)
+        if short is not None:
+            q = np.where(short, -np.inf, q)
         if price is not None:
             q = self._net_of_price(cand, q, price)
         best = pick_best(q, rng, rel_tol=1e-6 if one_d_single else 1e-9)
         refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
         x, qx = refine(query, cand[best].copy(), lo, hi, scale, price)
-        if qx < q[best]:
+        refined_short = self._too_short(x[None, :])
+        if qx < q[best] or (refined_short is not None and bool(refined_short[0])):
             x = cand[best]
         return wrap_move(x)
+
+    def _too_short(self, moves: np.ndarray) -> np.ndarray | None:
+        """Per move: shorter than ``min_move_deg`` (None: no minimum)."""
+        if self.config.min_move_deg <= 0:
+            return None
+        return np.asarray(np.linalg.norm(np.asarray(moves, dtype=np.float64), axis=-1) < self.config.min_move_deg)
 
     def _price(self, belief: Belief) -> Price:
         """lambda x the expected travel of moves (C, D) from this belief (module doc, "The price of motion")."""
