@@ -38,10 +38,14 @@
     reward: class_certainty
     action_cost: 0.0
     # issue 18: the moves are executed by the shipped Panda and turntable; each radian of joint travel (sum over
-    # the seven arm joints and the turntable of |delta q|) costs lambda = 0.05 reward units (class_certainty
-    # rewards are 0.25..1 per view; a move costs 0.5..4 rad, so 0.03..0.2). A first value, not tuned.
+    # the seven arm joints and the turntable of |delta q|) costs lambda = 0.1 reward units (class_certainty
+    # rewards are 0.25..1 per view; a move costs 0.5..4 rad, so 0.05..0.4). The best of the sweep in
+    # docs/results/figures_cost/NOTES.md (0.02-0.2): 0.75 x info_gain's travel at 97.0 % (seed 0, 50 per class).
     arm: panda_turntable
-    travel_cost_per_rad: 0.05
+    travel_cost_per_rad: 0.1
+    # the learned policy prices its own move (core.policy.kernel_q, "The price of motion"); the moves shorter than
+    # this are left out: with a price, Eq. 22 otherwise prefers repeating the view it has (docs/policy.md)
+    min_move_deg: 45.0
     # gamma > 0: the learned policy can trade a costly move now against fewer views later
     gamma: 0.5
     kernel_width_d: 2.0

@@ -4,8 +4,7 @@ unreachable address.
 
 Every Ray process binds 127.0.0.1 only, uses a private temp dir, has usage statistics off and is stopped by the test
 that started it (by pid: the processes whose command line names the test's temp dir or GCS port, and their
-children). The figures comparison renders its model with pybullet: it is marked ``slow`` and runs only with
-AVR_SLOW_TESTS=1 (not in the default run).
+children). The figures comparison renders a small figures model (20-degree grid, about 10 s).
 """
 from __future__ import annotations
 
@@ -80,8 +79,6 @@ def test_cups_same_records_on_a_local_ray_instance_as_on_the_local_backend(tmp_p
     assert "backend" not in local["machine"]  # type: ignore[operator]
 
 
-@pytest.mark.slow
-@pytest.mark.skipif(not os.environ.get("AVR_SLOW_TESTS"), reason="renders a figures model (minutes): AVR_SLOW_TESTS=1")
 def test_figures_same_records_on_ray_as_on_the_local_backend(tmp_path: Path, cache: Path) -> None:
     local = _run(tmp_path / "local", "figures", FIGURES, 1, "--workers", "1", "--policies", "rl,random")
     ray_run = _run(tmp_path / "ray", "figures", FIGURES, 1, "--workers", "2", "--backend", "ray",

@@ -129,22 +129,27 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
                  f"{summary['scenario']}: Fig. 11, planned against random")
 
 
-def travel_points(summaries: Sequence[Summary], t: int | None = None) -> dict[str, list[tuple[float, float, float]]]:
-    """Per policy, ``(lambda, mean travel [rad], rate)`` of every summary that has a travel figure, sorted by lambda:
-    lambda is the run's ``travel_cost_per_rad``, the rate the one after ``t`` views (default T_max)."""
+def travel_points(summaries: Sequence[Summary], t: int | None = None,
+                  labels: Sequence[str | None] | None = None) -> dict[str, list[tuple[float, float, float]]]:
+    """Per series, ``(lambda, mean travel [rad], rate)`` of every summary that has a travel figure, sorted by lambda:
+    lambda is the run's ``travel_cost_per_rad``, the rate the one after ``t`` views (default T_max). A series is a
+    policy, or for the rl entries of a summary with a label (``labels[i]``), that label (e.g. a variant of rl)."""
     out: dict[str, list[tuple[float, float, float]]] = {}
-    for summary in summaries:
+    for i, summary in enumerate(summaries):
+        label = labels[i] if labels is not None else None
         lam = float((summary.get("config") or {}).get("parameters", {}).get("travel_cost_per_rad", 0.0))
         for e in summary["policies"].values():
             rates = e["rate_at_t"]
             rate = rates[-1] if t is None else rates[min(t, len(rates)) - 1]
             if e.get("mean_travel_rad") is None or rate is None:
                 continue
-            out.setdefault(e["policy"], []).append((lam, float(e["mean_travel_rad"]), float(rate)))
+            series = label if label and e["policy"] == "rl" else e["policy"]
+            out.setdefault(series, []).append((lam, float(e["mean_travel_rad"]), float(rate)))
     return {k: sorted(v) for k, v in out.items()}
 
 
-def plot_rate_against_travel(summaries: Sequence[Summary], path: Path, title: str = "") -> Path:
+def plot_rate_against_travel(summaries: Sequence[Summary], path: Path, title: str = "",
+                             labels: Sequence[str | None] | None = None) -> Path:
     """The rate (after 2 views and at T_max) against the mean arm travel until the decision, one point per policy
     and lambda, the points of one policy joined in lambda order and labelled with it: the learned policy and the
     greedy cost-aware one side by side, the cost-blind baselines as they are."""
@@ -155,11 +160,11 @@ def plot_rate_against_travel(summaries: Sequence[Summary], path: Path, title: st
 
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5), sharex=True)
     for ax, t, name in ((axes[0], 2, "after t = 2 views"), (axes[1], None, "at T_max")):
-        for policy, pts in travel_points(summaries, t).items():
+        for n, (policy, pts) in enumerate(travel_points(summaries, t, labels).items()):
             if policy in ("info_gain", "random"):  # cost-blind: lambda does not change them; one point per run
                 pts = pts[:1]
             lam, travel, rate = (np.array(v) for v in zip(*pts))
-            c = POLICY_COLORS.get(policy, "tab:gray")
+            c = POLICY_COLORS.get(policy, f"C{n + 4}")
             ax.plot(travel, 100.0 * rate, marker="o" if len(pts) > 1 else "*", ms=6 if len(pts) > 1 else 12,
                     color=c, label=policy)
             if policy not in ("info_gain", "random"):
