@@ -147,5 +147,7 @@ def test_the_figures_cost_scenario_prices_travel_and_plans_ahead():
     s = Scenario.load(config_dir() / "figures_cost.yaml")
     figures = Scenario.load("figures")
     assert s.name == "figures_cost" and s.arm == "panda_turntable" and s.travel_cost_per_rad > 0 and s.gamma > 0
-    same = {k: v for k, v in s.to_params().items() if k not in ("arm", "travel_cost_per_rad", "gamma")}
-    assert same == {k: v for k, v in figures.to_params().items() if k != "gamma"}
+    assert s.min_move_deg > 0 == figures.min_move_deg  # a priced policy looks somewhere new (core.policy.kernel_q)
+    own = ("arm", "travel_cost_per_rad", "gamma", "min_move_deg")
+    same = {k: v for k, v in s.to_params().items() if k not in own}
+    assert same == {k: v for k, v in figures.to_params().items() if k not in own}

@@ -7,15 +7,16 @@ import contextlib
 import functools
 from collections.abc import Callable, Hashable, Iterator, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from avr_nodes.assembly import Pipeline, SharedParts
 from avr_nodes.core.angles import wrap_azimuth
-from avr_nodes.core.episode import Environment, EpisodeResult, ObservationModel, run_episode
+from avr_nodes.core.episode import EpisodeResult, ObservationModel, run_episode
 from avr_nodes.core.fusion import ParticleFilter, pose_estimates
 from avr_nodes.core.policy import Policy
+from avr_nodes.core.protocols import Seeded, SeededEnvironment
 from avr_nodes.core.scenario import Scenario
 from avr_nodes.core.seeds import episode_seeds
 from avr_nodes.core.termination import Termination
@@ -43,16 +44,6 @@ __all__ = [
     "PipelinePool",
     "record_from_result",
 ]
-
-
-class Seeded(Protocol):
-    """An object that draws its randomness from its ``rng`` attribute (reseeded per episode)."""
-
-    rng: np.random.Generator
-
-
-class SeededEnvironment(Environment, Protocol):
-    rng: np.random.Generator
 
 
 @dataclass
