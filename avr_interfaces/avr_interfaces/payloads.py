@@ -147,12 +147,17 @@ def stamp_of(msg: Stamped | String) -> int:
 
 @dataclass
 class ResetRequest:
-    """``sim/reset``: put ``object`` at ``pose_deg``; answered by an image with ``header``'s stamp."""
+    """``sim/reset``: put ``object`` at ``pose_deg``; answered by an image with ``header``'s stamp.
+
+    ``image_readers`` (0: not said): how many subscribers of ``avr/image`` the sender sees. The image of an
+    episode's first capture is sent once these are matched (``avr_sim.sim_node``): a reader the new simulator has
+    not matched yet would miss it (volatile), and the episode would stall at its first view."""
 
     object: str
     pose_deg: np.ndarray
     seed: int | None = None
     header: Header = field(default_factory=Header)
+    image_readers: int = 0
 
     def to_msg(self) -> String:
         if not isinstance(self.object, str) or not self.object:
@@ -160,8 +165,11 @@ class ResetRequest:
         pose = pose_components(self.pose_deg, "pose_deg", "1 or 2 components (degrees)")
         if self.seed is not None and (not isinstance(self.seed, (int, np.integer)) or self.seed < 0):
             raise ConversionError("seed", f"must be a non-negative int or None, got {self.seed!r}")
+        if not isinstance(self.image_readers, (int, np.integer)) or self.image_readers < 0:
+            raise ConversionError("image_readers", f"must be a non-negative int, got {self.image_readers!r}")
         return dump({"header": header_to_dict(self.header), "object": self.object, "pose_deg": pose.tolist(),
-                     "seed": None if self.seed is None else int(self.seed)})
+                     "seed": None if self.seed is None else int(self.seed),
+                     **({"image_readers": int(self.image_readers)} if self.image_readers else {})})
 
     @classmethod
     def from_msg(cls, msg: String) -> ResetRequest:
@@ -173,7 +181,10 @@ class ResetRequest:
         if seed is not None and seed < 0:
             raise ConversionError("seed", f"must be non-negative, got {seed}")
         header = d.optional_header()
-        return cls(obj, d.pose("pose_deg"), seed, header)
+        readers = d.get("image_readers", int, 0)
+        if readers < 0:
+            raise ConversionError("image_readers", f"must be non-negative, got {readers}")
+        return cls(obj, d.pose("pose_deg"), seed, header, readers)
 
 
 @dataclass

@@ -20,6 +20,7 @@ The logic lives in :class:`SimulatorNode`; tests spin it in-process on their own
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter, OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
@@ -71,10 +72,12 @@ PARAMETERS: tuple[Param, ...] = (
           lo=0.0, hi=64.0),
     Param("cache_dir", "", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, "
           "else ~/.cache/avr)"),
+    Param("reader_wait_s", 2.0, "an episode's first image waits at most this long until the avr/image readers the "
+          "reset request counts are matched, seconds", lo=0.0, hi=60.0),
 )
 
 #: parameters that are no render or motion setting (or are announced under their effective name)
-NOT_ANNOUNCED = frozenset({"object", "start_pose_deg", "cache_dir", "image_width", "image_height"})
+NOT_ANNOUNCED = frozenset({"object", "start_pose_deg", "cache_dir", "image_width", "image_height", "reader_wait_s"})
 
 
 class SimulatorNode(Node):
@@ -239,7 +242,21 @@ class SimulatorNode(Node):
             self._recover("reset", req.header, err)
             return
         self.last_executed = stamp
+        self._await_image_readers(req.image_readers)
         self._answer("reset", req.header, image, stamp)
+
+    def _await_image_readers(self, wanted: int) -> None:
+        """Before an episode's first image: wait (at most ``reader_wait_s``) until the image publisher has matched
+        the ``wanted`` readers the planner counted. A reader in a process this simulator has not matched yet would
+        miss the image (volatile), and the episode would stall at its first view."""
+        deadline = time.monotonic() + float(self.params["reader_wait_s"])
+        while self.pub_image.get_subscription_count() < wanted and time.monotonic() < deadline:
+            time.sleep(0.005)
+        matched = self.pub_image.get_subscription_count()
+        if matched < wanted:
+            self.get_logger().warning(f"{matched} of the {wanted} avr/image readers the planner counts are matched "
+                                      f"after {self.params['reader_wait_s']:g} s; sending the image anyway",
+                                      throttle_duration_sec=LOG_THROTTLE_S)
 
     def on_move(self, msg: Vector3Stamped) -> None:
         stamp = cv.stamp_to_ns(msg.header)

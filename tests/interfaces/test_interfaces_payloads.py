@@ -21,8 +21,14 @@ def test_reset_request_round_trip_and_errors():
     assert back.object == "cup_b" and back.pose_deg.tolist() == [120.0, 30.0] and back.seed == 7
     assert cv.stamp_to_ns(back.header) == STAMP
     minimal = cv.ResetRequest.from_msg(String(data='{"object": "cup_a", "pose_deg": [10]}'))
-    assert minimal.seed is None and minimal.pose_deg.tolist() == [10.0]
+    assert minimal.seed is None and minimal.pose_deg.tolist() == [10.0] and minimal.image_readers == 0
+    counted = cv.ResetRequest("cup_b", np.array([120.0, 30.0]), 7, cv.make_header(STAMP), image_readers=3)
+    assert cv.ResetRequest.from_msg(counted.to_msg()).image_readers == 3
+    with pytest.raises(ConversionError, match="image_readers"):
+        cv.ResetRequest("a", np.array([1.0]), image_readers=-1).to_msg()
     for payload, field in [("not json", "data"), ("[1]", "data"), ('{"pose_deg": [1]}', "object"),
+                           ('{"object": "a", "pose_deg": [1], "image_readers": -2}', "image_readers"),
+                           ('{"object": "a", "pose_deg": [1], "image_readers": "3"}', "image_readers"),
                            ('{"object": "a", "pose_deg": [1, 2, 3]}', "pose_deg"),
                            ('{"object": "a", "pose_deg": ["x"]}', "pose_deg"),
                            ('{"object": "a", "pose_deg": [1], "seed": -1}', "seed"),

@@ -104,6 +104,22 @@ def test_reset_and_moves_are_answered_with_their_stamps(graph, spin):
     assert not client.errors()
 
 
+def test_an_episodes_first_image_waits_for_the_readers_the_planner_counts(graph, spin):
+    """A reset says how many avr/image readers its sender sees; the image goes out once they are matched, and after
+    reader_wait_s with a warning when they never are (a reader that cannot match)."""
+    import time
+
+    ex, node, client = graph(dims=1, object_set="cups", width=16, height=16, reader_wait_s=0.4)
+    matched = node.pub_image.get_subscription_count()
+    for stamp, readers in ((10, matched), (20, matched + 3)):
+        t0 = time.monotonic()
+        client.pub_reset.publish(cv.ResetRequest("A1", np.array([0.0]), 1, cv.make_header(stamp, frames.OBJECT),
+                                                 readers).to_msg())
+        assert spin(ex, lambda s=stamp: s in client.images)
+        waited = time.monotonic() - t0
+        assert (waited < 0.4) if readers == matched else (waited >= 0.4), (readers, waited)
+
+
 def test_a_move_leaving_the_band_is_executed_to_the_reflected_pose(graph, spin):
     """The core's one rule (PoseSpace.wrap): over the top and under the bottom of the band, never refused."""
     ex, node, client = graph(dims=2, object_set="cups", motion_sigma_deg=[0.0], width=16, height=16)

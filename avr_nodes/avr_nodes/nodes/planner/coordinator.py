@@ -291,7 +291,9 @@ class PlannerNode(Node):
         env_seed = int(parts.episode_rngs(seed).get("env_seed", seed))  # the simulator's noise stream
         # the seed's class: a simulator shows it (also in recognize mode: its world needs an object); a driver of a
         # real arm ignores it
-        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header).to_msg())
+        # how many avr/image readers this planner sees: the capture waits until they are matched (ResetRequest)
+        readers = self.count_subscribers(topics.IMAGE.name)
+        self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header, readers).to_msg())
         move: np.ndarray | None = None
         train = mode == "train"
         # ground truth, when someone provides it: one graph query per episode, not per view
