@@ -126,12 +126,18 @@ def test_simulator_killed_mid_episode_then_restarted(tiny, ros_context_factory, 
             deadline = time.monotonic() + 60
             while len(probe.got[topics.SIM_STATUS.name]) == n_status and time.monotonic() < deadline:
                 time.sleep(0.02)
-            assert "simulator ready" in probe.status()[-1].message
+            since = [s.message for s in probe.status()[n_status:]]
+            assert any("simulator ready" in m for m in since), f"no 'ready' from the new process; statuses since: {since}"
             coordinator = PlannerNode(tiny["parts"], context=ros_context,
                                       parameter_overrides=[Parameter("step_timeout", value=STEP_TIMEOUT)])
             ex.add_node(coordinator)
             coordinator.wait_for_graph(timeout=60.0)
-            res = coordinator.run_episode(1, 1)
+            try:
+                res = coordinator.run_episode(1, 1)
+            except Exception as err:  # what the graph looked like: it failed in 2 of about 6 fresh-clone runs
+                seen = {t: coordinator.count_publishers(t) for t in (topics.IMAGE.name, topics.SIM_STATUS.name)}
+                raise AssertionError(f"episode after the restart failed: {err}; publishers seen {seen}; images "
+                                     f"since {len(probe.got[topics.IMAGE.name]) - n_before}; statuses {since}") from err
             assert res.decision is not None and res.decision.views == 12 and res.decision.reason == "t_max"
             assert all(s.true_pose is not None for s in res.steps)  # ground truth from the new process
             assert len(probe.got[topics.IMAGE.name]) - n_before == 12
