@@ -39,7 +39,6 @@ import numpy as np
 
 from .core.cache import default_cache_dir
 from .core.episode import RenderEnvironment
-from .core.experience import FORMAT_VERSION as EXPERIENCE_FORMAT_VERSION
 from .core.experience import ExperienceBase
 from .core.features import PCAFeatures, WaveletFeatures
 from .core.files import check_writable_dir
@@ -393,18 +392,8 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------ experience
     def experience_config(self) -> dict[str, Any]:
-        s = self.scenario
-        return {"format_version": EXPERIENCE_FORMAT_VERSION, "model_checksum": self.model().checksum,
-                "likelihood": s.likelihood, "gibbs_mu": s.gibbs_mu, "reward": s.reward,
-                "action_cost": s.action_cost, "gamma": s.gamma, "n_train_episodes": s.n_train_episodes,
-                "t_max": s.t_max, "certainty_threshold": s.certainty_threshold, "n_particles": s.n_particles,
-                "motion_sigma_deg": s.motion_sigma_deg, "image_noise_sigma": s.image_noise_sigma,
-                "ekl_azimuth_step_deg": s.ekl_azimuth_step_deg, "seed": s.seed,
-                # only when not the default, so the bases trained before the keys existed keep their cache key
-                # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
-                **({} if s.train_returns == "t_max" else {"train_returns": s.train_returns}),
-                # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
-                **({"arm": s.arm, "travel_cost_per_rad": s.travel_cost_per_rad, "pair_travel": True} if s.arm else {})}
+        """The scenario's training settings for this model (``Scenario.experience_config``)."""
+        return self.scenario.experience_config(self.model().checksum)
 
     def default_experience_path(self) -> Path:
         """The cached base: keyed by its experience configuration and the training's seeding (per episode since
@@ -488,7 +477,8 @@ class Pipeline:
                                       "bandwidth": s.bandwidth(len(self.class_names)),
                                       "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
                                       "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
-                                      "min_move_deg": s.min_move_deg, **overrides}
+                                      "min_move_deg": s.min_move_deg,
+                                      "action_width_deg": s.action_width_deg, **overrides}
             return make_policy("rl", experience=self.experience(), **priced, **kwargs)
         if name == "info_gain":
             return make_policy("info_gain", observation_model=self.observation_model(), **overrides)

@@ -123,6 +123,8 @@ class Scenario:
     ekl_distance_scale: float = 1.0
     # the shortest move the learned policy considers, degrees (0: every move; for a priced policy, issue 18)
     min_move_deg: float = 0.0
+    # the width of the learned policy's kernel over the move, degrees (0: none, Eq. 22; core.policy.kernel_q)
+    action_width_deg: float = 0.0
     n_train_episodes: int = 10
     # where a training episode ends: t_max (every view) or terminal (the class certainty, core.training)
     train_returns: str = "t_max"
@@ -312,6 +314,24 @@ class Scenario:
             return float(self.parzen_bandwidth_deg)
         return default_bandwidth(self.space, self.n_particles, int(n_classes))
 
+    def experience_config(self, model_checksum: str) -> dict[str, Any]:
+        """Every setting an experience base of this scenario is trained with (``ExperienceBase.config``; its cache
+        key), for the model of ``model_checksum``."""
+        from .experience import FORMAT_VERSION
+
+        return {"format_version": FORMAT_VERSION, "model_checksum": model_checksum,
+                "likelihood": self.likelihood, "gibbs_mu": self.gibbs_mu, "reward": self.reward,
+                "action_cost": self.action_cost, "gamma": self.gamma, "n_train_episodes": self.n_train_episodes,
+                "t_max": self.t_max, "certainty_threshold": self.certainty_threshold, "n_particles": self.n_particles,
+                "motion_sigma_deg": self.motion_sigma_deg, "image_noise_sigma": self.image_noise_sigma,
+                "ekl_azimuth_step_deg": self.ekl_azimuth_step_deg, "seed": self.seed,
+                # only when not the default, so the bases trained before the keys existed keep their cache key
+                # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
+                **({} if self.train_returns == "t_max" else {"train_returns": self.train_returns}),
+                # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
+                **({"arm": self.arm, "travel_cost_per_rad": self.travel_cost_per_rad, "pair_travel": True}
+                   if self.arm else {})}
+
 
 def _params() -> dict[str, Param]:
     """One Param per scenario parameter that has a plain range or set of choices (the default is the field's)."""
@@ -357,6 +377,8 @@ def _params() -> dict[str, Param]:
                            "paper's Eq. 22 without a prior pseudo-pair", 0, 1, None),
         "min_move_deg": ("the shortest move the learned policy considers, degrees (0: every move; core.policy."
                          "kernel_q, 'The price of motion')", 0, 180, None),
+        "action_width_deg": ("the width of the learned policy's kernel over the move, degrees (0: none, the paper's "
+                             "Eq. 22; core.policy.kernel_q, 'A kernel over the move too')", 0, 360, None),
         "parzen_bandwidth_deg": ("Parzen bandwidth of the EKL densities, degrees (0: automatic, the spacing of "
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),
