@@ -17,7 +17,7 @@ from avr_nodes.core.rewards import make_reward
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.training import experience_from_sequences, train_experience
 from avr_nodes.core.travel import Travel
-from avr_nodes.core.types import PoseSpace
+from avr_nodes.core.types import Belief, PoseSpace
 from support.synthetic_views import MarkToy, wrap180
 
 NAMES = ("A", "B")
@@ -149,3 +149,34 @@ def test_a_minimum_move_keeps_a_priced_policy_from_staying(bases):
             assert a >= floor - 1e-9, (floor, pose, a)
     with pytest.raises(ValueError, match="min_move_deg"):
         KernelQConfig(min_move_deg=-1.0)
+
+
+def peaked(pose: float, m: int = 360) -> Belief:
+    """Both classes alike, the pose within a few degrees of ``pose``."""
+    rng = np.random.default_rng(int(pose) % 360)
+    return Belief(NAMES, np.arange(m) % 2, (pose + 3.0 * rng.normal(size=m))[:, None] % 360.0, np.full(m, 1.0 / m), SPACE)
+
+
+def one_moved_state_two_moves() -> ExperienceBase:
+    """Two stored pairs whose moved states are the same (peaked at 10 degrees): a short move (10 degrees, Q 0) and a
+    long one (180 degrees, Q 1). Eq. 22 cannot tell them apart; a kernel over the move can."""
+    episodes = [(0, [peaked(0.0)], [np.array([10.0])], [0.0]), (1, [peaked(190.0)], [np.array([180.0])], [1.0])]
+    return experience_from_sequences(episodes, 0.0, config={"toy": 2})
+
+
+def test_a_kernel_over_the_move_takes_a_moves_value_from_moves_like_it():
+    base = one_moved_state_two_moves()
+    s = peaked(0.0)
+    eq22 = KernelQPolicy(base, KernelQConfig(kernel_width=10.0))
+    moved = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, action_width_deg=30.0))
+    wide = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, action_width_deg=1e6))
+    a = np.array([[10.0]])
+    assert eq22.q_hat(s, a)[0] == pytest.approx(0.5, abs=0.05)  # both pairs' moved states are like theta(s, 10)
+    assert moved.q_hat(s, a)[0] == pytest.approx(0.0, abs=1e-6)  # only the short stored move is like a 10-degree one
+    np.testing.assert_allclose(wide.q_hat(s, a), eq22.q_hat(s, a), atol=1e-9)  # a very wide kernel: Eq. 22
+    # the grid (in place, single precision) and the candidate path compute the same Q-hat with the kernel
+    d = moved.explain(s)
+    np.testing.assert_allclose(d.q_hat, moved.q_hat(s, d.moves), atol=1e-5)
+    assert np.isclose(d.q_hat[np.argmin(np.abs(d.moves[:, 0] - 10.0))], 0.0, atol=1e-5)
+    with pytest.raises(ValueError, match="action_width_deg"):
+        KernelQConfig(action_width_deg=-1.0)

@@ -130,7 +130,8 @@ FUSION_SETTINGS = ("n_particles", "motion_sigma_deg")
 #: experience base's configuration: part of the viewpoint_policy node's settings
 #: (``train_returns`` needs no entry: it is in the experience base's configuration, ``experience`` above)
 POLICY_SETTINGS = ("kernel_width_d", "ekl", "parzen_bandwidth_deg", "ekl_azimuth_step_deg", "ekl_elevation_step_deg",
-                   "q_prior_weight", "ekl_distance_scale", "min_move_deg")
+                   "q_prior_weight", "ekl_distance_scale", "min_move_deg",
+                   "action_width_deg")
 
 _CACHE: dict[tuple[str, str | None, str | None], Components] = {}
 

@@ -37,6 +37,12 @@ stops growing, and the episode ends undecided (measured on figures_cost, ``docs/
 (default 0: every move) therefore leaves out the moves shorter than it (the Euclidean length of the move in
 degrees), so a priced policy still looks somewhere new.
 
+**A kernel over the move too** (``action_width_deg`` w > 0, beyond the paper; default 0: Eq. 22 exactly): each
+stored pair's kernel weight is multiplied by ``exp(-(|a - a_k| / w)^2)`` (the azimuth difference wrapped), so
+Q-hat(s, a) averages the pairs whose moved state is like theta(s, a) *and* whose move was like a: the value of a
+short move then comes from the stored short moves (which added little evidence), not from long ones that led to
+a similar moved state. The regression becomes one over (theta(s, a), a) instead of theta(s, a) alone.
+
 **Fallback**: when no stored pair is near (the largest kernel weight over all candidate actions is below
 ``min_weight``), Q-hat is 0/0 in the paper's formula; the policy then makes a uniform random move (the
 training distribution), logs it at INFO level and counts it in ``n_fallbacks``.
@@ -81,7 +87,8 @@ class KernelQConfig:
     ``prior_weight``: the pessimistic pseudo-pair (0: Eq. 22 exactly; the one default of it). ``search``,
     ``search_rounds``, ``search_candidates``: the global search; ``refine``, ``subgrid_step``, ``nm_maxfev``:
     the refinement; ``grid_stride``: 1-D grid cells per candidate move. ``min_move_deg``: the shortest move
-    considered (0: every move; module doc, "The price of motion"). ``distance_scale``: the EKL distances
+    considered (0: every move; module doc, "The price of motion"). ``action_width_deg``: the width of a kernel
+    over the move, degrees (0: none, Eq. 22; module doc, "A kernel over the move too"). ``distance_scale``: the EKL distances
     are multiplied by it before the kernel (a normalisation of the distance scale, i.e. Eq. 31 with D /
     distance_scale; 1: none; docs/policy.md).
     """
@@ -102,6 +109,7 @@ class KernelQConfig:
     base_seed: int = 0
     prior_weight: float = 0.0
     min_move_deg: float = 0.0
+    action_width_deg: float = 0.0
     refine: str = "auto"
     subgrid_step: float = 0.1
     grid_stride: int = 1
@@ -126,6 +134,9 @@ class KernelQConfig:
             raise ValueError(f"subgrid_step (degrees) must be > 0, got {self.subgrid_step}")
         if not (np.isfinite(self.min_move_deg) and 0 <= self.min_move_deg < 180):
             raise ValueError(f"min_move_deg must be in [0, 180) degrees, got {self.min_move_deg}")
+        if not (np.isfinite(self.action_width_deg) and self.action_width_deg >= 0):
+            raise ValueError(f"action_width_deg must be a finite number >= 0 degrees (0: no kernel over the move), "
+                             f"got {self.action_width_deg}")
         if int(self.grid_stride) < 1 or int(self.grid_stride) != self.grid_stride:
             raise ValueError(f"grid_stride must be an integer >= 1 (EKL grid cells per candidate move), "
                              f"got {self.grid_stride}")
@@ -182,6 +193,7 @@ class KernelQPolicy:
         self.kernel_width = float(cfg.kernel_width)
         # Eq. 31 on the normalised distance d * distance_scale: the same as a kernel of width D / distance_scale
         self._kernel_scale = float(cfg.kernel_width) / float(cfg.distance_scale)
+        self.action_width = float(cfg.action_width_deg)
         self.ekl_name = cfg.ekl
         self.bandwidth = float(cfg.bandwidth) if cfg.bandwidth is not None else default_bandwidth(
             self.space, experience.n_particles, len(experience.class_names))
@@ -206,12 +218,22 @@ class KernelQPolicy:
 
     # ------------------------------------------------------------------------------ Q approximation
 
-    def _log_kernel(self, dist: np.ndarray) -> np.ndarray:
-        return -(dist / self._kernel_scale) ** 2
+    def _action_log_kernel(self, moves: np.ndarray) -> np.ndarray | None:
+        """``-(|a_c - a_k| / w)^2`` (C, N) for candidate moves (C, D) against the stored moves; None without a kernel
+        over the move (``action_width_deg`` 0)."""
+        if self.action_width <= 0:
+            return None
+        diff = wrap_move(np.asarray(moves, dtype=np.float64)[:, None, :] - self.experience.actions[None, :, :])
+        return -np.einsum("cnd,cnd->cn", diff, diff) / self.action_width ** 2
 
-    def _q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Eq. 22 for distances (C, N): Q-hat (C,) and the largest kernel weight (C,)."""
-        lk = self._log_kernel(dist)
+    def _log_kernel(self, dist: np.ndarray, moves: np.ndarray) -> np.ndarray:
+        lk = -(dist / self._kernel_scale) ** 2
+        la = self._action_log_kernel(moves)
+        return lk if la is None else lk + la
+
+    def _q_hat(self, dist: np.ndarray, moves: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Eq. 22 for the distances (C, N) of candidate moves (C, D): Q-hat (C,) and the largest kernel weight (C,)."""
+        lk = self._log_kernel(dist, moves)
         top = lk.max(axis=-1, keepdims=True)
         if self.prior_weight > 0:
             w = np.exp(lk)
@@ -221,13 +243,17 @@ class KernelQPolicy:
         q = (w * self._q).sum(axis=-1) / w.sum(axis=-1)
         return q, np.exp(top[..., 0])
 
-    def _grid_q_hat(self, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Eq. 22 on the action grid's distances (J, N), overwritten in place by the kernel weights: (Q-hat (J,),
-        the largest kernel weight (J,), the weights (J, N)). No stored pair within reach: Q-hat -inf."""
+    def _grid_q_hat(self, dist: np.ndarray, moves: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Eq. 22 on the action grid's distances (J, N) of its moves (J, D), overwritten in place by the kernel
+        weights: (Q-hat (J,), the largest kernel weight (J,), the weights (J, N)). No stored pair within reach:
+        Q-hat -inf."""
         # w = exp(-(dist / D)^2), in place (dist is a fresh array)
         w = np.divide(dist, self._kernel_scale, out=dist)
         np.square(w, out=w)
         np.negative(w, out=w)
+        la = self._action_log_kernel(moves)
+        if la is not None:
+            w += la.astype(w.dtype)
         np.exp(w, out=w)
         total = w.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
@@ -251,7 +277,7 @@ class KernelQPolicy:
     def q_hat(self, belief: Belief, actions: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """Q-hat(s, a) for candidate moves (C, D); the faithful backend draws its MC samples from ``rng``."""
         actions = np.asarray(actions, dtype=np.float64).reshape(-1, self.space.dims)
-        return self._q_hat(self.query(belief, rng or np.random.default_rng(0)).at_moves(actions))[0]
+        return self._q_hat(self.query(belief, rng or np.random.default_rng(0)).at_moves(actions), actions)[0]
 
     def explain(self, belief: Belief, moves: np.ndarray | None = None,
                 rng: np.random.Generator | None = None) -> QDiagnostics:
@@ -262,12 +288,12 @@ class KernelQPolicy:
             lo, hi = action_bounds(belief)
             cand, dist = query.on_grid(lo, hi, self.grid_stride)
             kept = dist.copy()
-            q, wmax, w = self._grid_q_hat(dist)
+            q, wmax, w = self._grid_q_hat(dist, cand)
             return QDiagnostics(cand, q, wmax, kept, w)
         cand = np.asarray(moves, dtype=np.float64).reshape(-1, self.space.dims)
         dist = query.at_moves(cand)
-        q, wmax = self._q_hat(dist)
-        return QDiagnostics(cand, q, wmax, dist, np.exp(self._log_kernel(dist)))
+        q, wmax = self._q_hat(dist, cand)
+        return QDiagnostics(cand, q, wmax, dist, np.exp(self._log_kernel(dist, cand)))
 
     # ---------------------------------------------------------------------------------- selection
 
@@ -285,7 +311,7 @@ class KernelQPolicy:
         cands = start[None, :] + np.column_stack([gr.ravel() for gr in grids])
         inside = np.all((cands >= lo - 1e-12) & (cands <= hi + 1e-12), axis=1)
         cands = cands[inside]
-        q = self._q_hat(query.at_moves(cands))[0]
+        q = self._q_hat(query.at_moves(cands), cands)[0]
         if price is not None:
             q = q - price(cands)
         j = first_best(q)
@@ -294,7 +320,7 @@ class KernelQPolicy:
     def _refine(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
                 scale: np.ndarray, price: Price | None = None) -> tuple[np.ndarray, float]:
         def objective(x: np.ndarray) -> float:
-            q = float(self._q_hat(query.at_moves(x[None, :]))[0][0])
+            q = float(self._q_hat(query.at_moves(x[None, :]), x[None, :])[0][0])
             return -(q - float(price(x[None, :])[0]) if price is not None else q)
 
         simplex = [start]
@@ -312,7 +338,7 @@ class KernelQPolicy:
         query = self.query(belief, rng)
         if self.search == "grid":
             cand, dist = query.on_grid(lo, hi, self.grid_stride)
-            q, wmax, _ = self._grid_q_hat(dist)
+            q, wmax, _ = self._grid_q_hat(dist, cand)
             scale = self.backend.grid.steps * (self.grid_stride if self.space.dims == 1 else 1)
         else:
             cand, q, wmax = self._random_search(query, lo, hi, rng)
@@ -381,7 +407,7 @@ class KernelQPolicy:
                 c[:, AZIMUTH] = wrap_move(c)[:, AZIMUTH]
                 c = np.clip(c, lo, hi)
                 spread = spread / 2.0
-            q, w = self._q_hat(query.at_moves(c))
+            q, w = self._q_hat(query.at_moves(c), c)
             all_c.append(c)
             all_q.append(q)
             all_w.append(w)
