@@ -41,12 +41,19 @@ class Probe(Node):
         self.poses: list[object] = []
         self.pub = topics.create_publisher(self, topics.SIM_RESET)
         self.subs = [topics.create_subscription(self, topics.ERRORS, lambda m: self.errors.append(cv.NodeError.from_msg(m))),
-                     topics.create_subscription(self, topics.IMAGE, self.images.append),
+                     topics.create_subscription(self, topics.IMAGE, self.on_image),
                      topics.create_subscription(self, topics.CAMERA_POSE, self.poses.append)]
 
-    def reset(self, pose_deg=(30.0,)) -> None:
+    def reset(self, pose_deg=(30.0,), image_readers=0) -> None:
+        self.reset_at = time.monotonic()
         stamp = self.get_clock().now().nanoseconds
-        self.pub.publish(cv.ResetRequest("A1", np.asarray(pose_deg), 0, cv.make_header(stamp, frames.OBJECT)).to_msg())
+        self.pub.publish(cv.ResetRequest("A1", np.asarray(pose_deg), 0, cv.make_header(stamp, frames.OBJECT),
+                                         image_readers).to_msg())
+        self.images_at: list[float] = []
+
+    def on_image(self, msg) -> None:
+        self.images.append(msg)
+        self.images_at.append(time.monotonic())
 
     def wait(self, timeout=60.0) -> None:
         deadline = time.monotonic() + timeout
@@ -85,17 +92,18 @@ class FollowingArm(FakeJoints):
 
 
 class LateCamera(Node):
-    """A camera whose frames carry stamps 10 s old (another clock, or stamped at the wrong time)."""
+    """A camera whose frames carry stamps ``late_s`` (10 s) old (another clock, or stamped at the wrong time)."""
 
-    def __init__(self, **kw):
+    def __init__(self, late_s: float = 10.0, **kw):
         super().__init__("late_camera", **kw)
+        self.late_ns = int(late_s * 1e9)
         self.cam = PinholeCamera.from_fov(64, 64, 30.0)
         self.pub_image = self.create_publisher(Image, topics.CAMERA_IMAGE.name, qos_profile_sensor_data)
         self.pub_info = self.create_publisher(CameraInfo, topics.CAMERA_INFO.name, qos_profile_sensor_data)
         self.timer = self.create_timer(0.03, self.tick)
 
     def tick(self):
-        header = cv.make_header(self.get_clock().now().nanoseconds - 10_000_000_000, frames.CAMERA_OPTICAL)
+        header = cv.make_header(self.get_clock().now().nanoseconds - self.late_ns, frames.CAMERA_OPTICAL)
         self.pub_info.publish(camera_info_to_msg(self.cam, header, frames.CAMERA_OPTICAL))
         self.pub_image.publish(cv.image_to_msg(np.full((64, 64), 128, np.uint8), header))
 
@@ -112,14 +120,14 @@ def _robot(ctx, **params):
     return RobotNode({**FAST, **params}, context=ctx)
 
 
-def _run(ctx, nodes, driver, pose_deg=(30.0,)):
+def _run(ctx, nodes, driver, pose_deg=(30.0,), image_readers=0):
     probe = Probe(context=ctx)
     with spinning(ctx, [*nodes, driver, probe]):
         deadline = time.monotonic() + 30.0
         while probe.pub.get_subscription_count() < 1 and time.monotonic() < deadline:
             time.sleep(0.02)
         time.sleep(0.3)  # a few joint states reach the driver first (its starting point)
-        probe.reset(pose_deg)
+        probe.reset(pose_deg, image_readers)
         probe.wait()
     return probe
 
@@ -193,3 +201,21 @@ def test_frames_stamped_before_the_arm_settled_are_stale(ros_context):
     assert "stale camera frames: " in text and "on 'camera/image_raw' stamped up to" in text
     assert "ms before the arm settled" in text and "none after within 1 s" in text
     assert "does the camera stamp frames with the capture time on the same clock?" in text
+
+
+@pytest.mark.parametrize("readers", [1, 3])
+def test_an_episodes_first_image_waits_for_the_readers_the_planner_counts(ros_context, capfd, readers):
+    """ResetRequest.image_readers (as the simulator): with the one reader there (the probe) the image goes at once;
+    with 3 counted, frames are held until reader_wait_s after the reset, then it goes anyway, with a warning."""
+    driver = _driver(ros_context, reader_wait_s=0.8)
+    arm = FollowingArm(driver.names, np.append(driver.arm.home_q, 0.0), context=ros_context)
+    probe = _run(ros_context, [arm, LateCamera(late_s=0.0, context=ros_context)], driver, image_readers=readers)
+    assert not probe.errors, [e.message for e in probe.errors]
+    assert len(probe.images) == 1
+    waited = probe.images_at[0] - probe.reset_at
+    log = capfd.readouterr().err
+    if readers == 1:
+        assert "readers the planner counts" not in log
+    else:
+        assert waited >= 0.8  # held while fewer readers were matched
+        assert "1 of the 3 avr/image readers the planner counts are matched 0.8 s after the reset request" in log

@@ -54,6 +54,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("settle_timeout_s", 5.0, "seconds beyond the trajectory's duration to wait for the joints to settle",
           lo=0.01, hi=600.0),
     Param("image_timeout_s", 2.0, "seconds after settling to wait for a camera frame", lo=0.01, hi=600.0),
+    Param("reader_wait_s", 2.0, "an episode's first image waits at most this long (from the reset request) until "
+          "the avr/image readers the planner counts are matched (as the simulator's)", lo=0.0, hi=60.0),
     Param("place_objects", False, "simulator only: forward each reset request to avr/sim/place"),
 )
 
@@ -77,6 +79,7 @@ class Pending:
     stale: list[int] = field(default_factory=list)  # stamps of frames older than the settle time
     joints: np.ndarray | None = None  # measured positions at settling (ArmConfig.joint_names order)
     reset: bool = False  # an episode's start viewpoint: its travel is not the policy's (reported as 0)
+    readers: int = 0  # a reset's: the avr/image readers the planner counts (ResetRequest.image_readers)
 
 
 class ViewpointDriverNode(Node):
@@ -154,7 +157,7 @@ class ViewpointDriverNode(Node):
             self.pub_place.publish(msg)
         self._path = []
         # history-free: every episode starts from the home configuration and the turntable at 0
-        self._go(req.header, np.asarray(pose, np.float64), self.arm.home_q, 0.0, reset=True)
+        self._go(req.header, np.asarray(pose, np.float64), self.arm.home_q, 0.0, reset=True, readers=req.image_readers)
 
     def on_move(self, msg: Vector3Stamped) -> None:
         if self._target is None:
@@ -180,7 +183,7 @@ class ViewpointDriverNode(Node):
         return float(pose[0]), float(pose[1]) if self.space.dims == 2 else self.fixed_elevation
 
     def _go(self, header: Header, pose: np.ndarray, q_start: np.ndarray, turntable: float,
-            reset: bool = False) -> None:
+            reset: bool = False, readers: int = 0) -> None:
         if self.pending is not None:
             self.get_logger().warning(f"request {cv.stamp_to_ns(header)} replaces the unfinished "
                                       f"{cv.stamp_to_ns(self.pending.header)}", throttle_duration_sec=LOG_THROTTLE_S)
@@ -199,7 +202,7 @@ class ViewpointDriverNode(Node):
         now = self._now()
         self._target, self._q, self._turntable = pose, reach.q, reach.turntable_rad
         self.pending = Pending(header, reach, pose, now, now + int((duration + self.params["settle_timeout_s"]) * 1e9),
-                               now, reset=reset)
+                               now, reset=reset, readers=int(readers))
         self.pub_traj.publish(joint_trajectory_to_msg(self.names, reach.positions, duration, frame_id=frames.BASE))
 
     # ------------------------------------------------------------------ feedback
@@ -256,7 +259,25 @@ class ViewpointDriverNode(Node):
         except ValueError as err:
             self._fail(pend.header, f"camera frame refused: {err}")
             return
+        if self._readers_missing(pend):
+            return  # a later frame carries the capture
         self._publish(pend, image)
+
+    def _readers_missing(self, pend: Pending) -> bool:
+        """An episode's first image waits (at most ``reader_wait_s`` from the reset request, frame by frame) until the
+        image publisher has matched the readers the planner counted: a reader in a process not matched yet would
+        miss it (volatile) and the episode would stall at its first view. Then it goes anyway, with a warning."""
+        matched = self.pub_image.get_subscription_count()
+        if matched >= pend.readers:
+            return False
+        now = self._now()
+        if now < pend.sent_ns + int(self.params["reader_wait_s"] * 1e9):
+            pend.image_by_ns = max(pend.image_by_ns, now + int(self.params["image_timeout_s"] * 1e9))
+            return True
+        self.get_logger().warning(f"{matched} of the {pend.readers} avr/image readers the planner counts are matched "
+                                  f"{self.params['reader_wait_s']:g} s after the reset request; sending the image "
+                                  "anyway", throttle_duration_sec=LOG_THROTTLE_S)
+        return False
 
     def _publish(self, pend: Pending, image: np.ndarray) -> None:
         assert pend.joints is not None
