@@ -478,7 +478,8 @@ class Pipeline:
                                       "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
                                       "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
                                       "min_move_deg": s.min_move_deg,
-                                      "action_width_deg": s.action_width_deg, **overrides}
+                                      "action_width_deg": s.action_width_deg,
+                                      "parzen_table_step": s.ekl_parzen_table_step_deg, **overrides}
             return make_policy("rl", experience=self.experience(), **priced, **kwargs)
         if name == "info_gain":
             return make_policy("info_gain", observation_model=self.observation_model(), **overrides)

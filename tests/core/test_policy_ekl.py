@@ -168,3 +168,47 @@ def test_prepare_many_equals_prepare_one_at_a_time(dims):
         for name in ("mass", "log_mass", "spec_mass", "spec_log"):
             np.testing.assert_array_equal(getattr(st, name), getattr(one, name))
         assert st.neg_entropy == one.neg_entropy
+
+
+@pytest.mark.parametrize("window", [5.0, 30.0])
+def test_tabulated_parzen_densities_agree_with_the_exact_sums(window):
+    """FaithfulEKL(table_step): the same Monte Carlo samples, the log densities interpolated from a table (a sixteenth
+    of the window) instead of summed: within a few 1e-2 above the floor, distances within 1e-3 relative."""
+    from avr_nodes.core.experience import ExperienceBase
+
+    space = PoseSpace(1)
+    exact, table = FaithfulEKL(space, window, n_mc=128), FaithfulEKL(space, window, n_mc=128, table_step=window / 16)
+    rng = np.random.default_rng(11)
+    a = cluster_belief(rng, space)
+    pe, pt = exact.prepare(a, np.random.default_rng(1)), table.prepare(a, np.random.default_rng(1))
+    np.testing.assert_array_equal(pe.sample_poses, pt.sample_poses)  # the same draws
+    q, c = rng.uniform(0.0, 360.0, 3000), rng.integers(0, 4, 3000)
+    le = exact._log_density(pe.tree, pe.tree_weights, q[:, None], c, 4)
+    lt = table._interpolate(pt.table, c, q)
+    above = le > exact._log_floor(4) + 1.0
+    assert above.sum() > 300 and np.max(np.abs(le - lt)[above]) < 0.05
+    assert np.all(lt >= exact._log_floor(4) - 1e-9)  # floored as the sums
+    # the distances of moved states against a small base, and between two states
+    beliefs = [cluster_belief(rng, space) for _ in range(12)]
+    base = ExperienceBase.from_triples(beliefs, rng.uniform(-180, 180, (12, 1)), rng.random(12), np.arange(12),
+                                       np.zeros(12, np.int64), {"toy": 3})
+    moves = np.array([[-170.0], [-30.0], [0.0], [45.0], [120.0]])
+    de = exact.prepare_pairs(base, 0).query(a, np.random.default_rng(2)).at_moves(moves)
+    dt = table.prepare_pairs(base, 0).query(a, np.random.default_rng(2)).at_moves(moves)
+    big = de > 1.0
+    assert big.sum() > 10
+    np.testing.assert_allclose(dt[big], de[big], rtol=1e-3)
+    b = beliefs[0]
+    assert table.distance(a, b) == pytest.approx(exact.distance(a, b), rel=1e-3)
+
+
+def test_tabulated_parzen_densities_are_1d_and_faithful_only():
+    from avr_nodes.core.policy import KernelQConfig
+
+    with pytest.raises(ValueError, match="1-D pose spaces only"):
+        FaithfulEKL(PoseSpace(2), 4.0, table_step=0.25)
+    with pytest.raises(ValueError, match='parzen_table_step is a setting of ekl="faithful"'):
+        KernelQConfig(ekl="fast", parzen_table_step=1.0)
+    with pytest.raises(ValueError, match="parzen_table_step must be"):
+        KernelQConfig(ekl="faithful", parzen_table_step=-1.0)
+    assert make_ekl("faithful", PoseSpace(1), 30.0, parzen_table_step=2.0).table_step == pytest.approx(2.0)

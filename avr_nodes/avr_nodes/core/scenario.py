@@ -123,6 +123,8 @@ class Scenario:
     ekl_distance_scale: float = 1.0
     # the shortest move the learned policy considers, degrees (0: every move; for a priced policy, issue 18)
     min_move_deg: float = 0.0
+    # faithful EKL only (1-D): its Parzen densities tabulated at this step, degrees (0: exact sums; core.ekl.faithful)
+    ekl_parzen_table_step_deg: float = 0.0
     # the width of the learned policy's kernel over the move, degrees (0: none, Eq. 22; core.policy.kernel_q)
     action_width_deg: float = 0.0
     n_train_episodes: int = 10
@@ -377,6 +379,9 @@ def _params() -> dict[str, Param]:
                            "paper's Eq. 22 without a prior pseudo-pair", 0, 1, None),
         "min_move_deg": ("the shortest move the learned policy considers, degrees (0: every move; core.policy."
                          "kernel_q, 'The price of motion')", 0, 180, None),
+        "ekl_parzen_table_step_deg": ("faithful EKL (1-D): tabulate its Parzen densities at this step, degrees (0: "
+                                      "the exact sums; a sixteenth of the window agrees within 1e-3; core.ekl."
+                                      "faithful)", 0, 90, None),
         "action_width_deg": ("the width of the learned policy's kernel over the move, degrees (0: none, the paper's "
                              "Eq. 22; core.policy.kernel_q, 'A kernel over the move too')", 0, 360, None),
         "parzen_bandwidth_deg": ("Parzen bandwidth of the EKL densities, degrees (0: automatic, the spacing of "

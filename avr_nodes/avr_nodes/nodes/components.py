@@ -131,7 +131,7 @@ FUSION_SETTINGS = ("n_particles", "motion_sigma_deg")
 #: (``train_returns`` needs no entry: it is in the experience base's configuration, ``experience`` above)
 POLICY_SETTINGS = ("kernel_width_d", "ekl", "parzen_bandwidth_deg", "ekl_azimuth_step_deg", "ekl_elevation_step_deg",
                    "q_prior_weight", "ekl_distance_scale", "min_move_deg",
-                   "action_width_deg")
+                   "action_width_deg", "ekl_parzen_table_step_deg")
 
 _CACHE: dict[tuple[str, str | None, str | None], Components] = {}
 

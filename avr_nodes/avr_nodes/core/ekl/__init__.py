@@ -37,12 +37,15 @@ __all__ = ["EKL_BACKENDS", "EKLBackend", "FaithfulEKL", "FastEKL", "FastPairs", 
 
 
 def make_ekl(name: str, space: PoseSpace, bandwidth: float, az_step: float = 1.0, el_step: float = 5.0,
-             n_mc: int = 64, floor_ratio: float = 1e-4, single_precision: bool | None = None) -> EKLBackend:
+             n_mc: int = 64, floor_ratio: float = 1e-4, single_precision: bool | None = None,
+             parzen_table_step: float | None = None) -> EKLBackend:
     """The EKL backend by name: ``fast`` or ``faithful``. ``az_step``/``el_step``: the grid (fast: of the
-    densities and the moves; faithful: of the moves only); ``single_precision`` (fast; default 2-D only)."""
+    densities and the moves; faithful: of the moves only); ``single_precision`` (fast; default 2-D only);
+    ``parzen_table_step`` (faithful, 1-D; None: exact sums): the tabulated Parzen densities of ``FaithfulEKL``."""
     if name == "fast":
         return FastEKL(space, bandwidth, az_step=az_step, el_step=el_step, floor_ratio=floor_ratio,
                        single_precision=single_precision)
     if name == "faithful":
-        return FaithfulEKL(space, bandwidth, n_mc=n_mc, floor_ratio=floor_ratio, az_step=az_step, el_step=el_step)
+        return FaithfulEKL(space, bandwidth, n_mc=n_mc, floor_ratio=floor_ratio, az_step=az_step, el_step=el_step,
+                           table_step=parzen_table_step)
     raise ValueError(f"unknown EKL backend {name!r}; known: {', '.join(EKL_BACKENDS)}")

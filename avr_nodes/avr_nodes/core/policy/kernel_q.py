@@ -82,7 +82,8 @@ class KernelQConfig:
     ``kernel_width``: D of Eq. 31. ``ekl``: the distance backend; ``bandwidth``: its Parzen window (degrees,
     None: ``ekl.default_bandwidth`` of the experience base); ``az_step`` (None: 1 degree in 1-D, 5 in 2-D) and
     ``el_step``: the action grid (and the fast backend's density grid); ``n_mc``, ``base_seed``: the faithful
-    backend's Monte Carlo samples and the seed of the stored states' draws; ``floor_ratio``: the density
+    backend's Monte Carlo samples and the seed of the stored states' draws; ``parzen_table_step``: the faithful
+    backend's tabulated Parzen densities, degrees (1-D; 0: the exact sums; ``core.ekl.faithful``); ``floor_ratio``: the density
     floor; ``single_precision``: the fast backend's complex64 spectra. ``min_weight``: the fallback threshold;
     ``prior_weight``: the pessimistic pseudo-pair (0: Eq. 22 exactly; the one default of it). ``search``,
     ``search_rounds``, ``search_candidates``: the global search; ``refine``, ``subgrid_step``, ``nm_maxfev``:
@@ -99,6 +100,7 @@ class KernelQConfig:
     az_step: float | None = None
     el_step: float = 5.0
     n_mc: int = 64
+    parzen_table_step: float = 0.0
     floor_ratio: float = 1e-4
     distance_scale: float = 1.0
     min_weight: float = 1e-12
@@ -137,6 +139,12 @@ class KernelQConfig:
         if not (np.isfinite(self.action_width_deg) and self.action_width_deg >= 0):
             raise ValueError(f"action_width_deg must be a finite number >= 0 degrees (0: no kernel over the move), "
                              f"got {self.action_width_deg}")
+        if not (np.isfinite(self.parzen_table_step) and self.parzen_table_step >= 0):
+            raise ValueError(f"parzen_table_step must be a finite number >= 0 degrees (0: exact Parzen sums), "
+                             f"got {self.parzen_table_step}")
+        if self.parzen_table_step > 0 and self.ekl != "faithful":
+            raise ValueError('parzen_table_step is a setting of ekl="faithful" (the fast backend grids its densities '
+                             "with az_step)")
         if int(self.grid_stride) < 1 or int(self.grid_stride) != self.grid_stride:
             raise ValueError(f"grid_stride must be an integer >= 1 (EKL grid cells per candidate move), "
                              f"got {self.grid_stride}")
@@ -213,7 +221,8 @@ class KernelQPolicy:
         self._fallback = RandomPolicy()
         self.backend: EKLBackend = make_ekl(cfg.ekl, self.space, self.bandwidth, az_step=az_step, el_step=cfg.el_step,
                                             n_mc=cfg.n_mc, floor_ratio=cfg.floor_ratio,
-                                            single_precision=cfg.single_precision)
+                                            single_precision=cfg.single_precision,
+                                            parzen_table_step=cfg.parzen_table_step or None)
         self.pairs: StoredPairs = self.backend.prepare_pairs(experience, int(cfg.base_seed))
 
     # ------------------------------------------------------------------------------ Q approximation
