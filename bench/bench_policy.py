@@ -25,6 +25,12 @@ Fast against faithful over many states (issue 17): policy_agreement_1d_5deg, the
 (default 50) decisions, on states of their own, where the fast backend (grid + sub-grid) and the faithful one
 (Parzen + Monte Carlo EKL, Eq. 30, random search + Nelder-Mead simplex, Eq. 23) choose moves within 5 degrees;
 policy_agreement_states, the number of those states.
+
+The faithful backend's tabulated Parzen densities (``python bench/bench_policy.py --faithful-table``, not in
+``run()``: the exact path takes about a minute a decision): at the cups' 30-degree window, where the k-d tree's
+cutoff prunes nothing, policy_faithful_exact_ms_w30 and policy_faithful_table_ms_w30 (median over
+``n_table`` states, the same inputs), policy_faithful_table_speedup_w30 (exact / table) and
+policy_faithful_table_agreement_w30 (share of moves within 0.5 degrees of each other).
 """
 from __future__ import annotations
 
@@ -201,5 +207,24 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
     }
 
 
+def faithful_table(n_table: int = 3, seed: int = 0, window: float = 30.0) -> dict[str, float]:
+    """The faithful backend with exact Parzen sums against its tables (a sixteenth of the window), same inputs."""
+    rng = np.random.default_rng(seed)
+    s1 = PoseSpace(1)
+    base = synthetic_base(rng, s1, 1440, 280)
+    queries = [synthetic_belief(rng, s1, 1440)[0] for _ in range(n_table)]
+    exact = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, ekl="faithful", bandwidth=window))
+    table = KernelQPolicy(base, KernelQConfig(kernel_width=10.0, ekl="faithful", bandwidth=window,
+                                              parzen_table_step=window / 16))
+    t_exact, m_exact = _decide(exact, queries, seed)
+    t_table, m_table = _decide(table, queries, seed)
+    near = [abs(((a[0] - b[0]) + 180.0) % 360.0 - 180.0) <= 0.5 for a, b in zip(m_exact, m_table)]
+    tag = f"w{window:g}"
+    return {f"policy_faithful_exact_ms_{tag}": 1e3 * float(np.median(t_exact)),
+            f"policy_faithful_table_ms_{tag}": 1e3 * float(np.median(t_table)),
+            f"policy_faithful_table_speedup_{tag}": float(np.median(t_exact)) / float(np.median(t_table)),
+            f"policy_faithful_table_agreement_{tag}": float(np.mean(near))}
+
+
 if __name__ == "__main__":
-    print(run())
+    print(faithful_table() if "--faithful-table" in sys.argv[1:] else run())
