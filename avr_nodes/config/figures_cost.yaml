@@ -34,13 +34,13 @@
     # fusion: M = 6720 particles (1680 per class), sigma = 1 degree per axis
     n_particles: 6720
     motion_sigma_deg: 1.0
-    # learning: class certainty reward, N_R = 25, T_max = 8
+    # learning: class certainty reward, N_R = 50, T_max = 8
     reward: class_certainty
     action_cost: 0.0
     # issue 18: the moves are executed by the shipped Panda and turntable; each radian of joint travel (sum over
     # the seven arm joints and the turntable of |delta q|) costs lambda = 0.1 reward units (class_certainty
-    # rewards are 0.25..1 per view; a move costs 0.5..4 rad, so 0.05..0.4). The best of the sweep in
-    # docs/results/figures_cost/NOTES.md (0.02-0.2): 0.75 x info_gain's travel at 97.0 % (seed 0, 50 per class).
+    # rewards are 0.25..1 per view; a move costs 0.5..4 rad, so 0.05..0.4). The sweep in
+    # docs/results/figures_cost/NOTES.md (0.02-0.2, N_R 25): the best 0.75 x info_gain's travel at 97.0 %.
     arm: panda_turntable
     travel_cost_per_rad: 0.1
     # the learned policy prices its own move (core.policy.kernel_q, "The price of motion"); the moves shorter than
@@ -55,7 +55,9 @@
     ekl_azimuth_step_deg: 5.0
     ekl_elevation_step_deg: 5.0
     parzen_bandwidth_deg: 0.0
-    n_train_episodes: 25
+    # N_R: 50 random training episodes per class (figures: 25); with 25 the priced policy travelled 0.75 x
+    # info_gain's, with 50 0.69 x (docs/results/figures_cost/NOTES.md)
+    n_train_episodes: 50
     t_max: 8
     certainty_threshold: 0.9
     policy: rl

@@ -148,6 +148,8 @@ def test_the_figures_cost_scenario_prices_travel_and_plans_ahead():
     figures = Scenario.load("figures")
     assert s.name == "figures_cost" and s.arm == "panda_turntable" and s.travel_cost_per_rad > 0 and s.gamma > 0
     assert s.min_move_deg > 0 == figures.min_move_deg  # a priced policy looks somewhere new (core.policy.kernel_q)
-    own = ("arm", "travel_cost_per_rad", "gamma", "min_move_deg")
+    # N_R: twice the figures' 25 training episodes per class (docs/results/figures_cost/NOTES.md)
+    assert s.n_train_episodes == 2 * figures.n_train_episodes
+    own = ("arm", "travel_cost_per_rad", "gamma", "min_move_deg", "n_train_episodes")
     same = {k: v for k, v in s.to_params().items() if k not in own}
     assert same == {k: v for k, v in figures.to_params().items() if k not in own}
