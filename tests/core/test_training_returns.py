@@ -153,3 +153,26 @@ def test_the_planner_compares_the_distance_scale():
     s = Scenario.load("cups")
     settings = [{k: getattr(x, k) for k in POLICY_SETTINGS} for x in (s, s.replace(ekl_distance_scale=10))]
     assert settings[0]["ekl_distance_scale"] == 1.0 and settings[0] != settings[1]  # what from_pipeline sends
+
+
+def test_terminal_returns_give_the_remaining_steps_the_goal_reward():
+    """A positive reward (class certainty) would make an early end look worse than a late one: with goal_reward
+    (core.rewards.Reward.goal) each step after the terminal view up to T_max earns it."""
+    from avr_nodes.core.rewards import GOAL_REWARDS, make_reward
+
+    ep = (0, [_belief(i) for i in range(4)], [np.array([10.0 * (i + 1)]) for i in range(4)], [0.5, 0.9, 0.95, 0.97])
+    cut = experience_from_sequences([ep], 1.0, {"train_returns": "terminal"}, [FLAGS], goal_reward=1.0)
+    np.testing.assert_allclose(cut.q, [0.5 + 0.9 + 1.0 + 1.0, 0.9 + 1.0 + 1.0])  # moves 0, 1 stored; 2 steps at 1
+    np.testing.assert_array_equal(cut.step, [0, 1])
+    half = experience_from_sequences([ep], 0.5, {"train_returns": "terminal"}, [FLAGS], goal_reward=1.0)
+    np.testing.assert_allclose(half.q, [0.5 + 0.5 * 0.9 + 0.25 + 0.125, 0.9 + 0.5 + 0.25])
+    # the default (0) is the rule as it was
+    np.testing.assert_allclose(experience_from_sequences([ep], 1.0, {"train_returns": "terminal"}, [FLAGS]).q,
+                               [1.4, 0.9])
+    assert make_reward("class_certainty").goal == 1.0 and make_reward("entropy").goal == 0.0
+    assert set(GOAL_REWARDS) == set(__import__("avr_nodes.core.rewards", fromlist=["REWARDS"]).REWARDS)
+    # the scenario's base key names it only when it is not 0: the entropy (cups) bases keep their keys
+    cups, figures = Scenario.load("cups"), Scenario.load("figures")
+    assert "terminal_goal_reward" not in cups.replace(train_returns="terminal").experience_config("c")
+    assert figures.replace(train_returns="terminal").experience_config("c")["terminal_goal_reward"] == 1.0
+    assert "terminal_goal_reward" not in figures.experience_config("c")

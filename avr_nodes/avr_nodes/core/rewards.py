@@ -20,6 +20,11 @@ and ``travel_cost_per_rad`` (lambda, default 0): that many reward units per radi
 travel as the arm executes it (``core.travel``: sum over the arm joints and the turntable of ``|delta q|``) are
 subtracted when ``travel_rad`` is given (the episode gives it when its environment has a travel model). Both
 terms apply to every reward above: ``r = r_name - action_cost * |a| - travel_cost_per_rad * travel``.
+
+``Reward.goal`` (``GOAL_REWARDS``): the reward of a reached goal per step, what a training episode that ended at
+its terminal state earns for each of its remaining steps up to T_max with ``train_returns: terminal``
+(``core.training``): 1 for the certainty rewards (a certain belief stays certain), 0 for the entropy and end-value
+rewards (nothing more to gain or lose; the rule as it was).
 """
 from __future__ import annotations
 
@@ -35,7 +40,7 @@ from .types import Belief, PoseSpace
 #: a Parzen window sigma in degrees (scalar or per axis), None: ``density.parzen_bandwidth``
 Bandwidth = np.ndarray | float | None
 
-__all__ = ["REWARDS", "Reward", "grid_entropy", "make_reward", "mc_entropy"]
+__all__ = ["GOAL_REWARDS", "REWARDS", "Reward", "grid_entropy", "make_reward", "mc_entropy"]
 
 
 def grid_entropy(belief: Belief, grid: PoseGrid | None = None, bandwidth: Bandwidth = None) -> float:
@@ -81,6 +86,11 @@ class Reward:
         if travel_rad is not None and self.travel_cost_per_rad:
             r -= self.travel_cost_per_rad * float(travel_rad)
         return r
+
+    @property
+    def goal(self) -> float:
+        """The per-step reward of a reached goal (module doc): the terminal returns' value after the terminal view."""
+        return GOAL_REWARDS[self.name]
 
     def config(self) -> dict[str, Any]:
         out = {"name": self.name, **{k: v for k, v in self.params.items() if k != "rng"},
@@ -146,6 +156,9 @@ REWARDS: dict[str, Callable[..., Callable[[Belief, bool], float]]] = {
     "inter_class_distance": _inter_class_distance,
     "end_value": _end_value,
 }
+#: name -> the reward of a reached goal per step (module doc, ``Reward.goal``)
+GOAL_REWARDS: dict[str, float] = {"entropy": 0.0, "entropy_mc": 0.0, "class_certainty": 1.0,
+                                  "inter_class_distance": 1.0, "end_value": 0.0}
 
 
 def make_reward(name: str, action_cost: float = 0.0, travel_cost_per_rad: float = 0.0, **params: Any) -> Reward:

@@ -320,6 +320,7 @@ class Scenario:
         """Every setting an experience base of this scenario is trained with (``ExperienceBase.config``; its cache
         key), for the model of ``model_checksum``."""
         from .experience import FORMAT_VERSION
+        from .rewards import GOAL_REWARDS
 
         return {"format_version": FORMAT_VERSION, "model_checksum": model_checksum,
                 "likelihood": self.likelihood, "gibbs_mu": self.gibbs_mu, "reward": self.reward,
@@ -330,6 +331,9 @@ class Scenario:
                 # only when not the default, so the bases trained before the keys existed keep their cache key
                 # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
                 **({} if self.train_returns == "t_max" else {"train_returns": self.train_returns}),
+                # the terminal rule's value after the terminal view, only when not 0 (core.rewards.Reward.goal)
+                **({"terminal_goal_reward": GOAL_REWARDS[self.reward]}
+                   if self.train_returns == "terminal" and GOAL_REWARDS.get(self.reward, 0.0) else {}),
                 # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
                 **({"arm": self.arm, "travel_cost_per_rad": self.travel_cost_per_rad, "pair_travel": True}
                    if self.arm else {})}

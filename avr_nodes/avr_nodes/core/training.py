@@ -11,7 +11,9 @@ Where a training episode ends (``returns``, the scenario's ``train_returns``; ``
 - ``terminal``: at the first terminal state (class certainty >= the threshold, Eq. 32's terminal state) or at
   T_max, as the paper's termination component does "in both reinforcement learning training and evaluation"
   (paper 2.1; 6.2: "the episode is terminated accordingly"): the moves after it are not stored and their rewards
-  enter no return, so with gamma = 1 R_t sums the rewards up to the terminal state. The episodes still run to
+  enter no return; each remaining step up to T_max earns the reward's goal value instead (``Reward.goal``: 0 for the
+  entropy and end-value rewards, so with gamma = 1 R_t sums the rewards up to the terminal state; 1 for the certainty
+  rewards, whose positive rewards would otherwise make an early end look worse than a late one). The episodes still run to
   T_max (both rules see the same random draws); an episode certain at its first view stores no pair.
 
 Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
@@ -129,9 +131,10 @@ def training_episode_of(res: EpisodeResult, termination: TerminationRule) -> Tra
 
 def experience_from_training(episodes: Sequence[TrainingEpisode], class_names: Sequence[str], space: PoseSpace,
                              gamma: float, config: Mapping[str, Any] | None = None,
-                             returns: str = "t_max") -> ExperienceBase:
+                             returns: str = "t_max", goal_reward: float = 0.0) -> ExperienceBase:
     """The experience base of finished training episodes (in their order; ``returns``: where an episode ends, the
-    module doc). The moves' travel is stored when every episode has it."""
+    module doc; ``goal_reward``: ``experience_from_sequences``). The moves' travel is stored when every episode has
+    it."""
     rule = _check_returns(returns)
     if rule == "terminal":
         config = {**(config or {}), "train_returns": "terminal"}
@@ -139,7 +142,7 @@ def experience_from_training(episodes: Sequence[TrainingEpisode], class_names: S
     return experience_from_sequences(
         ((ep, e.beliefs(class_names, space)[:-1], list(e.moves), e.rewards) for ep, e in enumerate(episodes)),
         gamma, config, [list(e.terminal) for e in episodes] if rule == "terminal" else None,
-        [list(t) for t in travel if t is not None] if all(t is not None for t in travel) else None)
+        [list(t) for t in travel if t is not None] if all(t is not None for t in travel) else None, goal_reward)
 
 
 def train_experience(env: SeededEnvironment, observation_model: ObservationModel, filter: SeededFilter,
@@ -162,7 +165,8 @@ def train_experience(env: SeededEnvironment, observation_model: ObservationModel
     jobs = [(c, e) for c in range(len(env.class_names)) for e in range(int(n_episodes_per_class))]
     episodes = [run_training_episode(parts, c, training_seed(seed, c, e), run_to_t_max)
                 for c, e in progress_bar(jobs, enabled=progress, desc="training episodes", unit="episode")]
-    base = experience_from_training(episodes, env.class_names, env.space, gamma, config, returns)
+    base = experience_from_training(episodes, env.class_names, env.space, gamma, config, returns,
+                                    float(getattr(reward, "goal", 0.0)))
     log.info("trained experience base: %d episodes, %d triples, Q in [%.3g, %.3g]", len(episodes), base.size,
              float(base.q.min()), float(base.q.max()))
     return base
@@ -189,7 +193,8 @@ def first_terminal_view(terminal: Sequence[bool]) -> int | None:
 def experience_from_sequences(episodes: Iterable[Episode],
                               gamma: float, config: Mapping[str, Any] | None = None,
                               terminal: Iterable[Sequence[bool]] | None = None,
-                              travel: Iterable[Sequence[float]] | None = None) -> ExperienceBase:
+                              travel: Iterable[Sequence[float]] | None = None,
+                              goal_reward: float = 0.0) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
     ``beliefs[t]`` is the belief after view t + 1 (s_t), ``moves[t]`` the move made from it (a_t), ``rewards[t]``
@@ -198,7 +203,9 @@ def experience_from_sequences(episodes: Iterable[Episode],
 
     The rule is ``config["train_returns"]`` (missing: ``t_max``, module doc). With ``terminal``, ``terminal``
     gives per episode one flag per view (len(moves) + 1; view j terminal: the class certainty reached): each
-    episode ends at its first terminal view (``first_terminal_view``) before Eq. 19 is summed. ``travel`` (optional)
+    episode ends at its first terminal view (``first_terminal_view``) before Eq. 19 is summed, each of its remaining
+    steps up to T_max earning ``goal_reward`` (``core.rewards.Reward.goal``: 1 for the certainty rewards, whose
+    positive rewards would otherwise make an early end look worse than a late one; 0: nothing). ``travel`` (optional)
     gives per episode each move's joint-space travel (rad, one per move): stored with the pairs
     (``ExperienceBase.travel``), for a policy that prices its own move (``policy.kernel_q``).
     """
@@ -223,20 +230,21 @@ def experience_from_sequences(episodes: Iterable[Episode],
                              "match (one move and one reward per belief but the last)")
         if np.any(np.isnan(r)):
             raise ValueError(f"episode {ep} has moves without a reward: run it with a reward function")
+        end = None
         if flags is not None:
             views = list(next(flags, ()))
             if len(views) != r.size + 1:
                 raise ValueError(f"episode {ep}: {len(views)} terminal flags for {r.size + 1} views (one per view)")
             end = first_terminal_view(views)
             if end is not None:
-                r = r[:end]
+                r = np.concatenate([r[:end], np.full(r.size - end, float(goal_reward))])
         if travels is not None:
             moved = np.asarray(list(next(travels, ())), dtype=np.float64).reshape(-1)
             if moved.size != len(moves):
                 raise ValueError(f"episode {ep}: {moved.size} travel values for {len(moves)} moves (one per move)")
-            pair_travel.extend(float(v) for v in moved[:r.size])
+            pair_travel.extend(float(v) for v in moved[:r.size if end is None else end])
         big_r = discounted_returns(r, float(gamma))
-        for t in range(r.size):
+        for t in range(r.size if end is None else end):
             state, act = states[t], moves[t]
             if state is None or act is None:
                 raise ValueError(f"episode {ep} step {t} has no belief snapshot: run it with keep_beliefs=True")

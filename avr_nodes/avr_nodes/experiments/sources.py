@@ -257,7 +257,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         with self.pipeline(setting) as pipe:
             s = pipe.scenario
             base = experience_from_training(episodes, pipe.class_names, s.space, s.gamma, pipe.experience_config(),
-                                            s.train_returns)
+                                            s.train_returns, pipe.reward().goal)
             pipe.store_experience(base, overwrite=True)
 
     def build_parts(self, setting: Setting) -> EpisodeParts:
