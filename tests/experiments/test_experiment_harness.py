@@ -166,6 +166,10 @@ def test_figures_and_clutter_settings():
     t4 = [s for s in full if "table4" in s.groups and s.policy == "rl"]
     assert {(s.n_components, s.kernel_width) for s in t4} == {(5, 10.0), (5, 20.0), (20, 10.0), (20, 20.0)}
     assert {s.n_components for s in full if s.policy == "random"} == {5, 20}
+    # --set reward=entropy: the swept rows take it (Table 4 at every gamma and D), they do not override it
+    t4_grid = ex.default_settings("figures", policies=["rl"], gammas=[0.0, 1.0], kernel_widths=[2.0, 50.0],
+                                  reward="entropy")
+    assert len(t4_grid) == 4 and all(s.reward == "entropy" and s.groups == ("table4",) for s in t4_grid)
     clutter = ex.default_settings("clutter", policies=["rl", "random"])
     assert {(s.policy, s.background) for s in clutter} == {(p, b) for p in ("rl", "random") for b in ex.BACKGROUNDS}
 

@@ -199,15 +199,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     epc = args.episodes_per_class if args.episodes_per_class is not None else DEFAULT_EPISODES_PER_CLASS[family]
     if epc < 1:
         raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
+    overrides = _parse_overrides(args.set, source_scenario)
     try:
         policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[family])
+        # --set reward=... is the swept rows' reward (they name one: without it they would override the --set)
         settings = default_settings(family, full=args.full, policies=policies, gammas=args.gammas,
                                     kernel_widths=args.kernel_widths, n_train=args.n_train,
-                                    n_components=args.n_components, backgrounds=args.backgrounds)
+                                    n_components=args.n_components, backgrounds=args.backgrounds,
+                                    reward=overrides.get("reward"))
     except ValueError as exc:
         raise SystemExit(f"experiment: {exc}") from exc
     kwargs: dict[str, Any] = {"scenario": source_scenario}
-    overrides = _parse_overrides(args.set, source_scenario)
     if overrides:
         kwargs["overrides"] = overrides
     spec = SourceSpec(args.source, kwargs)

@@ -113,10 +113,11 @@ def fmt_num(v: object) -> str:
 def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = PAPER_POLICIES,
                      gammas: Sequence[float] | None = None, kernel_widths: Sequence[float] | None = None,
                      n_train: Sequence[int] | None = None, n_components: Sequence[int] | None = None,
-                     backgrounds: Sequence[str] | None = None) -> list[Setting]:
+                     backgrounds: Sequence[str] | None = None, reward: str | None = None) -> list[Setting]:
     """The rows to run. Without ``full`` and without grids: the scenario's own rl setting and the
     baselines (the quick default). ``full``: the paper's grids for the scenario. Explicit grids
-    (gammas, kernel widths, N_R, N_c) override the paper's."""
+    (gammas, kernel widths, N_R, N_c) override the paper's. ``reward`` (figures; ``--set reward=...``): the
+    reward of the swept gamma x D rows instead of Table 3's class certainty (entropy rows are Table 4's)."""
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
     for p in policies:
@@ -128,7 +129,7 @@ def default_settings(scenario: str, *, full: bool = False, policies: Sequence[st
     if scenario == "cups":
         out = _cups_settings(rl, baselines, sweep, full, gammas, kernel_widths, n_train)
     elif scenario == "figures":
-        out = _figures_settings(rl, baselines, sweep, full, gammas, kernel_widths, n_components)
+        out = _figures_settings(rl, baselines, sweep, full, gammas, kernel_widths, n_components, reward)
     else:
         out = _clutter_settings(rl, baselines, sweep, gammas, kernel_widths, backgrounds)
     return dedupe_settings(out)
@@ -159,8 +160,12 @@ def _cups_settings(rl: bool, baselines: Sequence[str], sweep: bool, full: bool, 
 
 
 def _figures_settings(rl: bool, baselines: Sequence[str], sweep: bool, full: bool, gammas: Sequence[float] | None,
-                      kernel_widths: Sequence[float] | None, n_components: Sequence[int] | None) -> list[Setting]:
-    """Per N_c: Table 3 (class-certainty reward, gamma x D) and Table 4 (entropy reward, ``full``)."""
+                      kernel_widths: Sequence[float] | None, n_components: Sequence[int] | None,
+                      reward: str | None = None) -> list[Setting]:
+    """Per N_c: Table 3 (class-certainty reward, gamma x D) and Table 4 (entropy reward, ``full``); ``reward``: the
+    gamma x D rows' reward instead of the class certainty (``--set reward=entropy``: Table 4 at every gamma and D)."""
+    swept = reward or "class_certainty"
+    group = "table4" if swept == "entropy" else "table3"
     out: list[Setting] = []
     ncs = tuple(n_components) if n_components is not None else ((5, 20) if full else (None,))
     for nc in ncs:
@@ -171,7 +176,7 @@ def _figures_settings(rl: bool, baselines: Sequence[str], sweep: bool, full: boo
             for g in gs:
                 for d in ds:
                     out.append(Setting("rl", gamma=g, kernel_width=d, n_components=nc_,
-                                       reward="class_certainty").with_groups("table3"))
+                                       reward=swept).with_groups(group))
             if full:
                 for d in (10.0, 20.0):
                     out.append(Setting("rl", gamma=0.0, kernel_width=d, n_components=nc_,
