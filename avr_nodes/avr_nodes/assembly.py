@@ -192,6 +192,8 @@ class Pipeline:
         out: dict[str, Any] = {k: getattr(s, k) for k in keys}
         if s.features == "wavelet":
             out.pop("n_components")
+        if s.between_class_components:  # only when used: the keys of the paper's eigenspace are unchanged
+            out["between_class_components"] = s.between_class_components
         return out
 
     def _model_key(self) -> str:
@@ -204,7 +206,7 @@ class Pipeline:
         s = self.scenario
         source = dict(self.renderer().settings() if render is None else render)
         return ModelBuildSettings(extractor=self._new_extractor(), n_components=s.n_components, n_noisy=s.n_noisy,
-                                  noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
+                                  between_class_components=s.between_class_components, noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
                                   checksum_settings=dict(self.model_settings(), render=source))
 
     def expected_model_inputs(self) -> dict[str, Any]:

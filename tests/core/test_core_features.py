@@ -201,3 +201,47 @@ def test_background_only_perturbation_changes_distances_by_a_bounded_factor():
             old_ratio = (old.distance(old.observe(view), models[id(old)])
                          / old.distance(old.observe(clean), models[id(old)]))
             assert np.max(old_ratio) > np.max(ratio)
+
+
+def _pose_and_item_views() -> np.ndarray:
+    """Two classes x 36 poses of 16 x 16: a bright bar that moves with the pose (large variance) and, in
+    class 1 only, a faint 2 x 2 item in one corner."""
+    h = w = 16
+    views = np.full((2, 36, h, w), 0.3)
+    for i in range(36):
+        views[:, i, :, i % w] = 0.9  # the pose: a bright column that moves
+        views[:, i, i % 5 + 4, :] += 0.3 * np.cos(np.radians(10 * i))
+    views[1, :, 12:14, 12:14] += 0.05  # the item of class 1
+    return views
+
+
+def test_between_class_rows_see_a_small_item_that_the_leading_eigenvectors_miss():
+    views = _pose_and_item_views()
+    plain = PCAFeatures().fit(views.reshape(72, 16, 16), 3)
+    split = PCAFeatures().fit_between_class(views, 3, 1)
+    comps = split.components
+    assert comps is not None and plain.components is not None
+    assert comps @ comps.T == pytest.approx(np.eye(3), abs=1e-9)  # orthonormal rows
+    assert comps[:2] == pytest.approx(plain.components[:2])  # the leading rows are Eq. 1's
+    item = np.zeros((16, 16), bool)
+    item[12:14, 12:14] = True
+    assert np.sum(comps[2].reshape(16, 16)[item] ** 2) > 0.99  # the between-class row is the item
+    gap_plain = np.linalg.norm(plain.extract_many(views[1]) - plain.extract_many(views[0]), axis=1)
+    gap_split = np.linalg.norm(split.extract_many(views[1]) - split.extract_many(views[0]), axis=1)
+    assert gap_split.min() > 0.09 and gap_plain.max() < 0.5 * gap_split.min()  # the item is 0.05 x 2 in norm
+    assert split.eigenvalues is not None and np.all(split.eigenvalues >= 0)
+    cfg = json.loads(json.dumps(split.config()))
+    assert cfg["between_class_components"] == 1 and "between_class_components" not in plain.config()
+    again = extractor_from_config(cfg, split.to_arrays())
+    assert isinstance(again, PCAFeatures) and again.between_class == 1
+    assert again.extract(views[1, 3]) == pytest.approx(split.extract(views[1, 3]))
+
+
+def test_between_class_fit_names_what_is_wrong():
+    views = _pose_and_item_views()
+    with pytest.raises(ValueError, match=r"n_between must be in \[1, n_components - 1\] = \[1, 2\], got 3"):
+        PCAFeatures().fit_between_class(views, 3, 3)
+    with pytest.raises(ValueError, match=">= 2 classes"):
+        PCAFeatures().fit_between_class(views[:1], 3, 1)
+    with pytest.raises(ValueError, match=r"\(K classes, L poses, H, W\)"):
+        PCAFeatures().fit_between_class(views[0], 3, 1)

@@ -58,6 +58,26 @@ def test_settings_object_builds_the_same_model_and_build_inputs_predicts_it(mode
     assert build_inputs(NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), None, settings, seed=1) == model_1d.inputs
     with pytest.raises(TypeError, match="unknown model build setting.*n_component"):
         settings.with_changes(n_component=3)
+
+
+def test_between_class_components_build_and_enter_the_inputs_only_when_used(tmp_path, model_1d):
+    settings = ModelBuildSettings(n_components=6, n_noisy=8, noise_sigma=0.01, max_shift=1,
+                                  checksum_settings={"size": 32}, between_class_components=2)
+    m = build_model(SyntheticRenderer(NAMES), NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), settings=settings,
+                    rng=1, progress=False)
+    assert m.features.shape == (3, 36, 6) and m.extractor.between_class == 2
+    assert m.inputs["extractor"]["between_class_components"] == 2 and m.checksum != model_1d.checksum
+    assert "between_class_components" not in model_1d.inputs["extractor"]  # the paper's eigenspace: keys unchanged
+    assert build_inputs(NAMES, PoseSpace(1), np.arange(0.0, 360.0, 10.0), None, settings, seed=1) == m.inputs
+    path = m.save(tmp_path / "split.npz")
+    again = ObjectModel.load(path, expected_inputs=m.inputs)
+    assert again.extractor.between_class == 2
+    img = SyntheticRenderer(NAMES)("duck", [120.0])
+    assert again.extractor.extract(img) == pytest.approx(m.features[1, 12])
+    with pytest.raises(ValueError, match=r"between_class_components must be 0 or in \[1, n_components - 1\]"):
+        ModelBuildSettings(n_components=6, between_class_components=6)
+    with pytest.raises(ValueError, match="needs the pca extractor"):
+        ModelBuildSettings(extractor="wavelet", between_class_components=1)
     with pytest.raises(ValueError, match="pooling"):
         ModelBuildSettings(pooling=2.0)
 

@@ -47,6 +47,7 @@ def test_round_trip_through_a_parameter_file(tmp_path):
     ("ekl", "exact", "fast, faithful"),
     ("n_noisy", 0, "gaussian likelihood needs statistics"),
     ("model_azimuth_step_deg", 7.0, "divides 360"),
+    ("between_class_components", 10, "< n_components (10)"),
 ])
 def test_invalid_parameters_are_named_with_their_range(key, value, words):
     """Checked when the scenario is made, or (what needs the number of classes k: cups has 4) by

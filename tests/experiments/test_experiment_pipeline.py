@@ -49,3 +49,15 @@ def test_settings_map_to_scenario_parameters(tmp_path, monkeypatch):
         assert b.renderer() is renderer_a and b.model() is model_a
     with pytest.raises(ValueError, match="--set"):
         ex.PipelineEpisodeSource("cups", overrides={"no_such_parameter": 1})
+
+
+def test_config_records_the_calibrated_gibbs_mu_only_when_calibrated(tmp_path, monkeypatch):
+    """``gibbs_mu: 0`` calibrates mu on training views: the summary must say which mu the run used."""
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    src = ex.PipelineEpisodeSource("cups", overrides={**SHRINK, "likelihood": "gibbs", "gibbs_mu": 0})
+    cfg = src.config()
+    with src.pipeline(ex.Setting("random")) as pipe:
+        assert cfg["gibbs_mu_calibrated"] == pipe.gibbs_mu() > 0
+    fixed = ex.PipelineEpisodeSource("cups", overrides={**SHRINK, "likelihood": "gibbs", "gibbs_mu": 0.5})
+    assert "gibbs_mu_calibrated" not in fixed.config()
+    assert "gibbs_mu_calibrated" not in ex.PipelineEpisodeSource("cups", overrides=SHRINK).config()

@@ -101,6 +101,10 @@ def test_teach_resumes_and_build_model_from_its_bags_is_used_through_model_file(
                          progress=False)
         with pytest.raises(ModelMismatchError, match=r"other settings than scenario cups \(.*n_components"):
             other.model()
+        split = Pipeline(scenario.replace(model_file=str(out), between_class_components=2), cache_dir=root / "cache",
+                         progress=False)
+        with pytest.raises(ModelMismatchError, match=r"between_class_components: file has null, scenario 2"):
+            split.model()
         missing = Pipeline(scenario.replace(model_file=str(root / "none.npz")), cache_dir=root / "cache",
                            progress=False)
         with pytest.raises(FileNotFoundError, match=r"none\.npz .*does not exist; build it with `build_model "

@@ -99,6 +99,13 @@ def _top_eigh(sym: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(evals[order], 0.0), evecs[:, order]
 
 
+def _fix_signs(comps: np.ndarray) -> np.ndarray:
+    """Each row's largest-magnitude entry made positive, so a fit is reproducible."""
+    pivot = np.argmax(np.abs(comps), axis=1)
+    signs = np.sign(comps[np.arange(comps.shape[0]), pivot])
+    return comps * np.where(signs == 0, 1.0, signs)[:, None]
+
+
 class PCAFeatures:
     """Eigenspace features, Eq. 1: ``c = Phi (f - mu_f)`` with the N_c leading eigenvectors of the
     training images' covariance (one eigenspace from all model images of all classes)."""
@@ -106,10 +113,11 @@ class PCAFeatures:
     kind = "pca"
 
     def __init__(self, mean: np.ndarray | None = None, components: np.ndarray | None = None,
-                 eigenvalues: np.ndarray | None = None) -> None:
+                 eigenvalues: np.ndarray | None = None, between_class: int = 0) -> None:
         self.mean = mean  # (H, W)
         self.components = components  # (N_c, H*W), orthonormal rows
         self.eigenvalues = eigenvalues  # (N_c,)
+        self.between_class = int(between_class)  # how many of the last rows are between-class directions
 
     @property
     def fitted(self) -> bool:
@@ -152,12 +160,47 @@ class PCAFeatures:
             cov = xc.T @ xc
             evals, evecs = _top_eigh(cov, nc)
             comps = evecs.T
-        pivot = np.argmax(np.abs(comps), axis=1)
-        signs = np.sign(comps[np.arange(nc), pivot])
-        comps *= np.where(signs == 0, 1.0, signs)[:, None]
         self.mean = mean.reshape(h, w)
-        self.components = np.ascontiguousarray(comps)
+        self.components = np.ascontiguousarray(_fix_signs(comps))
         self.eigenvalues = evals / max(n - 1, 1)
+        self.between_class = 0
+        return self
+
+    def fit_between_class(self, views: np.ndarray, n_components: int, n_between: int) -> PCAFeatures:
+        """An eigenspace that sees what tells the classes apart (beyond the paper; ``n_between = 0`` is :meth:`fit`).
+
+        ``views`` (K, L, H, W): view l of each of the K classes from the same pose. The first
+        ``n_components - n_between`` rows are Eq. 1's leading eigenvectors of all K L images; the last
+        ``n_between`` are the leading eigenvectors of the between-class deviations at a fixed pose (each image
+        minus the mean of the K classes' images of its pose), taken orthogonal to the first rows. Where the
+        classes differ in a small item (the figures' quiver and lamp), the leading eigenvectors of all images
+        follow the pose and miss it; these rows follow the item. ``eigenvalues`` are the variances of all
+        images along every row (Eq. 1's for the first rows)."""
+        arr = np.asarray(views)
+        if arr.ndim not in (4, 5):
+            raise ValueError(f"views must be (K classes, L poses, H, W) or (K, L, H, W, 3), got shape {arr.shape}")
+        k, n_views = arr.shape[:2]
+        g = _grey_batch(arr.reshape(k * n_views, *arr.shape[2:]))
+        h, w = g.shape[1:]
+        v = g.reshape(k, n_views, h * w)
+        nb, nc = int(n_between), int(n_components)
+        if k < 2:
+            raise ValueError(f"between-class directions need >= 2 classes, got {k}")
+        if not 1 <= nb < nc:
+            raise ValueError(f"n_between must be in [1, n_components - 1] = [1, {nc - 1}], got {n_between}")
+        self.fit(v.reshape(k * n_views, h, w), nc - nb)
+        assert self.components is not None and self.mean is not None
+        lead = self.components
+        dev = (v - v.mean(axis=0, keepdims=True)).reshape(k * n_views, h * w)
+        dev -= (dev @ lead.T) @ lead
+        _, between = _top_eigh(dev.T @ dev, nb)
+        between = between.T - (between.T @ lead.T) @ lead  # orthogonal to the leading rows (round-off)
+        between /= np.linalg.norm(between, axis=1, keepdims=True)
+        comps = np.vstack([lead, _fix_signs(between)])
+        xc = v.reshape(k * n_views, h * w) - self.mean.reshape(-1)
+        self.components = np.ascontiguousarray(comps)
+        self.eigenvalues = ((xc @ comps.T) ** 2).sum(axis=0) / max(k * n_views - 1, 1)
+        self.between_class = nb
         return self
 
     def _check(self, grey: np.ndarray) -> None:
@@ -193,8 +236,11 @@ class PCAFeatures:
         return np.linalg.norm(np.asarray(model_features) - np.asarray(observed), axis=-1)
 
     def config(self) -> dict[str, Any]:
-        return {"type": self.kind, "n_components": self.n_components,
-                "image_shape": list(self.image_shape) if self.fitted else None}
+        out = {"type": self.kind, "n_components": self.n_components,
+               "image_shape": list(self.image_shape) if self.fitted else None}
+        if self.between_class:
+            out["between_class_components"] = self.between_class
+        return out
 
     def to_arrays(self) -> dict[str, np.ndarray]:
         if not self.fitted:
@@ -207,7 +253,8 @@ class PCAFeatures:
         try:
             return cls(np.asarray(arrays["pca_mean"], dtype=np.float64),
                        np.asarray(arrays["pca_components"], dtype=np.float64),
-                       np.asarray(arrays["pca_eigenvalues"], dtype=np.float64))
+                       np.asarray(arrays["pca_eigenvalues"], dtype=np.float64),
+                       between_class=int((config or {}).get("between_class_components", 0)))
         except KeyError as exc:
             raise ValueError(f"PCA arrays are missing {exc.args[0]!r}") from exc
 

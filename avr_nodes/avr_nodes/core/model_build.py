@@ -56,6 +56,8 @@ class ModelBuildSettings:
     an uninformative view leaves them equal, instead of being told apart by the sampling noise of their
     covariance estimates (the main cause of the wrong-certain cups episodes).
     ``pose_jitter=0, pooling=0, common_perturbations=False`` is the earlier estimate.
+    ``between_class_components`` (pca only, default 0 = Eq. 1 as in the paper): that many of the
+    ``n_components`` rows are between-class directions (``PCAFeatures.fit_between_class``).
     """
 
     extractor: str | Extractor = "pca"
@@ -68,6 +70,7 @@ class ModelBuildSettings:
     pose_jitter: float = 0.5
     pooling: float = 0.0
     common_perturbations: bool = True
+    between_class_components: int = 0
     checksum_settings: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -81,6 +84,12 @@ class ModelBuildSettings:
             raise ValueError(f"extractor must be 'pca', 'wavelet' or an extractor instance, got {self.extractor!r}")
         if int(self.n_noisy) < 0 or (0 < int(self.n_noisy) < 2):
             raise ValueError(f"n_noisy must be 0 (no statistics) or >= 2 copies per view, got {self.n_noisy}")
+        nb = int(self.between_class_components)
+        if nb and (self.extractor == "wavelet" or isinstance(self.extractor, WaveletFeatures)):
+            raise ValueError("between_class_components needs the pca extractor (0 for wavelet features)")
+        if nb and not 0 < nb < int(self.n_components):
+            raise ValueError(f"between_class_components must be 0 or in [1, n_components - 1] = "
+                             f"[1, {int(self.n_components) - 1}], got {self.between_class_components}")
         if self.covariance not in ("auto", "full", "diag"):
             raise ValueError(f"covariance must be 'auto', 'full' or 'diag', got {self.covariance!r}")
 
@@ -107,15 +116,20 @@ def build_inputs(class_names: Sequence[str], space: PoseSpace, azimuths: Sequenc
     ``extractor``: the instance the build uses (default ``settings.new_extractor()``)."""
     ext = settings.new_extractor() if extractor is None else extractor
     s = settings
-    return model_inputs(class_names, space, azimuths, elevations, _spec(ext, s.n_components), s.n_noisy,
+    return model_inputs(class_names, space, azimuths, elevations, _spec(ext, s.n_components, s.between_class_components), s.n_noisy,
                         s.noise_sigma, s.max_shift, seed, s.checksum_settings, pose_jitter=s.pose_jitter,
                         pooling=s.pooling, covariance=s.covariance, regularisation=s.regularisation,
                         common_perturbations=s.common_perturbations)
 
 
-def _spec(extractor: Extractor, n_components: int) -> dict[str, Any]:
+def _spec(extractor: Extractor, n_components: int, between_class: int = 0) -> dict[str, Any]:
     if isinstance(extractor, PCAFeatures):
-        return {"type": "pca", "n_components": int(n_components if not extractor.fitted else extractor.n_components)}
+        fitted = extractor.fitted
+        out: dict[str, Any] = {"type": "pca", "n_components": int(extractor.n_components if fitted else n_components)}
+        nb = extractor.between_class if fitted else int(between_class)
+        if nb:  # only when used: the keys of the paper's eigenspace are unchanged
+            out["between_class_components"] = nb
+        return out
     return extractor.config()
 
 
@@ -235,7 +249,9 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
         greys.append(np.stack([to_grey(render(name, p)) for p in poses]))
     grey = np.stack(greys)  # (K, L, H, W)
     k, n_views = grey.shape[:2]
-    if isinstance(ext, PCAFeatures) and not ext.fitted:
+    if isinstance(ext, PCAFeatures) and not ext.fitted and s.between_class_components:
+        ext.fit_between_class(grey, s.n_components, s.between_class_components)
+    elif isinstance(ext, PCAFeatures) and not ext.fitted:
         ext.fit(grey.reshape(k * n_views, *grey.shape[2:]), s.n_components)
     feats = ext.extract_many(grey.reshape(k * n_views, *grey.shape[2:]))
     fshape = feats.shape[1:]

@@ -97,6 +97,7 @@ class Scenario:
     model_elevation_step_deg: float = 5.0
     features: str = "pca"
     n_components: int = 10
+    between_class_components: int = 0  # of the N_c rows, this many between-class directions (0: Eq. 1 as in the paper)
     wavelet_shift_step_px: int = 0  # wavelet shift search: offsets {-2..2} x step per axis (0: none)
     likelihood: str = "gaussian"
     gibbs_mu: float = 0.0  # 0: calibrated on labelled training views (see avr_nodes.assembly.Pipeline.gibbs_mu)
@@ -195,6 +196,11 @@ class Scenario:
         self._number("model_azimuth_step_deg", 0, 90, lo_open=True)
         self._divides("model_azimuth_step_deg", 360.0, "360")
         self._number("model_elevation_step_deg", 0, self.elevation_max_deg - self.elevation_min_deg, lo_open=True)
+        if self.between_class_components and self.features != "pca":
+            raise self._err("between_class_components", "0 with wavelet features (an eigenspace option)")
+        if self.between_class_components >= self.n_components:
+            raise self._err("between_class_components", f"< n_components ({self.n_components}): the eigenspace "
+                            "keeps at least one leading eigenvector")
         if self.n_noisy == 1:
             raise self._err("n_noisy", "0 (no statistics) or >= 2")
         if self.likelihood == "gaussian" and self.n_noisy < 2:
@@ -363,6 +369,8 @@ def _params() -> dict[str, Param]:
         "object_shift_px": ("random object translation of the evaluation views (pixels at 256x256)", 0, 64, None),
         "features": ("feature extractor (paper 3)", None, None, FEATURES),
         "n_components": ("eigenspace dimension N_c of the pca features", 1, 512, None),
+        "between_class_components": ("of the N_c eigenspace rows, how many follow what tells the classes apart at "
+                                     "a fixed pose (0: all are Eq. 1's leading eigenvectors)", 0, 511, None),
         "wavelet_shift_step_px": ("wavelet shift search: offsets {-2..2} x step per axis (0: none)", 0, 64, None),
         "likelihood": ("observation likelihood: gaussian (Eq. 6) or gibbs (Eq. 5)", None, None, LIKELIHOODS),
         "gibbs_mu": ("the Gibbs parameter mu of Eq. 5 (0: automatic, calibrated on labelled training views)", 0,

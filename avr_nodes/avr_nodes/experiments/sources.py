@@ -203,9 +203,13 @@ class PipelineEpisodeSource(CoreEpisodeSource):
             self.class_names = tuple(pipe.class_names)
 
     def config(self) -> dict[str, Any]:
-        return {"scenario": self.scenario.name, "parameters": self.scenario.to_params(),
-                "overrides": self.overrides, "environment": "views",
-                "setting_to_parameter": dict(SCENARIO_KEYS)}
+        out: dict[str, Any] = {"scenario": self.scenario.name, "parameters": self.scenario.to_params(),
+                               "overrides": self.overrides, "environment": "views",
+                               "setting_to_parameter": dict(SCENARIO_KEYS)}
+        if self.scenario.likelihood == "gibbs" and self.scenario.gibbs_mu == 0:  # the mu the run calibrated
+            with self.pipeline(Setting("random")) as pipe:
+                out["gibbs_mu_calibrated"] = pipe.gibbs_mu()
+        return out
 
     def canonical(self, setting: Setting) -> Hashable:
         """Settings with the same policy and resolved scenario parameters are the same run."""
