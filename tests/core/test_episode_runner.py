@@ -160,3 +160,9 @@ def test_experience_from_sequences_is_the_one_builder_and_checks_lengths():
                                   terminal=flags)
     np.testing.assert_array_equal(d.q, e.q)
     assert d.q.size == 2 < c.q.size  # the moves from views 1 and 2; view 3 is terminal
+    # the goal value the scenario's base configuration states (class certainty: 1) is the one the returns use
+    goal = {"train_returns": "terminal", "terminal_goal_reward": 1.0}
+    f = experience_from_results([graph], 1.0, goal, threshold=0.9)
+    np.testing.assert_allclose(f.q - d.q, [1.0, 1.0])  # the one move after the terminal view earns 1
+    g = experience_from_results([graph], 1.0, {**goal, "train_returns": "terminal_shortfall"}, threshold=0.9)
+    np.testing.assert_allclose(g.q, d.q - [2.0, 1.0])  # each reward up to the terminal view counts as r - 1

@@ -133,10 +133,11 @@ def test_experience_config_records_the_rule_only_off_default(tmp_path):
     pipes = [Pipeline(Scenario.load("cups").replace(train_returns=r), cache_dir=tmp_path) for r in TRAIN_RETURNS]
     for p in pipes:
         p.model = lambda: _Stub()  # type: ignore[method-assign]
-    plain, terminal = (p.experience_config() for p in pipes)
+    plain, terminal, shortfall = (p.experience_config() for p in pipes)
     assert "train_returns" not in plain  # unchanged key: the cached t_max bases stay valid
     assert terminal == {**plain, "train_returns": "terminal"}
-    assert pipes[0].default_experience_path() != pipes[1].default_experience_path()
+    assert shortfall == {**plain, "train_returns": "terminal_shortfall"}
+    assert len({p.default_experience_path() for p in pipes}) == 3
     plain, terminal = ({**c, "n_particles": 2} for c in (plain, terminal))  # the toy belief's two particles
     base = ExperienceBase.from_triples([_belief(0)], np.array([[1.0]]), np.array([-1.0]), config=plain)
     path = base.save(tmp_path / "b.npz")
@@ -176,3 +177,30 @@ def test_terminal_returns_give_the_remaining_steps_the_goal_reward():
     assert "terminal_goal_reward" not in cups.replace(train_returns="terminal").experience_config("c")
     assert figures.replace(train_returns="terminal").experience_config("c")["terminal_goal_reward"] == 1.0
     assert "terminal_goal_reward" not in figures.experience_config("c")
+
+
+def test_terminal_shortfall_counts_each_reward_by_what_it_falls_short_of_the_goal():
+    """With a positive reward and gamma 1 the terminal rule makes a state with more steps left worth more; by the
+    shortfall an early state is worth less than a late one, and an ended episode adds nothing after its goal."""
+    ep = (0, [_belief(i) for i in range(4)], [np.array([10.0 * (i + 1)]) for i in range(4)], [0.5, 0.9, 0.95, 0.97])
+    config = {"train_returns": "terminal_shortfall", "terminal_goal_reward": 1.0}
+    cut = experience_from_sequences([ep], 1.0, config, [FLAGS])
+    np.testing.assert_allclose(cut.q, [(0.5 - 1) + (0.9 - 1), 0.9 - 1])  # moves 0, 1 stored; 0 after the goal
+    terminal = experience_from_sequences([ep], 1.0, {**config, "train_returns": "terminal"}, [FLAGS])
+    assert terminal.q[0] > terminal.q[1] and cut.q[0] < cut.q[1]  # the order of the early and the late state
+    np.testing.assert_allclose(terminal.q - cut.q, [4.0, 3.0])  # gamma 1: the steps left to T_max (4 and 3)
+    never = experience_from_sequences([ep], 0.5, config, [[False] * 5])
+    np.testing.assert_allclose(never.q, experience_from_sequences([ep], 0.5).q - np.array([1.875, 1.75, 1.5, 1.0]))
+    # the goal of entropy (0): the same as terminal
+    neg = _toy_episode()
+    np.testing.assert_allclose(experience_from_sequences([neg], 1.0, {"train_returns": "terminal_shortfall"},
+                                                         [FLAGS]).q, [-5.0, -2.0])
+    with pytest.raises(ValueError, match="terminal flags"):
+        experience_from_sequences([ep], 1.0, config)
+    # the goal comes from the config, and a given goal must agree with it
+    assert experience_from_sequences([ep], 1.0, {"train_returns": "terminal"}, [FLAGS],
+                                     goal_reward=1.0).config["terminal_goal_reward"] == 1.0
+    with pytest.raises(ValueError, match="disagrees with the config's terminal_goal_reward 1.0"):
+        experience_from_sequences([ep], 1.0, config, [FLAGS], goal_reward=0.0)
+    figures = Scenario.load("figures").replace(train_returns="terminal_shortfall")
+    assert figures.experience_config("c")["terminal_goal_reward"] == 1.0

@@ -339,7 +339,7 @@ class Scenario:
                 **({} if self.train_returns == "t_max" else {"train_returns": self.train_returns}),
                 # the terminal rule's value after the terminal view, only when not 0 (core.rewards.Reward.goal)
                 **({"terminal_goal_reward": GOAL_REWARDS[self.reward]}
-                   if self.train_returns == "terminal" and GOAL_REWARDS.get(self.reward, 0.0) else {}),
+                   if self.train_returns != "t_max" and GOAL_REWARDS.get(self.reward, 0.0) else {}),
                 # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
                 **({"arm": self.arm, "travel_cost_per_rad": self.travel_cost_per_rad, "pair_travel": True}
                    if self.arm else {})}
@@ -400,7 +400,8 @@ def _params() -> dict[str, Param]:
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),
         "train_returns": ("where a training episode ends, so where its returns (Eq. 19) stop: t_max (every view) or "
-                          "terminal (the first view at the certainty threshold; core.training)", None, None,
+                          "terminal (the first view at the certainty threshold; core.training) or terminal_shortfall (ends there, "
+                          "rewards counted as r - goal)", None, None,
                           TRAIN_RETURNS),
         "seed": ("seed of every random choice the scenario makes", 0, None, None),
     }

@@ -15,6 +15,13 @@ Where a training episode ends (``returns``, the scenario's ``train_returns``; ``
   entropy and end-value rewards, so with gamma = 1 R_t sums the rewards up to the terminal state; 1 for the certainty
   rewards, whose positive rewards would otherwise make an early end look worse than a late one). The episodes still run to
   T_max (both rules see the same random draws); an episode certain at its first view stores no pair.
+- ``terminal_shortfall`` (beyond the paper): ends as ``terminal``, but every reward counts by what it falls short
+  of the goal, ``r - goal`` up to the terminal view and 0 after it, so ``R_t = -sum_n gamma^n (goal - r_{t+n+1})``.
+  The same as ``terminal`` for the rewards whose goal is 0 (entropy, end value). For the certainty rewards
+  ``terminal`` gives a stored state the more return the more steps it has left (each earns >= 1 / k), and with
+  gamma near 1 a move that keeps the belief looking like an early, uncertain one wins; by the shortfall an
+  early state is worth less than a late one, as with the entropy reward. With gamma = 0 both give the same moves
+  (Eq. 22's normalised kernel mean shifts by the constant goal).
 
 Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
 
@@ -47,7 +54,12 @@ log = logging.getLogger(__name__)
 TRAINING_STREAM = 1
 
 #: where a training episode ends (module doc); the first is the default
-TRAIN_RETURNS = ("t_max", "terminal")
+TRAIN_RETURNS = ("t_max", "terminal", "terminal_shortfall")
+
+
+def ends_at_terminal(returns: str) -> bool:
+    """Whether a training episode of this rule ends at its first terminal view (needs per-view terminal flags)."""
+    return returns in ("terminal", "terminal_shortfall")
 
 
 def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
@@ -131,17 +143,17 @@ def training_episode_of(res: EpisodeResult, termination: TerminationRule) -> Tra
 
 def experience_from_training(episodes: Sequence[TrainingEpisode], class_names: Sequence[str], space: PoseSpace,
                              gamma: float, config: Mapping[str, Any] | None = None,
-                             returns: str = "t_max", goal_reward: float = 0.0) -> ExperienceBase:
+                             returns: str = "t_max", goal_reward: float | None = None) -> ExperienceBase:
     """The experience base of finished training episodes (in their order; ``returns``: where an episode ends, the
     module doc; ``goal_reward``: ``experience_from_sequences``). The moves' travel is stored when every episode has
     it."""
     rule = _check_returns(returns)
-    if rule == "terminal":
-        config = {**(config or {}), "train_returns": "terminal"}
+    if rule != "t_max":
+        config = {**(config or {}), "train_returns": rule}
     travel = [e.travel for e in episodes]
     return experience_from_sequences(
         ((ep, e.beliefs(class_names, space)[:-1], list(e.moves), e.rewards) for ep, e in enumerate(episodes)),
-        gamma, config, [list(e.terminal) for e in episodes] if rule == "terminal" else None,
+        gamma, config, [list(e.terminal) for e in episodes] if ends_at_terminal(rule) else None,
         [list(t) for t in travel if t is not None] if all(t is not None for t in travel) else None, goal_reward)
 
 
@@ -194,7 +206,7 @@ def experience_from_sequences(episodes: Iterable[Episode],
                               gamma: float, config: Mapping[str, Any] | None = None,
                               terminal: Iterable[Sequence[bool]] | None = None,
                               travel: Iterable[Sequence[float]] | None = None,
-                              goal_reward: float = 0.0) -> ExperienceBase:
+                              goal_reward: float | None = None) -> ExperienceBase:
     """The (s_t, a_t, R_t) triples of episodes given as ``(episode_id, beliefs, moves, rewards)``.
 
     ``beliefs[t]`` is the belief after view t + 1 (s_t), ``moves[t]`` the move made from it (a_t), ``rewards[t]``
@@ -208,14 +220,25 @@ def experience_from_sequences(episodes: Iterable[Episode],
     positive rewards would otherwise make an early end look worse than a late one; 0: nothing). ``travel`` (optional)
     gives per episode each move's joint-space travel (rad, one per move): stored with the pairs
     (``ExperienceBase.travel``), for a policy that prices its own move (``policy.kernel_q``).
+    ``goal_reward`` None: the config's ``terminal_goal_reward`` (missing: 0); a value is recorded in the config
+    (when not 0) and must agree with a value the config already states. ``terminal_shortfall``: each reward up to
+    the terminal view counts as ``r - goal_reward``, each step after it 0 (module doc).
     """
     if not 0.0 <= float(gamma) <= 1.0:
         raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
     rule = _check_returns((config or {}).get("train_returns", "t_max"))
-    if rule == "terminal" and terminal is None:
-        raise ValueError("train_returns is 'terminal' but the episodes come without their terminal flags (one per "
+    if ends_at_terminal(rule) and terminal is None:
+        raise ValueError(f"train_returns is {rule!r} but the episodes come without their terminal flags (one per "
                          "view): pass terminal=..., or train with train_returns: t_max")
-    flags = iter(terminal) if rule == "terminal" and terminal is not None else None
+    stated = (config or {}).get("terminal_goal_reward")
+    goal = float(goal_reward) if goal_reward is not None else float(stated or 0.0)
+    if stated is not None and goal_reward is not None and float(stated) != float(goal_reward):
+        raise ValueError(f"goal_reward {goal_reward} disagrees with the config's terminal_goal_reward {stated}: the "
+                         "base would say another rule than it was built with")
+    if goal and ends_at_terminal(rule):
+        config = {**(config or {}), "terminal_goal_reward": goal}
+    shortfall = rule == "terminal_shortfall"
+    flags = iter(terminal) if ends_at_terminal(rule) and terminal is not None else None
     travels = None if travel is None else iter(travel)
     pair_travel: list[float] = []
     beliefs: list[Belief] = []
@@ -236,8 +259,10 @@ def experience_from_sequences(episodes: Iterable[Episode],
             if len(views) != r.size + 1:
                 raise ValueError(f"episode {ep}: {len(views)} terminal flags for {r.size + 1} views (one per view)")
             end = first_terminal_view(views)
-            if end is not None:
-                r = np.concatenate([r[:end], np.full(r.size - end, float(goal_reward))])
+            if shortfall:  # what each reward falls short of the goal; nothing is missing after the goal
+                r = r - goal if end is None else np.concatenate([r[:end] - goal, np.zeros(r.size - end)])
+            elif end is not None:
+                r = np.concatenate([r[:end], np.full(r.size - end, goal)])
         if travels is not None:
             moved = np.asarray(list(next(travels, ())), dtype=np.float64).reshape(-1)
             if moved.size != len(moves):

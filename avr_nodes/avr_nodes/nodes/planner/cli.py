@@ -107,10 +107,10 @@ def experience_from_results(results: Sequence[GraphEpisode], gamma: float,
     """The experience base of train-mode episodes: (s_t, a_t, R_t) with R_t of Eq. 19 (core.training). Under
     ``train_returns: terminal`` a view is terminal when its class certainty reached ``threshold`` (the
     termination's), and each episode ends at its first terminal view, as the core's training does."""
-    from avr_nodes.core.training import experience_from_sequences
+    from avr_nodes.core.training import ends_at_terminal, experience_from_sequences
 
     terminal = ([[s.certainty >= threshold for s in res.steps] for res in results]
-                if config.get("train_returns") == "terminal" else None)
+                if ends_at_terminal(str(config.get("train_returns", "t_max"))) else None)
     # each move's arm travel (avr/travel), stored with the pairs when the scenario records it (an arm scenario:
     # ``pair_travel``, assembly.Pipeline.experience_config); every move must have reported one
     travel = None
