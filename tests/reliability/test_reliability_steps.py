@@ -118,7 +118,9 @@ def test_a_stalled_topic_mid_episode_is_named(ros_context):
     nodes = [FakeSimulator(context=ros_context), FeatureExtractorNode(parts, context=ros_context),
              BF(parts, context=ros_context), TerminationNode(parts, context=ros_context),
              StallingPolicy(parts, context=ros_context, parameter_overrides=[Parameter("policy", value="random")])]
-    planner = _planner(parts, ros_context, step_timeout=1.0)
+    # every other topic of view 2 must arrive within the timeout for the stalled one to be named: 5 s, not 1 s (a
+    # fresh-clone CI run once had the belief later than 1 s; the timeout only bounds the wait, the stall never ends)
+    planner = _planner(parts, ros_context, step_timeout=5.0)
     with spinning(ros_context, [*nodes, planner]):
         planner.wait_for_graph()
         with pytest.raises(StepError, match=r"view 2 .*no message on 'avr/next_move'.*viewpoint_policy node"):
