@@ -206,7 +206,8 @@ class Pipeline:
         s = self.scenario
         source = dict(self.renderer().settings() if render is None else render)
         return ModelBuildSettings(extractor=self._new_extractor(), n_components=s.n_components, n_noisy=s.n_noisy,
-                                  between_class_components=s.between_class_components, noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
+                                  between_class_components=s.between_class_components,
+                                  noise_sigma=s.model_noise_sigma, max_shift=s.model_max_shift_px,
                                   checksum_settings=dict(self.model_settings(), render=source))
 
     def expected_model_inputs(self) -> dict[str, Any]:

@@ -99,6 +99,19 @@ def _top_eigh(sym: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
     return np.maximum(evals[order], 0.0), evecs[:, order]
 
 
+def _leading_directions(xc: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """The k leading eigenvalues of ``xc.T @ xc`` and their unit eigenvectors as rows (k, F), for rows ``xc`` (N, F):
+    from the smaller of the Gram matrix (N x N) and the F x F matrix (the economy SVD of ``xc``)."""
+    n, f = xc.shape
+    if n <= f:
+        evals, evecs = _top_eigh(xc @ xc.T, k)
+        comps = (xc.T @ evecs).T
+        norms = np.linalg.norm(comps, axis=1, keepdims=True)
+        return evals, comps / np.where(norms > 0, norms, 1.0)
+    evals, evecs = _top_eigh(xc.T @ xc, k)
+    return evals, evecs.T
+
+
 def _fix_signs(comps: np.ndarray) -> np.ndarray:
     """Each row's largest-magnitude entry made positive, so a fit is reproducible."""
     pivot = np.argmax(np.abs(comps), axis=1)
@@ -149,17 +162,7 @@ class PCAFeatures:
                              f"{n_components}")
         x = g.reshape(n, h * w)
         mean = x.mean(axis=0)
-        xc = x - mean
-        if n <= h * w:
-            gram = xc @ xc.T
-            evals, evecs = _top_eigh(gram, nc)
-            comps = (xc.T @ evecs).T
-            norms = np.linalg.norm(comps, axis=1, keepdims=True)
-            comps = comps / np.where(norms > 0, norms, 1.0)
-        else:
-            cov = xc.T @ xc
-            evals, evecs = _top_eigh(cov, nc)
-            comps = evecs.T
+        evals, comps = _leading_directions(x - mean, nc)
         self.mean = mean.reshape(h, w)
         self.components = np.ascontiguousarray(_fix_signs(comps))
         self.eigenvalues = evals / max(n - 1, 1)
@@ -193,13 +196,15 @@ class PCAFeatures:
         lead = self.components
         dev = (v - v.mean(axis=0, keepdims=True)).reshape(k * n_views, h * w)
         dev -= (dev @ lead.T) @ lead
-        _, between = _top_eigh(dev.T @ dev, nb)
-        between = between.T - (between.T @ lead.T) @ lead  # orthogonal to the leading rows (round-off)
+        _, between = _leading_directions(dev, nb)
+        between = between - (between @ lead.T) @ lead  # orthogonal to the leading rows (round-off)
         between /= np.linalg.norm(between, axis=1, keepdims=True)
-        comps = np.vstack([lead, _fix_signs(between)])
+        between = _fix_signs(between)
         xc = v.reshape(k * n_views, h * w) - self.mean.reshape(-1)
-        self.components = np.ascontiguousarray(comps)
-        self.eigenvalues = ((xc @ comps.T) ** 2).sum(axis=0) / max(k * n_views - 1, 1)
+        assert self.eigenvalues is not None  # the leading rows' variances are fit's; the new rows' are measured
+        self.eigenvalues = np.concatenate([self.eigenvalues,
+                                           ((xc @ between.T) ** 2).sum(axis=0) / max(k * n_views - 1, 1)])
+        self.components = np.ascontiguousarray(np.vstack([lead, between]))
         self.between_class = nb
         return self
 

@@ -116,10 +116,10 @@ def build_inputs(class_names: Sequence[str], space: PoseSpace, azimuths: Sequenc
     ``extractor``: the instance the build uses (default ``settings.new_extractor()``)."""
     ext = settings.new_extractor() if extractor is None else extractor
     s = settings
-    return model_inputs(class_names, space, azimuths, elevations, _spec(ext, s.n_components, s.between_class_components), s.n_noisy,
-                        s.noise_sigma, s.max_shift, seed, s.checksum_settings, pose_jitter=s.pose_jitter,
-                        pooling=s.pooling, covariance=s.covariance, regularisation=s.regularisation,
-                        common_perturbations=s.common_perturbations)
+    spec = _spec(ext, s.n_components, s.between_class_components)
+    return model_inputs(class_names, space, azimuths, elevations, spec, s.n_noisy, s.noise_sigma, s.max_shift, seed,
+                        s.checksum_settings, pose_jitter=s.pose_jitter, pooling=s.pooling, covariance=s.covariance,
+                        regularisation=s.regularisation, common_perturbations=s.common_perturbations)
 
 
 def _spec(extractor: Extractor, n_components: int, between_class: int = 0) -> dict[str, Any]:
@@ -249,10 +249,11 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
         greys.append(np.stack([to_grey(render(name, p)) for p in poses]))
     grey = np.stack(greys)  # (K, L, H, W)
     k, n_views = grey.shape[:2]
-    if isinstance(ext, PCAFeatures) and not ext.fitted and s.between_class_components:
-        ext.fit_between_class(grey, s.n_components, s.between_class_components)
-    elif isinstance(ext, PCAFeatures) and not ext.fitted:
-        ext.fit(grey.reshape(k * n_views, *grey.shape[2:]), s.n_components)
+    if isinstance(ext, PCAFeatures) and not ext.fitted:
+        if s.between_class_components:
+            ext.fit_between_class(grey, s.n_components, s.between_class_components)
+        else:
+            ext.fit(grey.reshape(k * n_views, *grey.shape[2:]), s.n_components)
     feats = ext.extract_many(grey.reshape(k * n_views, *grey.shape[2:]))
     fshape = feats.shape[1:]
     features = feats.reshape(k, *view_shape, *fshape)

@@ -400,8 +400,8 @@ def _params() -> dict[str, Param]:
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),
         "train_returns": ("where a training episode ends, so where its returns (Eq. 19) stop: t_max (every view) or "
-                          "terminal (the first view at the certainty threshold; core.training) or terminal_shortfall (ends there, "
-                          "rewards counted as r - goal)", None, None,
+                          "terminal (the first view at the certainty threshold; core.training) or terminal_shortfall "
+                          "(ends there, rewards counted as r - goal)", None, None,
                           TRAIN_RETURNS),
         "seed": ("seed of every random choice the scenario makes", 0, None, None),
     }
