@@ -1,6 +1,6 @@
 # Scenario 6.2 of the paper: four toy figures (with quiver, lamp, both, none), 2-D planning on the
 # hemisphere band, Gibbs likelihood, class-certainty reward (Eq. 37), noisy images. Figures geometry
-# version 2 (avr_sim.objects): the quiver shows from the back only, the lamp from the front only.
+# version 3 (avr_sim.objects): the quiver shows from the back half only, the lamp from the front half only.
 /**:
   ros__parameters:
     object_set: figures
@@ -18,15 +18,16 @@
     model_azimuth_step_deg: 2.25
     model_elevation_step_deg: 2.5
     features: pca
-    # PCA N_c: the paper tests 5 and 20; 5 leading components do not resolve the items (docs/results/figures/NOTES.md);
-    # 5 with between_class_components: 3 do (docs/your-objects.md; one view 37 %, docs/results/RESULTS.md)
+    # PCA N_c: the paper tests 5 and 20; 5 leading components do not resolve the items (one view 27.5 %);
+    # 5 with between_class_components: 3 do (docs/your-objects.md; one view 44.5 %, docs/results/RESULTS.md)
     n_components: 20
     wavelet_shift_step_px: 0
     likelihood: gibbs
     # Eq. 5's mu for N_c = 20, calibrated (core.likelihood.estimate_gibbs_mu, "calibrated") on 200 training-side
     # views at random continuous poses with the image noise below (tools/quality/figures_quality.py --scenario-mu;
-    # N_c = 5 gives 0.0558). 0 calibrates it at start-up on 80 training views (Pipeline.gibbs_mu; summaries record it).
-    gibbs_mu: 0.0272
+    # N_c = 5 gives 0.0508; geometry 2 gave 0.0272 and 0.0558). 0 calibrates it at start-up on 80 training
+    # views (Pipeline.gibbs_mu; summaries record it).
+    gibbs_mu: 0.0264
     n_noisy: 0
     model_noise_sigma: 0.02
     model_max_shift_px: 1

@@ -7,9 +7,9 @@ a camera at azimuth 90 degrees sits on the object's +y side.
 - ``cups``: A1, A2, B1, B2 -- identical cups, a letter (A/B) centred at azimuth 90, a digit (1/2) at
   270; each imprint is recognisable over about 150 degrees (``CUP_WINDOW_DEG``), so a random view shows
   one with probability 300/360 = 5/6.
-- ``figures``: one toy figure built from primitives in four variants: ``bare``, ``quiver`` (in a recess
-  of its back), ``lamp`` (a flat lantern in a recess of its front), ``quiver_lamp``; each item shows only
-  from its own side (about 120 degrees of azimuth), neither from the left or right (``figure_parts``).
+- ``figures``: one toy figure built from primitives in four variants: ``bare``, ``quiver`` (a flat quiver on
+  its back), ``lamp`` (a flat lantern on its front), ``quiver_lamp``; each item shows only from its own half
+  of the hemisphere, neither edge-on from the left or right (``figure_parts``).
 - ``objects10``: ten pybullet_data meshes with distinct shapes and colours, scaled to ~11 cm.
 
 Each set is a YAML file (``avr_sim/object_sets/<name>.yaml``, schema in ``avr_sim.object_files``): objects10
@@ -148,17 +148,15 @@ def _sph(radius, rgba) -> dict:
 def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
     """The toy figure (about 15 cm tall, facing +x): legs, body, arms, head, optional quiver/lamp.
 
-    Geometry version 2: the torso has a recess (a pocket, 3.2 cm wide, 4.6 cm tall, 1.2 cm deep) in its front
-    and in its back, and the items lie flat at the bottom of a recess: the quiver (light tan with two dark
-    arrows) in the back one, the lantern (bright yellow, dark frame) in the front one. The recess walls
-    hide an item beyond about 70 degrees of azimuth from its side's normal, so, like the cups' imprints,
-    each item shows only from its own side (roughly |azimuth - 180| < 65 for the quiver, |azimuth| < 65
-    for the lantern), neither from the figure's left or right, and less from high elevations (the top rim
-    and the head). The bare figure has the same empty recesses.
+    Geometry version 3: the items are flat plates on the torso's back and front (3.1 cm wide, 4.5 cm tall,
+    0.5 mm proud of the torso, their arrows and frame 1.1 mm): the quiver (light tan with two dark arrows) on the back, the lantern
+    (bright yellow, dark frame) on the front. Each shows from its own half of the hemisphere (roughly
+    |azimuth - 180| < 90 for the quiver, |azimuth| < 90 for the lantern), fading towards the figure's left and
+    right where it is seen edge-on, so one view shows at most one item: the Bayes classifier that knows the
+    pose names the class from one view about half the time (tools/quality/figures_ceiling.py).
     """
-    wall = _SHIRT
     parts: list[Part] = [
-        (_box((0.004, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso core (base): x in +-0.004
+        (_box((0.016, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso (base): x in +-0.016
         (_cyl(0.011, 0.055, _TROUSERS), (0, 0.013, 0.0275), (0, 0, 0)),  # legs
         (_cyl(0.011, 0.055, _TROUSERS), (0, -0.013, 0.0275), (0, 0, 0)),
         (_box((0.02, 0.012, 0.004), [0.1, 0.1, 0.1, 1]), (0.006, 0.013, 0.004), (0, 0, 0)),  # shoes
@@ -172,31 +170,26 @@ def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, 0.008, 0.136), (0, 0, 0)),  # eyes
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, -0.008, 0.136), (0, 0, 0)),
     ]
-    for sx in (1.0, -1.0):  # the walls of the front (+x) and back (-x) recesses: torso outline x in +-0.016
+    if quiver:  # on the back
         parts += [
-            (_box((0.006, 0.005, 0.028), wall), (sx * 0.010, 0.021, 0.083), (0, 0, 0)),  # left / right walls
-            (_box((0.006, 0.005, 0.028), wall), (sx * 0.010, -0.021, 0.083), (0, 0, 0)),
-            (_box((0.006, 0.016, 0.0025), wall), (sx * 0.010, 0, 0.1085), (0, 0, 0)),  # top / bottom rims
-            (_box((0.006, 0.016, 0.0025), wall), (sx * 0.010, 0, 0.0575), (0, 0, 0)),
+            (_box((0.00055, 0.0155, 0.0225), _QUIVER), (-0.01595, 0, 0.083), (0, 0, 0)),
+            (_box((0.0003, 0.003, 0.02), _ARROWS), (-0.0168, 0.006, 0.083), (0.35, 0, 0)),  # two arrows
+            (_box((0.0003, 0.003, 0.02), _ARROWS), (-0.0168, -0.006, 0.083), (-0.35, 0, 0)),
         ]
-    if quiver:  # at the bottom of the back recess
+    if lamp:  # on the front
         parts += [
-            (_box((0.001, 0.0155, 0.0225), _QUIVER), (-0.005, 0, 0.083), (0, 0, 0)),
-            (_box((0.0006, 0.003, 0.02), _ARROWS), (-0.0066, 0.006, 0.083), (0.35, 0, 0)),  # two arrows
-            (_box((0.0006, 0.003, 0.02), _ARROWS), (-0.0066, -0.006, 0.083), (-0.35, 0, 0)),
-        ]
-    if lamp:  # at the bottom of the front recess
-        parts += [
-            (_box((0.001, 0.0155, 0.0225), _LANTERN), (0.005, 0, 0.083), (0, 0, 0)),  # lantern glass
-            (_box((0.0006, 0.0155, 0.0035), _FRAME), (0.0066, 0, 0.101), (0, 0, 0)),  # lid
-            (_box((0.0006, 0.0155, 0.0035), _FRAME), (0.0066, 0, 0.065), (0, 0, 0)),  # base
+            (_box((0.00055, 0.0155, 0.0225), _LANTERN), (0.01595, 0, 0.083), (0, 0, 0)),  # lantern glass
+            (_box((0.0003, 0.0155, 0.0035), _FRAME), (0.0168, 0, 0.101), (0, 0, 0)),  # lid
+            (_box((0.0003, 0.0155, 0.0035), _FRAME), (0.0168, 0, 0.065), (0, 0, 0)),  # base
         ]
     return _with_frame(parts)
 
 
 # The figures' geometry version: part of the render cache key (ObjectSet.geometry_version). 1 was the
-# figure with a protruding quiver and a lamp in the hand (visible from most of the hemisphere).
-FIGURES_GEOMETRY_VERSION = 2
+# figure with a protruding quiver and a lamp in the hand (visible from most of the hemisphere); 2 had the
+# items at the bottom of 1-cm recesses (each showed over about 130 degrees of azimuth, and the pose-knowing
+# one-view ceiling was 42 %, below the paper's measured 44-46 %).
+FIGURES_GEOMETRY_VERSION = 3
 
 
 FIGURE_VARIANTS = {"bare": (False, False), "quiver": (True, False), "lamp": (False, True), "quiver_lamp": (True, True)}

@@ -135,8 +135,8 @@ def test_geometry_version_enters_the_cache_key_of_its_set_only(cache):
 
 
 def test_figure_items_show_from_their_own_side_only(cache):
-    """Quiver pixels only from the back (|az - 180| < ~70), lamp pixels only from the front (|az| < ~70);
-    from the left and right (az 90, 270) every variant gives the same image."""
+    """Geometry 3: quiver pixels only from the back (|az - 180| < 90), lamp pixels only from the front (|az| < 90);
+    from the left and right (az 90, 270), edge-on, every variant gives the same image."""
     az = np.arange(0.0, 360.0, 10.0)
     poses = np.column_stack([az, np.full_like(az, 20.0)])
     with ModelViewRenderer("figures", cache_dir=cache) as r:
@@ -145,11 +145,28 @@ def test_figure_items_show_from_their_own_side_only(cache):
         counts = np.array([_ink(i, b) for i, b in zip(imgs, bare, strict=True)])
         off = np.abs((az - centre + 180.0) % 360.0 - 180.0)
         assert counts[off == 0].min() >= 40  # clearly visible from its own side
-        assert np.all(counts[off >= 80] == 0), counts
-        assert 100.0 <= 10.0 * np.count_nonzero(counts) <= 150.0, counts  # its azimuth window, degrees
+        assert np.all(counts[off >= 90] == 0), counts
+        assert counts[off == 80].min() >= 1  # still (a little) from 80 degrees off
+        assert 150.0 <= 10.0 * np.count_nonzero(counts) <= 180.0, counts  # its azimuth window, degrees
     sides = np.isin(az, [90.0, 270.0])
     for imgs in (quiver, lamp, both):
         np.testing.assert_array_equal(imgs[sides], bare[sides])
+
+
+def test_one_figure_view_shows_one_item_at_most_and_mostly_one(cache):
+    """Geometry 3 over the whole band: no pose shows both items (what makes a second view worth planning),
+    and few show neither (what lets one view be right about half the time, the paper's 44-46 %)."""
+    az = np.arange(0.0, 360.0, 10.0)
+    poses = np.array([[a, e] for e in (10.0, 45.0, 80.0) for a in az])
+    with ModelViewRenderer("figures", cache_dir=cache) as r:
+        bare, quiver, lamp = (r.render_grid(c, poses) for c in ("bare", "quiver", "lamp"))
+    q = np.array([_ink(i, b) for i, b in zip(quiver, bare, strict=True)]) > 0
+    lo = np.array([_ink(i, b) for i, b in zip(lamp, bare, strict=True)]) > 0
+    assert not np.any(q & lo), poses[q & lo]
+    assert np.mean(~q & ~lo) < 0.2, np.mean(~q & ~lo)
+    for e in (10.0, 45.0, 80.0):  # every elevation of the band shows each item from its side
+        on = poses[:, 1] == e
+        assert q[on].any() and lo[on].any()
 
 
 def _ink(img: np.ndarray, blank: np.ndarray) -> int:
