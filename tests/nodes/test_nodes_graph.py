@@ -39,7 +39,8 @@ def test_a_missing_node_is_named_in_the_timeout(ros_context):
     extractor = next(n for n in nodes if n.get_name() == "feature_extractor")
     nodes.remove(extractor)
     extractor.destroy_node()
-    planner = _planner(parts, ros_context, step_timeout=1.0)
+    # the image must arrive within the timeout for the missing features to be named: 5 s bounds the wait under load
+    planner = _planner(parts, ros_context, step_timeout=5.0)
     with spinning(ros_context, [*nodes, planner]):
         with pytest.raises(StepError, match="feature_extractor"):
             planner.wait_for_graph(timeout=0.5)

@@ -85,7 +85,9 @@ class DeafSimulator(FakeSimulator):
 def test_a_move_without_an_image_times_out_naming_the_simulator(ros_context):
     parts = _never_done(synthetic_components())
     nodes = make_graph_nodes(parts, ros_context, "random", simulator_factory=DeafSimulator)
-    planner = _planner(parts, ros_context, step_timeout=1.0)
+    # view 1's topics must all arrive within the timeout for view 2's missing image to be named: 5 s, not 1 s (as in
+    # the stalled-topic test below; the timeout only bounds the wait for an image that never comes)
+    planner = _planner(parts, ros_context, step_timeout=5.0)
     with spinning(ros_context, [*nodes, planner]):
         planner.wait_for_graph()
         began = time.monotonic()
