@@ -145,15 +145,28 @@ def _sph(radius, rgba) -> dict:
     return {"shapeType": p.GEOM_SPHERE, "radius": radius, "rgbaColor": list(rgba)}
 
 
+# Geometry 3's items: a plate whose front is 0.5 mm proud of the torso's face (x = +-0.016), and its details
+# (arrows, frame) 1.1 mm proud; x of their centres on the +x side.
+_PLATE_X = 0.01595
+_DETAIL_X = 0.0168
+
+
+def _item(sx: float, rgba, details: Sequence[tuple[dict, float, float, float]]) -> list[Part]:
+    """An item on the torso's front (``sx`` +1) or back (-1): its plate, then each (shape, y, z, roll) detail."""
+    plate: Part = (_box((0.00055, 0.0155, 0.0225), rgba), (sx * _PLATE_X, 0, 0.083), (0, 0, 0))
+    return [plate, *((shape, (sx * _DETAIL_X, y, z), (roll, 0, 0)) for shape, y, z, roll in details)]
+
+
 def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
     """The toy figure (about 15 cm tall, facing +x): legs, body, arms, head, optional quiver/lamp.
 
     Geometry version 3: the items are flat plates on the torso's back and front (3.1 cm wide, 4.5 cm tall,
-    0.5 mm proud of the torso, their arrows and frame 1.1 mm): the quiver (light tan with two dark arrows) on the back, the lantern
-    (bright yellow, dark frame) on the front. Each shows from its own half of the hemisphere (roughly
-    |azimuth - 180| < 90 for the quiver, |azimuth| < 90 for the lantern), fading towards the figure's left and
-    right where it is seen edge-on, so one view shows at most one item: the Bayes classifier that knows the
-    pose names the class from one view about half the time (tools/quality/figures_ceiling.py).
+    0.5 mm proud of the torso, their arrows and frame 1.1 mm): the quiver (light tan with two dark arrows) on
+    the back, the lantern (bright yellow, dark frame) on the front. Each shows from its own half of the
+    hemisphere (roughly |azimuth - 180| < 90 for the quiver, |azimuth| < 90 for the lantern), fading towards
+    the figure's left and right where it is seen edge-on, so one view shows at most one item: the Bayes
+    classifier that knows the pose names the class from one view about half the time
+    (tools/quality/figures_ceiling.py).
     """
     parts: list[Part] = [
         (_box((0.016, 0.026, 0.028), _SHIRT), (0, 0, 0.083), (0, 0, 0)),  # torso (base): x in +-0.016
@@ -170,18 +183,11 @@ def figure_parts(quiver: bool, lamp: bool) -> list[Part]:
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, 0.008, 0.136), (0, 0, 0)),  # eyes
         (_sph(0.004, [0.05, 0.05, 0.05, 1]), (0.019, -0.008, 0.136), (0, 0, 0)),
     ]
-    if quiver:  # on the back
-        parts += [
-            (_box((0.00055, 0.0155, 0.0225), _QUIVER), (-0.01595, 0, 0.083), (0, 0, 0)),
-            (_box((0.0003, 0.003, 0.02), _ARROWS), (-0.0168, 0.006, 0.083), (0.35, 0, 0)),  # two arrows
-            (_box((0.0003, 0.003, 0.02), _ARROWS), (-0.0168, -0.006, 0.083), (-0.35, 0, 0)),
-        ]
-    if lamp:  # on the front
-        parts += [
-            (_box((0.00055, 0.0155, 0.0225), _LANTERN), (0.01595, 0, 0.083), (0, 0, 0)),  # lantern glass
-            (_box((0.0003, 0.0155, 0.0035), _FRAME), (0.0168, 0, 0.101), (0, 0, 0)),  # lid
-            (_box((0.0003, 0.0155, 0.0035), _FRAME), (0.0168, 0, 0.065), (0, 0, 0)),  # base
-        ]
+    if quiver:  # on the back (-x): two arrows on the plate
+        parts += _item(-1.0, _QUIVER, [(_box((0.0003, 0.003, 0.02), _ARROWS), y, 0.083, roll)
+                                       for y, roll in ((0.006, 0.35), (-0.006, -0.35))])
+    if lamp:  # on the front (+x): the lantern glass, its lid and base
+        parts += _item(1.0, _LANTERN, [(_box((0.0003, 0.0155, 0.0035), _FRAME), 0, z, 0) for z in (0.101, 0.065)])
     return _with_frame(parts)
 
 
