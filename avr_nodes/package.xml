@@ -28,6 +28,9 @@
   <!-- pip keys (no apt package): on a ROS install give them to pip in a venv, not to rosdep (README) -->
   <exec_depend>python3-rosbags-pip</exec_depend>
   <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- collision-free timed motion (core.motion): OMPL's Python wheel (RRT-Connect) and toppra -->
+  <exec_depend>python3-ompl-pip</exec_depend>
+  <exec_depend>python3-toppra-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
 

@@ -34,6 +34,7 @@ setup(
             'experiment = avr_nodes.experiments.cli:main',
             'teach = avr_nodes.teach.teach:main',
             'build_model = avr_nodes.teach.build_model:main',
+            'reach = avr_nodes.reach_cli:main',
         ],
     },
 )

@@ -4,7 +4,8 @@ The public facade (``from avr_interfaces import conversions as cv``): it re-expo
 The conversions live by message family in :mod:`avr_interfaces.convert` (stamps, image, features,
 geometry, joints, trajectory and camera info, markers, belief, classes; the shared checks and
 :class:`ConversionError` in ``convert.checks``) and the JSON payloads of ``std_msgs/String`` topics in
-:mod:`avr_interfaces.payloads`.
+:mod:`avr_interfaces.payloads` (``allowed_moves``: :mod:`avr_interfaces.convert.allowed_moves`; ``sim/placed``:
+:mod:`avr_interfaces.convert.placement`).
 
 The core speaks numpy and degrees; messages speak radians (REP 103). This package does not import
 ``avr_nodes``: beliefs go in as any :class:`BeliefLike` (``class_names``, ``classes``, ``poses`` in degrees,
@@ -16,6 +17,7 @@ that is wrong and what was expected.
 """
 from __future__ import annotations
 
+from .convert.allowed_moves import AllowedMoves
 from .convert.belief import (
     CLASS_SHELL_STEP,
     EXACT_DEGREE_TOLERANCE_RAD,
@@ -31,6 +33,7 @@ from .convert.geometry import move_to_msg, msg_to_move, pose_msg_to_viewpoint, v
 from .convert.image import IMAGE_ENCODINGS, image_to_msg, msg_to_image
 from .convert.joints import joint_state_to_msg, msg_to_joint_state
 from .convert.markers import viewing_markers
+from .convert.placement import Placement
 from .convert.stamps import (
     MAX_SEC,
     NS_PER_S,
@@ -50,6 +53,7 @@ from .convert.trajectory import (
     msg_to_camera_info,
     msg_to_joint_trajectory,
 )
+from .convert.trajectory_points import TrajectoryPoints, msg_to_trajectory_points
 from .payloads import (
     Decision,
     EpisodeStart,
@@ -64,7 +68,7 @@ from .payloads import (
 
 __all__ = [
     "ConversionError", "BeliefData", "ResetRequest", "Status", "Verdict", "Decision", "EpisodeStart", "NodeError",
-    "TravelReport",
+    "TravelReport", "AllowedMoves", "Placement", "TrajectoryPoints", "msg_to_trajectory_points",
     "NodeInfo",
     "stamp_to_ns", "ns_to_stamp", "stamp_of", "serialized_stamp_ns", "make_header", "header_to_dict", "header_from_dict",
     "image_to_msg", "msg_to_image", "features_to_msg", "msg_to_features", "move_to_msg", "msg_to_move",

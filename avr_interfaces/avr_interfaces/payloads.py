@@ -151,13 +151,18 @@ class ResetRequest:
 
     ``image_readers`` (0: not said): how many subscribers of ``avr/image`` the sender sees. The image of an
     episode's first capture is sent once these are matched (``avr_sim.sim_node``): a reader the new simulator has
-    not matched yet would miss it (volatile), and the episode would stall at its first view."""
+    not matched yet would miss it (volatile), and the episode would stall at its first view.
+
+    ``object_yaw_deg`` (None: not said, the message as without it): a placement's yaw of the object about the
+    workcell z axis, degrees, chosen by the ``viewpoint_driver`` for an arm without a turntable (the cell view it
+    reaches minus the requested object-frame azimuth); a placer turns the object by it."""
 
     object: str
     pose_deg: np.ndarray
     seed: int | None = None
     header: Header = field(default_factory=Header)
     image_readers: int = 0
+    object_yaw_deg: float | None = None
 
     def to_msg(self) -> String:
         if not isinstance(self.object, str) or not self.object:
@@ -167,9 +172,14 @@ class ResetRequest:
             raise ConversionError("seed", f"must be a non-negative int or None, got {self.seed!r}")
         if not isinstance(self.image_readers, (int, np.integer)) or self.image_readers < 0:
             raise ConversionError("image_readers", f"must be a non-negative int, got {self.image_readers!r}")
+        yaw = self.object_yaw_deg
+        if yaw is not None and (isinstance(yaw, bool) or not isinstance(yaw, (int, float, np.number))
+                                or not math.isfinite(float(yaw))):
+            raise ConversionError("object_yaw_deg", f"must be a finite number of degrees or None, got {yaw!r}")
         return dump({"header": header_to_dict(self.header), "object": self.object, "pose_deg": pose.tolist(),
                      "seed": None if self.seed is None else int(self.seed),
-                     **({"image_readers": int(self.image_readers)} if self.image_readers else {})})
+                     **({"image_readers": int(self.image_readers)} if self.image_readers else {}),
+                     **({"object_yaw_deg": float(yaw)} if yaw is not None else {})})
 
     @classmethod
     def from_msg(cls, msg: String) -> ResetRequest:
@@ -184,7 +194,7 @@ class ResetRequest:
         readers = d.get("image_readers", int, 0)
         if readers < 0:
             raise ConversionError("image_readers", f"must be non-negative, got {readers}")
-        return cls(obj, d.pose("pose_deg"), seed, header, readers)
+        return cls(obj, d.pose("pose_deg"), seed, header, readers, d.number("object_yaw_deg", None))
 
 
 @dataclass
@@ -414,8 +424,15 @@ class NodeInfo:
                      "scenario": self.scenario, "fingerprint": self.fingerprint, "settings": self.settings,
                      "parameters": self.parameters})
 
+    #: the longest announcement a reader takes (characters): a node's settings are a few kilobytes; a longer one
+    #: is refused before it is parsed, so every reader of ``node_info`` keeps at most this much per announcement
+    MAX_CHARS: ClassVar[int] = 65_536
+
     @classmethod
     def from_msg(cls, msg: String) -> NodeInfo:
+        if isinstance(msg.data, str) and len(msg.data) > cls.MAX_CHARS:
+            raise ConversionError("data", f"node info is {len(msg.data)} characters long: at most {cls.MAX_CHARS} "
+                                          f"(a node's settings are a few kilobytes)")
         d = Fields.load(msg, "node info")
         out = cls(d.get("node", str), d.get("role", str), d.get("scenario", str, ""), d.get("fingerprint", str),
                   d.get("settings", dict), d.get("parameters", dict, {}), d.optional_header())

@@ -100,6 +100,12 @@ TRAVEL = Topic(
     "JSON {header, joint_rad, duration_s}: the joint-space travel (sum over the arm's joints and the turntable of "
     "|delta q|, rad) and the duration at the arm's velocity limits (s) of the move that produced the capture; 0 "
     "and 0 for an episode's first capture. Same stamp as the image.")
+ALLOWED_MOVES = Topic(
+    "avr/allowed_moves", String, "lockstep", ("simulator", "viewpoint_driver"), ("viewpoint_policy",), "",
+    "JSON {header, azimuth_deg: [[lo, hi], ...], elevation_deg: [lo, hi] | null}: the relative moves (degrees; "
+    "azimuth intervals inside [-180, 180], the d_elevation interval in 2-D) whose target view the arm can reach "
+    "from the view of the capture with this stamp. Published before that capture's image, and only when the views "
+    "are limited (an arm without a turntable, scenario view limits); the policy proposes a move of the set.")
 FEATURES = Topic(
     "avr/features", Image, "lockstep", ("feature_extractor",), ("belief_fusion",), frames.CAMERA_OPTICAL,
     "The feature vector of one image: 32FC1 (height 1 for a vector) or 32FC2 (wavelet blocks, two "
@@ -159,15 +165,26 @@ NODE_INFO = Topic(
 
 SIM_PLACE = Topic(
     "avr/sim/place", String, "lockstep", ("viewpoint_driver",), ("robot",), "",
-    "Simulator only (evaluation episodes): JSON reset request {header, object, pose_deg, seed}; the stand-in robot "
-    "puts that object on the turntable and reseeds its noise. A real cell has no such topic.")
+    "Simulator only (evaluation episodes): JSON reset request {header, object, pose_deg, seed[, object_yaw_deg]}; "
+    "the stand-in robot puts that object in the cell (without a turntable turned by object_yaw_deg) and reseeds its "
+    "noise. A real cell has no such topic.")
+SIM_PLACED = Topic(
+    "avr/sim/placed", String, "latched", ("robot",), ("planner",), "",
+    "Simulator only (evaluation episodes): JSON acknowledgement {header, object, yaw_deg} of a placement on "
+    "avr/sim/place, with the reset request's header: that object stands in the cell, turned by yaw_deg about the "
+    "workcell z axis. The planner scores an episode of the robot layout only when its reset was acknowledged.")
 MARKERS = Topic(
     "avr/markers", MarkerArray, "latched", ("viewpoint_driver",), (), frames.OBJECT,
     "The view hemisphere, the camera's path so far and the next planned viewpoint (RViz / Foxglove).")
+TRAJECTORY_PREVIEW = Topic(
+    "avr/trajectory_preview", JointTrajectory, "latched", ("viewpoint_driver",), (), frames.BASE,
+    "Every trajectory the driver planned, as it would command it on arm_controller/joint_trajectory (all points "
+    "with positions, velocities, accelerations, time_from_start); with dry_run the arm gets none of them. Latched.")
 
 TOPICS: tuple[Topic[Any], ...] = (
-    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, TRAVEL, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
-    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO, SIM_PLACE, MARKERS,
+    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, TRAVEL, ALLOWED_MOVES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
+    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO, SIM_PLACE, SIM_PLACED, MARKERS,
+    TRAJECTORY_PREVIEW,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 
@@ -176,8 +193,9 @@ BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 # Subscribers of the sensor streams use rclpy's sensor-data QoS (best effort: matches reliable and best-effort publishers).
 JOINT_TRAJECTORY = Topic(
     "arm_controller/joint_trajectory", JointTrajectory, "lockstep", ("viewpoint_driver",), ("robot",), "",
-    "The arm's (and turntable's) goal: one point, positions in radians, time_from_start from the joint velocity "
-    "limits; what a ros2_control joint_trajectory_controller takes.")
+    "The arm's (and turntable's) timed, collision-checked move: every point with positions (rad), velocities, "
+    "accelerations and time_from_start within the joint limits; what a ros2_control joint_trajectory_controller "
+    "takes.")
 ROBOT_JOINT_STATES = Topic(
     "joint_states", JointState, "lockstep", ("robot",), ("viewpoint_driver",), frames.BASE,
     "The arm's measured joint positions (radians), stamped with the time of measurement, at the robot's rate.")

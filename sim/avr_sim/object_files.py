@@ -138,6 +138,15 @@ def _mesh_class(entry: Mapping[str, object], name: str, where: str, base: Path) 
                      texture)
 
 
+def _one_line(exc: BaseException) -> str:
+    """A YAML error as one line (where and what: ``line 3, column 1: expected ',' or ']'``), others as they are."""
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None)
+    if isinstance(exc, yaml.YAMLError) and mark is not None and problem:
+        return f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+    return " ".join(str(exc).split())
+
+
 def parse_object_set_file(path: str | os.PathLike[str], generators: Mapping[str, Sequence[str] | None],
                           builtin: bool = False) -> ObjectSetSpec:
     """Read and validate an object set file. ``generators``: the code-drawn sets' names -> the class names they
@@ -148,7 +157,7 @@ def parse_object_set_file(path: str | os.PathLike[str], generators: Mapping[str,
     try:
         data = yaml.safe_load(path.read_text())
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
-        raise ObjectSetFileError(f"object set file {path} is not readable YAML: {exc}") from exc
+        raise ObjectSetFileError(f"object set file {path} is not readable YAML: {_one_line(exc)}") from exc
     if not isinstance(data, dict):
         raise ObjectSetFileError(f"object set file {path} must be a mapping with 'name' and 'classes'")
     unknown = sorted(set(data) - set(_SET_FIELDS))

@@ -1,22 +1,30 @@
-"""``robot``: the pybullet arm as a stand-in robot that speaks only a real cell's standard interfaces.
+"""``robot``: a pybullet arm as a stand-in robot that speaks only a real cell's standard interfaces.
 
+The arm is the one of an arm configuration (parameter ``arm_config``: a shipped name in ``avr_nodes/config/arms/``
+or a YAML path; ``core.arm_config``), drawn from its URDF at its base pose with the camera housing on its tool
+(``arm_scene``); the object is one of an object set (``object_set``: a built-in name or an object-set YAML file).
 Like a ros2_control arm with a joint trajectory controller and a camera driver: it takes
-``trajectory_msgs/JointTrajectory`` on ``arm_controller/joint_trajectory`` (the seven Panda joints and
-``turntable_joint``, any subset, any order), moves there in the trajectory's time (linear in joint space, times
-``time_scale``) and lands on the goal plus Gaussian joint noise (``joint_noise_sigma_rad``, seeded: the motion noise
-of execution); publishes ``sensor_msgs/JointState`` on ``joint_states`` at ``joint_state_rate_hz`` and the camera's
-``camera/image_raw`` + ``camera/camera_info`` (its optical frame, its own ``width`` x ``height``) at
-``camera_rate_hz``, every message stamped with the time of measurement. A trajectory naming an unknown joint is
-rejected (logged). Evaluation episodes only: a JSON reset request on ``avr/sim/place`` puts that object on the
-turntable and reseeds the noise. Rendering reuses avr_sim's ``Simulator`` scene (the arm, the turntable, the
-camera); a frame is rendered again only when the arm, the turntable or the object changed.
+``trajectory_msgs/JointTrajectory`` on ``arm_controller/joint_trajectory`` (the configuration's arm joints and its
+turntable joint if it has one, any subset, any order, one point or many) and plays it back from its start state
+(``playback``: cubic Hermite between points when every point has velocities, else linear; times x ``time_scale``),
+landing on the final point plus Gaussian joint noise (``joint_noise_sigma_rad``, seeded: the motion noise of
+execution); publishes ``sensor_msgs/JointState`` on ``joint_states`` at ``joint_state_rate_hz`` (the arm joints, the
+locked joints, the turntable) and the camera's ``camera/image_raw`` + ``camera/camera_info`` (its optical frame, its
+own ``width`` x ``height``) at ``camera_rate_hz``, every message stamped with the time of measurement; a frame is
+rendered from the camera frame the arm configuration's kinematics gives (the driver's) and again only when the arm,
+the turntable or the object changed. A trajectory naming an unknown joint is rejected (logged). Evaluation
+episodes only: a JSON reset request on ``avr/sim/place`` puts that object in the cell (on the turntable, or on the
+table turned by the request's ``object_yaw_deg``), reseeds the noise and is acknowledged on ``avr/sim/placed``
+(``avr_interfaces.conversions.Placement``, with the request's header).
 """
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
+import pybullet as p
 from rclpy.node import Node
 from sensor_msgs.msg import Image
 from std_msgs.msg import String
@@ -24,18 +32,23 @@ from trajectory_msgs.msg import JointTrajectory
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
-from avr_interfaces.convert.trajectory import PinholeCamera, camera_info_to_msg, msg_to_joint_trajectory
-from avr_nodes.core.params import Param
+from avr_interfaces.convert.trajectory import PinholeCamera, camera_info_to_msg
+from avr_nodes.core.arm_config import DEFAULT_ARM, load_arm_config
+from avr_nodes.core.params import Param, ParameterError
 from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
 
-from .objects import OBJECT_SETS
-from .scene import ARM_JOINTS
-from .simulator import Simulator
+from .arm_scene import ARM_MESHES, ArmScene
+from .client import PybulletClientOwner
+from .objects import OBJECT_SETS, object_set
+from .playback import Playback
 from .stage import finish_image
 
 PARAMETERS: tuple[Param, ...] = (
-    Param("object_set", "cups", "object set on the turntable", choices=tuple(OBJECT_SETS)),
-    Param("object", "", "class on the turntable at start ('' = the set's first)"),
+    Param("arm_config", DEFAULT_ARM, "arm configuration: a shipped name (avr_nodes/config/arms/) or a YAML path"),
+    Param("arm_meshes", "coarse", "draw the arm with its collision geometry (coarse, fast) or its visual meshes "
+          "(full); the arm is never in the image", choices=ARM_MESHES),
+    Param("object_set", "cups", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
+    Param("object", "", "class in the cell at start ('' = the set's first)"),
     Param("seed", 0, "seed of the joint noise and image noise (a placement's seed restarts it)", lo=0, hi=2**31 - 1),
     Param("joint_noise_sigma_rad", 0.002, "Gaussian noise of each executed joint goal, rad", lo=0.0, hi=0.5),
     Param("width", 128, "camera width, pixels", lo=8, hi=2048),
@@ -53,32 +66,58 @@ PARAMETERS: tuple[Param, ...] = (
 )
 
 
+class ArmSimulation(PybulletClientOwner):
+    """A pybullet DIRECT client holding the :class:`ArmScene` of an arm configuration and an object set."""
+
+    def __init__(self, object_set_name: str, arm_config: str, object: str | None = None, background: str = "uniform",
+                 background_seed: int = 0, cache_dir: str | None = None, arm_meshes: str = "coarse") -> None:
+        objects = object_set(object_set_name)
+        config = load_arm_config(arm_config)
+        self.client = p.connect(p.DIRECT)
+        try:
+            self.scene = ArmScene(self.client, objects, config, background, background_seed, cache_dir, arm_meshes)
+            self.scene.place(objects.check_class(object or objects.class_names[0]))
+        except BaseException:
+            self.close()
+            raise
+
+
 class RobotNode(Node):
     """The stand-in robot; ``settings`` (optional) replaces parameter defaults."""
 
     def __init__(self, settings: dict[str, Any] | None = None, node_name: str = "robot", **node_kwargs: Any) -> None:
         super().__init__(node_name, **node_kwargs)
-        from dataclasses import replace
-
         settings = dict(settings or {})
         params = [replace(p, default=p.check(settings[p.name], "robot")) if p.name in settings else p
                   for p in PARAMETERS]
         self.params: dict[str, Any] = declare(self, params, read_only=True)
         pr = self.params
-        self.sim = Simulator(pr["object_set"], object=pr["object"] or None, seed=pr["seed"],
-                             cache_dir=pr["cache_dir"] or None, background=pr["background"],
-                             background_seed=pr["background_seed"])
-        self.names: list[str] = self.sim.joint_state()[0]  # seven arm joints, two fingers, the turntable
-        self.q = self.sim.joint_state()[1]
-        self.movable = [*self.names[: len(ARM_JOINTS)], self.names[-1]]
+        for key, load in (("object_set", object_set), ("arm_config", load_arm_config)):
+            try:  # a bad name or file: one line naming the parameter, before anything is built
+                load(pr[key])
+            except ValueError as err:  # ArmConfigError, ObjectSetFileError, an unknown name
+                raise ParameterError(f"robot: parameter '{key}': {err}") from None
+        try:
+            self.sim = ArmSimulation(pr["object_set"], pr["arm_config"], pr["object"] or None, pr["background"],
+                                     pr["background_seed"], pr["cache_dir"] or None, pr["arm_meshes"])
+        except ValueError as err:  # an unknown class, a configuration pybullet cannot load as pinocchio does
+            raise ParameterError(f"robot: {err}") from None
+        self.scene: ArmScene = self.sim.scene
+        self.names: list[str] = self.scene.joint_names  # arm joints, locked joints, the turntable (if any)
+        self.movable: list[str] = self.scene.movable  # what a trajectory commands: arm joints, the turntable
+        self.n_arm = len(self.scene.config.arm_joints)
+        lower, upper = self.scene.kinematics.lower, self.scene.kinematics.upper
+        self.limits = (lower + 1e-4, upper - 1e-4)
         self.rng = np.random.default_rng(pr["seed"])
         self.camera = PinholeCamera.from_fov(pr["width"], pr["height"], pr["fov_deg"])
-        self._motion: tuple[np.ndarray, np.ndarray, int, int] | None = None  # start q, goal q, t0, t1 (ns)
+        self._motion: tuple[Playback, int] | None = None  # the trajectory played back, its start (ns)
         self._frame: np.ndarray | None = None  # the last rendered frame (None: render again)
         self.trajectories = 0
+        self.placements = 0
         self.pub_joints = topics.create_publisher(self, topics.ROBOT_JOINT_STATES)
         self.pub_image = topics.create_publisher(self, topics.CAMERA_IMAGE)
         self.pub_info = topics.create_publisher(self, topics.CAMERA_INFO)
+        self.pub_placed = topics.create_publisher(self, topics.SIM_PLACED)
         self.subs = [topics.create_subscription(self, topics.JOINT_TRAJECTORY, self.on_trajectory),
                      topics.create_subscription(self, topics.SIM_PLACE, self.on_place)]
         self.clocks = [self.create_timer(1.0 / pr["joint_state_rate_hz"], self.tick)]
@@ -88,14 +127,23 @@ class RobotNode(Node):
     def _now(self) -> int:
         return int(self.get_clock().now().nanoseconds)
 
+    @property
+    def q(self) -> np.ndarray:
+        """The positions of ``names`` now (rad, m)."""
+        return self.scene.joint_positions()
+
+    def _movable_positions(self) -> np.ndarray:
+        scene = self.scene
+        return np.append(scene.q, scene.turntable_rad) if scene.turntable else scene.q.copy()
+
     # ------------------------------------------------------------------ controller
     def on_trajectory(self, msg: JointTrajectory) -> None:
         try:
-            names, goal, duration = msg_to_joint_trajectory(msg)
+            traj = cv.msg_to_trajectory_points(msg)
         except cv.ConversionError as err:
             self.get_logger().error(f"trajectory rejected: {err}", throttle_duration_sec=LOG_THROTTLE_S)
             return
-        unknown = [n for n in names if n not in self.movable]
+        unknown = [n for n in traj.joint_names if n not in self.movable]
         if unknown:
             self.get_logger().error(f"trajectory rejected: unknown joints {unknown}; this robot has {self.movable}",
                                     throttle_duration_sec=LOG_THROTTLE_S)
@@ -103,55 +151,61 @@ class RobotNode(Node):
         self.trajectories += 1
         if not self.params["execute"]:
             return
-        target = self.q.copy()
-        for n, v in zip(names, goal):
-            target[self.names.index(n)] = v
-        arm = slice(0, len(ARM_JOINTS))
+        now = self._now()
+        start = self._movable_positions()
+        start_v = None
+        if self._motion is not None:  # a trajectory replacing an unfinished one starts at the current velocity
+            playback, t0 = self._motion
+            start_v = playback.velocity((now - t0) / 1e9)
+        cols = [self.movable.index(n) for n in traj.joint_names]
+        positions = np.tile(start, (traj.times.size, 1))  # joints the trajectory leaves out hold still
+        positions[:, cols] = traj.positions
+        velocities = None
+        if traj.velocities is not None:
+            velocities = np.zeros_like(positions)
+            velocities[:, cols] = traj.velocities
         noise = self.rng.normal(0.0, 1.0, len(self.movable)) * self.params["joint_noise_sigma_rad"]
-        target[arm] = np.clip(target[arm] + noise[:-1], self.sim.scene.ik.lower, self.sim.scene.ik.upper)
-        target[-1] = target[-1] + noise[-1]
-        t0 = self._now()
-        self._motion = (self.q.copy(), target, t0, t0 + int(duration * self.params["time_scale"] * 1e9))
+        goal = positions[-1] + noise
+        goal[: self.n_arm] = np.clip(goal[: self.n_arm], *self.limits)
+        positions[-1] = goal
+        self._motion = (Playback.from_points(start, start_v, traj.times, positions, velocities,
+                                             self.params["time_scale"]), now)
 
     def on_place(self, msg: String) -> None:
         try:
             req = cv.ResetRequest.from_msg(msg)
-            self.sim.scene.stage.set_object(self.sim.object_set.check_class(req.object))
-            self.sim.scene.stage.set_yaw(self.sim.scene.stage.yaw_deg)  # the new object at the turntable's angle
+            name = self.scene.stage.object_set.check_class(req.object)
+            self.scene.place(name, getattr(req, "object_yaw_deg", None))
         except ValueError as err:  # ConversionError, an unknown class
             self.get_logger().error(f"placement refused: {err}", throttle_duration_sec=LOG_THROTTLE_S)
             return
         if req.seed is not None:
             self.rng = np.random.default_rng(req.seed)
         self._frame = None
+        self.placements += 1
+        self.pub_placed.publish(cv.Placement(name, self.scene.object_yaw_deg, req.header).to_msg())
 
     def tick(self) -> None:
         """Advance the motion and publish the measured joint states."""
         now = self._now()
         if self._motion is not None:
-            start, goal, t0, t1 = self._motion
-            alpha = 1.0 if t1 <= t0 else min(1.0, (now - t0) / (t1 - t0))
-            self.q = start + alpha * (goal - start)
-            if alpha >= 1.0:
+            playback, t0 = self._motion
+            t = (now - t0) / 1e9
+            q = playback.at(t)
+            if t >= playback.duration:
                 self._motion = None
-            self._apply()
+            self.scene.set_arm(q[: self.n_arm])
+            if self.scene.turntable:
+                self.scene.set_turntable(float(q[-1]))
+            self._frame = None
         self.pub_joints.publish(cv.joint_state_to_msg(self.names, self.q, cv.make_header(now, frames.BASE)))
-
-    def _apply(self) -> None:
-        scene = self.sim.scene
-        arm = self.q[: len(ARM_JOINTS)]
-        scene.ik.set_joints(arm)
-        scene.q = arm.copy()
-        scene.stage.set_yaw(float(np.degrees(self.q[-1])))
-        scene.place_camera_body()  # the housing follows the hand (as Scene.reach_world does)
-        self._frame = None
 
     # ------------------------------------------------------------------ camera
     def capture(self) -> None:
         now = self._now()
         if self._frame is None:
             pr = self.params
-            rgb, _ = self.sim.scene.render(pr["width"], pr["height"], pr["fov_deg"])
+            rgb, _ = self.scene.render(pr["width"], pr["height"], pr["fov_deg"])
             self._frame = finish_image(rgb, "mono8" if pr["encoding"] == "mono8" else "rgb8",
                                        pr["image_noise_sigma"], self.rng)
         header = cv.make_header(now, frames.CAMERA_OPTICAL)

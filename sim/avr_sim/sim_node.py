@@ -14,6 +14,12 @@ keeps running and its state is unchanged. Every request it does not execute is c
 (a ``Counter`` by kind: ``'refused reset'``, ``'refused move'``, ``'duplicate reset'``, ``'duplicate move'``);
 ``requests_refused`` is the number of refusals. Parameters are declared read-only with descriptions.
 
+View limits (parameters ``view_azimuth_sectors``, flat ``[lo, hi, ...]`` cell-frame degrees, and
+``view_elevation_band``; the defaults allow every view): the simulator keeps the episode's cell view
+(``Simulator(view_limits=...)``, as ``core.episode.RenderEnvironment``) and publishes the allowed moves from it on
+``avr/allowed_moves`` before each capture's image, with the capture's stamp. Without limits nothing is published
+there and the two parameters are not announced (the settings of an unlimited simulator are as before).
+
 The logic lives in :class:`SimulatorNode`; tests spin it in-process on their own ``rclpy.Context``
 (``SimulatorNode(context=ctx)``).
 """
@@ -35,7 +41,18 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
 from avr_nodes.core.scenario import BACKGROUNDS
-from avr_nodes.nodes.common import LOG_THROTTLE_S, MAX_REPORT, clip, declare, heard, run_single
+from avr_nodes.core.views import FLAT_ANY_ELEVATION, FLAT_EVERY_AZIMUTH
+from avr_nodes.nodes.common import (
+    LOG_THROTTLE_S,
+    MAX_REPORT,
+    StampWindow,
+    clip,
+    declare,
+    future_margin_param,
+    heard,
+    node_clock_ns,
+    run_single,
+)
 from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
 from .objects import OBJECT_SETS, object_set
@@ -72,12 +89,19 @@ PARAMETERS: tuple[Param, ...] = (
           lo=0.0, hi=64.0),
     Param("cache_dir", "", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, "
           "else ~/.cache/avr)"),
+    Param("view_azimuth_sectors", list(FLAT_EVERY_AZIMUTH), "reachable cell-frame azimuth sectors, degrees, flat "
+          "[lo1, hi1, lo2, hi2, ...] (lo < hi, hi - lo <= 360, may wrap: [300.0, 420.0]); [0.0, 360.0] = every "
+          "azimuth (core.views.ViewLimits)", lo=-360.0, hi=720.0),
+    Param("view_elevation_band", list(FLAT_ANY_ELEVATION), "reachable elevation band [lo, hi], degrees; [0.0, 90.0] = "
+          "the pose space's band", lo=0.0, hi=90.0),
     Param("reader_wait_s", 2.0, "an episode's first image waits at most this long until the avr/image readers the "
           "reset request counts are matched, seconds", lo=0.0, hi=60.0),
+    future_margin_param(),
 )
 
 #: parameters that are no render or motion setting (or are announced under their effective name)
-NOT_ANNOUNCED = frozenset({"object", "start_pose_deg", "cache_dir", "image_width", "image_height", "reader_wait_s"})
+NOT_ANNOUNCED = frozenset({"object", "start_pose_deg", "cache_dir", "image_width", "image_height", "reader_wait_s",
+                           "future_margin_s"})
 
 
 class SimulatorNode(Node):
@@ -98,10 +122,14 @@ class SimulatorNode(Node):
         self.sim.reset(self.params["object"] or self.sim.class_names[0], self._start_pose)
         self._seen: OrderedDict[tuple[str, int], None] = OrderedDict()
         self.last_executed = 0  # the stamp of the last request carried out: an older one is stale, refused
+        # a request stamped far ahead of the clock is refused; one a little ahead counts as its arrival time, so no
+        # request can make every later one stale (common.StampWindow)
+        self.window = StampWindow(node_clock_ns(self), self.params["future_margin_s"])
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_pose = topics.create_publisher(self, topics.CAMERA_POSE)
         self.pub_joints = topics.create_publisher(self, topics.JOINT_STATES)
         self.pub_travel = topics.create_publisher(self, topics.TRAVEL)
+        self.pub_allowed = None if self.sim.views is None else topics.create_publisher(self, topics.ALLOWED_MOVES)
         self.pub_status = topics.create_publisher(self, topics.SIM_STATUS)
         self.sub_reset = topics.create_subscription(self, topics.SIM_RESET, self.on_reset)
         self.sub_move = topics.create_subscription(self, topics.MOVE, self.on_move)
@@ -140,6 +168,9 @@ class SimulatorNode(Node):
         the announcement on ``avr/node_info`` that the planner compares with its scenario."""
         pr, sim = self.params, self.sim
         out = {k: v for k, v in pr.items() if k not in NOT_ANNOUNCED}
+        if sim.views is None:  # announced only when limited, as the planner's simulator_settings name them
+            out.pop("view_azimuth_sectors", None)
+            out.pop("view_elevation_band", None)
         out.update(width=int(sim.width), height=int(sim.height), radius=float(sim.radius),
                    motion_sigma_deg=[float(v) for v in sim.motion_sigma_deg])
         return out
@@ -166,9 +197,14 @@ class SimulatorNode(Node):
     def _stale(self, kind: str, header: Header, stamp: int) -> bool:
         """True (after refusing it, ``stale: true`` on the status) for a request stamped at or before the last
         executed one: an old reset or move sent again mid-episode is not carried out; the episode goes on."""
+        topic = topics.SIM_RESET.name if kind == "reset" else topics.MOVE.name
+        future = self.window.refusal(topic, stamp)
+        if future is not None:
+            self._refuse(kind, header, f"{future}; not executed, the episode goes on", counted_as=f"future {kind}",
+                         stale=True)
+            return True
         if stamp > self.last_executed or (stamp == 0 and self.last_executed == 0):
             return False
-        topic = topics.SIM_RESET.name if kind == "reset" else topics.MOVE.name
         self._refuse(kind, header, f"stale request on '{topic}': stamp {stamp} is not after the last executed "
                      f"request (stamp {self.last_executed}); not executed, the episode goes on",
                      counted_as=f"stale {kind}", stale=True)
@@ -184,6 +220,9 @@ class SimulatorNode(Node):
         return True
 
     def _publish(self, image: np.ndarray, stamp: int) -> None:
+        allowed = self.sim.allowed_moves()
+        if allowed is not None and self.pub_allowed is not None:  # before the image: the policy needs it for the belief
+            self.pub_allowed.publish(cv.AllowedMoves.from_dict(allowed.to_dict(), cv.make_header(stamp)).to_msg())
         reached = self.sim.scene.relative_viewpoint()  # azimuth, elevation, radius from forward kinematics
         self.pub_pose.publish(cv.viewpoint_to_pose_msg([reached[0], reached[1]], cv.make_header(stamp, frames.OBJECT),
                                                        radius=reached[2]))
@@ -241,7 +280,7 @@ class SimulatorNode(Node):
         except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("reset", req.header, err)
             return
-        self.last_executed = stamp
+        self.last_executed = self.window.settled(stamp)
         self._await_image_readers(req.image_readers)
         self._answer("reset", req.header, image, stamp)
 
@@ -275,7 +314,7 @@ class SimulatorNode(Node):
         except Exception as err:  # SimulatorError, or anything unforeseen (pybullet.error): never die, restart
             self._recover("move", msg.header, err)
             return
-        self.last_executed = stamp
+        self.last_executed = self.window.settled(stamp)
         self._answer("move", msg.header, image, stamp)
 
     def destroy_node(self) -> None:

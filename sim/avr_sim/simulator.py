@@ -12,6 +12,13 @@ and nothing moves (wrong dims, non-finite, a component beyond ``core.types.MAX_M
 ``PoseSpace.check_move``). The turntable and the arm go to the target (IK within 1 cm / 1 degree, joint
 limits respected) and ``true_pose`` is the viewpoint actually reached (from the arm's forward kinematics
 and the turntable angle).
+
+``view_limits`` (optional, ``core.views.ViewLimits``): the cell views allowed (the scenario keys
+``view_azimuth_sectors`` / ``view_elevation_band``; the node's parameters of the same names). The simulator then
+keeps the episode's cell view as ``core.episode.RenderEnvironment`` does (``core.views.CellViews``): a reset draws the
+object's yaw offset from the reset's stream (one draw, before anything else), a commanded target outside the limits
+and a noisy one outside them go to the nearest allowed view, and ``allowed_moves()`` is the ``MoveSet`` from the
+commanded cell view (None without limits).
 """
 from __future__ import annotations
 
@@ -28,6 +35,7 @@ from avr_nodes.core.arm_config import load_arm_config
 from avr_nodes.core.kinematics import move_duration
 from avr_nodes.core.travel import Travel, joint_travel
 from avr_nodes.core.types import PoseSpace
+from avr_nodes.core.views import CellViews, MoveSet, ViewLimits
 
 from .client import PybulletClientOwner
 from .ik import IKError
@@ -79,6 +87,11 @@ def simulator_arguments(settings: Mapping[str, Any]) -> dict[str, Any]:
         out["encoding"] = "mono8" if st["encoding"] == "mono8" else "rgb8"
     if "elevation_min_deg" in st or "elevation_max_deg" in st:
         out["elevation_range"] = (st.get("elevation_min_deg", 10.0), st.get("elevation_max_deg", 80.0))
+    if "view_azimuth_sectors" in st or "view_elevation_band" in st:  # the flat lists (ViewLimits.flat_settings)
+        flat = ViewLimits().flat_settings()
+        limits = ViewLimits.from_flat(st.get("view_azimuth_sectors", flat["view_azimuth_sectors"]),
+                                      st.get("view_elevation_band", flat["view_elevation_band"]))
+        out["view_limits"] = None if limits.unrestricted else limits
     return out
 
 
@@ -106,7 +119,7 @@ class Simulator(PybulletClientOwner):
                  background_seed: int = 0, object_shift_px: float = 0.0,
                  elevation_range: Sequence[float] = (10.0, 80.0), space: PoseSpace | None = None,
                  cache_dir: str | os.PathLike[str] | None = None, rng: int | np.random.Generator | None = None,
-                 arm_meshes: str = "coarse") -> None:
+                 arm_meshes: str = "coarse", view_limits: ViewLimits | None = None) -> None:
         self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
         check_render_settings(width, height, fov_deg, encoding, image_noise_sigma, background)
         lo_hi = (float(elevation_range[0]), float(elevation_range[1]))
@@ -135,6 +148,7 @@ class Simulator(PybulletClientOwner):
         if not (np.isfinite(object_shift_px) and 0.0 <= object_shift_px <= 64.0):
             raise ValueError(f"object_shift_px must lie in [0, 64] (pixels at 256x256), got {object_shift_px}")
         self.object_shift_px = float(object_shift_px)
+        self.views = None if view_limits is None or view_limits.unrestricted else CellViews(view_limits, self.space)
         self.seed = int(seed)
         if isinstance(rng, np.random.Generator):
             self.rng = rng
@@ -235,6 +249,8 @@ class Simulator(PybulletClientOwner):
                 raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
             self.rng = np.random.default_rng(int(seed))
             self.seed = int(seed)
+        if self.views is not None:  # the cell view drawn in the limits (the relative azimuth is the one given)
+            full = self._full_pose(self.views.start(pose, self.rng))
         self.scene.stage.set_object(name)
         self.scene.rest(float(full[1]))  # a reset's outcome must not depend on the previous episode
         self.class_index = self.class_names.index(name) if name in self.class_names else -1
@@ -255,8 +271,12 @@ class Simulator(PybulletClientOwner):
         self._check_open()
         a = self.space.check_move(check_vector(action, self.dims, "move", self.space.axis_names))
         current = self._target[: self.dims]
+        if self.views is not None:
+            a = self.views.command(a)
         executed = a + self.rng.normal(0.0, 1.0, self.dims) * self.motion_sigma_deg
         target = np.asarray(self.space.wrap(current + executed), np.float64)
+        if self.views is not None:
+            target = self.views.settle(target)
         self.last_executed_action = executed
         return self._go(self._full_pose(target), render)
 
@@ -266,6 +286,19 @@ class Simulator(PybulletClientOwner):
         if self._reached is None:
             raise RuntimeError("no pose yet: call reset() first")
         return self._reached[: self.dims].copy()
+
+    def allowed_moves(self) -> MoveSet | None:
+        """The moves whose target cell view is allowed, from the commanded cell view (None without view limits)."""
+        if self.views is None:
+            return None
+        if self._reached is None:
+            raise RuntimeError("no pose yet: call reset() first")
+        return self.views.allowed_moves()
+
+    @property
+    def yaw_offset_deg(self) -> float:
+        """The object's yaw offset of this episode (cell azimuth = relative azimuth + it; 0 without view limits)."""
+        return 0.0 if self.views is None else float(self.views.yaw_offset)
 
     @property
     def target_pose(self) -> np.ndarray:

@@ -130,3 +130,43 @@ def test_the_robot_layouts_camera_sees_exactly_the_models_input_and_executes_fas
     assert 0 < SIM_TIME_SCALE < 1 and 0 < SIM_JOINT_NOISE_RAD < 0.002  # faster than real time; a Panda's noise
     other = robot_settings(parts, width=320, height=240, encoding="rgb8", time_scale=1.0)  # a camera of its own
     assert (other["width"], other["height"], other["encoding"], other["time_scale"]) == (320, 240, "rgb8", 1.0)
+
+
+def test_the_arm_config_option_needs_the_robot_layout_and_a_readable_file(tmp_path, capsys):
+    from avr_nodes.nodes.planner.cli import main
+
+    assert _parse(["--layout", "robot", "--arm-config", "iiwa_fixed"])[0].arm_config == "iiwa_fixed"
+    assert _parse(["--layout", "robot"])[0].arm_config is None  # the driver's and the robot's default
+    for argv in (["--arm-config", "iiwa_fixed"], ["--layout", "robot", "--coordinator-only", "--arm-config", "x"]):
+        with pytest.raises(SystemExit):
+            _parse(argv)
+    assert "--arm-config needs --layout robot" in capsys.readouterr().err
+    missing = tmp_path / "my_arm.yaml"
+    assert main(["--layout", "robot", "--arm-config", str(missing), "--no-record", "--no-plots"]) == 2
+    assert f"planner: --arm-config {missing}: cannot read the arm configuration" in capsys.readouterr().err
+
+
+@pytest.mark.sim
+def test_the_robot_and_the_driver_get_the_same_arm_configuration_and_any_object_set(ros_context, tmp_path):
+    import dataclasses
+
+    import yaml
+
+    from avr_nodes.nodes.planner.arm_layout import make_robot_nodes
+
+    pytest.importorskip("pybullet")
+    sets = tmp_path / "toys4.yaml"
+    sets.write_text(yaml.safe_dump({"name": "toys4", "classes": [
+        {"name": f"toy{i}", "mesh": f"pybullet_data:random_urdfs/{n:03d}/{n:03d}.obj", "size_m": 0.1}
+        for i, n in enumerate((120, 121, 122, 123))]}))
+    sim = {"object_set": str(sets), "dims": 1, "width": 32, "height": 32, "fov_deg": 30.0, "radius": 0.4,
+           "fixed_elevation_deg": 20.0, "elevation_min_deg": 10.0, "elevation_max_deg": 80.0, "encoding": "mono8"}
+    parts = dataclasses.replace(synthetic_components(), simulator_settings=sim)
+    robot, driver = make_robot_nodes(parts, ros_context, {"cache_dir": str(tmp_path)}, arm_config="iiwa_fixed")
+    try:
+        assert robot.params["arm_config"] == driver.params["arm_config"] == "iiwa_fixed"
+        assert robot.params["object_set"] == str(sets) and robot.scene.stage.object_set.class_names[0] == "toy0"
+        assert robot.movable == list(driver.names)  # what the driver commands is what the robot has
+    finally:
+        robot.destroy_node()
+        driver.destroy_node()

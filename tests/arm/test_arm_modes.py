@@ -12,6 +12,7 @@ from avr_interfaces import topics
 from avr_nodes.nodes.planner import MODES, PlannerNode, StepError, make_graph_nodes, run
 from avr_nodes.nodes.planner.arm_layout import use_layout
 from avr_nodes.nodes.planner.cli import _parse
+from avr_nodes.nodes.planner.report import decision_line
 from support.nodes_harness import CLASSES, FakeSimulator, spinning, synthetic_components
 
 pytestmark = pytest.mark.ros
@@ -53,8 +54,7 @@ def test_recognize_reports_the_decision_without_ground_truth(ros_context):
         assert all(s.pose_error is None for s in res.steps)
         d = res.decision
         assert d is not None and d.true_class is None and d.pose_error_deg is None and d.class_name in CLASSES
-        assert (f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views, pose "
-                in text)
+        assert f"{decision_line(d.class_name, d.certainty, d.reason, d.views)}, pose " in text
     assert "summary: 2 episodes, mean views" in text and "decisions: " in text
     assert [s["mode"] for s in starts] == ["recognize", "recognize"]
     assert all(d["true_class"] is None for d in decisions)

@@ -9,6 +9,7 @@
 - :mod:`.joints`: arm joint positions (``sensor_msgs/JointState``);
 - :mod:`.belief`: the particle set as ``sensor_msgs/PointCloud2`` and :class:`~.belief.BeliefData`;
 - :mod:`.classes`: p(class) as ``std_msgs/Float32MultiArray``.
+- :mod:`.allowed_moves`: the allowed moves of a capture (``avr/allowed_moves``, JSON in ``std_msgs/String``).
 
 The JSON payloads carried in ``std_msgs/String`` are in :mod:`avr_interfaces.payloads`.
 """

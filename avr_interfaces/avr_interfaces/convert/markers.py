@@ -1,5 +1,6 @@
-"""``visualization_msgs/MarkerArray`` of the viewing: the view hemisphere, the camera's path so far and the next
-planned viewpoint, all in ``avr_object`` (for RViz / Foxglove; the belief cloud is ``avr/belief``)."""
+"""``visualization_msgs/MarkerArray`` of the viewing: the view hemisphere, the camera's path so far, the next
+planned viewpoint and the camera's path along a planned trajectory, all in ``avr_object`` (for RViz / Foxglove;
+the belief cloud is ``avr/belief``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -14,7 +15,7 @@ from .checks import ConversionError, finite
 from .stamps import StampLike, as_header
 
 NAMESPACE = "avr"
-HEMISPHERE, PATH, NEXT = 0, 1, 2  # marker ids
+HEMISPHERE, PATH, NEXT, TRAJECTORY = 0, 1, 2, 3  # marker ids
 
 
 def _xyz(viewpoint_deg: Sequence[float] | np.ndarray, radius: float, elevation_deg: float) -> Point:
@@ -59,4 +60,21 @@ def viewing_markers(path_deg: Sequence[Sequence[float]] | np.ndarray, next_deg: 
                                  elevation_deg)
     out = MarkerArray()
     out.markers = [sphere, line, nxt]
+    return out
+
+
+def trajectory_markers(camera_xyz: Sequence[Sequence[float]] | np.ndarray, header: StampLike | None = None,
+                       width: float = 0.004) -> MarkerArray:
+    """The camera's path along a planned trajectory: a line strip (id ``TRAJECTORY``) through the camera positions
+    (N, 3), metres in ``avr_object`` (forward kinematics of the trajectory's points); ``width`` in metres. No
+    points: the marker is deleted."""
+    pts = finite(np.asarray(camera_xyz, dtype=np.float64).reshape(-1, 3), "camera_xyz")
+    if not (np.isfinite(width) and width > 0):
+        raise ConversionError("width", f"must be a positive line width in metres, got {width}")
+    line = _marker(TRAJECTORY, Marker.LINE_STRIP, header, (0.1, 0.9, 0.3, 1.0), width)
+    if len(pts) == 0:
+        line.action = Marker.DELETE
+    line.points = [Point(x=float(x), y=float(y), z=float(z)) for x, y, z in pts]
+    out = MarkerArray()
+    out.markers = [line]
     return out

@@ -1,7 +1,10 @@
 """Joint trajectories (``trajectory_msgs/JointTrajectory``, what a ros2_control joint trajectory controller takes)
 and camera intrinsics (``sensor_msgs/CameraInfo``): the robot boundary's two non-trivial message families.
 
-Positions are radians (revolute joints; the turntable is one more revolute joint), times seconds. A camera's
+Positions are radians (revolute joints; the turntable is one more revolute joint), velocities rad/s, accelerations
+rad/s^2, times seconds from the trajectory's start. A trajectory goes out as one point (a goal reached at rest
+after a duration) or as a timed multi-point move (:class:`TimedJointTrajectory`, e.g. ``core.motion``'s
+``JointTrajectoryPlan``: every point with positions, velocities, accelerations and its time). A camera's
 intrinsics go out and come back as :class:`PinholeCamera` (ROS convention: pixel centres at integer coordinates,
 so the centre of a W x H image is ((W - 1) / 2, (H - 1) / 2)).
 """
@@ -10,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from builtin_interfaces.msg import Duration
@@ -34,10 +38,72 @@ def _names(names: Sequence[str], field: str) -> list[str]:
     return out
 
 
-def joint_trajectory_to_msg(names: Sequence[str], positions_rad: Sequence[float] | np.ndarray, duration_s: float,
+@runtime_checkable
+class TimedJointTrajectory(Protocol):
+    """A timed multi-point joint move: N points, each at ``times[i]`` s from the start (increasing) with
+    ``positions`` / ``velocities`` / ``accelerations`` (N, n) of the ``joint_names`` (n)."""
+
+    @property
+    def joint_names(self) -> Sequence[str]: ...
+
+    @property
+    def times(self) -> np.ndarray: ...
+
+    @property
+    def positions(self) -> np.ndarray: ...
+
+    @property
+    def velocities(self) -> np.ndarray: ...
+
+    @property
+    def accelerations(self) -> np.ndarray: ...
+
+
+def timed_trajectory_to_msg(plan: TimedJointTrajectory, header: StampLike | None = None,
+                            frame_id: str = "") -> JointTrajectory:
+    """Every point of ``plan``: positions, velocities, accelerations and time_from_start (times >= 0 and strictly
+    increasing; the first may be 0, the start state). The header's stamp is the start time (0: at once)."""
+    joint_names = _names(plan.joint_names, "joint_names")
+    n = len(joint_names)
+    times = finite(np.asarray(plan.times, dtype=np.float64).reshape(-1), "points.time_from_start")
+    if times.size == 0:
+        raise ConversionError("points", "a trajectory needs at least one point")
+    if times[0] < 0.0 or np.any(np.diff(times) <= 0.0):
+        raise ConversionError("points.time_from_start", f"times must be >= 0 and strictly increasing, got "
+                              f"{np.round(times, 6).tolist()[:8]}")
+    columns = []
+    for what, values in (("positions", plan.positions), ("velocities", plan.velocities),
+                         ("accelerations", plan.accelerations)):
+        a = np.asarray(values, dtype=np.float64)
+        if a.shape != (times.size, n):
+            raise ConversionError(f"points.{what}", f"must be one row per point and one value per joint "
+                                  f"({times.size}, {n}), got {a.shape}")
+        columns.append(finite(a, f"points.{what}"))
+    msg = JointTrajectory()
+    msg.header = as_header(header, frame_id)
+    msg.joint_names = joint_names
+    points = []
+    for i, t in enumerate(times):
+        point = JointTrajectoryPoint()
+        point.positions = columns[0][i].tolist()
+        point.velocities = columns[1][i].tolist()
+        point.accelerations = columns[2][i].tolist()
+        point.time_from_start = _duration(float(t))
+        points.append(point)
+    msg.points = points
+    return msg
+
+
+def joint_trajectory_to_msg(names: Sequence[str] | TimedJointTrajectory,
+                            positions_rad: Sequence[float] | np.ndarray | None = None, duration_s: float | None = None,
                             header: StampLike | None = None, frame_id: str = "") -> JointTrajectory:
     """A one-point trajectory: reach ``positions_rad`` (one per named joint) ``duration_s`` after the start, at rest
-    (zero velocities). The header's stamp is the start time (0: at once, as a controller reads it)."""
+    (zero velocities). Given a :class:`TimedJointTrajectory` instead of the names, every point of it
+    (:func:`timed_trajectory_to_msg`). The header's stamp is the start time (0: at once, as a controller reads it)."""
+    if isinstance(names, TimedJointTrajectory):
+        return timed_trajectory_to_msg(names, header, frame_id)
+    if positions_rad is None or duration_s is None:
+        raise ConversionError("points", "a one-point trajectory needs the positions and the duration")
     joint_names = _names(names, "joint_names")
     q = np.asarray(positions_rad, dtype=np.float64).reshape(-1)
     if q.shape != (len(joint_names),):
@@ -99,12 +165,16 @@ def camera_info_to_msg(camera: PinholeCamera, header: StampLike | None = None, f
 
 
 def msg_to_camera_info(msg: CameraInfo) -> PinholeCamera:
-    """The pinhole intrinsics of a CameraInfo; refuses a zero size, a non-positive focal length or distortion."""
+    """The pinhole intrinsics of a CameraInfo; refuses a zero size, non-finite intrinsics, a non-positive focal
+    length, a principal point outside the image or distortion."""
     if msg.width <= 0 or msg.height <= 0:
         raise ConversionError("width", f"camera size must be positive, got {msg.width}x{msg.height}")
     k = finite(np.asarray(msg.k, dtype=np.float64), "k")
     if k.shape != (9,) or k[0] <= 0 or k[4] <= 0:
         raise ConversionError("k", f"needs positive focal lengths k[0], k[4], got {k.tolist()}")
+    if not (-0.5 <= k[2] <= msg.width - 0.5 and -0.5 <= k[5] <= msg.height - 0.5):
+        raise ConversionError("k", f"the principal point (k[2], k[5]) = ({k[2]:.6g}, {k[5]:.6g}) lies outside the "
+                              f"{msg.width}x{msg.height} image")
     if np.any(np.abs(np.asarray(msg.d, dtype=np.float64)) > 1e-9):
         raise ConversionError("d", f"distortion {list(msg.d)} is not supported: publish a rectified image "
                               "(image_rect) and its CameraInfo")

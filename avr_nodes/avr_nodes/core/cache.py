@@ -2,14 +2,16 @@
 
 The simulator's generated assets (``avr_sim.assets``), the object models and the experience bases
 (``avr_nodes.assembly``) all live below :func:`default_cache_dir`, so a render and a model built from it
-share one cache. ROS-free.
+share one cache. :func:`remove_leftovers` clears what writers killed while saving left there. ROS-free.
 """
 from __future__ import annotations
 
 import os
 from pathlib import Path
 
-__all__ = ["default_cache_dir"]
+from . import files
+
+__all__ = ["default_cache_dir", "remove_leftovers"]
 
 
 def default_cache_dir() -> Path:
@@ -19,3 +21,17 @@ def default_cache_dir() -> Path:
     if os.environ.get("XDG_CACHE_HOME"):
         return Path(os.environ["XDG_CACHE_HOME"]) / "avr"
     return Path.home() / ".cache" / "avr"
+
+
+def remove_leftovers(cache_dir: str | os.PathLike[str] | None = None,
+                     max_age_s: float = files.LEFTOVER_AGE_S) -> list[Path]:
+    """Remove the temporary files of writers killed while saving (``core.files.remove_leftovers``: the names of
+    ``write_npz``'s temporaries, older than ``max_age_s``) in the cache directory (default
+    :func:`default_cache_dir`) and the directories directly below it (``models``, ``experience``, ...); returns
+    the files removed."""
+    root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+    try:
+        below = sorted(d for d in root.iterdir() if d.is_dir() and not d.is_symlink())
+    except OSError:  # no cache yet
+        return []
+    return [p for d in (root, *below) for p in files.remove_leftovers(d, max_age_s)]

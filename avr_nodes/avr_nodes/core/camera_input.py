@@ -41,18 +41,40 @@ class Intrinsics:
 
 def crop_window(camera: Intrinsics, model: ModelInput) -> tuple[int, int, int, int]:
     """(x0, y0, x1, y1) of the camera pixels that see the model's field of view; ValueError when the camera sees
-    less than the model needs."""
+    less than the model needs (also for intrinsics so large that the window is no finite pixel range)."""
     t = math.tan(math.radians(model.fov_deg) / 2.0)
     half_w, half_h = camera.fx * t * model.width / model.height, camera.fy * t
     left, top = camera.cx + 0.5 - half_w, camera.cy + 0.5 - half_h  # pixel edges, not centres
-    x0, y0 = int(round(left)), int(round(top))
-    x1, y1 = int(round(left + 2 * half_w)), int(round(top + 2 * half_h))
-    if x0 < 0 or y0 < 0 or x1 > camera.width or y1 > camera.height or x1 - x0 < 2 or y1 - y0 < 2:
-        raise ValueError(f"the camera ({camera.width}x{camera.height}, fx {camera.fx:.1f}, fy {camera.fy:.1f}) sees "
+    right, bottom = left + 2 * half_w, top + 2 * half_h
+    edges = (left, top, right, bottom)
+    # edges beyond the image by more than its size are refused before rounding (inf, 1e308: no integer pixel)
+    inside = all(math.isfinite(e) and abs(e) <= 2.0 * (camera.width + camera.height) for e in edges)
+    x0, y0, x1, y1 = (int(round(e)) for e in edges) if inside else (0, 0, 0, 0)
+    if not inside or x0 < 0 or y0 < 0 or x1 > camera.width or y1 > camera.height or x1 - x0 < 2 or y1 - y0 < 2:
+        need = f"[{left:.6g}, {right:.6g}) x [{top:.6g}, {bottom:.6g})"
+        raise ValueError(f"the camera ({camera.width}x{camera.height}, fx {camera.fx:.6g}, fy {camera.fy:.6g}) sees "
                          f"less than the model's field of view ({model.fov_deg:g} deg vertical at "
-                         f"{model.width}x{model.height}): it would need pixels [{x0}, {x1}) x [{y0}, {y1}); use a "
+                         f"{model.width}x{model.height}): it would need pixels {need}; use a "
                          f"wider lens or a scenario with a smaller fov_deg")
     return x0, y0, x1, y1
+
+
+def check_intrinsics(camera: Intrinsics, model: ModelInput) -> None:
+    """ValueError naming the defect unless ``camera`` is a plausible camera for ``model``: a positive size, finite
+    positive focal lengths, the principal point inside the image, and a field of view that holds the model's
+    (:func:`crop_window` of at least 2 x 2 pixels inside the image)."""
+    if camera.width <= 0 or camera.height <= 0:
+        raise ValueError(f"camera size must be positive, got {camera.width}x{camera.height}")
+    values = {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy}
+    bad = [f"{k} {v}" for k, v in values.items() if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"intrinsics must be finite, got {', '.join(bad)}")
+    if camera.fx <= 0 or camera.fy <= 0:
+        raise ValueError(f"focal lengths must be positive, got fx {camera.fx:.6g}, fy {camera.fy:.6g}")
+    if not (-0.5 <= camera.cx <= camera.width - 0.5 and -0.5 <= camera.cy <= camera.height - 0.5):
+        raise ValueError(f"the principal point ({camera.cx:.6g}, {camera.cy:.6g}) lies outside the "
+                         f"{camera.width}x{camera.height} image")
+    crop_window(camera, model)
 
 
 def to_model_input(image: np.ndarray, encoding: str, camera: Intrinsics, model: ModelInput) -> np.ndarray:

@@ -20,6 +20,11 @@ move that led to the view, computed on the fused belief with ``terminal`` = "cla
 (``core.travel.Travel``, e.g. ``RenderEnvironment(travel=...)``) reports each move's joint travel and duration:
 they are recorded (``StepRecord.travel_rad``, ``duration_s``) and given to a ``rewards.Reward`` (``travel_rad=``,
 its ``travel_cost_per_rad`` term).
+
+Reachable views: an environment with an ``allowed_moves()`` method (``RenderEnvironment(limits=...)``, the
+simulator with view limits) gives the moves whose target view is reachable (a ``core.views.MoveSet``, or None:
+every move); the runner passes it to the policy (``policy.select(belief, rng, allowed=...)``) whenever it is not
+None, so every policy, and training's random moves, stay within the reachable views.
 """
 from __future__ import annotations
 
@@ -36,6 +41,7 @@ from .rewards import Reward
 from .termination import TerminationDecision
 from .travel import Travel, TravelModel
 from .types import Belief, PoseSpace
+from .views import CellViews, MoveSet, ViewLimits
 
 __all__ = ["EpisodeResult", "EpisodeRun", "Environment", "ObservationModel", "RenderEnvironment", "StepRecord", "run_episode"]
 
@@ -51,12 +57,23 @@ class RenderEnvironment:
     a uint8 image, default 0) adds Gaussian pixel noise to every returned image. ``rng``: a Generator or
     a seed. ``travel`` (optional, ``core.travel.TravelModel``): the arm that executes the moves; each move's
     joint travel and duration are then ``last_travel`` (None without a travel model, and after reset).
+
+    ``limits`` (optional, ``core.views.ViewLimits``; None or unrestricted limits: every view, and the random
+    streams of an environment without them): the cell views the arm may visit (``core.views.CellViews``). The
+    poses the environment takes and returns stay relative (object frame); the cell view is the relative pose
+    turned by the object's yaw offset. ``reset`` draws that offset (one ``rng.random()`` before anything else) so
+    that the start cell view's azimuth is uniform over the allowed azimuths; the relative start pose is the one
+    given (its elevation moved to the nearest allowed one when outside the band). ``allowed_moves()`` is the
+    ``MoveSet`` from the commanded cell view (None without limits). A move is executed as without limits (noise,
+    wrap); a commanded target outside the limits (a caller that ignores the set) is replaced by the nearest
+    allowed view, and a reached view outside them (through the motion noise) is moved to the nearest allowed view:
+    every view the environment shows lies in the limits.
     """
 
     def __init__(self, render_fn: Callable[[str, np.ndarray], np.ndarray], class_names: Sequence[str],
                  space: PoseSpace, motion_sigma: float | Sequence[float] = 1.0,
                  rng: np.random.Generator | int | None = None, image_noise_sigma: float = 0.0,
-                 travel: TravelModel | None = None) -> None:
+                 travel: TravelModel | None = None, limits: ViewLimits | None = None) -> None:
         self.render_fn = render_fn
         self.class_names = tuple(class_names)
         if not self.class_names:
@@ -71,6 +88,8 @@ class RenderEnvironment:
         self._pose: np.ndarray | None = None
         self.travel = travel
         self.last_travel: Travel | None = None
+        self.limits = None if limits is None or limits.unrestricted else limits
+        self.views = None if self.limits is None else CellViews(self.limits, space)
 
     def _image(self) -> np.ndarray:
         assert self._class is not None and self._pose is not None
@@ -85,6 +104,8 @@ class RenderEnvironment:
             raise ValueError(f"class_index must be in [0, {len(self.class_names)}), got {class_index}")
         self._class = int(class_index)
         self._pose = self.space.wrap(self.space.check_pose(start_pose))
+        if self.views is not None:
+            self._pose = self.views.start(self._pose, self.rng)
         self.last_travel = None
         if self.travel is not None:
             self.travel.start(self._pose)
@@ -94,8 +115,12 @@ class RenderEnvironment:
         if self._pose is None:
             raise RuntimeError("RenderEnvironment.move called before reset")
         a = self.space.check_move(action)
+        if self.views is not None:
+            a = self.views.command(a)
         noise = self.rng.normal(0.0, 1.0, size=a.shape) * self.motion_sigma
         self._pose = self.space.wrap(self._pose + a + noise)
+        if self.views is not None:
+            self._pose = self.views.settle(self._pose)
         if self.travel is not None:
             self.last_travel = self.travel.move_to(self._pose)
         return self._image()
@@ -105,6 +130,20 @@ class RenderEnvironment:
         if self._pose is None:
             raise RuntimeError("RenderEnvironment.true_pose read before reset")
         return self._pose.copy()
+
+    def allowed_moves(self) -> MoveSet | None:
+        """The moves whose target cell view is allowed, from the commanded cell view; None without limits."""
+        if self.views is None:
+            return None
+        if self._pose is None:
+            raise RuntimeError("RenderEnvironment.allowed_moves read before reset")
+        return self.views.allowed_moves()
+
+    @property
+    def cell_view(self) -> np.ndarray:
+        """The reached pose as a cell view (the relative pose turned by the yaw offset; the pose without limits)."""
+        pose = self.true_pose
+        return pose if self.views is None else self.views.cell_view(pose)
 
 
 @dataclass
@@ -221,6 +260,11 @@ class EpisodeRun:
             self.done = True
         return step
 
+    def allowed_moves(self) -> MoveSet | None:
+        """The environment's allowed moves now (its ``allowed_moves()``; None when it has none: every move)."""
+        method = getattr(self.env, "allowed_moves", None)
+        return None if method is None else method()
+
     def advance(self, action: np.ndarray) -> StepRecord:
         """Execute ``action`` (a move, degrees), fuse the view it gives and return its step record."""
         if self.done:
@@ -237,10 +281,12 @@ def run_episode(env: Environment, observation_model: ObservationModel, filter: B
 
     ``run_to_t_max``: go on to ``termination.t_max`` views even when the class certainty is reached
     (training). ``reward(belief, terminal, action)``: recorded per move. ``keep_beliefs``: keep a belief
-    snapshot per step (training needs them).
+    snapshot per step (training needs them). The policy gets the environment's allowed moves
+    (``EpisodeRun.allowed_moves``) whenever there are any.
     """
     run = EpisodeRun(env, observation_model, filter, termination, class_index, start_pose,
                      run_to_t_max=run_to_t_max, reward=reward, keep_beliefs=keep_beliefs)
     while not run.done:
-        run.advance(policy.select(run.belief, rng))
+        allowed = run.allowed_moves()
+        run.advance(policy.select(run.belief, rng) if allowed is None else policy.select(run.belief, rng, allowed=allowed))
     return run.result

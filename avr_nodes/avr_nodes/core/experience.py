@@ -192,7 +192,7 @@ class ExperienceBase:
 
 #: recorded settings whose absence means this value (bases written before the key existed; a configuration may
 #: leave them out at their default): compared like the others, so bases of two values never mix
-CONFIG_DEFAULTS: dict[str, Any] = {"train_returns": "t_max", "terminal_goal_reward": 0.0}
+CONFIG_DEFAULTS: dict[str, Any] = {"train_returns": "t_max", "terminal_goal_reward": 0.0, "view_limits": None}
 
 
 def config_differences(have: Mapping[str, Any], want: Mapping[str, Any], have_name: str = "file",

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from .features import PCAFeatures, WaveletFeatures, extractor_from_config
-from .files import write_npz
+from .files import remove_leftovers, write_npz
 from .types import PoseSpace
 
 __all__ = ["FORMAT_VERSION", "STATISTICS_VERSION", "ModelError", "ModelFileError", "ModelMismatchError",
@@ -38,6 +38,9 @@ FORMAT_VERSION = 1
 # is rebuilt, not silently used). 2: copies also pose-jittered, the same perturbations for every class at a
 # view, per-view covariance shrunk towards the pooled one.
 STATISTICS_VERSION = 2
+#: how far an eigenspace read from a file may be from orthonormal (largest entry of Phi Phi^T - I); a fit is
+#: orthonormal to about 1e-12
+ORTHONORMAL_TOLERANCE = 1e-6
 
 
 class ModelError(Exception):
@@ -219,8 +222,11 @@ class ObjectModel:
     def load(cls, path: str | os.PathLike[str], expected_checksum: str | None = None,
              expected_inputs: dict[str, Any] | None = None) -> ObjectModel:
         """Read a model file. ``expected_checksum`` (or ``expected_inputs``, which also names the
-        differing entries) guards against a model built for another object set or other settings."""
+        differing entries) guards against a model built for another object set or other settings. Temporary files
+        that a writer killed while saving left in the model's directory are removed first
+        (``core.files.remove_leftovers``)."""
         p = Path(path)
+        remove_leftovers(p.parent)
         if not p.is_file():
             raise ModelFileError(f"model file {p} does not exist; build it first (core.model_build.build_model(...).save(path))")
         try:
@@ -290,12 +296,54 @@ def _first_bad(values: np.ndarray) -> str:
     return f"{values[tuple(idx)]} at index {tuple(int(i) for i in idx)}"
 
 
+def extractor_problem(model: ObjectModel, tolerance: float = ORTHONORMAL_TOLERANCE) -> str | None:
+    """What is wrong with the feature extractor's arrays (the file's ``x_*``), naming the array; None: nothing.
+
+    Every array numeric and finite; for the eigenspace (Eq. 1) the mean of the image shape the config records,
+    ``n_components`` rows of that many pixels, orthonormal within ``tolerance`` (the largest entry of
+    ``Phi Phi^T - I``), non-negative eigenvalues, one per row, and feature vectors of ``n_components`` values.
+    """
+    for key, a in model.extractor_arrays.items():
+        a = np.asarray(a)
+        if not np.issubdtype(a.dtype, np.number) or a.size == 0:
+            return f"array 'x_{key}' must be a non-empty numeric array, got dtype {a.dtype} of shape {a.shape}"
+        if not np.all(np.isfinite(a)):
+            return f"array 'x_{key}' holds a non-finite value ({_first_bad(a)})"
+    if model.extractor_config.get("type") != "pca":
+        return None
+    missing = [k for k in ("pca_mean", "pca_components", "pca_eigenvalues") if k not in model.extractor_arrays]
+    if missing:
+        return f"array 'x_{missing[0]}' is missing (the eigenspace needs x_pca_mean, x_pca_components, x_pca_eigenvalues)"
+    mean, comps, evals = (np.asarray(model.extractor_arrays[k], dtype=np.float64)
+                          for k in ("pca_mean", "pca_components", "pca_eigenvalues"))
+    shape = model.extractor_config.get("image_shape")
+    nc = model.extractor_config.get("n_components")
+    if mean.ndim != 2 or (shape is not None and list(mean.shape) != list(shape)):
+        return f"array 'x_pca_mean' has shape {mean.shape}, the model's config records images of {shape}"
+    n = int(comps.shape[0]) if comps.ndim else 0
+    if comps.shape != (nc, mean.size):
+        return (f"array 'x_pca_components' has shape {comps.shape}, expected ({nc}, {mean.size}) ({nc} components "
+                f"of {mean.shape[0]}x{mean.shape[1]} images)")
+    if evals.shape != (n,):
+        return f"array 'x_pca_eigenvalues' has shape {evals.shape}, expected ({n},): one per component"
+    if np.any(evals < 0):
+        return f"array 'x_pca_eigenvalues' holds a negative variance ({float(evals.min()):.3g})"
+    deviation = float(np.abs(comps @ comps.T - np.eye(n)).max())
+    if deviation > tolerance:
+        return (f"array 'x_pca_components' is not orthonormal: its rows' products deviate from the identity by up to "
+                f"{deviation:.3g} (tolerance {tolerance:g})")
+    if model.feature_shape != (n,):
+        return f"array 'features' holds vectors of shape {model.feature_shape}, the eigenspace has {n} components"
+    return None
+
+
 def content_problem(model: ObjectModel) -> str | None:
     """What is wrong with a loaded model's numbers (None: nothing), naming the array.
 
     Checked: the arrays' shapes against the recorded inputs (classes, pose grid) and each other, finite
-    features and Eq. 6 statistics, positive (definite) covariances, and no class whose features or statistics
-    are another class's (a copied class decides at chance level between the two).
+    features and Eq. 6 statistics, the feature extractor's arrays (:func:`extractor_problem`), positive (definite)
+    covariances, and no class whose features or statistics are another class's (a copied class decides at chance
+    level between the two).
     """
     stored = model.inputs if isinstance(model.inputs, dict) else {}
     names = stored.get("class_names")
@@ -312,6 +360,9 @@ def content_problem(model: ObjectModel) -> str | None:
         return f"array 'features' must be a non-empty numeric array, got dtype {model.features.dtype}"
     if not np.all(np.isfinite(model.features)):
         return f"array 'features' holds a non-finite value ({_first_bad(model.features)})"
+    problem = extractor_problem(model)
+    if problem is not None:
+        return problem
     k, views = model.n_classes, model.view_shape
     f = int(np.prod(model.feature_shape))
     stats = {"stat_mean": model.stat_mean, "stat_cov": model.stat_cov}

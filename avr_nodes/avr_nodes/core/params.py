@@ -8,12 +8,16 @@ schema, every node's ROS parameters and the simulator's are declared with it (th
 """
 from __future__ import annotations
 
+import argparse
 import difflib
 import math
+import re
+import sys
 from collections.abc import Iterable
 from dataclasses import dataclass
+from typing import NoReturn
 
-__all__ = ["ParamValue", "Param", "ParameterError", "did_you_mean"]
+__all__ = ["CommandParser", "ParamValue", "Param", "ParameterError", "did_you_mean"]
 
 #: the value types a parameter can have (as ROS 2 parameters can: scalars and lists of them)
 ParamValue = bool | int | float | str | list
@@ -85,3 +89,33 @@ def did_you_mean(name: str, known: Iterable[str]) -> str:
     """`` (did you mean 'x'?)`` with the known name closest to a misspelt ``name`` (difflib), or ``""``."""
     close = difflib.get_close_matches(name, sorted(known), n=1)
     return f" (did you mean '{close[0]}'?)" if close else ""
+
+
+#: argparse's message for a value outside an option's choices: the value and the quoted choices
+_INVALID_CHOICE = re.compile(r"invalid choice: '?(?P<value>[^' ]*)'? \(choose from (?P<choices>.*)\)")
+
+
+class CommandParser(argparse.ArgumentParser):
+    """The argument parser of every avr command: a usage error is one line, ``PROG: what was wrong (did you mean
+    'x'?) (see PROG --help)``, exit status 2; an unknown option or choice names the closest known one."""
+
+    def error(self, message: str) -> NoReturn:
+        print(f"{self.prog}: {message}{self.suggestion(message)} (see {self.prog} --help)", file=sys.stderr)
+        raise SystemExit(2)
+
+    def suggestion(self, message: str) -> str:
+        """The "did you mean" of a usage error: the known option closest to the first unknown one, or the
+        choice closest to a value outside the choices; ``""`` when nothing is close."""
+        if message.startswith("unrecognized arguments:"):
+            known = [o for o in self._option_string_actions if o.startswith("--")]
+            for arg in message.removeprefix("unrecognized arguments:").split():
+                if arg.startswith("--"):
+                    hint = did_you_mean(arg.split("=", 1)[0], known)
+                    if hint:
+                        return hint
+            return ""
+        match = _INVALID_CHOICE.search(message)
+        if match is None:
+            return ""
+        choices = [c.strip().strip("'\"") for c in match.group("choices").split(",")]
+        return did_you_mean(match.group("value"), choices)

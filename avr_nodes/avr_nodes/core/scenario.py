@@ -27,9 +27,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .params import Param
+from .locations import config_dir
+from .params import Param, did_you_mean
 from .policy.kernel_q import KernelQConfig
 from .types import PoseSpace
+from .views import ViewLimits
 
 SCENARIO_NAMES = ("cups", "figures", "clutter")
 FEATURES = ("pca", "wavelet")
@@ -45,7 +47,7 @@ FILE_KEYS = ("object_set", "model_file", "experience_file", "arm")
 OPTIONAL_FILE_KEYS = ("model_file", "experience_file", "arm")
 #: keys added after the records of the shipped scenarios: left out of :meth:`Scenario.to_params` at their default,
 #: so scenarios without them give the same parameters (records, cache keys) as before
-OPTIONAL_KEYS = (*OPTIONAL_FILE_KEYS, "travel_cost_per_rad")
+OPTIONAL_KEYS = (*OPTIONAL_FILE_KEYS, "travel_cost_per_rad", "view_azimuth_sectors", "view_elevation_band")
 
 
 def is_file_reference(value: str) -> bool:
@@ -54,25 +56,19 @@ def is_file_reference(value: str) -> bool:
     return "/" in value or os.sep in value or value.endswith((".yaml", ".yml", ".npz"))
 
 
-def config_dir() -> Path:
-    """The scenario files: the source tree's ``avr_nodes/config``, else an installed ``share/avr_nodes/config``
-    (an install prefix above this file, or one on ``AMENT_PREFIX_PATH``)."""
-    here = Path(__file__).resolve()
-    src = here.parents[2] / "config"
-    if src.is_dir():
-        return src
-    prefixes = list(here.parents) + [Path(x) for x in os.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep) if x]
-    for prefix in prefixes:
-        share = prefix / "share" / "avr_nodes" / "config"
-        if share.is_dir():
-            return share
-    return src
+def shipped_scenarios() -> tuple[str, ...]:
+    """The names of the shipped scenario files (``<config>/<name>.yaml``: the paper's cups, figures, clutter and the
+    others beside them, e.g. figures_cost), the paper's first."""
+    found = sorted(p.stem for p in config_dir().glob("*.yaml"))
+    return (*[n for n in SCENARIO_NAMES if n in found], *[n for n in found if n not in SCENARIO_NAMES])
 
 
 def scenario_file(name_or_path: str | os.PathLike[str]) -> Path:
-    """The parameter file of a scenario name (``cups``, ``figures``, ``clutter``) or the path itself."""
+    """The parameter file of a shipped scenario's name (``shipped_scenarios``) or the path itself."""
     text = str(name_or_path)
-    return config_dir() / f"{text}.yaml" if text in SCENARIO_NAMES else Path(text)
+    if text in SCENARIO_NAMES or (text and not is_file_reference(text) and text in shipped_scenarios()):
+        return config_dir() / f"{text}.yaml"
+    return Path(text)
 
 
 @dataclass(frozen=True)
@@ -142,6 +138,12 @@ class Scenario:
     # the arm that executes the moves (core.arm_config: a shipped name such as panda_turntable, or a file); the
     # views environment then reports each move's joint travel and duration (core.travel). Empty: no arm, no travel
     arm: str = ""
+    # the reachable cell views (core.views.ViewLimits; docs/views.md): azimuth sectors [[lo, hi], ...] in the
+    # workcell frame (empty: every azimuth) and an elevation band [lo, hi] (empty: the pose space's band). With
+    # either set, the environments draw the object's yaw per episode and every policy and training move stays in
+    # the views. Tuples here (hashable); lists in a file.
+    view_azimuth_sectors: tuple[tuple[float, float], ...] = ()
+    view_elevation_band: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         # a float parameter given as an int (YAML 10, --set key=10, replace(key=10)) is stored as a float, so
@@ -150,6 +152,12 @@ class Scenario:
             v = getattr(self, f.name)
             if f.type == "float" and isinstance(v, int) and not isinstance(v, bool):
                 object.__setattr__(self, f.name, float(v))
+        try:  # lists (a file, --set) become tuples of floats, so equal limits give equal keys
+            limits = ViewLimits.from_settings(self.view_azimuth_sectors, self.view_elevation_band)
+        except ValueError as exc:
+            raise ValueError(f"scenario {self.name!r}: {exc}") from None
+        object.__setattr__(self, "view_azimuth_sectors", limits.azimuth_deg)
+        object.__setattr__(self, "view_elevation_band", () if limits.elevation_deg is None else limits.elevation_deg)
         self.validate()
 
     # ------------------------------------------------------------------------------ validation
@@ -221,6 +229,11 @@ class Scenario:
         self._choice("policy", POLICY_NAMES)
         if self.travel_cost_per_rad > 0 and not self.arm:
             raise self._err("travel_cost_per_rad", "0 without an arm (set arm, e.g. panda_turntable, to count travel)")
+        if self.dims == 2 and self.view_elevation_band:
+            lo, hi = self.view_elevation_band
+            if max(lo, self.elevation_min_deg) > min(hi, self.elevation_max_deg):
+                raise self._err("view_elevation_band", f"[] or a band that overlaps the pose space's band "
+                                f"[{self.elevation_min_deg}, {self.elevation_max_deg}]")
         return self
 
     def check_classes(self, class_names: Sequence[str]) -> Scenario:
@@ -241,8 +254,10 @@ class Scenario:
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(params) - known)
         if unknown:
-            raise ValueError(f"{source}: unknown scenario parameter(s) {', '.join(unknown)}; known: "
-                             f"{', '.join(sorted(known - {'name'}))}")
+            keys = sorted(known - {"name"})
+            named = "; ".join(f"'{k}'{did_you_mean(k, keys)}" for k in unknown)
+            raise ValueError(f"{source}: unknown scenario parameter(s) {named}; the keys are those of "
+                             "avr_nodes/config/cups.yaml and core.scenario.Scenario (docs/your-objects.md)")
         values = dict(params)
         values.setdefault("name", name)
         try:  # floats given as ints become floats in __post_init__
@@ -255,8 +270,9 @@ class Scenario:
         """A scenario by name (``cups``, ``figures``, ``clutter``) or from a parameter file path."""
         path = scenario_file(name_or_path)
         if not path.is_file():
-            raise FileNotFoundError(f"scenario file {path} does not exist; give one of {', '.join(SCENARIO_NAMES)} "
-                                    "or the path of a ROS 2 parameter file")
+            names = shipped_scenarios()
+            raise FileNotFoundError(f"scenario file {path} does not exist{did_you_mean(str(name_or_path), names)}; "
+                                    f"give one of {', '.join(names)} or the path of a ROS 2 parameter file")
         try:
             data = yaml.safe_load(path.read_text())
         except yaml.YAMLError as exc:
@@ -295,6 +311,13 @@ class Scenario:
     @property
     def space(self) -> PoseSpace:
         return PoseSpace(self.dims, (float(self.elevation_min_deg), float(self.elevation_max_deg)))
+
+    def view_limits(self) -> ViewLimits | None:
+        """The reachable cell views of ``view_azimuth_sectors`` / ``view_elevation_band`` (None: every view; the
+        elevation band only counts in 2-D)."""
+        e = self.view_elevation_band
+        limits = ViewLimits(self.view_azimuth_sectors, (e[0], e[1]) if self.dims == 2 and e else None)
+        return None if limits.unrestricted else limits
 
     def model_azimuths(self) -> np.ndarray:
         n = int(round(360.0 / self.model_azimuth_step_deg))
@@ -342,7 +365,9 @@ class Scenario:
                    if self.train_returns != "t_max" and GOAL_REWARDS.get(self.reward, 0.0) else {}),
                 # pair_travel: the base stores each move's travel (ExperienceBase.travel; bases before it lack it)
                 **({"arm": self.arm, "travel_cost_per_rad": self.travel_cost_per_rad, "pair_travel": True}
-                   if self.arm else {})}
+                   if self.arm else {}),
+                # the reachable views the training's moves were drawn from, only when limited (core.views)
+                **({"view_limits": limits.to_dict()} if (limits := self.view_limits()) is not None else {})}
 
 
 def _params() -> dict[str, Param]:

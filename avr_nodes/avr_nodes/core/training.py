@@ -23,7 +23,12 @@ Where a training episode ends (``returns``, the scenario's ``train_returns``; ``
   early state is worth less than a late one, as with the entropy reward. With gamma = 0 both give the same moves
   (Eq. 22's normalised kernel mean shifts by the constant goal).
 
-Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D).
+Start poses are uniform: azimuth in [0, 360), elevation in the band (2-D; with view limits that set an elevation
+band, in the allowed band: ``random_start_pose(..., limits)``).
+
+**Reachable views**: the training episodes run on the same ``run_episode`` as evaluation, so on an environment with
+view limits (``RenderEnvironment(limits=...)``) the random moves are drawn from the allowed moves of each step
+(``RandomPolicy.select(..., allowed=env.allowed_moves())``): the base holds the moves the arm can make.
 
 **Randomness per episode** (issue 19): training episode (class c, episode e) draws everything (start pose, motion
 and image noise, filter noise, random moves, a renderer's own noise) from ``training_seed(seed, c, e)`` alone
@@ -47,6 +52,7 @@ from .progress import bar as progress_bar
 from .protocols import ObservationModel, RewardFunction, Seeded, SeededEnvironment, SeededFilter, TerminationRule
 from .seeds import episode_seeds
 from .types import Belief, PoseSpace
+from .views import ViewLimits
 
 log = logging.getLogger(__name__)
 
@@ -62,11 +68,13 @@ def ends_at_terminal(returns: str) -> bool:
     return returns in ("terminal", "terminal_shortfall")
 
 
-def random_start_pose(space: PoseSpace, rng: np.random.Generator) -> np.ndarray:
+def random_start_pose(space: PoseSpace, rng: np.random.Generator, limits: ViewLimits | None = None) -> np.ndarray:
+    """A uniform start pose: azimuth in [0, 360), elevation (2-D) in the band, or in the allowed band of ``limits``
+    (``ViewLimits.band``); the same two draws either way."""
     az = rng.uniform(0.0, 360.0)
     if space.dims == 1:
         return np.array([az])
-    lo, hi = space.elevation_range
+    lo, hi = space.elevation_range if limits is None else limits.band(space)
     return np.array([az, rng.uniform(lo, hi)])
 
 
@@ -117,7 +125,7 @@ def run_training_episode(parts: TrainingParts, class_index: int, seed: np.random
     parts.filter.rng = np.random.default_rng(seeds.filter)
     for obj, ss in zip(parts.reseed, seeds.extra):
         obj.rng = np.random.default_rng(ss)
-    start = random_start_pose(parts.env.space, np.random.default_rng(seeds.start))
+    start = random_start_pose(parts.env.space, np.random.default_rng(seeds.start), getattr(parts.env, "limits", None))
     res = run_episode(parts.env, parts.observation_model, parts.filter, RandomPolicy(), parts.termination,
                       int(class_index), start, np.random.default_rng(seeds.policy), run_to_t_max=run_to_t_max,
                       reward=parts.reward, keep_beliefs=True)

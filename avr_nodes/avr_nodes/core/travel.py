@@ -10,7 +10,10 @@ joint-space move at the configured velocity limits (the slowest joint decides, `
 :class:`ArmTravel` follows one episode: ``start(pose)`` puts the arm at the start viewpoint (from its home
 configuration, no travel counted), ``move_to(pose)`` reaches the next executed pose from the current
 configuration and returns its :class:`Travel`. A pose is ``[azimuth]`` (1-D: at the scenario's fixed elevation)
-or ``[azimuth, elevation]``, degrees, in the object frame; the camera distance is the scenario's radius.
+or ``[azimuth, elevation]``, degrees, in the object frame; the camera distance is the scenario's radius. For an arm
+without a turntable (``ArmConfig.turntable_joint`` None) ``ArmKinematics.reach`` takes a pose as a cell view
+(workcell frame: the object-frame pose plus the object's yaw) and the travel sums the arm joints only; a caller
+that knows the yaw gives cell views.
 """
 from __future__ import annotations
 

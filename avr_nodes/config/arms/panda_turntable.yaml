@@ -19,6 +19,13 @@ centre_height: 0.05
 reach: {elevation_deg: [10.0, 80.0], radius: [0.25, 0.45]}
 # joint velocity limits used to time trajectories (rad/s; the URDF's, scaled down for a gentle motion)
 velocity_scale: 0.5
+# what every move is checked against (core.planning_scene): the table top, the object body (avr_sim's object
+# sets: the cups 10 cm tall, 4 cm in radius; the figures about 15 cm), the camera housing in the hand
+planning_scene: {table_height: 0.0, table_margin: 0.01, object_radius: 0.08, object_height: 0.16, object_margin: 0.03,
+                 camera_box: [0.06, 0.06, 0.05]}
+# how moves are planned and timed (core.motion; its velocity_scale is the one above): accelerations, RRT-Connect's
+# time budget when the straight joint path is blocked, its seed
+motion: {acceleration_rad_s2: 2.0, planning_time_s: 1.0, seed: 0}
 turntable_velocity_rad_s: 1.0
 # settle: every joint within this of its target and still (rad), and IK acceptance
 settle_tolerance_rad: 0.01

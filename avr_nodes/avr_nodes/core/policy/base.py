@@ -1,8 +1,10 @@
 """What every viewpoint-selection policy shares: the interface, the move wrap, the action bounds and the
 tie rules.
 
-``Policy.select(belief, rng) -> action`` returns a move ``[d_azimuth]`` or ``[d_azimuth, d_elevation]`` in
-degrees; ``d_azimuth`` lies in (-180, 180] (``wrap_move``).
+``Policy.select(belief, rng, allowed=None) -> action`` returns a move ``[d_azimuth]`` or ``[d_azimuth,
+d_elevation]`` in degrees; ``d_azimuth`` lies in (-180, 180] (``wrap_move``). ``allowed`` (a ``core.views.MoveSet``,
+the moves whose target view is reachable; None: every move) restricts the moves a policy proposes: it then proposes
+only moves of the set. With None every policy decides and draws from its generator exactly as without the argument.
 
 Action bounds (2-D): the move keeps the camera in the elevation band *for the belief's pose estimate*:
 ``d_elevation`` is limited to ``[lo - e, hi - e]`` where ``e`` is the weighted mean elevation of the
@@ -23,9 +25,10 @@ import numpy as np
 from ..angles import ELEVATION, wrap_move
 from ..fusion import pose_estimates
 from ..types import Belief
+from ..views import MoveSet
 
-__all__ = ["Policy", "TravelEstimate", "action_bounds", "best_indices", "expected_travel", "first_best", "pick_best",
-           "uniform_moves", "wrap_move"]
+__all__ = ["MoveSet", "Policy", "TravelEstimate", "action_bounds", "best_indices", "check_allowed", "expected_travel",
+           "first_best", "move_bounds", "pick_best", "uniform_moves", "wrap_move"]
 
 #: ``(pose_estimate (D,), moves (C, D)) -> expected joint travel (C,)`` in radians (``core.travel.ExpectedTravel``)
 TravelEstimate = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -35,7 +38,7 @@ TravelEstimate = Callable[[np.ndarray, np.ndarray], np.ndarray]
 class Policy(Protocol):
     name: str
 
-    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray: ...
+    def select(self, belief: Belief, rng: np.random.Generator, allowed: MoveSet | None = None) -> np.ndarray: ...
 
 
 def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
@@ -46,6 +49,21 @@ def action_bounds(belief: Belief) -> tuple[np.ndarray, np.ndarray]:
     w = belief.weights / belief.weights.sum()
     e = float(np.clip(np.dot(w, belief.poses[:, ELEVATION]), lo, hi))
     return np.array([-180.0, lo - e]), np.array([180.0, hi - e])
+
+
+def check_allowed(belief: Belief, allowed: MoveSet | None) -> MoveSet | None:
+    """``allowed`` when it fits the belief's pose space (a MoveSet of its dims or None); ValueError otherwise."""
+    if allowed is not None and allowed.dims != belief.space.dims:
+        raise ValueError(f"the allowed moves are {allowed.dims}-D but the belief's pose space is {belief.space.dims}-D: "
+                         "the move set must come from the same scenario's views")
+    return allowed
+
+
+def move_bounds(belief: Belief, allowed: MoveSet | None) -> tuple[np.ndarray, np.ndarray]:
+    """The bounds a policy searches within: ``action_bounds`` without a move set, else the set's bounding box
+    (``MoveSet.bounds``; the moves in it but outside the set are left out or projected by the policy)."""
+    checked = check_allowed(belief, allowed)
+    return action_bounds(belief) if checked is None else checked.bounds()
 
 
 def expected_travel(travel: TravelEstimate, belief: Belief, moves: np.ndarray) -> np.ndarray:
@@ -96,7 +114,11 @@ def pick_best(values: np.ndarray, rng: np.random.Generator, maximise: bool = Tru
     return int(idx[int(rng.integers(idx.size))])
 
 
-def uniform_moves(belief: Belief, rng: np.random.Generator, n: int) -> np.ndarray:
-    """``n`` moves drawn uniformly within the action bounds, (n, D) (not yet wrapped)."""
+def uniform_moves(belief: Belief, rng: np.random.Generator, n: int, allowed: MoveSet | None = None) -> np.ndarray:
+    """``n`` moves drawn uniformly within the action bounds, or from the move set ``allowed`` (``MoveSet.sample``),
+    (n, D) (not yet wrapped)."""
+    checked = check_allowed(belief, allowed)
+    if checked is not None:
+        return checked.sample(rng, n)
     lo, hi = action_bounds(belief)
     return lo + (hi - lo) * rng.random((n, belief.space.dims))

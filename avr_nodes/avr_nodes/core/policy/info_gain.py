@@ -5,7 +5,7 @@ import numpy as np
 
 from ..protocols import BatchedLikelihood, PredictiveObservationModel
 from ..types import Belief
-from .base import action_bounds, first_best, wrap_move
+from .base import MoveSet, check_allowed, first_best, move_bounds, wrap_move
 
 __all__ = ["InformationGainPolicy"]
 
@@ -19,6 +19,11 @@ class InformationGainPolicy:
     (``observation_model.log_likelihood``) gives an entropy; its mean over the hypotheses is the
     expected entropy. ``target="class"``: entropy of the class probabilities (Eq. 16); ``"belief"``:
     entropy of the particle weights. Ties and near-ties (within 1e-9) go to the first candidate.
+    Candidates (:meth:`candidates`): ``n_azimuth`` azimuth moves evenly around the circle (times ``n_elevation``
+    elevation moves across the action bounds in 2-D); with a move set ``allowed`` (``core.views.MoveSet``) the
+    ``n_azimuth`` azimuth moves are spread evenly over the set's azimuths, both ends included (the circle's grid
+    when the set has every azimuth), and the elevation moves across the set's elevation interval: every candidate
+    is an allowed move.
     ``batched`` (default): the hypotheses of a candidate in one ``log_likelihood_many`` call when the
     observation model has it (the core likelihoods do), the same entropies to rounding (1e-9 tested);
     otherwise, or with ``batched=False``, one ``log_likelihood`` call per hypothesis.
@@ -42,22 +47,32 @@ class InformationGainPolicy:
         self.target = target
         self.batched = bool(batched)
 
-    def candidates(self, belief: Belief) -> np.ndarray:
-        az = -180.0 + 360.0 * (np.arange(self.n_azimuth) + 1) / self.n_azimuth
+    def candidates(self, belief: Belief, allowed: MoveSet | None = None) -> np.ndarray:
+        """The candidate moves (C, D) (class docstring)."""
+        allowed = check_allowed(belief, allowed)
+        if allowed is None or allowed.full_azimuth:
+            az = -180.0 + 360.0 * (np.arange(self.n_azimuth) + 1) / self.n_azimuth
+        else:
+            az = allowed.azimuth_grid(self.n_azimuth)
         if belief.space.dims == 1:
             return az[:, None]
-        lo, hi = action_bounds(belief)
-        el = np.linspace(lo[1], hi[1], self.n_elevation) if self.n_elevation > 1 else np.array([0.0])
+        lo, hi = move_bounds(belief, allowed)
+        if self.n_elevation > 1:
+            el = np.linspace(lo[1], hi[1], self.n_elevation)
+        else:
+            el = np.array([0.0]) if allowed is None else np.clip(np.array([0.0]), lo[1], hi[1])
         aa, ee = np.meshgrid(az, el, indexing="ij")
         return np.column_stack([aa.ravel(), ee.ravel()])
 
-    def expected_entropies(self, belief: Belief, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    def expected_entropies(self, belief: Belief, rng: np.random.Generator,
+                           allowed: MoveSet | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The candidates (C, D) (within ``allowed`` when given) and the expected entropy after each (C,)."""
         belief.validate()
         space = belief.space
         w = belief.weights / belief.weights.sum()
         sup = rng.choice(belief.size, size=self.n_support, p=w)
         hyp = rng.choice(belief.size, size=self.n_hypotheses, p=w)
-        cands = self.candidates(belief)
+        cands = self.candidates(belief, allowed)
         if self.batched and isinstance(self.model, BatchedLikelihood):
             return cands, self._expected_entropies_batched(belief, self.model, sup, hyp, cands)
         k = belief.n_classes
@@ -103,6 +118,6 @@ class InformationGainPolicy:
             terms = np.where(p > 0, p * np.log(np.where(p > 0, p, 1.0)), 0.0)
         return -terms.sum(axis=-1).mean(axis=-1)
 
-    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
-        cands, ent = self.expected_entropies(belief, rng)
+    def select(self, belief: Belief, rng: np.random.Generator, allowed: MoveSet | None = None) -> np.ndarray:
+        cands, ent = self.expected_entropies(belief, rng, allowed)
         return wrap_move(cands[first_best(ent, maximise=False)])

@@ -5,7 +5,7 @@ import numpy as np
 
 from ..protocols import PredictiveObservationModel
 from ..types import Belief
-from .base import TravelEstimate, expected_travel, first_best, wrap_move
+from .base import MoveSet, TravelEstimate, expected_travel, first_best, wrap_move
 from .info_gain import InformationGainPolicy
 
 __all__ = ["InformationGainCostPolicy", "TravelEstimate"]
@@ -20,7 +20,8 @@ class InformationGainCostPolicy(InformationGainPolicy):
     move (rad, ``travel``: e.g. ``core.travel.ExpectedTravel`` from the belief's pose estimate of the most probable
     class) and ``lambda`` = ``travel_cost_per_rad`` (nats per radian; the scenario's reward term of the same
     name). ``lambda = 0`` chooses as ``info_gain`` does (``H(now)`` is the same for every candidate). Ties and
-    near-ties (1e-9) go to the first candidate.
+    near-ties (1e-9) go to the first candidate. With a move set ``allowed`` only its moves are candidates
+    (``InformationGainPolicy.candidates``).
     """
 
     name = "info_gain_cost"
@@ -33,9 +34,11 @@ class InformationGainCostPolicy(InformationGainPolicy):
         self.travel = travel
         self.travel_cost_per_rad = float(travel_cost_per_rad)
 
-    def scores(self, belief: Belief, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Candidates (C, D), expected information gain (C,) and expected travel (C,) of each."""
-        cands, ent = self.expected_entropies(belief, rng)
+    def scores(self, belief: Belief, rng: np.random.Generator,
+               allowed: MoveSet | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Candidates (C, D) (within ``allowed`` when given), expected information gain (C,) and expected travel
+        (C,) of each."""
+        cands, ent = self.expected_entropies(belief, rng, allowed)
         if self.target == "class":
             p = belief.class_probabilities() / belief.weights.sum()
         else:
@@ -44,6 +47,6 @@ class InformationGainCostPolicy(InformationGainPolicy):
         gain = float(-(nz * np.log(nz)).sum()) - ent
         return cands, gain, expected_travel(self.travel, belief, cands)
 
-    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
-        cands, gain, travel = self.scores(belief, rng)
+    def select(self, belief: Belief, rng: np.random.Generator, allowed: MoveSet | None = None) -> np.ndarray:
+        cands, gain, travel = self.scores(belief, rng, allowed)
         return wrap_move(cands[first_best(gain - self.travel_cost_per_rad * travel, maximise=True)])

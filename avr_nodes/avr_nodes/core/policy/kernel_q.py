@@ -43,6 +43,14 @@ Q-hat(s, a) averages the pairs whose moved state is like theta(s, a) *and* whose
 short move then comes from the stored short moves (which added little evidence), not from long ones that led to
 a similar moved state. The regression becomes one over (theta(s, a), a) instead of theta(s, a) alone.
 
+**Within the allowed moves** (``select(..., allowed=MoveSet)``, the moves whose target view is reachable,
+``core.views``): the search runs in the set's bounding box and keeps only the set's moves: the grid's candidates
+outside the set are left out (when none is inside, e.g. a set narrower than a grid cell, the grid's moves projected
+into the set are evaluated instead), the random search draws its first candidates from the set and projects the
+later ones into it, the sub-grid refinement keeps its points in the set, and a Nelder-Mead result outside it is
+projected into it (``MoveSet.project``) and evaluated there. The fallback's random move is drawn from the set too.
+Without a set (None) every step is the one above, with the same random draws.
+
 **Fallback**: when no stored pair is near (the largest kernel weight over all candidate actions is below
 ``min_weight``), Q-hat is 0/0 in the paper's formula; the policy then makes a uniform random move (the
 training distribution), logs it at INFO level and counts it in ``n_fallbacks``.
@@ -61,7 +69,17 @@ from scipy.optimize import minimize
 from ..ekl import EKL_BACKENDS, EKLBackend, PairDistances, StoredPairs, default_bandwidth, make_ekl
 from ..experience import ExperienceBase
 from ..types import AZIMUTH, Belief, PoseSpace
-from .base import TravelEstimate, action_bounds, expected_travel, first_best, pick_best, wrap_move
+from .base import (
+    MoveSet,
+    TravelEstimate,
+    action_bounds,
+    check_allowed,
+    expected_travel,
+    first_best,
+    move_bounds,
+    pick_best,
+    wrap_move,
+)
 from .random import RandomPolicy
 
 __all__ = ["REFINE_METHODS", "SEARCH_METHODS", "KernelQConfig", "KernelQPolicy", "QDiagnostics"]
@@ -307,9 +325,11 @@ class KernelQPolicy:
     # ---------------------------------------------------------------------------------- selection
 
     def _refine_subgrid(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                        scale: np.ndarray, price: Price | None = None) -> tuple[np.ndarray, float]:
+                        scale: np.ndarray, price: Price | None = None,
+                        allowed: MoveSet | None = None) -> tuple[np.ndarray, float]:
         """Q-hat at every point of a sub-grid of ``subgrid_step`` degrees within +-1 grid cell of ``start``
-        (one vectorised evaluation); the best point (the centre first: it wins near-ties)."""
+        (one vectorised evaluation; only the points in ``allowed`` when given); the best point (the centre first:
+        it wins near-ties)."""
         axes = []
         for i in range(start.size):
             half = int(round(float(scale[i]) / self.subgrid_step))
@@ -319,6 +339,9 @@ class KernelQPolicy:
         grids = np.meshgrid(*axes, indexing="ij")
         cands = start[None, :] + np.column_stack([gr.ravel() for gr in grids])
         inside = np.all((cands >= lo - 1e-12) & (cands <= hi + 1e-12), axis=1)
+        if allowed is not None:
+            inside &= allowed.contains(cands)
+            inside[0] = True  # the centre: an allowed candidate of the search
         cands = cands[inside]
         q = self._q_hat(query.at_moves(cands), cands)[0]
         if price is not None:
@@ -327,7 +350,10 @@ class KernelQPolicy:
         return cands[j].copy(), float(q[j])
 
     def _refine(self, query: PairDistances, start: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                scale: np.ndarray, price: Price | None = None) -> tuple[np.ndarray, float]:
+                scale: np.ndarray, price: Price | None = None,
+                allowed: MoveSet | None = None) -> tuple[np.ndarray, float]:
+        """Nelder-Mead from ``start`` within the bounds; a result outside ``allowed`` is projected into it and
+        evaluated there."""
         def objective(x: np.ndarray) -> float:
             q = float(self._q_hat(query.at_moves(x[None, :]), x[None, :])[0][0])
             return -(q - float(price(x[None, :])[0]) if price is not None else q)
@@ -340,23 +366,41 @@ class KernelQPolicy:
         res = minimize(objective, start, method="Nelder-Mead", bounds=list(zip(lo, hi)),
                        options={"initial_simplex": np.array(simplex), "maxfev": int(self.config.nm_maxfev),
                                 "xatol": 0.1, "fatol": 1e-7})
-        return np.asarray(res.x, dtype=np.float64), -float(res.fun)
+        x = np.asarray(res.x, dtype=np.float64)
+        if allowed is not None and not bool(allowed.contains(x)[0]):
+            x = allowed.project(x)
+            return x, -objective(x)
+        return x, -float(res.fun)
 
-    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
-        lo, hi = action_bounds(belief)
+    def _within(self, query: PairDistances, cand: np.ndarray, q: np.ndarray, wmax: np.ndarray,
+                allowed: MoveSet) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The grid candidates in ``allowed`` with their Q-hat and largest kernel weight; when none is, the grid's
+        moves projected into the set (distinct ones), evaluated."""
+        inside = allowed.contains(cand)
+        if inside.any():
+            return cand[inside], q[inside], wmax[inside]
+        moved = np.unique(allowed.project(cand), axis=0)
+        q2, w2 = self._q_hat(query.at_moves(moved), moved)
+        return moved, q2, w2
+
+    def select(self, belief: Belief, rng: np.random.Generator, allowed: MoveSet | None = None) -> np.ndarray:
+        allowed = check_allowed(belief, allowed)
+        lo, hi = move_bounds(belief, allowed)
         query = self.query(belief, rng)
         if self.search == "grid":
             cand, dist = query.on_grid(lo, hi, self.grid_stride)
             q, wmax, _ = self._grid_q_hat(dist, cand)
             scale = self.backend.grid.steps * (self.grid_stride if self.space.dims == 1 else 1)
+            if allowed is not None:
+                cand, q, wmax = self._within(query, cand, q, wmax, allowed)
         else:
-            cand, q, wmax = self._random_search(query, lo, hi, rng)
+            cand, q, wmax = self._random_search(query, lo, hi, rng, allowed)
             scale = np.maximum((hi - lo) / 64.0, 0.5)
         if float(wmax.max()) < self.min_weight:
             self.n_fallbacks += 1
             log.info("kernel-Q policy: no stored state within reach (max kernel weight %.3g < %.3g); "
                      "falling back to a random move", float(wmax.max()), self.min_weight)
-            return self._fallback.select(belief, rng)
+            return self._fallback.select(belief, rng, allowed)
         # ties: within 1e-9 of the best; the 1-D single-precision grid Q-hat (float32 sums over the stored
         # pairs) is good to a few 1e-7, so there ties are values within 1e-6 (2-D keeps 1e-9, its rule before)
         one_d_single = self.space.dims == 1 and q.dtype != np.float64
@@ -368,7 +412,7 @@ class KernelQPolicy:
             q = self._net_of_price(cand, q, price)
         best = pick_best(q, rng, rel_tol=1e-6 if one_d_single else 1e-9)
         refine = self._refine_subgrid if self.refine == "subgrid" else self._refine
-        x, qx = refine(query, cand[best].copy(), lo, hi, scale, price)
+        x, qx = refine(query, cand[best].copy(), lo, hi, scale, price, allowed)
         refined_short = self._too_short(x[None, :])
         if qx < q[best] or (refined_short is not None and bool(refined_short[0])):
             x = cand[best]
@@ -400,9 +444,10 @@ class KernelQPolicy:
         net[need] = q[need] - price(cand[need])
         return net
 
-    def _random_search(self, query: PairDistances, lo: np.ndarray, hi: np.ndarray,
-                       rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Adaptive random search: uniform candidates, then Gaussian around the best, spread halving."""
+    def _random_search(self, query: PairDistances, lo: np.ndarray, hi: np.ndarray, rng: np.random.Generator,
+                       allowed: MoveSet | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Adaptive random search: uniform candidates, then Gaussian around the best, spread halving (with
+        ``allowed``: the first candidates drawn from the set, the later ones projected into it)."""
         d = self.space.dims
         n_cand = int(self.config.search_candidates)
         spread = (hi - lo) / 4.0
@@ -410,11 +455,13 @@ class KernelQPolicy:
         best = 0.5 * (lo + hi)
         for r in range(max(1, int(self.config.search_rounds))):
             if r == 0:
-                c = lo + (hi - lo) * rng.random((n_cand, d))
+                c = lo + (hi - lo) * rng.random((n_cand, d)) if allowed is None else allowed.sample(rng, n_cand)
             else:
                 c = best[None, :] + spread * rng.normal(size=(n_cand, d))
                 c[:, AZIMUTH] = wrap_move(c)[:, AZIMUTH]
                 c = np.clip(c, lo, hi)
+                if allowed is not None:
+                    c = allowed.project(c)
                 spread = spread / 2.0
             q, w = self._q_hat(query.at_moves(c), c)
             all_c.append(c)

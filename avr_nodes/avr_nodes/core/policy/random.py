@@ -4,15 +4,15 @@ from __future__ import annotations
 import numpy as np
 
 from ..types import Belief
-from .base import uniform_moves, wrap_move
+from .base import MoveSet, uniform_moves, wrap_move
 
 __all__ = ["RandomPolicy"]
 
 
 class RandomPolicy:
-    """Uniform random move within the action bounds."""
+    """Uniform random move within the action bounds, or from the allowed moves (``MoveSet.sample``)."""
 
     name = "random"
 
-    def select(self, belief: Belief, rng: np.random.Generator) -> np.ndarray:
-        return wrap_move(uniform_moves(belief, rng, 1)[0])
+    def select(self, belief: Belief, rng: np.random.Generator, allowed: MoveSet | None = None) -> np.ndarray:
+        return wrap_move(uniform_moves(belief, rng, 1, allowed)[0])

@@ -63,9 +63,10 @@ def robot_settings(parts: components.Components, **overrides: Any) -> dict[str, 
 
 
 def make_robot_nodes(parts: components.Components, context: Context, robot: dict[str, Any] | None = None,
-                     driver: dict[str, Any] | None = None) -> list[Node]:
+                     driver: dict[str, Any] | None = None, arm_config: str | None = None) -> list[Node]:
     """[the stand-in robot, the viewpoint driver] for ``parts`` on ``context``; ``robot`` / ``driver`` are
-    parameter values of each (the driver places objects: evaluation on the simulator)."""
+    parameter values of each (the driver places objects: evaluation on the simulator); ``arm_config`` (a shipped
+    name or a YAML path; None: the driver's and the robot's default) is given to both."""
     from avr_sim.objects import object_set
     from avr_sim.robot_node import RobotNode
 
@@ -73,8 +74,9 @@ def make_robot_nodes(parts: components.Components, context: Context, robot: dict
 
     sim = parts.simulator_settings
     centre = float(object_set(str(sim.get("object_set", "cups"))).centre_height)
-    drv = {"place_objects": True, "centre_height": centre, **(driver or {})}
-    nodes: list[Node] = [RobotNode(robot_settings(parts, **(robot or {})), context=context)]
+    arm = {} if arm_config is None else {"arm_config": str(arm_config)}
+    drv = {"place_objects": True, "centre_height": centre, **arm, **(driver or {})}
+    nodes: list[Node] = [RobotNode(robot_settings(parts, **{**arm, **(robot or {})}), context=context)]
     try:
         nodes.append(ViewpointDriverNode(dict(sim), context=context,
                                          parameter_overrides=[Parameter(k, value=v) for k, v in drv.items()]))

@@ -29,6 +29,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 
 from .. import components
+from ..common import guard_callbacks
 
 if TYPE_CHECKING:
     from rclpy.executors import Executor
@@ -110,8 +111,11 @@ class GraphSpinner:
     (planner, replay, bench).
 
     Use as a context manager, or ``start()`` / ``stop()``. Stop it before the nodes are destroyed (the
-    EventsExecutor unregisters its middleware callbacks on shutdown). An exception raised by a callback
-    ends the spinning; it is logged and kept in ``error``.
+    EventsExecutor unregisters its middleware callbacks on shutdown). Every callback of its nodes is guarded
+    (``common.guard_callbacks``, also those made while spinning): its unexpected exception is reported on
+    ``avr/errors`` and the node goes on. Should the executor stop all the same (an exception of the executor
+    itself, or one beyond ``Exception``), it is logged, kept in ``error``, and every node with an
+    ``executor_stopped(reason)`` method (the planner) is told at once.
     """
 
     def __init__(self, context: Context, nodes: Iterable[Node] = (), kind: str = "events") -> None:
@@ -123,11 +127,14 @@ class GraphSpinner:
         self.error: BaseException | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._nodes: list[Node] = []  # what it spins (guarded, told when it stops)
         for n in nodes:
             self.add(n)
 
     def add(self, node: Node) -> None:
-        """Spin ``node`` too (also while spinning)."""
+        """Spin ``node`` too (also while spinning), its callbacks guarded."""
+        guard_callbacks(node)
+        self._nodes.append(node)
         self.executor.add_node(node)
 
     def start(self) -> GraphSpinner:
@@ -148,12 +155,25 @@ class GraphSpinner:
             while not self._stop.is_set() and self.context.ok():
                 # a bounded deadline: see the module docstring (spin() busy-waits); a fresh future never completes
                 self.executor.spin_until_future_complete(Future(), timeout_sec=SPIN_SLICE_S)
+                for node in list(self._nodes):  # callbacks made since (subscriptions made anew)
+                    guard_callbacks(node)
         except ExternalShutdownException:
             pass
-        except BaseException as err:  # a callback's exception ends the spinning: keep it for the caller
+        except BaseException as err:  # the spinning ends: keep it for the caller, tell the nodes
             if not self._stop.is_set():
                 self.error = err
                 log.error("the graph's executor stopped: %s: %s", type(err).__name__, err, exc_info=True)
+                self._tell_stopped(f"the graph's executor stopped: {type(err).__name__}: {err}")
+
+    def _tell_stopped(self, reason: str) -> None:
+        """Every node with an ``executor_stopped(reason)`` method is told that nothing spins it any more."""
+        for node in list(self._nodes):
+            hook = getattr(node, "executor_stopped", None)
+            if callable(hook):
+                try:
+                    hook(reason)
+                except Exception:  # noqa: BLE001 - one node's hook must not keep the others from hearing it
+                    log.exception("%s.executor_stopped failed", node.get_name())
 
     def stop(self, timeout: float = 10.0) -> None:
         """Stop spinning and join the thread (a thread still inside rclpy at interpreter exit aborts the

@@ -14,18 +14,21 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
 
 from avr_nodes.bags.layout import default_bag_path
 from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
 from avr_nodes.core import progress
+from avr_nodes.core.arm_config import ArmConfigError, load_arm_config
 from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.files import FileWriteError, check_writable_dir
+from avr_nodes.core.params import CommandParser
 from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components, overrides
 from ..common import ParameterError, describe, ensure_local_discovery, init_ros
-from .arm_layout import LAYOUTS, use_layout
+from .arm_layout import LAYOUTS, make_robot_nodes, use_layout
 from .bringup import GraphSpinner, effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
 from .outcome import EpisodeList, FailedEpisode
@@ -48,6 +51,33 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
     results = EpisodeList()
     planner.wait_for_graph()
     table = StepPrinter(printer)
+    try:
+        _run_episodes(planner, episodes, seed, mode, out, printer, table, results)
+    except (KeyboardInterrupt, SystemExit, RCLError) as err:  # Ctrl-C, SIGTERM: keep the finished episodes' work
+        if isinstance(err, RCLError) and planner.context.ok():
+            raise  # the context is still up: a real error, not an interrupt
+        _keep_interrupted(planner, episodes, mode, out, printer, table, results)
+        if isinstance(err, SystemExit):
+            raise
+        raise KeyboardInterrupt from None
+    if mode == "train":  # every train episode runs to T_max: the summary says what was collected
+        if results:
+            base = experience_from_results(results, planner.parts.gamma, planner.parts.experience_config,
+                                          planner.parts.termination.threshold)
+            path = save_training(planner.parts, base, overwrite)
+            printer(f"experience base written: {path}")
+            printer(train_summary(len(results), len(results.failures), base.size, path, scenario))
+        else:
+            printer(train_summary(0, len(results.failures), 0, None, scenario))
+    elif episodes > 1:
+        print_summary(results, printer, results.failures, results.not_run)
+    return results
+
+
+def _run_episodes(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | None, printer: Printer,
+                  table: StepPrinter, results: EpisodeList) -> None:
+    """The episodes of :func:`run`, each appended to ``results`` (or its failures) as it ends."""
+    threshold = planner.parts.termination.threshold
     for i in range(episodes):
         table.current = None
         try:
@@ -62,24 +92,35 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
                 break
             continue
         print_decision(res, printer)
+        results.append(res)
         if out is not None:
-            png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names)
+            png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names, threshold)
             printer(f"plot: {png}")
         if mode != "train":  # training needs every belief for the experience base; recognition only the summary
             res.drop_beliefs()
-        results.append(res)
-    if mode == "train":  # every train episode runs to T_max: the summary says what was collected
-        if results:
-            base = experience_from_results(results, planner.parts.gamma, planner.parts.experience_config,
-                                          planner.parts.termination.threshold)
-            path = save_training(planner.parts, base, overwrite)
-            printer(f"experience base written: {path}")
-            printer(train_summary(len(results), len(results.failures), base.size, path, scenario))
-        else:
-            printer(train_summary(0, len(results.failures), 0, None, scenario))
-    elif episodes > 1:
-        print_summary(results, printer, results.failures, results.not_run)
-    return results
+
+
+def _keep_interrupted(planner: PlannerNode, episodes: int, mode: str, out: Path | None, printer: Printer,
+                      table: StepPrinter, results: EpisodeList) -> None:
+    """After Ctrl-C: the plot of the episode it cut short (its views so far) and the summary of the finished ones."""
+    current = table.current
+    finished = {r.episode for r in results} | {f.episode for f in results.failures}
+    if current is not None and current.episode not in finished and current.steps:
+        printer(f"episode {current.episode} (seed {current.seed}) interrupted after {len(current.steps)} view(s)")
+        if out is not None and all(s.belief is not None for s in current.steps):
+            try:
+                png = plot_episode(current, out / f"episode_{current.episode:03d}.png", planner.parts.class_names,
+                                   planner.parts.termination.threshold)
+                printer(f"plot: {png}")
+            except (OSError, ValueError) as err:
+                log.warning("the plot of the interrupted episode %d was not written: %s", current.episode, err)
+    if mode == "train":
+        printer(f"train summary: interrupted after {len(results)} episode(s) completed; no experience base written "
+                "(run the training again)")
+        return
+    not_run = episodes - len(results) - len(results.failures)
+    print_summary(results, printer, results.failures, not_run)
+    printer(f"(interrupted: {len(results)} of {episodes} episode(s) completed)")
 
 
 def train_summary(completed: int, failed: int, triples: int, path: Path | None, scenario: str) -> str:
@@ -139,7 +180,7 @@ def save_training(parts: components.Components, base: ExperienceBase, overwrite:
 
 
 def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog="planner", description=(__doc__ or "").splitlines()[0],
         epilog="Arguments after --ros-args go to rclpy (e.g. --ros-args -p step_timeout:=60.0). Options left out "
                "come from --params-file (its /** section applies to every node), else the defaults.")
@@ -169,8 +210,14 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
                    help=f"in-process graph: simulator (avr_sim's simulator node) or robot (avr_sim's stand-in robot "
                    f"behind the viewpoint_driver: JointTrajectory / JointState / Image / CameraInfo, "
                    f"docs/your-arm.md); default {DEFAULT_LAYOUT}")
+    p.add_argument("--arm-config", metavar="NAME|FILE",
+                   help="robot layout: the arm configuration of the stand-in robot and the viewpoint_driver, a shipped "
+                   "name (avr_nodes/config/arms/) or a YAML path (default panda_turntable, docs/your-arm.md)")
     add_recording_arguments(p)  # --runs-dir, --no-record: every run is recorded into a bag (docs/bags.md)
     ns, rest = p.parse_known_args(argv)
+    if ns.arm_config is not None and (ns.layout != "robot" or ns.coordinator_only):
+        p.error("--arm-config needs --layout robot (the in-process stand-in robot and viewpoint_driver); the simulator "
+                "layout has its own Panda, and with --coordinator-only start the driver with -p arm_config:=...")
     if ns.episodes is not None and ns.episodes < 1:
         p.error(f"--episodes must be >= 1, got {ns.episodes}")
     if ns.seed is not None and ns.seed < 0:
@@ -197,7 +244,6 @@ def plot_folder(ns: argparse.Namespace, recorder: Recorder) -> Path:
 
 def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
-    from rclpy._rclpy_pybind11 import RCLError
     from rclpy.parameter import Parameter
 
     argv = list(sys.argv[1:] if argv is None else argv)
@@ -226,8 +272,17 @@ def main(argv: Sequence[str] | None = None) -> int:
               f"`planner --scenario {ns.scenario} --mode train --episodes N --experience-file {ns.experience_file}`, "
               "or leave the option out to use the cached base", file=sys.stderr)
         return 2
+    if ns.arm_config is not None:
+        try:  # a missing or inconsistent file: one line before the model is loaded
+            load_arm_config(ns.arm_config)
+        except ArmConfigError as err:
+            print(f"planner: --arm-config {ns.arm_config}: {err}", file=sys.stderr)
+            return 2
     try:
         parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
+    except KeyboardInterrupt:  # Ctrl-C while the model or the experience base is built
+        print("planner: interrupted", file=sys.stderr)
+        return 130
     except Exception as err:  # an unknown scenario, a model file it refuses or cannot read, ...
         log.debug("loading scenario %s failed", ns.scenario, exc_info=True)
         print(f"planner: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
@@ -260,8 +315,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             if not ns.coordinator_only:
                 # train episodes move at random: no experience base needed (nor trained) to start the policy node
                 policy = "random" if planner.params["mode"] == "train" else ns.policy
-                robot = {} if ns.layout == "simulator" else {"layout": ns.layout}  # the default: as before
-                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario, **robot))
+                if ns.layout == "robot":  # the stand-in robot and the driver on the arm configuration, then the rest
+                    nodes.extend(make_robot_nodes(parts, ctx, arm_config=ns.arm_config))
+                nodes.extend(make_graph_nodes(parts, ctx, policy, scenario=ns.scenario,
+                                              with_simulator=ns.layout == "simulator"))
         # the effective settings (the options, else the parameter files' or defaults), for whoever replays the bag
         recorder.set_custom_data("mode", str(planner.params["mode"]))
         recorder.set_custom_data("policy", effective_policy(nodes, planner.params["mode"]))
@@ -281,15 +338,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         for failed in results.failures:  # on stdout beside the table; the errors of the run on stderr too
             print(f"planner: episode {failed.episode} (seed {failed.seed}) failed: {failed.reason}", file=sys.stderr)
         return 0 if results.ok else 1
-    except ParameterError as err:  # a value out of range, a name no node declares: one line, no traceback
+    except (ValueError, StepError) as err:
+        if not rclpy.ok(context=ctx):  # Ctrl-C shut the context down under a node being made: not the node's error
+            print("planner: interrupted", file=sys.stderr)
+            return 130
+        # a value out of range, a name no node declares, policy rl without an experience base, a scenario the
+        # nodes refuse, a step that failed: one line, no traceback
         text = str(err)
         print(text if text.startswith("planner") else f"planner: {text}", file=sys.stderr)
-        return 1
-    except StepError as err:
-        print(f"planner: {err}", file=sys.stderr)
-        return 1
-    except ValueError as err:  # e.g. policy rl without an experience base, a scenario the nodes refuse
-        print(f"planner: {err}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:  # Ctrl-C: the episodes decided so far are printed already
         print("planner: interrupted", file=sys.stderr)

@@ -4,7 +4,10 @@ Per capture stamp: ``avr/episode`` + ``avr/sim/reset`` (first capture) or ``avr/
 -> ``avr/features`` -> ``avr/belief`` -> ``avr/termination`` -> (not done) ``avr/next_move`` -> the next
 ``avr/move``. Each answer must arrive within ``step_timeout`` seconds, otherwise the episode stops with an
 error naming the topic that stayed silent; a message on ``avr/errors`` (or an error on ``avr/sim/status``)
-for the step stops it at once. The answers wait in a :class:`~avr_nodes.nodes.inbox.StepInbox`.
+for the step stops it at once. The answers wait in a :class:`~avr_nodes.nodes.inbox.StepInbox`. A travel
+report beyond what an arm moves in one step (``max_travel_rad``, ``max_move_s``) is refused, not summed; when
+the executor that spins the planner stops (:meth:`PlannerNode.executor_stopped`), the open step and every later
+one fail at once with that reason, and the run ends.
 """
 from __future__ import annotations
 
@@ -73,6 +76,10 @@ class StepError(RuntimeError):
     """A step failed: a topic stayed silent past the timeout, or a node reported an error."""
 
 
+class GraphStopped(StepError):
+    """Nothing spins the planner's graph any more (its executor stopped): no later step can be answered."""
+
+
 class EpisodeObserver(Protocol):
     """Told of an episode while it runs (the planner prints each step as it happens)."""
 
@@ -97,6 +104,15 @@ class PlannerNode(Node):
             Param("seed", 0, "seed of the first episode (episode i uses seed + i)", lo=0, hi=2**31 - 1),
             Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
             Param("startup_timeout", 30.0, "seconds to wait for the other nodes to appear", lo=0.1, hi=3600.0),
+            Param("max_travel_rad", 64.0, "the most joint-space travel (rad, summed over the joints) one move may "
+                  "report on avr/travel; a larger report is refused, not summed (the default is above 8 joints x a full "
+                  "turn)",
+                  lo=0.0, hi=1e4),
+            Param("silence_limit_s", 120.0, "a capture producer (simulator, robot or camera) that has published "
+                  "nothing on avr/image for longer than this (s) ends the run at its step's timeout, instead of "
+                  "failing every remaining episode one timeout at a time (0: never)", lo=0.0, hi=86400.0),
+            Param("max_move_s", 3600.0, "the longest duration (s) one move may report on avr/travel; a longer "
+                  "report is refused", lo=0.0, hi=1e6),
         ])
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.inbox = StepInbox()
@@ -105,6 +121,10 @@ class PlannerNode(Node):
         # the optional topics someone publishes (ground truth, arm travel): run_episode looks them up once per episode
         self._optional: tuple[topics.Topic[Any], ...] = OPTIONAL_STEP_TOPICS
         self._last_stamp = 0
+        #: why nothing spins this node any more (set by :meth:`executor_stopped`); None while it is spun
+        self.stopped: str | None = None
+        #: when a capture (any message on avr/image) was last heard, or the first request asked for one (monotonic s)
+        self._image_heard: float | None = None
         self.pub_episode = topics.create_publisher(self, topics.EPISODE)
         self.pub_reset = topics.create_publisher(self, topics.SIM_RESET)
         self.pub_move = topics.create_publisher(self, topics.MOVE)
@@ -120,7 +140,8 @@ class PlannerNode(Node):
             topics.POSE_ESTIMATE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.CAMERA_POSE: lambda m: cv.pose_msg_to_viewpoint(m, dims),
             topics.NEXT_MOVE: lambda m: self.parts.space.check_move(cv.msg_to_move(m, dims)),
-            topics.TRAVEL: cv.TravelReport.from_msg,
+            topics.TRAVEL: self._travel,
+            topics.SIM_PLACED: cv.Placement.from_msg,  # a placer's acknowledgement (evaluate in the robot layout)
         }
         # the stamp-only topics arrive serialized (raw): their stamp is read from the bytes, no message is built
         self.subs = [topics.create_subscription(self, t, self._store(t.name, d), raw=d is None)
@@ -130,7 +151,7 @@ class PlannerNode(Node):
         # what the other nodes run with (latched announcements), compared with what this planner's scenario gives
         self.graph_check = GraphCheck({role: self.parts.node_settings(role) for role in ROLES},
                                       self.parts.simulator_settings)
-        self.subs.append(topics.create_subscription(self, topics.NODE_INFO, self._on_node_info))
+        self.graph_check.listen(self, lambda why: self._drop("refused", why, error=True))
 
     # -- inbox --------------------------------------------------------------------------------
     def _drop(self, kind: str, message: str, error: bool = False) -> None:
@@ -145,6 +166,8 @@ class PlannerNode(Node):
         """A callback keeping the first *valid* message of the current step on ``name``, decoded (``decode`` None:
         a serialized message, of which only the stamp counts)."""
         def callback(msg: Any) -> None:
+            if name == topics.IMAGE.name:
+                self._image_heard = time.monotonic()  # alive, whatever the message is
             try:
                 stamp = cv.serialized_stamp_ns(msg) if decode is None else cv.stamp_of(msg)
             except cv.ConversionError as err:
@@ -165,6 +188,31 @@ class PlannerNode(Node):
                 return
             self.inbox.put(stamp, name, value)
         return callback
+
+    def _travel(self, msg: String) -> cv.TravelReport:
+        """A travel report within the bounds of one move (``max_travel_rad``, ``max_move_s``); ValueError else."""
+        travel = cv.TravelReport.from_msg(msg)  # finite and >= 0
+        most, longest = self.params["max_travel_rad"], self.params["max_move_s"]
+        if travel.joint_rad > most:
+            raise ValueError(f"joint_rad {travel.joint_rad:.6g} rad is more than one move can travel (at most "
+                             f"{most:g} rad, parameter max_travel_rad): not summed into the episode's travel")
+        if travel.duration_s > longest:
+            raise ValueError(f"duration_s {travel.duration_s:.6g} s is longer than one move may take (at most "
+                             f"{longest:g} s, parameter max_move_s): not summed")
+        return travel
+
+    def executor_stopped(self, reason: str) -> None:
+        """Nothing spins this node any more (``GraphSpinner``): the open step fails at once with ``reason``, and
+        every later wait (and ``wait_for_graph``) raises :class:`GraphStopped`, so the run ends. A capture producer
+        silent for longer than ``silence_limit_s`` ends the run the same way (``_refuse_silence``)."""
+        self.stopped = f"{reason}; no node of this process answers any more"
+        current = self.inbox.current
+        if current is not None:
+            self.inbox.fail(current, f"{self.stopped}, the run ends")
+
+    def _refuse_stopped(self) -> None:
+        if self.stopped is not None:
+            raise GraphStopped(f"{self.stopped}; the run ends")
 
     def _on_error(self, msg: String) -> None:
         try:
@@ -188,12 +236,6 @@ class PlannerNode(Node):
             return
         self.inbox.fail(cv.stamp_to_ns(status.header), f"simulator: {status.message}")
 
-    def _on_node_info(self, msg: String) -> None:
-        try:
-            self.graph_check.add(cv.NodeInfo.from_msg(msg))
-        except cv.ConversionError as bad:
-            self._drop("refused", f"unreadable message on {topics.NODE_INFO.name} ignored: {bad}", error=True)
-
     def _new_stamp(self) -> int:
         now = self.get_clock().now().nanoseconds
         self._last_stamp = max(now, self._last_stamp + 1)
@@ -202,19 +244,39 @@ class PlannerNode(Node):
 
     def _wait(self, stamp: int, wanted: topics.Topic, chain: Sequence[topics.Topic], t: int) -> object:
         timeout = self.params["step_timeout"]
+        self._refuse_stopped()
         try:
             return self.inbox.wait(stamp, (wanted.name,), timeout)[wanted.name]
         except StepFailed as failed:
+            if self.stopped is not None:
+                raise GraphStopped(f"view {t} (stamp {stamp}): {failed.reason}") from None
             raise StepError(f"view {t} (stamp {stamp}): {failed.reason}{self._second_planner_note()}") from None
         except StepTimedOut as late:
             missing = next((c for c in chain if c.name not in late.received), wanted)
             got = ", ".join(sorted(late.received)) or "nothing"
+            self._refuse_silence(missing, t, stamp)
             raise StepError(
                 f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
                 f"{timeout:g} s (received for this step: {got}): is the "
                 f"{self.producers.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
                 f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)"
                 f"{self._second_planner_note()}") from None
+
+    def _refuse_silence(self, missing: topics.Topic, t: int, stamp: int) -> None:
+        """After a step's timeout on ``avr/image``: when nothing came on it for longer than ``silence_limit_s``, the
+        capture producer is taken for dead (killed, stopped, unplugged): :class:`GraphStopped`, and the run ends."""
+        limit = self.params["silence_limit_s"]
+        if missing.name != topics.IMAGE.name or limit <= 0 or self._image_heard is None:
+            return
+        silent = time.monotonic() - self._image_heard
+        if silent <= limit:
+            return
+        who = self.producers.get(topics.IMAGE.name, "simulator")
+        behind = "" if who == "simulator" else " (or the robot or camera behind it)"
+        self.stopped = (f"the {who}{behind} has published nothing on '{topics.IMAGE.name}' "
+                        f"for {silent:.0f} s, more than silence_limit_s = {limit:g} s: is it running on "
+                        f"ROS_DOMAIN_ID={os.environ.get('ROS_DOMAIN_ID', '0')}?")
+        raise GraphStopped(f"view {t} (stamp {stamp}): {self.stopped}; the run ends") from None
 
     def _second_planner_note(self) -> str:
         """Why a step may really have failed: another planner on the domain (empty when there is none)."""
@@ -228,6 +290,7 @@ class PlannerNode(Node):
         timeout = self.params["startup_timeout"] if timeout is None else timeout
         deadline = time.monotonic() + timeout
         while True:
+            self._refuse_stopped()
             self.refuse_second_planner()
             missing = unmatched(self, self.graph_check, self.request_publishers, self.own_helpers)
             missing += [f"nobody publishes '{name}' ({who})" for name, who in self.producers.items()
@@ -269,6 +332,7 @@ class PlannerNode(Node):
         this method's default, 'evaluate', scores against the class the seed places (simulator tests)."""
         if mode not in MODES:
             raise ParameterError(f"planner: mode must be one of {MODES}, got {mode!r}")
+        self._refuse_stopped()
         parts = self.parts
         cls, start = parts.episode_start(seed, episode)
         start = np.asarray(start, dtype=np.float64)
@@ -293,7 +357,11 @@ class PlannerNode(Node):
         # real arm ignores it
         # how many avr/image readers this planner sees: the capture waits until they are matched (ResetRequest)
         readers = self.count_subscribers(topics.IMAGE.name)
+        if self._image_heard is None:  # silence counts from the first capture asked for
+            self._image_heard = time.monotonic()
         self.pub_reset.publish(cv.ResetRequest(parts.class_names[cls], start, env_seed, header, readers).to_msg())
+        if mode == "evaluate" and self._placer_needed():
+            self.confirm_placement(stamp, parts.class_names[cls])
         move: np.ndarray | None = None
         train = mode == "train"
         # ground truth, when someone provides it: one graph query per episode, not per view
@@ -328,13 +396,44 @@ class PlannerNode(Node):
         self.pub_decision.publish(result.decision.to_msg())
         return result
 
+    def _placer_needed(self) -> bool:
+        """Whether the object is placed by someone else than the capture producer (the robot layout: a placer
+        behind the viewpoint_driver), whose acknowledgement an evaluation then needs."""
+        return self.producers[topics.IMAGE.name] != "simulator"
+
     def check_placement(self) -> None:
-        """Evaluation needs the simulator to place the object: in the robot layout someone must take
-        ``avr/sim/place`` (a real arm's graph has nobody there); StepError otherwise."""
-        if self.producers[topics.IMAGE.name] != "simulator" and self.count_subscribers(topics.SIM_PLACE.name) < 1:
+        """Before an evaluation episode of the robot layout: StepError at once when no node but this planner's own
+        helpers (its bag recorder) takes ``avr/sim/place`` (a real arm's graph has nobody there)."""
+        if not self._placer_needed():
+            return
+        mine = {*self.own_helpers, self.get_name()}
+        takers = [i.node_name for i in self.get_subscriptions_info_by_topic(topics.SIM_PLACE.name)
+                  if i.node_name not in mine]
+        if not takers:
             raise StepError(f"mode evaluate needs a simulator that places the object, but nobody subscribes "
                             f"'{topics.SIM_PLACE.name}' (a real arm cannot be scored: use --mode recognize, or start "
                             f"avr_sim's robot and the viewpoint_driver with place_objects:=true)")
+
+    def confirm_placement(self, stamp: int, class_name: str) -> cv.Placement:
+        """Wait (``step_timeout``) for the placer's acknowledgement on ``avr/sim/placed`` that it placed
+        ``class_name`` for the reset of ``stamp``; StepError otherwise: an unplaced object is never scored."""
+        timeout = self.params["step_timeout"]
+        how = (f"a real arm cannot be scored: use --mode recognize, or start avr_sim's robot and the viewpoint_driver "
+               f"with place_objects:=true, which acknowledges each placement of '{topics.SIM_PLACE.name}' on "
+               f"'{topics.SIM_PLACED.name}'")
+        try:
+            box = self.inbox.wait(stamp, (topics.SIM_PLACED.name,), timeout)
+            placed = cast(cv.Placement, box[topics.SIM_PLACED.name])
+        except StepFailed as failed:
+            raise StepError(f"view 1 (stamp {stamp}): {failed.reason}") from None
+        except StepTimedOut:
+            raise StepError(f"mode evaluate needs a simulator that places the object, but nobody acknowledged the "
+                            f"placement of {class_name!r} for this episode (stamp {stamp}) on "
+                            f"'{topics.SIM_PLACED.name}' within {timeout:g} s ({how})") from None
+        if placed.object != class_name:
+            raise StepError(f"mode evaluate: the placer acknowledged {placed.object!r} for this episode (stamp "
+                            f"{stamp}), not its object {class_name!r}; the episode is not scored")
+        return placed
 
     def _record(self, stamp: int, t: int, move: np.ndarray | None, verdict: cv.Verdict,
                 scored: bool = True) -> GraphStep:

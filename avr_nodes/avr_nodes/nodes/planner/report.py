@@ -70,11 +70,26 @@ def print_heading(res: GraphEpisode, printer: Printer = console) -> None:
     printer(RECOGNIZE_HEADER if res.true_class is None else STEP_HEADER)
 
 
+#: why an episode stopped, in words (the termination's reasons, ``core.termination``)
+STOP_REASONS = {"certainty": "the certainty threshold was reached", "t_max": "the step limit was reached"}
+
+
+def views_text(n: int) -> str:
+    """'1 view', '2 views'."""
+    return f"{n} view{'' if n == 1 else 's'}"
+
+
+def decision_line(class_name: str, certainty: float, reason: str, views: int) -> str:
+    """``decision: A1 after 2 views (certainty 0.970: the certainty threshold was reached)``."""
+    why = STOP_REASONS.get(reason, reason or "no reason given")
+    return f"decision: {class_name} after {views_text(views)} (certainty {certainty:.3f}: {why})"
+
+
 def print_decision(res: GraphEpisode, printer: Printer = console) -> None:
     """The decision line of a completed episode."""
     d = res.decision
     assert d is not None
-    line = f"decision: {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
+    line = decision_line(d.class_name, d.certainty, d.reason, d.views)
     if res.true_class is None:  # recognize: what was decided, nothing to score it against
         pose = "unknown" if d.pose_deg is None else f"{np.round(d.pose_deg, 1).tolist()} deg"
         printer(f"{line}, pose {pose}")
@@ -109,7 +124,7 @@ class StepPrinter:
 def print_failure(failed: FailedEpisode, printer: Printer = console) -> None:
     """The line of a failed episode (its table so far is printed already): the reason."""
     views = len(failed.steps)
-    printer(f"episode {failed.episode} (seed {failed.seed}) FAILED after {views} view{'' if views == 1 else 's'}: "
+    printer(f"episode {failed.episode} (seed {failed.seed}) FAILED after {views_text(views)}: "
             f"{failed.reason}")
 
 
@@ -138,9 +153,10 @@ def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
     printer(f"{head}, recognition rate {rate:.3f}, mean views {views:.2f}{of}")
 
 
-def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -> Path:
+def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], threshold: float | None = None) -> Path:
     """PNG: per step the belief over pose for every class (1-D: weighted histogram over azimuth; 2-D: particles
-    over azimuth x elevation, dot area ~ weight; x: the true pose), and the certainty curve."""
+    over azimuth x elevation, dot area ~ weight; x: the true pose), and the certainty curve with the certainty
+    ``threshold`` (when given) as a dashed line. The legend goes beside the first panel, in columns that fit."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -148,7 +164,8 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -
     from matplotlib.ticker import MaxNLocator
 
     n = len(result.steps)
-    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5), squeeze=False)
+    rows_legend = int(np.ceil(len(class_names) / 4))
+    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5 + 0.18 * rows_legend), squeeze=False)
     bins = np.linspace(0.0, 360.0, 73)
     for ax, step in zip(axes[:n, 0], result.steps):
         b = step.belief
@@ -173,13 +190,21 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str]) -
         ax.set_ylabel(f"t={step.t}" + ("" if b.space.dims == 1 else "\nelev."))
     over = "azimuth" if result.steps[0].belief.space.dims == 1 else "azimuth x elevation"
     truth = "" if result.true_class is None else f" (true: {result.true_class})"
-    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class{truth}")
-    axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 6), loc="upper right")
+    # the class names four a row between the title and the first panel: ten classes fit too
+    axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class{truth}", pad=4 + 9 * rows_legend)
+    axes[0, 0].legend(fontsize=6, ncol=min(len(class_names), 4), loc="lower center", bbox_to_anchor=(0.5, 1.0),
+                      frameon=False, borderaxespad=0.2)
     axes[n - 1, 0].set_xlabel("azimuth (deg)")
     ax = axes[n, 0]
-    ax.plot([s.t for s in result.steps], [s.certainty for s in result.steps], "o-")
-    ax.set_ylim(0, 1.05)
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.plot([s.t for s in result.steps], [s.certainty for s in result.steps], "o-", label="certainty")
+    if threshold is not None:
+        ax.axhline(threshold, color="0.4", ls="--", lw=0.8, label=f"threshold {threshold:g}")
+        ax.legend(fontsize=6, loc="lower right")
+    ax.set_ylim(0, 1.0)
+    ax.set_xlim(0.5, max(n, 1) + 0.5)  # one view: an axis around t = 1, not 0.95..1.05
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True, min_n_ticks=1))
+    if n <= 10:
+        ax.set_xticks(range(1, n + 1))
     ax.set_xlabel("views")
     ax.set_ylabel("certainty")
     fig.tight_layout()
