@@ -53,6 +53,8 @@ class _Terminal(io.StringIO):
 
 
 def test_progress_bars_only_on_a_terminal(tmp_path, capsys, monkeypatch):
+    # --no-progress hides the bars for the rest of a process: an earlier test's command may have said it
+    monkeypatch.setattr("avr_nodes.core.progress._HIDDEN", False)
     assert ex.main(["--out", str(tmp_path / "a"), *QUICK]) == 0
     assert "\r" not in capsys.readouterr().err  # stderr is no terminal here: no bar, no carriage return
     terminal = _Terminal()
@@ -63,3 +65,24 @@ def test_progress_bars_only_on_a_terminal(tmp_path, capsys, monkeypatch):
     monkeypatch.setattr("sys.stderr", terminal)
     assert ex.main(["--out", str(tmp_path / "c"), "--no-progress", *QUICK]) == 0
     assert terminal.getvalue() == ""
+
+
+def test_every_shipped_scenario_is_reachable_by_name_and_listed(tmp_path, capsys):
+    from avr_nodes.core.scenario import config_dir, shipped_scenarios
+    from avr_nodes.experiments.cli import _scenario
+
+    names = shipped_scenarios()
+    assert names[:3] == ("cups", "figures", "clutter")
+    assert set(names) == {p.stem for p in config_dir().glob("*.yaml")} and "figures_cost" in names
+    family, source, label = _scenario("figures_cost")
+    assert (family, label) == ("figures", "figures_cost") and source.endswith("figures_cost.yaml")
+    assert Scenario.load("figures_cost").name == "figures_cost"
+    assert ex.main(["--list-scenarios"]) == 0
+    assert capsys.readouterr().out.split() == list(names)
+    assert ex.main(["--list-policies"]) == 0
+    assert {"rl", "random", "info_gain", "info_gain_cost"} <= set(capsys.readouterr().out.split())
+    with pytest.raises(SystemExit, match=r"^experiment: --scenario 'figures_cots' is no shipped scenario \(did you "
+                                         r"mean 'figures_cost'\?\)"):
+        _scenario("figures_cots")
+    with pytest.raises(SystemExit, match=r"^experiment: --out DIR is required for a run"):
+        ex.main(["--scenario", "cups"])

@@ -8,8 +8,10 @@ children). The figures comparison renders a small figures model (20-degree grid,
 """
 from __future__ import annotations
 
+import http.server
 import json
 import os
+import shlex
 import signal
 import socket
 import subprocess
@@ -23,6 +25,7 @@ import numpy as np
 import pytest
 
 from avr_nodes import experiments as ex
+from avr_nodes.experiments.ray_backend import RayBackend, RayClusterError, RaySettings, advertised_problem
 from avr_nodes.experiments.records import without_volatile
 
 pytest.importorskip("ray")
@@ -94,6 +97,81 @@ def test_an_unreachable_address_is_a_clear_error_naming_it(tmp_path: Path, cache
     assert time.monotonic() - t0 < 60.0
     with pytest.raises(SystemExit, match="--backend ray"):
         _run(tmp_path / "out", "cups", CUPS, 1, "--address", f"127.0.0.1:{port}")
+
+
+class _SilentListener:
+    """A TCP port on 127.0.0.1 that accepts connections (the kernel's backlog) and never answers."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket()
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.listen(16)
+        self.address = f"127.0.0.1:{self.sock.getsockname()[1]}"
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+class _TinyHttp:
+    """An HTTP/1.1 server on 127.0.0.1 in a thread (every GET: 200 "hello"), shut down by ``close``."""
+
+    def __init__(self) -> None:
+        class Hello(http.server.BaseHTTPRequestHandler):
+            def do_GET(self) -> None:  # noqa: N802 (the handler's name)
+                self.send_response(200)
+                self.end_headers()
+                self.wfile.write(b"hello")
+
+            def log_message(self, *args: object) -> None:
+                pass
+
+        self.server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), Hello)
+        self.address = f"127.0.0.1:{self.server.server_address[1]}"
+        self.thread = threading.Thread(target=self.server.serve_forever, daemon=True)
+        self.thread.start()
+
+    def close(self) -> None:
+        self.server.shutdown()
+        self.server.server_close()
+        self.thread.join(timeout=10)
+
+
+@pytest.mark.parametrize("kind", ["silent", "http"])
+def test_an_address_that_is_not_a_ray_head_is_a_one_line_error_naming_it(tmp_path: Path, cache: Path,
+                                                                          kind: str) -> None:
+    """``experiment --address`` at a silent TCP listener or an HTTP server (in a subprocess, bounded: before,
+    it waited for minutes without output)."""
+    server = _SilentListener() if kind == "silent" else _TinyHttp()
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p), **RAY_ENV)
+    try:
+        done = subprocess.run([sys.executable, "-m", "avr_nodes.experiments", "--backend", "ray", "--address",
+                               server.address, "--scenario", "cups", "--episodes-per-class", "1", "--no-progress",
+                               "--no-plots", "--out", str(tmp_path / "out"), *_sets(CUPS)],
+                              env=env, capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    finally:
+        server.close()
+    assert done.returncode != 0
+    lines = [line for line in done.stderr.splitlines() if server.address in line]
+    assert len(lines) == 1 and lines[0].startswith("experiment: cannot reach the Ray cluster at " + server.address)
+    assert ("no answer to a gRPC client's greeting" if kind == "silent" else "not as a Ray head's GCS") in lines[0]
+
+
+def test_a_loopback_head_that_advertises_another_address_is_named_with_the_fix() -> None:
+    problem = advertised_problem("127.0.0.1:6379", ["10.0.0.7"])
+    assert problem is not None and problem.startswith("the Ray cluster at 127.0.0.1:6379 advertises its nodes at "
+                                                      "10.0.0.7, not on loopback")
+    assert "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 ray start --head --node-ip-address=127.0.0.1" in problem
+    assert advertised_problem("127.0.0.1:6379", ["127.0.0.1", "10.0.0.7"]) is None
+    assert advertised_problem("127.0.0.1:6379", []) is None
+
+
+def test_the_connect_timeout_is_a_setting(cache: Path) -> None:
+    server = _SilentListener()
+    try:
+        with pytest.raises(RayClusterError, match=f"{server.address}: .* within 0.5 s"):
+            RayBackend(RaySettings(address=server.address, connect_timeout_s=0.5)).start()
+    finally:
+        server.close()
 
 
 # -- a two-node loopback cluster ---------------------------------------------------------------------------------
@@ -225,3 +303,52 @@ def test_two_node_cluster_survives_a_killed_worker_with_identical_records(tmp_pa
     # the node's empty cache got the model and the experience base from the object store
     assert list((tmp_path / "node-cache" / "models").glob("cups_*.npz"))
     assert list((tmp_path / "node-cache" / "experience").glob("cups_*.npz"))
+
+
+# -- docs/cluster.md's single-machine recipe, as written ----------------------------------------------------------
+
+def _recipe() -> list[str]:
+    """The shell lines of docs/cluster.md's "On one machine" block (continuations joined)."""
+    text = (REPO / "docs" / "cluster.md").read_text()
+    block = text.split("## On one machine", 1)[1].split("```", 2)[1]
+    return [line.strip() for line in block.replace("\\\n", " ").splitlines()[1:] if line.strip()]
+
+
+class RecipeHead(LoopbackCluster):
+    """The recipe's ``ray start --head`` line, on a free port, in a private temp dir, one CPU, started with no
+    project path in its environment (the user's shell has not sourced the workspace)."""
+
+    def start_line(self, line: str) -> None:
+        words = shlex.split(line.replace("6379", str(self.port)).replace("$(nproc)", "1"))
+        env = {k: v for k, v in self.env.items() if k != "PYTHONPATH"}
+        while "=" in words[0]:
+            key, value = words.pop(0).split("=", 1)
+            env[key] = value
+        assert words[:2] == [".venv/bin/ray", "start"]
+        cmd = [str(Path(sys.executable).parent / "ray"), *words[1:], f"--temp-dir={self.temp_dir}",
+               "--object-store-memory", "100000000"]
+        done = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=120, cwd=self.root)
+        assert done.returncode == 0, done.stdout[-2000:] + done.stderr[-2000:]
+
+
+def test_the_single_machine_recipe_of_docs_cluster_md_runs_as_written(tmp_path: Path, cache: Path) -> None:
+    start, run, stop = _recipe()
+    assert stop == ".venv/bin/ray stop"  # replaced here by stopping this test's processes by pid
+    env = {k: v for k, v in os.environ.items() if k != "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"}
+    head = RecipeHead(tmp_path, env)
+    try:
+        head.start_line(start)
+        table = _proc_table()
+        raylets = [table[p][1] for p in head.raylets()]
+        assert len(raylets) == 1 and "--node_ip_address=127.0.0.1 " in raylets[0]  # advertised: loopback
+        assert RayBackend(RaySettings(address=head.address))._node_addresses(head.address) == ["127.0.0.1"]
+        words = shlex.split(run.replace("6379", str(head.port)))
+        assert words[0] == "experiment"
+        out = words.index("--out")
+        words[out + 1] = str(tmp_path / "out")
+        rc = ex.main([*words[1:], "--no-progress", "--no-plots", *_sets(CUPS)])
+        assert rc == 0  # the workers imported the project through the job's PYTHONPATH
+        summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+        assert summary["machine"]["backend"]["address"] == f"127.0.0.1:{head.port}"
+    finally:
+        head.stop()

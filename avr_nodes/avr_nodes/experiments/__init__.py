@@ -33,7 +33,7 @@ from __future__ import annotations
 
 from .cli import build_parser, main
 from .outputs import write_outputs
-from .parallel import SourceSpec, episode_seed, run_episodes, run_experiment
+from .parallel import RunInterrupted, SourceSpec, episode_seed, run_episodes, run_experiment
 from .plots import write_plots
 from .records import FORMAT_VERSION, EpisodeRecord, EpisodeSource
 from .settings import (
@@ -63,6 +63,7 @@ __all__ = [
     "EpisodeSource",
     "MemoRender",
     "PipelineEpisodeSource",
+    "RunInterrupted",
     "Setting",
     "SourceSpec",
     "best_planned",

@@ -5,6 +5,9 @@ A backend gets every task at once and yields ``(task index, outcome)`` as episod
 episode's randomness comes from its (seed, class, episode) alone (:func:`episode_seed`), so where and when a task
 runs changes no record. The same holds for training episodes (``work="train"``: experience collection, paper 5.1;
 ``core.training.training_seed``), whose outcome is a ``core.training.TrainingEpisode`` (:func:`run_task`).
+
+Ctrl-C reaches the pool's workers too (they share the terminal's process group): they ignore SIGINT, so only this
+process sees the KeyboardInterrupt and stops the pool (no tracebacks of workers); the caller keeps what finished.
 """
 from __future__ import annotations
 
@@ -13,6 +16,8 @@ import importlib
 import logging
 import multiprocessing as mp
 import os
+import signal
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -134,6 +139,7 @@ _WORKER: dict[str, EpisodeSource] = {}
 
 
 def _worker_init(spec: SourceSpec, log_level: int) -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent handles Ctrl-C and terminates the pool
     logging.basicConfig(level=log_level, format="%(levelname)s %(name)s: %(message)s")
     limit_threads()
     _WORKER["source"] = spec.build()
@@ -145,12 +151,18 @@ def _worker_run(work: Work, task: Task) -> tuple[int, Outcome]:
 
 @contextlib.contextmanager
 def _single_threaded_children() -> Iterator[None]:
-    """Spawned workers read the BLAS thread variables when they import numpy: set them for the spawn."""
+    """Spawned workers read the BLAS thread variables when they import numpy: set them for the spawn. SIGINT is
+    ignored while they start (an ignored signal stays ignored in a spawned child, so a Ctrl-C while they import
+    prints no traceback of theirs); ``_worker_init`` ignores it again for workers the pool starts later."""
     saved = {v: os.environ.get(v) for v in _THREAD_VARS}
     os.environ.update(single_thread_env())
+    main = threading.current_thread() is threading.main_thread()
+    handler = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
     try:
         yield
     finally:
+        if handler is not None:
+            signal.signal(signal.SIGINT, handler)
         for v, old in saved.items():
             if old is None:
                 os.environ.pop(v, None)

@@ -3,23 +3,28 @@ and plots of an existing summary) and write the outputs."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import logging
 import os
 import shlex
+import signal
 import sys
-from collections.abc import Callable, Sequence
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any, TypeVar
 
+from avr_nodes.assembly import ModelFileMissingError
 from avr_nodes.core.files import FileWriteError, check_writable_dir
-from avr_nodes.core.params import did_you_mean
-from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items
+from avr_nodes.core.params import CommandParser, did_you_mean
+from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items, scenario_file, shipped_scenarios
 
 from .outputs import write_outputs
-from .parallel import SourceSpec, run_experiment
-from .records import FORMAT_VERSION
+from .parallel import RunInterrupted, SourceSpec, run_experiment
+from .provenance import EPISODES_FILE, DirtyTreeError, check_results_tree, provenance, read_episodes
+from .records import FORMAT_VERSION, EpisodeRecord
 from .settings import (
     BACKGROUNDS,
     PAPER_EPISODES_PER_CLASS,
@@ -27,6 +32,7 @@ from .settings import (
     POLICIES,
     SCENARIOS,
     Setting,
+    dedupe_settings,
     default_settings,
 )
 from .tables import markdown_tables
@@ -66,19 +72,21 @@ def _names_arg(allowed: Sequence[str]) -> Callable[[str], list[str]]:
 
 def build_parser() -> argparse.ArgumentParser:
     floats, ints = _list_arg(float, "numbers"), _list_arg(int, "integers")
-    p = argparse.ArgumentParser(
+    p = CommandParser(
         prog="experiment",
         description="Reproduce the paper's tables and figures (planned rl beside random and info_gain); writes "
                     "summary.json, tables.md and PNG plots into --out.")
     p.add_argument("--scenario", default="cups",
-                   help="scenario name (cups, figures, clutter: avr_nodes/config/<name>.yaml) or the path of a scenario "
-                        "file, as the planner takes; a file gets the tables and defaults of the paper's scenario with "
-                        "its object set")
+                   help="a shipped scenario's name (--list-scenarios: avr_nodes/config/<name>.yaml) or the path of a "
+                        "scenario file, as the planner takes; one other than cups, figures, clutter gets the tables "
+                        "and defaults of the paper's scenario with its object set")
+    p.add_argument("--list-scenarios", action="store_true", help="print the shipped scenarios' names, one a line")
+    p.add_argument("--list-policies", action="store_true", help="print the policies' names, one a line")
     p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
     p.add_argument("--episodes-per-class", type=int, default=None,
                    help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
                         "default: the scenario's quick budget, see docs/results/README.md)")
-    p.add_argument("--out", type=Path, required=True, help="output directory (created)")
+    p.add_argument("--out", type=Path, default=None, help="output directory (created; required for a run)")
     p.add_argument("--policies", type=_names_arg(POLICIES), default=None,
                    help=f"comma-separated among {','.join(POLICIES)} (default rl,random,info_gain; clutter: "
                         "rl,random)")
@@ -104,6 +112,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress", action="store_true", help="no progress bars (they are drawn only on a terminal)")
     p.add_argument("--from-summary", type=Path, default=None, metavar="SUMMARY_JSON",
                    help="run nothing: rewrite tables.md and the plots of an existing summary.json into --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run in --out: run only the episodes its episodes.jsonl lacks "
+                        "(the same options as the interrupted run)")
     p.add_argument("--source", default=DEFAULT_SOURCE, help=argparse.SUPPRESS)
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -114,7 +125,11 @@ def _scenario(text: str) -> tuple[str, str, str]:
     name or the file's absolute path, the name the summary gives it)."""
     if text in SCENARIOS:
         return text, text, text
-    path = Path(text)
+    path = scenario_file(text)  # a shipped scenario's name (figures_cost) is its file
+    if not path.is_file() and not is_file_reference(text):
+        names = shipped_scenarios()
+        raise SystemExit(f"experiment: --scenario {text!r} is no shipped scenario{did_you_mean(text, names)}: "
+                         f"give one of {', '.join(names)} (--list-scenarios) or a scenario file's path")
     if not path.is_file():
         raise SystemExit(f"experiment: --scenario {text!r} is neither one of {', '.join(SCENARIOS)} nor a scenario "
                          "file")
@@ -165,26 +180,106 @@ def _rewrite(args: argparse.Namespace) -> int:
     return 0
 
 
+def _resume_records(out: Path, identity: dict[str, Any]) -> dict[str, list[EpisodeRecord]]:
+    """``--resume``: the finished records of the run stored in ``out``, whose header must match ``identity`` (scenario,
+    seed, episodes per class, settings, ``--set`` overrides, source); SystemExit naming what differs."""
+    path = Path(out) / EPISODES_FILE
+    if not path.is_file():
+        raise SystemExit(f"experiment: --resume: {path} does not exist, there is no run to resume in --out {out}; "
+                         "run without --resume")
+    try:
+        head, records = read_episodes(path)
+    except ValueError as exc:
+        raise SystemExit(f"experiment: --resume: {exc}; run without --resume to start afresh") from None
+    differ = []
+    for key, now in identity.items():
+        stored = head.get(key)
+        if stored == now:
+            continue
+        if key == "settings" and isinstance(stored, list):
+            gone, new = [n for n in stored if n not in now], [n for n in now if n not in stored]
+            differ.append(f"settings: stored {', '.join(gone) or '-'} / now {', '.join(new) or '-'}"
+                          if gone or new else "settings: in another order")
+        else:
+            differ.append(f"{key}: stored {json.dumps(stored)} / now {json.dumps(now)}")
+    if differ:
+        raise SystemExit(f"experiment: --resume: this run is not the one stored in {path} ({'; '.join(differ)}): "
+                         "give the stored run's options, or another --out to start afresh")
+    return records
+
+
+def _raise_interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM stops the run as Ctrl-C does (the finished episodes are written), in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+@contextlib.contextmanager
+def _no_interrupts() -> Iterator[None]:
+    """SIGINT and SIGTERM ignored (in the main thread), while an interrupted run's files are written."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = {sig: signal.signal(sig, signal.SIG_IGN) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in old.items():
+            if handler is not None:
+                signal.signal(sig, handler)
+
+
+def _interrupted(args: argparse.Namespace, exc: RunInterrupted, identity: dict[str, Any], command: str) -> int:
+    """Write the finished episodes and the partial summary of an interrupted run, say how to resume; exit code 130."""
+    with _no_interrupts():
+        if exc.summary is not None:
+            exc.summary["provenance"] = provenance(args.out)
+            write_outputs(exc.summary, args.out, plots=not args.no_plots, records=exc.records, header=identity)
+    resume = command if args.resume else command + " --resume"
+    print(f"experiment: interrupted after {exc.finished} of {exc.planned} episodes; the finished ones are in "
+          f"{args.out}; resume with: {resume}", file=sys.stderr)
+    return 130
+
+
 def _run(args: argparse.Namespace, spec: SourceSpec, settings: list[Setting], epc: int, label: str,
-         command: str) -> dict[str, Any]:
-    """The run on the chosen backend (``--backend``, ``--address``)."""
+         command: str, records: dict[str, list[EpisodeRecord]],
+         done: dict[str, list[EpisodeRecord]] | None = None) -> dict[str, Any]:
+    """The run on the chosen backend (``--backend``, ``--address``); ``records`` receives the episode records,
+    ``done``: those of the interrupted run being resumed."""
     if args.backend == "local":
         if args.address is not None:
             raise SystemExit("experiment: --address needs --backend ray")
         return run_experiment(spec, settings, epc, args.seed, workers=args.workers, progress=not args.no_progress,
-                              scenario=label, command=command)
+                              scenario=label, command=command, records_out=records, done=done)
     from .ray_backend import RayBackend, RayClusterError, RaySettings
 
     try:
         with RayBackend(RaySettings(address=args.address, num_cpus=max(1, args.workers))) as backend:
             return run_experiment(spec, settings, epc, args.seed, progress=not args.no_progress, scenario=label,
-                                  command=command, backend=backend)
+                                  command=command, backend=backend, records_out=records, done=done)
     except RayClusterError as exc:
         raise SystemExit(f"experiment: {exc}") from None
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.list_scenarios or args.list_policies:
+        print("\n".join(shipped_scenarios() if args.list_scenarios else POLICIES))
+        return 0
+    if args.out is None:
+        raise SystemExit("experiment: --out DIR is required for a run (where summary.json, episodes.jsonl, tables.md "
+                         "and the plots go)")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:  # where the outputs go, checked before any episode runs
@@ -193,6 +288,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         raise SystemExit(f"experiment: {exc}") from None
     if args.from_summary is not None:
         return _rewrite(args)
+    try:  # a run under docs/results names its commit: not from uncommitted changes
+        check_results_tree(args.out)
+    except DirtyTreeError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
     family, source_scenario, label = _scenario(args.scenario)
     if args.workers < 0:
         raise SystemExit(f"experiment: --workers must be >= 0, got {args.workers}")
@@ -214,8 +313,24 @@ def main(argv: Sequence[str] | None = None) -> int:
         kwargs["overrides"] = overrides
     spec = SourceSpec(args.source, kwargs)
     command = "experiment " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-    summary = _run(args, spec, settings, epc, label, command)
-    paths = write_outputs(summary, args.out, plots=not args.no_plots)
+    # what a --resume must match: the header of episodes.jsonl carries it (with scenario, seed, episodes per class)
+    identity: dict[str, Any] = {"scenario": label, "seed": int(args.seed), "episodes_per_class": int(epc),
+                                "settings": [s.name for s in dedupe_settings(settings)],
+                                "overrides": json.loads(json.dumps(overrides, default=str)), "source": args.source}
+    done = _resume_records(args.out, identity) if args.resume else None
+    records: dict[str, list[EpisodeRecord]] = {}
+    try:
+        with _sigterm_as_interrupt():
+            summary = _run(args, spec, settings, epc, label, command, records, done)
+    except RunInterrupted as exc:
+        return _interrupted(args, exc, identity, command)
+    except KeyboardInterrupt:  # before the run began (the episode source was being built): nothing finished
+        print(f"experiment: interrupted before any episode ran; nothing was written to {args.out}", file=sys.stderr)
+        return 130
+    except ModelFileMissingError as exc:
+        raise SystemExit(f"experiment: {exc}") from None
+    summary["provenance"] = provenance(args.out)
+    paths = write_outputs(summary, args.out, plots=not args.no_plots, records=records, header=identity)
     print(markdown_tables(summary))
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0

@@ -1,7 +1,11 @@
 """Running the experiment: every (setting, class, episode) on a backend (``backends``: this process or a pool of
 worker processes with one BLAS thread each; ``ray_backend``: a Ray cluster), the randomness of an episode from its
 (seed, class, episode) alone, and the summary of all settings. The training episodes of the rl settings whose
-experience base is not cached yet run on the same backend first (:func:`train_settings`)."""
+experience base is not cached yet run on the same backend first (:func:`train_settings`).
+
+Ctrl-C (or SIGTERM, which the command line turns into one) during a run raises :class:`RunInterrupted`, which
+carries the records of the episodes that finished and a partial summary of them (``"interrupted": true``); a run
+given those records back (``done``) runs only the missing episodes and gives the records of one uninterrupted run."""
 from __future__ import annotations
 
 import dataclasses
@@ -9,18 +13,20 @@ import logging
 import os
 import platform
 import time
-from collections.abc import Hashable, Sequence
+from collections.abc import Hashable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
 from avr_nodes.core.progress import bar as progress_bar
 from avr_nodes.core.training import TrainingEpisode
 
 from .backends import BLOCK, EpisodeBackend, SourceSpec, Task, episode_seed, local_backend
+from .intervals import calibration, comparisons, record_intervals
 from .records import FORMAT_VERSION, EpisodeRecord, EpisodeSource
 from .settings import CUPS_THEORETICAL_MIN_VIEWS, PAPER_EPISODES_PER_CLASS, Setting, dedupe_settings
 from .statistics import summarize
 
-__all__ = ["SourceSpec", "TrainableSource", "episode_seed", "run_episodes", "run_experiment", "train_settings"]
+__all__ = ["Done", "RunInterrupted", "SourceSpec", "TrainableSource", "episode_seed", "run_episodes", "run_experiment",
+           "train_settings"]
 
 
 @runtime_checkable
@@ -37,11 +43,31 @@ class TrainableSource(Protocol):
 
 log = logging.getLogger("avr.experiment")
 
+#: Finished episode records of an earlier run: setting name -> its records (``provenance.read_episodes``).
+Done = Mapping[str, Sequence[EpisodeRecord]]
+
+
+class RunInterrupted(KeyboardInterrupt):
+    """A run stopped by Ctrl-C or SIGTERM: ``records`` the finished episodes' records per setting (``run_episodes``:
+    by Setting; ``run_experiment``: by setting name, in task order), ``finished`` of ``planned`` episodes, and
+    (``run_experiment``) the partial ``summary`` of the finished ones."""
+
+    def __init__(self, records: Mapping[Any, list[EpisodeRecord]], finished: int, planned: int,
+                 summary: dict[str, Any] | None = None) -> None:
+        super().__init__(f"interrupted after {finished} of {planned} episodes")
+        self.records = dict(records)
+        self.finished = finished
+        self.planned = planned
+        self.summary = summary
+
 
 def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Setting], episodes_per_class: int,
                  seed: int, workers: int, progress: bool = True, start_method: str = "spawn",
-                 backend: EpisodeBackend | None = None) -> dict[Setting, list[EpisodeRecord]]:
+                 backend: EpisodeBackend | None = None, done: Done | None = None) -> dict[Setting, list[EpisodeRecord]]:
     """Run every (setting, class, episode) and return the records per setting, in a fixed order.
+
+    ``done``: records of an earlier run (setting name -> records) taken as they are; only the other tasks run.
+    Ctrl-C raises :class:`RunInterrupted` with the records finished so far (``done``'s among them).
 
     ``backend`` None: the local one of ``workers`` (``backends.local_backend``): >= 1 a pool of that many processes
     (``start_method`` 'spawn' or 'forkserver'), each building its own source from ``spec`` and running with one
@@ -63,23 +89,35 @@ def run_episodes(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Set
     triples = [(s, c, e) for c in range(k) for b in range(0, episodes_per_class, BLOCK) for s in settings
                for e in range(b, min(b + BLOCK, episodes_per_class))]
     tasks: list[Task] = [(i, s, c, e, int(seed)) for i, (s, c, e) in enumerate(triples)]
-    results: list[EpisodeRecord | None] = [None] * len(tasks)
-    bar = progress_bar(total=len(tasks), enabled=progress, desc="episodes", unit="ep", smoothing=0.05)
+    known = {(name, r.class_index, r.episode): r for name, recs in (done or {}).items() for r in recs}
+    results: list[EpisodeRecord | None] = [known.get((s.name, c, e)) for _, s, c, e, _ in tasks]
+    todo = [t for t, r in zip(tasks, results) if r is None]
+    bar = progress_bar(total=len(todo), enabled=progress, desc="episodes", unit="ep", smoothing=0.05)
     try:
-        for i, rec in backend.run(spec, source, tasks):
-            assert isinstance(rec, EpisodeRecord)
-            results[i] = rec
-            bar.update(1)
+        if todo:
+            for i, rec in backend.run(spec, source, todo):
+                assert isinstance(rec, EpisodeRecord)
+                results[i] = rec
+                bar.update(1)
+    except KeyboardInterrupt:
+        raise RunInterrupted(_per_setting(settings, tasks, results), sum(r is not None for r in results),
+                             len(tasks)) from None
     finally:
         bar.close()
     missing = [t for t, r in zip(tasks, results) if r is None]
     if missing:
         raise RuntimeError(f"the backend returned no record for {len(missing)} of {len(tasks)} episodes (first: "
                            f"setting {missing[0][1].name}, class {missing[0][2]}, episode {missing[0][3]})")
+    return _per_setting(settings, tasks, results)
+
+
+def _per_setting(settings: Sequence[Setting], tasks: Sequence[Task],
+                 results: Sequence[EpisodeRecord | None]) -> dict[Setting, list[EpisodeRecord]]:
+    """The records (those not None) per setting, in task order."""
     out: dict[Setting, list[EpisodeRecord]] = {s: [] for s in settings}
     for (_, s, _, _, _), maybe in zip(tasks, results):
-        assert maybe is not None
-        out[s].append(maybe)
+        if maybe is not None:
+            out[s].append(maybe)
     return out
 
 
@@ -128,9 +166,17 @@ def train_settings(spec: SourceSpec, source: EpisodeSource, settings: Sequence[S
 
 def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_class: int, seed: int,
                    workers: int = 2, progress: bool = True, scenario: str = "",
-                   command: str | None = None, backend: EpisodeBackend | None = None) -> dict[str, Any]:
+                   command: str | None = None, backend: EpisodeBackend | None = None,
+                   records_out: dict[str, list[EpisodeRecord]] | None = None,
+                   done: Done | None = None) -> dict[str, Any]:
     """Prepare (model, training) every setting, run the evaluation episodes on ``backend`` (default: the local one
-    of ``workers``), return the summary dict."""
+    of ``workers``), return the summary dict. ``records_out`` (optional) receives every setting's episode records
+    by setting name (``provenance.write_episodes`` stores them beside the summary). ``done``: the records of an
+    interrupted run of the same settings and seed (setting name -> records); only the missing episodes run.
+
+    Ctrl-C (KeyboardInterrupt) while preparing or evaluating raises :class:`RunInterrupted` with the finished
+    records by setting name (also put into ``records_out``) and the summary of them, marked ``"interrupted": true``
+    with ``episodes_finished`` and ``episodes_planned``."""
     if backend is None:
         backend = local_backend(workers)
     t_start = time.perf_counter()
@@ -146,6 +192,32 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
         same_as[s] = first.setdefault(key, s)
     unique = list(first.values())
     prepare_times: dict[str, float] = {}
+    try:
+        return _prepare_and_run(spec, source, settings, unique, same_as, prepare_times, backend, episodes_per_class,
+                                seed, workers, progress, scenario, command, t_start, records_out, done)
+    except KeyboardInterrupt as exc:
+        if isinstance(exc, RunInterrupted):
+            ran, finished, planned = exc.records, exc.finished, exc.planned
+        else:  # while preparing: only the given records
+            ran = {s: list((done or {}).get(s.name, ())) for s in unique}
+            finished = sum(len(v) for v in ran.values())
+            planned = len(unique) * len(source.class_names) * episodes_per_class
+        t_done = time.perf_counter()
+        by_name: dict[str, list[EpisodeRecord]] = {}
+        summary = _summary(source, settings, same_as, ran, prepare_times, backend, seed, episodes_per_class, scenario,
+                           command, (t_start, min(t_done, t_start + sum(prepare_times.values())), t_done), by_name)
+        summary.update(interrupted=True, episodes_finished=finished, episodes_planned=planned)
+        if records_out is not None:
+            records_out.update(by_name)
+        raise RunInterrupted(by_name, finished, planned, summary) from None
+
+
+def _prepare_and_run(spec: SourceSpec, source: EpisodeSource, settings: Sequence[Setting], unique: list[Setting],
+                     same_as: Mapping[Setting, Setting], prepare_times: dict[str, float], backend: EpisodeBackend,
+                     episodes_per_class: int, seed: int, workers: int, progress: bool, scenario: str,
+                     command: str | None, t_start: float, records_out: dict[str, list[EpisodeRecord]] | None,
+                     done: Done | None) -> dict[str, Any]:
+    """The preparation of the ``unique`` settings, their episodes and the summary of every setting."""
     if isinstance(source, TrainableSource):  # the models first, then every missing base's training on the backend
         for s in unique:
             t0 = time.perf_counter()
@@ -158,10 +230,23 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
         source.prepare(s)
         prepare_times[s.name] = prepare_times.get(s.name, 0.0) + time.perf_counter() - t0
     t_prepared = time.perf_counter()
-    ran = run_episodes(spec, source, unique, episodes_per_class, seed, workers, progress, backend=backend)
+    ran = run_episodes(spec, source, unique, episodes_per_class, seed, workers, progress, backend=backend,
+                       done=done)
     t_done = time.perf_counter()
+    return _summary(source, settings, same_as, ran, prepare_times, backend, seed, episodes_per_class, scenario,
+                    command, (t_start, t_prepared, t_done), records_out)
+
+
+def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mapping[Setting, Setting],
+             ran: Mapping[Setting, list[EpisodeRecord]], prepare_times: dict[str, float], backend: EpisodeBackend,
+             seed: int, episodes_per_class: int, scenario: str, command: str | None,
+             times: tuple[float, float, float], records_out: dict[str, list[EpisodeRecord]] | None) -> dict[str, Any]:
+    """The summary of the records ``ran`` (per unique setting; ``same_as``: every setting's unique one)."""
+    t_start, t_prepared, t_done = times
     records = {s: ran[same_as[s]] for s in settings}
-    prepare_times.update({s.name: prepare_times[same_as[s].name] for s in settings})
+    if records_out is not None:
+        records_out.update({s.name: records[s] for s in settings})
+    prepare_times.update({s.name: prepare_times.get(same_as[s].name, 0.0) for s in settings})
     summary: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
         "scenario": scenario,
@@ -174,6 +259,9 @@ def run_experiment(spec: SourceSpec, settings: Sequence[Setting], episodes_per_c
         "config": source.config(),
         "settings": [{"name": s.name, "policy": s.policy, **s.params(), "groups": list(s.groups)} for s in settings],
         "policies": _policy_entries(source, settings, records, prepare_times),
+        "comparisons": comparisons({s.name: records[s] for s in settings if records[s]},
+                                   {s.name: s.policy for s in settings},
+                                   float(source.threshold)),
         "run_time_seconds": {
             "total": t_done - t_start,
             "prepare": t_prepared - t_start,
@@ -204,7 +292,11 @@ def _policy_entries(source: EpisodeSource, settings: Sequence[Setting], records:
     name exists."""
     policies: dict[str, Any] = {}
     for s in settings:
+        if not records[s]:  # an interrupted run's setting that finished no episode
+            continue
         entry = summarize(records[s], source.threshold, len(source.class_names))
+        entry["rate_at_t_ci95"] = record_intervals(records[s])
+        entry["calibration"] = calibration(records[s], float(source.threshold))
         entry["policy"] = s.policy
         entry["setting"] = s.params()
         entry["groups"] = list(s.groups)
@@ -213,7 +305,7 @@ def _policy_entries(source: EpisodeSource, settings: Sequence[Setting], records:
         policies[s.name] = entry
     pooled: dict[str, list[Setting]] = {}
     for s in settings:
-        if s.background is not None:
+        if s.background is not None and records[s]:
             pooled.setdefault(dataclasses.replace(s, background=None).name, []).append(s)
     for name, group in pooled.items():
         if len(group) > 1 and name not in policies:

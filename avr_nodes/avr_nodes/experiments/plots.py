@@ -43,7 +43,37 @@ def write_plots(summary: Summary, out: Path) -> list[Path]:
         written.append(_plot_rates(summary, g, names, out, plt))
     if "fig5" in groups:
         written.append(_plot_fig5(summary, groups["fig5"], out, plt))
+    if any(e.get("calibration", {}).get("bins") for e in summary["policies"].values()):
+        written.append(_plot_calibration(summary, out, plt))
     return written
+
+
+def _plot_calibration(summary: Summary, out: Path, plt: ModuleType) -> Path:
+    """The reliability diagram of the terminal certainty: accuracy against mean certainty per bin, one line per
+    policy setting (the best planned one and the baselines when there are many), the diagonal and the threshold."""
+    pols = summary["policies"]
+    rl = [n for n, e in pols.items() if e["policy"] == "rl"]
+    best = best_planned(summary)
+    names = [n for n, e in pols.items() if e["policy"] != "rl" and "pooled" not in e.get("groups", [])]
+    names = (rl if len(rl) <= 4 else [best] if best else []) + names
+    fig, ax = plt.subplots(figsize=(5.5, 5))
+    ax.plot([0, 1], [0, 1], color="0.6", lw=0.8, label="calibrated")
+    thr = float(summary["certainty_threshold"])
+    ax.axvline(thr, color="0.4", ls="--", lw=0.8, label=f"threshold {thr:g}")
+    for n in names:
+        bins = pols[n].get("calibration", {}).get("bins") or []
+        if bins:
+            style = BASELINE_STYLES.get(pols[n]["policy"], {"color": POLICY_COLORS["rl"]})
+            ax.plot([b["mean_certainty"] for b in bins], [b["accuracy"] for b in bins], marker="o",
+                    label=row_label(pols[n]), **{k: v for k, v in style.items() if k != "ls"})
+    ax.set_xlabel("terminal certainty (bin mean)")
+    ax.set_ylabel("share correct")
+    ax.set_xlim(0, 1.01)
+    ax.set_ylim(0, 1.01)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    scen = summary["scenario"] or "experiment"
+    return _save(plt, fig, out / f"{scen}_calibration.png", f"{scen}: is the certainty a probability?")
 
 
 def _plot_rates(summary: Summary, g: str, names: Sequence[str], out: Path, plt: ModuleType) -> Path:
@@ -63,7 +93,12 @@ def _plot_rates(summary: Summary, g: str, names: Sequence[str], out: Path, plt: 
         elif many:
             style.update(lw=0.8, marker=None, alpha=0.6)
         label = row_label(e) if not (many and e["policy"] == "rl") else None
-        ax.plot(t, _percent(e["rate_at_t"]), label=label, **style)
+        line = ax.plot(t, _percent(e["rate_at_t"]), label=label, **style)[0]
+        cis = e.get("rate_at_t_ci95")
+        if cis and not (many and e["policy"] == "rl"):  # the Wilson 95 % band of each drawn rate
+            lo = _percent([None if c is None else c[0] for c in cis])
+            hi = _percent([None if c is None else c[1] for c in cis])
+            ax.fill_between(t, lo, hi, color=line.get_color(), alpha=0.12, lw=0)
     if many:
         best = best_planned({**summary, "policies": {n: pols[n] for n in rl_names}})
         if best:

@@ -15,6 +15,11 @@ Loopback: Ray 2.x replaces a node address of ``127.0.0.1`` by the machine's outw
 every interface) unless ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``; for a local instance and a loopback ``--address``
 this module sets it, so every Ray process binds 127.0.0.1 only. Usage statistics are off
 (``RAY_USAGE_STATS_ENABLED=0``).
+
+Connecting is bounded (``RaySettings.connect_timeout_s``): before ``ray.init`` the head's port must answer an HTTP/2
+client preface as a gRPC server does (a silent port or an HTTP server is an error naming the address), and a
+loopback head must advertise a loopback node. The job's ``PYTHONPATH`` (``worker_pythonpath``) makes every node's
+workers import the project from where the driver imported it.
 """
 from __future__ import annotations
 
@@ -35,7 +40,7 @@ from .backends import BLOCK, Outcome, SourceSpec, Task, Work, limit_threads, run
 from .records import EpisodeSource
 from .settings import Setting
 
-__all__ = ["RayBackend", "RayClusterError", "RaySettings", "cache_files"]
+__all__ = ["RayBackend", "RayClusterError", "RaySettings", "advertised_problem", "cache_files", "worker_pythonpath"]
 
 #: The cache files of a run: path relative to the cache directory -> contents.
 CacheFiles = dict[str, bytes]
@@ -49,13 +54,13 @@ class RayClusterError(RuntimeError):
 class RaySettings:
     """``address`` None: a local instance on loopback (``num_cpus``, default this machine's cores;
     ``object_store_memory`` bytes, default Ray's), shut down at the end. ``connect_timeout_s`` bounds reaching the
-    cluster, ``stall_timeout_s`` the wait for the next finished chunk, ``max_retries`` the re-runs of a chunk
+    cluster's head (a TCP connect and its GCS's first answer), ``stall_timeout_s`` the wait for the next finished chunk, ``max_retries`` the re-runs of a chunk
     whose worker died."""
 
     address: str | None = None
     num_cpus: int | None = None
     object_store_memory: int | None = None
-    connect_timeout_s: float = 60.0
+    connect_timeout_s: float = 10.0
     stall_timeout_s: float = 3600.0
     max_retries: int = 5
 
@@ -134,6 +139,22 @@ def _run_chunk(run_id: str, box: list[Any], chunk: list[Task], work: Work = "eva
     return [(t[0], run_task(source, t, work)) for t in chunk]
 
 
+#: The top-level packages of this project a worker imports (those this driver has imported come first on the path).
+PROJECT_PACKAGES = ("avr_nodes", "avr_interfaces", "avr_sim")
+
+
+def worker_pythonpath() -> str:
+    """The job's ``PYTHONPATH``: the directories holding this project's packages as this driver imported them,
+    then the driver's ``sys.path``; so a node's workers import the project without the user's shell having
+    sourced anything (every node has the project at the same path, docs/cluster.md)."""
+    roots: list[str] = []
+    for name in PROJECT_PACKAGES:
+        module = sys.modules.get(name)
+        for location in getattr(module, "__path__", None) or []:
+            roots.append(str(Path(location).resolve().parent))
+    return os.pathsep.join(dict.fromkeys(p for p in roots + sys.path if p))
+
+
 def _host_port(address: str) -> tuple[str, int] | None:
     host, sep, port = address.rpartition(":")
     if not sep or not port.isdigit() or "://" in address:
@@ -148,6 +169,55 @@ def _is_loopback(host: str) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return False
+
+
+#: What an HTTP/2 client sends first (RFC 9113, section 3.4): the preface and an empty SETTINGS frame.
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + bytes([0, 0, 0, 4, 0, 0, 0, 0, 0])
+_H2_FRAME_HEADER = 9
+_H2_SETTINGS = 4
+
+
+def _grpc_preface_answer(hp: tuple[str, int], timeout: float) -> bytes:
+    """The first bytes a server at ``hp`` answers to an HTTP/2 client preface (empty: it closed the connection);
+    ``TimeoutError`` naming the step when the connect or the answer takes longer than ``timeout`` seconds."""
+    try:
+        sock = socket.create_connection(hp, timeout=timeout)
+    except TimeoutError as exc:
+        raise TimeoutError("no TCP connection") from exc
+    answer = b""
+    with sock:
+        sock.settimeout(timeout)
+        try:
+            sock.sendall(_H2_PREFACE)
+            while len(answer) < _H2_FRAME_HEADER:
+                part = sock.recv(_H2_FRAME_HEADER - len(answer))
+                if not part:
+                    break
+                answer += part
+        except TimeoutError as exc:
+            raise TimeoutError("a TCP connection, but no answer to a gRPC client's greeting") from exc
+        except ConnectionResetError:
+            pass  # what it sent before it reset the connection is its answer
+    return answer
+
+
+def _is_http2_settings(header: bytes) -> bool:
+    """Whether ``header`` is the frame header of an HTTP/2 SETTINGS frame on stream 0 (a server's preface)."""
+    return (len(header) == _H2_FRAME_HEADER and header[3] == _H2_SETTINGS
+            and int.from_bytes(header[5:9], "big") & 0x7FFFFFFF == 0)
+
+
+def advertised_problem(address: str, node_addresses: Sequence[str]) -> str | None:
+    """Why a driver on loopback cannot join the cluster at the loopback ``address`` whose alive nodes advertise
+    ``node_addresses`` (None: one of them is loopback, or none is known): a head that advertises the machine's
+    outward address (``ray start`` without ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``) has no raylet on 127.0.0.1,
+    and ``ray.init`` would wait a minute for one."""
+    if not node_addresses or any(_is_loopback(a) for a in node_addresses):
+        return None
+    shown = ", ".join(sorted(set(node_addresses)))
+    return (f"the Ray cluster at {address} advertises its nodes at {shown}, not on loopback, so a driver on "
+            "127.0.0.1 cannot join it; restart its head with RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 ray start --head "
+            "--node-ip-address=127.0.0.1 ... (docs/cluster.md, 'On one machine')")
 
 
 class RayBackend:
@@ -187,9 +257,12 @@ class RayBackend:
 
         if loopback:
             ray_constants.ENABLE_RAY_CLUSTER = False  # ray imported before the variable was set: the same effect
+        if hp is not None and loopback:
+            problem = advertised_problem(address or "", self._node_addresses(address or ""))
+            if problem:
+                raise RayClusterError(problem)
         env_vars = single_thread_env()
-        if address is None:  # this machine: the workers import what this process imports
-            env_vars["PYTHONPATH"] = os.pathsep.join(p for p in sys.path if p)
+        env_vars["PYTHONPATH"] = worker_pythonpath()  # the job's workers import what this driver imports
         kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                                   "runtime_env": {"env_vars": env_vars}}
         if loopback:
@@ -208,14 +281,34 @@ class RayBackend:
         self.started_local = address is None
 
     def _check_reachable(self, address: str, hp: tuple[str, int]) -> None:
-        """A bounded TCP connect to the head's GCS port first: ``ray.init`` retries an unreachable address for
-        minutes."""
+        """A bounded check that a Ray head's GCS answers at ``hp`` (``ray.init`` retries an address that is
+        unreachable or not Ray for minutes): a TCP connect, then the HTTP/2 connection preface a gRPC server
+        answers with its SETTINGS frame, both within ``connect_timeout_s``."""
+        timeout = self.settings.connect_timeout_s
+        fix = "start its head with 'ray start --head --port PORT' and give --address HOST:PORT of that head"
         try:
-            with socket.create_connection(hp, timeout=min(10.0, self.settings.connect_timeout_s)):
-                pass
+            answer = _grpc_preface_answer(hp, timeout)
+        except TimeoutError as exc:
+            raise RayClusterError(f"cannot reach the Ray cluster at {address}: {exc} within {timeout:g} s (not a "
+                                  f"Ray head's GCS port?); {fix}") from exc
         except OSError as exc:
-            raise RayClusterError(f"cannot reach the Ray cluster at {address} ({exc}); start its head with "
-                                  "'ray start --head --port PORT' and give --address HOST:PORT of that head") from exc
+            raise RayClusterError(f"cannot reach the Ray cluster at {address} ({exc}); {fix}") from exc
+        if not _is_http2_settings(answer):
+            shown = answer[:40].decode("ascii", errors="replace").splitlines()[0] if answer else "closed"
+            raise RayClusterError(f"cannot reach the Ray cluster at {address}: it answers {shown!r}, not as a Ray "
+                                  f"head's GCS (gRPC); {fix}")
+
+    def _node_addresses(self, address: str) -> list[str]:
+        """The addresses the cluster's alive nodes advertise (the head's GCS asked, within ``connect_timeout_s``);
+        empty when the GCS does not tell (``ray.init`` then decides)."""
+        from ray._raylet import GcsClient  # type: ignore[attr-defined]
+        from ray.core.generated.gcs_pb2 import GcsNodeInfo  # type: ignore[attr-defined]
+
+        try:
+            nodes = GcsClient(address=address).get_all_node_info(timeout=self.settings.connect_timeout_s)
+        except Exception:  # an older or newer GCS API: no check, ray.init reports what it finds
+            return []
+        return [str(n.node_manager_address) for n in nodes.values() if n.state == GcsNodeInfo.GcsNodeState.ALIVE]
 
     def stop(self) -> None:
         if self._connected:

@@ -14,9 +14,10 @@ __all__ = ["FORMAT_VERSION", "VOLATILE_FIELDS", "EpisodeRecord", "EpisodeSource"
 #: The version of the ``summary.json`` schema (docs/results/README.md).
 FORMAT_VERSION = 1
 #: The fields of a summary that a re-run changes by itself: run times (of the run, of preparing and evaluating a
-#: setting, of an episode), the date, the machine, the worker count and the command line.
+#: setting, of an episode), the date, the machine, the worker count, the command line and the provenance (commit,
+#: dirty flag, package versions).
 VOLATILE_FIELDS = frozenset({"run_time_seconds", "date_utc", "machine", "workers", "command", "prepare_seconds",
-                             "evaluate_cpu_seconds", "episode_seconds_mean"})
+                             "evaluate_cpu_seconds", "episode_seconds_mean", "provenance"})
 
 
 def without_volatile(summary: object) -> object:

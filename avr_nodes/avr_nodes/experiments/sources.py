@@ -28,6 +28,7 @@ from avr_nodes.core.training import (
     run_training_episode,
 )
 from avr_nodes.core.types import PoseSpace
+from avr_nodes.core.views import ViewLimits
 
 from .records import EpisodeRecord
 from .settings import Setting
@@ -130,15 +131,16 @@ class CoreEpisodeSource:
             self._parts[key] = self.build_parts(setting)
         return self._parts[key]
 
-    def start_pose(self, rng: np.random.Generator) -> np.ndarray:
+    def start_pose(self, rng: np.random.Generator, limits: ViewLimits | None = None) -> np.ndarray:
+        """A uniform start pose (``core.training.random_start_pose``; in the allowed elevation band of ``limits``)."""
         if self.space is None:
             raise RuntimeError(f"{type(self).__name__} has no pose space: set its 'space' before running episodes")
-        return random_start_pose(self.space, rng)
+        return random_start_pose(self.space, rng, limits)
 
     def run(self, setting: Setting, class_index: int, episode: int, seed: np.random.SeedSequence) -> EpisodeRecord:
         parts = self.parts(setting)
         seeds = episode_seeds(seed, n_extra=len(parts.reseed))
-        start = self.start_pose(np.random.default_rng(seeds.start))
+        start = self.start_pose(np.random.default_rng(seeds.start), getattr(parts.env, "limits", None))
         parts.env.rng = np.random.default_rng(seeds.environment)
         parts.filter.rng = np.random.default_rng(seeds.filter)
         for obj, ss in zip(parts.reseed, seeds.extra):

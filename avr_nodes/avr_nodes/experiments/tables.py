@@ -72,6 +72,10 @@ def markdown_tables(summary: Summary) -> str:
                  f"Run time {summary['run_time_seconds']['total']:.0f} s on {summary['workers']} worker(s) "
                  f"(prepare {summary['run_time_seconds']['prepare']:.0f} s, "
                  f"evaluate {summary['run_time_seconds']['evaluate']:.0f} s).")
+    if summary.get("interrupted"):
+        lines += ["", f"**Interrupted**: {summary.get('episodes_finished', 0)} of {summary.get('episodes_planned', 0)} "
+                  "planned episodes finished; the numbers are those of the finished episodes only (resume the run "
+                  "with its command and `--resume`)."]
     if summary.get("command"):
         lines += ["", f"Command: `{summary['command']}`"]
     overrides = (summary.get("config") or {}).get("overrides")
@@ -113,7 +117,62 @@ def markdown_tables(summary: Summary) -> str:
         lines += [_rate_row(pols[n]) for n in [best] + [n for n in pols if pols[n]["policy"] != "rl"
                                                         and n in _comparable(pols, best)]]
         lines.append("")
+    lines += _interval_tables(summary)
     return "\n".join(lines) + "\n"
+
+
+def _ci_pct(ci: Sequence[float] | None) -> str:
+    return "" if not ci else f" [{100.0 * ci[0]:.1f}, {100.0 * ci[1]:.1f}]"
+
+
+def _difference_cell(d: dict[str, Any] | None, scale: float = 100.0, digits: int = 1) -> str:
+    """``+3.5 [+0.5, +6.5]``, or ``no measured difference (+0.5 [-2.0, +3.0])`` when the interval contains 0."""
+    if not d or "difference" not in d:
+        return "-"
+    v, (lo, hi) = d["difference"] * scale, (c * scale for c in d["ci95"])
+    text = f"{v:+.{digits}f} [{lo:+.{digits}f}, {hi:+.{digits}f}]"
+    return text if d.get("measured") else f"no measured difference ({text})"
+
+
+def _interval_tables(summary: Summary) -> list[str]:
+    """The rates at t = 2 and at T_max with their Wilson 95 % intervals, and every planned setting's paired
+    differences against the baselines (summaries without intervals: nothing)."""
+    pols, t_max = summary["policies"], summary["t_max"]
+    if not any("rate_at_t_ci95" in e for e in pols.values()):
+        return []
+    ts = sorted({min(2, t_max), t_max})
+    out = ["## 95 % intervals", "",
+           "Rates [%] with their Wilson score intervals; differences of a setting against a baseline are paired (the "
+           "same episodes: start poses and noise streams), mean difference with a paired bootstrap 95 % interval "
+           "(docs/results/README.md). An interval that contains 0 is no measured difference. A calibrated certainty is "
+           "wrong at most 1 - threshold of the time when it reaches the threshold.", "",
+           "| setting | " + " | ".join(f"rate t={t} [95 % CI]" for t in ts)
+           + f" | wrong at certainty >= {summary['certainty_threshold']:g} [95 % CI] |",
+           "|---|" + "---:|" * (len(ts) + 1)]
+    for e in pols.values():
+        cis = e.get("rate_at_t_ci95") or [None] * t_max
+        cal = e.get("calibration") or {}
+        wrong = "-" if cal.get("wrong_at_decision") is None else \
+            f"{_pct(cal['wrong_at_decision'])}{_ci_pct(cal.get('wrong_at_decision_ci95'))} of {cal['decided']}"
+        out.append(f"| {row_label(e)} | " + " | ".join(
+            f"{_pct(e['rate_at_t'][t - 1])}{_ci_pct(cis[t - 1])}" for t in ts) + f" | {wrong} |")
+    out.append("")
+    comp = summary.get("comparisons") or {}
+    rows = [(n, base, c) for n, bases in comp.items() for base, c in bases.items() if c.get("pairs")]
+    if rows:
+        travel = any("travel_rad" in c for _, _, c in rows)
+        out += ["| setting | against | " + " | ".join(f"rate t={t}, points" for t in ts)
+                + " | views (undecided = T_max) |" + (" travel, rad |" if travel else ""),
+                "|---|---|" + "---:|" * (len(ts) + 1) + ("---:|" if travel else "")]
+        for n, base, c in rows:
+            cells = [_difference_cell(c["rate_at_t"][t - 1]) for t in ts]
+            cells.append(_difference_cell(c.get("views_undecided_as_t_max"), 1.0, 2))
+            if travel:
+                cells.append(_difference_cell(c.get("travel_rad"), 1.0, 2))
+            out.append(f"| {row_label(pols[n])} | {BASELINE_LABELS.get(pols[base]['policy'], base)} | "
+                       + " | ".join(cells) + " |")
+        out.append("")
+    return out
 
 
 def table_groups(pols: dict[str, Any]) -> dict[str, list[str]]:
