@@ -6,7 +6,7 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE ?= LOCALHOST
 export ROS_DOMAIN_ID ?= 42
 export MPLBACKEND ?= Agg
 
-.PHONY: bootstrap demo test lint typecheck pytest bench clean
+.PHONY: bootstrap demo test lint typecheck pytest bench bench-quick clean
 
 bootstrap:
 	@bash tools/bootstrap.sh
@@ -29,9 +29,14 @@ typecheck:
 pytest:
 	@$(VENV_PY) -m pytest $(PYTEST_ARGS)
 
-## make bench: every benchmark script; writes bench.json.
+## make bench: every benchmark script; writes bench.json. A failed script makes it fail, naming the script.
 bench: bootstrap
 	@$(VENV_PY) tools/bench.py
+
+## make bench-quick: every benchmark script in its quick mode (smallest sizes, every figure; the CI smoke);
+## writes bench-quick.json.
+bench-quick: bootstrap
+	@$(VENV_PY) tools/bench.py --quick
 
 clean:
 	rm -rf ros2_ws/build ros2_ws/install ros2_ws/log

@@ -18,9 +18,15 @@ Figures (median milliseconds):
   with BLAS threads on a loaded machine it can lose most of its gain (measured 02:50 under load 5: 110 ms
   with the default 2 threads, 28 ms with ``OPENBLAS_NUM_THREADS=1``, the loop 121-148 ms); the experiment
   workers run single-threaded.
+
+The figures' sizes are those of their names; ``--quick`` (``run(quick=True)``) keeps them and times a few repeats
+of each instead of hundreds.
+
+    .venv/bin/python bench/bench_core.py [--quick]
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -41,6 +47,9 @@ from avr_nodes.core.types import PoseSpace  # noqa: E402
 
 CLASSES = ("c0", "c1", "c2", "c3")
 N_C = 10
+FIGURES = ("belief_update_ms_m1440", "belief_update_ms_m6720", "gaussian_many_ms_192x1440", "gaussian_loop_ms_192x1440",
+           "gaussian_many_speedup", "pca_features_ms_64", "wavelet_features_ms_128", "wavelet_observe_ms_64_25shifts",
+           "wavelet_gibbs_ms_clutter64")
 
 
 def _median_ms(fn, repeats: int, warmup: int = 3) -> float:
@@ -68,12 +77,13 @@ def _synthetic_model(space: PoseSpace, azimuths: np.ndarray, elevations: np.ndar
 
 
 def _belief_update_ms(space: PoseSpace, m: int, elevations: np.ndarray | None, az_step: float,
-                      repeats: int) -> float:
+                      repeats: int, warmup: int) -> float:
     rng = np.random.default_rng(0)
     model = _synthetic_model(space, np.arange(0.0, 360.0, az_step), elevations, rng)
     lik = GaussianLikelihood(model)
     pf = ParticleFilter(CLASSES, space, m, 1.0, rng=1)
-    obs = model.stat_mean[1, 10 if elevations is None else (10, 3)] + 0.1 * rng.standard_normal(N_C)
+    view = (1, 10) if elevations is None else (1, 10, 3)  # class 1 at one model view: one feature vector (N_C,)
+    obs = model.stat_mean[view] + 0.1 * rng.standard_normal(N_C)
     action = np.array([10.0] if space.dims == 1 else [10.0, 0.0])
 
     def step() -> None:
@@ -82,37 +92,53 @@ def _belief_update_ms(space: PoseSpace, m: int, elevations: np.ndarray | None, a
         if pf.effective_sample_size() < 10:  # keep the benchmark in a steady state
             pf.reset()
 
-    return _median_ms(step, repeats)
+    return _median_ms(step, repeats, warmup)
 
 
-def run() -> dict[str, float]:
+def run(quick: bool = False) -> dict[str, float]:
+    """Every figure; ``quick``: the same sizes, 1-3 repeats each."""
+
+    def reps(n: int) -> int:
+        return min(n, 3) if quick else n
+
+    warm = 1 if quick else 3
     rng = np.random.default_rng(0)
     out: dict[str, float] = {}
-    out["belief_update_ms_m1440"] = _belief_update_ms(PoseSpace(1), 1440, None, 1.0, 200)
-    out["belief_update_ms_m6720"] = _belief_update_ms(PoseSpace(2), 6720, np.arange(10.0, 81.0, 10.0), 5.0, 100)
+    out["belief_update_ms_m1440"] = _belief_update_ms(PoseSpace(1), 1440, None, 1.0, reps(200), warm)
+    out["belief_update_ms_m6720"] = _belief_update_ms(PoseSpace(2), 6720, np.arange(10.0, 81.0, 10.0), 5.0,
+                                                      reps(100), warm)
     gl = GaussianLikelihood(_synthetic_model(PoseSpace(1), np.arange(0.0, 360.0, 1.0), None, rng))
     many = gl.mean[rng.integers(0, gl.mean.shape[0], 192)] + 0.1 * rng.standard_normal((192, N_C))
-    out["gaussian_many_ms_192x1440"] = _median_ms(lambda: gl.log_likelihood_at_views_many(many), 20)
-    out["gaussian_loop_ms_192x1440"] = _median_ms(lambda: [gl.log_likelihood_at_views(o) for o in many], 5, warmup=1)
+    out["gaussian_many_ms_192x1440"] = _median_ms(lambda: gl.log_likelihood_at_views_many(many), reps(20), warm)
+    out["gaussian_loop_ms_192x1440"] = _median_ms(lambda: [gl.log_likelihood_at_views(o) for o in many], reps(5),
+                                                  warmup=1)
     out["gaussian_many_speedup"] = out["gaussian_loop_ms_192x1440"] / out["gaussian_many_ms_192x1440"]
     imgs = (rng.uniform(size=(200, 64, 64)) * 255).astype(np.uint8)
     pca = PCAFeatures().fit(imgs, N_C)
     img64 = imgs[5]
-    out["pca_features_ms_64"] = _median_ms(lambda: pca.extract(img64), 500)
+    out["pca_features_ms_64"] = _median_ms(lambda: pca.extract(img64), reps(500), warm)
     wf = WaveletFeatures()
     img128 = (rng.uniform(size=(128, 128)) * 255).astype(np.uint8)
-    out["wavelet_features_ms_128"] = _median_ms(lambda: wf.extract(img128), 500)
+    out["wavelet_features_ms_128"] = _median_ms(lambda: wf.extract(img128), reps(500), warm)
     shifts = [(dy * 2, dx * 2) for dy in range(-2, 3) for dx in range(-2, 3)]
     ws = WaveletFeatures(shifts=shifts)
-    out["wavelet_observe_ms_64_25shifts"] = _median_ms(lambda: ws.observe(img64), 50)
+    out["wavelet_observe_ms_64_25shifts"] = _median_ms(lambda: ws.observe(img64), reps(50), warm)
     az, el = np.arange(80) * 4.5, 10.0 + np.arange(21) * 3.5
     feats = rng.normal(size=(10, az.size, el.size, 64, 2))
     model = ObjectModel(tuple(f"o{i}" for i in range(10)), PoseSpace(2), az, el, feats, ws.config())
     lik = GibbsLikelihood(model, 0.05)
     obs = ws.observe(img64)
-    out["wavelet_gibbs_ms_clutter64"] = _median_ms(lambda: lik.log_likelihood_at_views(obs), 5, warmup=1)
+    out["wavelet_gibbs_ms_clutter64"] = _median_ms(lambda: lik.log_likelihood_at_views(obs), reps(5), warmup=1)
     return out
 
 
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few repeats of each figure (the CI smoke)")
+    for key, value in run(ap.parse_args(argv).quick).items():
+        print(f"{key:34s} {value:10.3f}")
+    return 0
+
+
 if __name__ == "__main__":
-    print(run())
+    raise SystemExit(main())

@@ -12,9 +12,10 @@ Run in the same run, same machine:
   baseline.
 
 Figures per profile (discovery_<profile>_*): median seconds to the first message, the slowest pair, and how many pairs lost messages
-sent in their first second.
+sent in their first second; discovery_avr_over_heartbeat_only_first_median: avr's median over the baseline's.
+``--quick``: one pair per profile instead of 12.
 
-    .venv/bin/python bench/bench_discovery.py [--pairs N]
+    .venv/bin/python bench/bench_discovery.py [--pairs N] [--quick]
 """
 from __future__ import annotations
 
@@ -33,6 +34,11 @@ from tqdm import tqdm
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILE = ROOT / "avr_interfaces" / "avr_interfaces" / "fastdds_profiles.xml"
+PAIRS, QUICK_PAIRS = 12, 1
+PROFILES = ("avr", "heartbeat_only")
+FIGURES = (*(f"discovery_{name}_{what}" for name in PROFILES for what in ("pairs", "late_pairs", "first_median_s",
+                                                                          "first_max_s")),
+           "discovery_avr_over_heartbeat_only_first_median")
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 
@@ -113,27 +119,35 @@ def _profile(name: str, profile: Path, pairs: int, limit_s: float) -> dict[str, 
     return figures
 
 
-def run(pairs: int = 12, limit_s: float = 10.0) -> dict[str, float]:
-    """Both profiles, measured in the same run (tools/bench.py calls this)."""
+def run(quick: bool = False, pairs: int | None = None, limit_s: float = 10.0) -> dict[str, float]:
+    """Both profiles, measured in the same run (tools/bench.py calls this); ``quick``: one pair each."""
+    n = pairs if pairs is not None else (QUICK_PAIRS if quick else PAIRS)
     figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         baseline = Path(tmp) / "heartbeat_only.xml"
         _heartbeat_only(baseline)
-        for name, profile in (("avr", PROFILE), ("heartbeat_only", baseline)):
-            figures.update(_profile(name, profile, pairs, limit_s))
+        for name, profile in zip(PROFILES, (PROFILE, baseline)):
+            figures.update(_profile(name, profile, n, limit_s))
+    figures["discovery_avr_over_heartbeat_only_first_median"] = (figures["discovery_avr_first_median_s"]
+                                                                 / figures["discovery_heartbeat_only_first_median_s"])
+    print(f"avr's median over the baseline's: {figures['discovery_avr_over_heartbeat_only_first_median']:.2f}",
+          flush=True)
     return figures
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--pairs", type=int, default=12, help="process pairs per profile (default 12)")
+    ap.add_argument("--pairs", type=int, help=f"process pairs per profile (default {PAIRS}, {QUICK_PAIRS} with --quick)")
+    ap.add_argument("--quick", action="store_true", help="one pair per profile (the CI smoke)")
     ap.add_argument("--limit", type=float, default=10.0, help="seconds to wait for a first message (default 10)")
     ap.add_argument("--one", action="store_true", help=argparse.SUPPRESS)  # one pair, printed as JSON (by _profile)
     args = ap.parse_args(argv)
     if args.one:
         print(json.dumps(_pair(args.limit)))
     else:
-        run(args.pairs, args.limit)
+        if args.pairs is not None and args.pairs < 1:
+            ap.error(f"--pairs must be >= 1, got {args.pairs}")
+        run(args.quick, args.pairs, args.limit)
     return 0
 
 

@@ -23,7 +23,10 @@ of one capture: the planner's request (reset or move) -> the image -> the featur
 verdict and the next move -> the planner's next request, i.e. the planner having seen every answer),
 graph_two_process_step_ms / graph_two_process_overhead_ms, graph_cold_episode_s / graph_cold_step_ms.
 
-    .venv/bin/python bench/bench_nodes.py [--executors events single multi] [--episodes N]
+``--quick``: 2 episodes (the cold one and one steady-state episode) instead of 16, both layouts.
+
+    .venv/bin/python bench/bench_nodes.py [--executors events single multi] [--episodes N] [--no-two-process]
+                                          [--quick]
 """
 from __future__ import annotations
 
@@ -52,9 +55,14 @@ os.environ.setdefault("ROS_DOMAIN_ID", str(1 + os.getpid() % 100))
 import numpy as np  # noqa: E402
 
 EPISODES = 16  # seeds 0..15; episode 0 is the cold start
+QUICK_EPISODES = 2  # the cold start and one steady-state episode
 #: the publish calls of one capture, in protocol order ("request" = the planner's reset or move)
 HOPS = (("request", "image"), ("image", "features"), ("features", "belief"), ("belief", "termination"),
         ("belief", "next_move"), ("answers", "next_request"))
+#: what run() reports with its defaults (one executor, both layouts)
+FIGURES = ("core_step_ms", "graph_step_ms", "graph_overhead_ms", "graph_overhead_of_medians_ms", "graph_episode_s",
+           "graph_cold_episode_s", "graph_cold_step_ms", *(f"graph_hop_{a}_{b}_ms" for a, b in HOPS),
+           "graph_two_process_step_ms", "graph_two_process_overhead_ms", "graph_two_process_cold_episode_s")
 _TOPIC_KEY = {"avr/sim/reset": "request", "avr/move": "request", "avr/image": "image", "avr/features": "features",
               "avr/belief": "belief", "avr/termination": "termination", "avr/next_move": "next_move",
               "avr/pose_estimate": "pose_estimate", "avr/decision": "decision"}
@@ -223,9 +231,14 @@ def _ms(values: Sequence[float]) -> float:
     return float(np.median(values)) * 1e3
 
 
-def run(executors: Sequence[str] = ("events",), episodes: int = EPISODES, two_process: bool = True
-        ) -> dict[str, float]:
+def run(quick: bool = False, executors: Sequence[str] = ("events",), episodes: int | None = None,
+        two_process: bool = True) -> dict[str, float]:
+    """Every figure; ``quick``: 2 episodes per layout."""
     from avr_nodes.nodes import components
+
+    episodes = episodes if episodes is not None else (QUICK_EPISODES if quick else EPISODES)
+    if episodes < 2:
+        raise ValueError(f"episodes must be >= 2 (episode 0 is the cold start, reported apart), got {episodes}")
 
     parts = components.load("cups")
     out: dict[str, float] = {}
@@ -265,8 +278,12 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--executors", nargs="+", default=["events"], choices=("events", "single", "multi"),
                     help="executors to measure (the first one gives the unsuffixed figures and the hops)")
-    ap.add_argument("--episodes", type=int, default=EPISODES)
+    ap.add_argument("--episodes", type=int, help=f"episodes per layout, >= 2 (default {EPISODES}, "
+                                                 f"{QUICK_EPISODES} with --quick)")
     ap.add_argument("--no-two-process", action="store_true")
+    ap.add_argument("--quick", action="store_true", help="2 episodes per layout (the CI smoke)")
     a = ap.parse_args()
-    for k, v in run(a.executors, a.episodes, not a.no_two_process).items():
+    if a.episodes is not None and a.episodes < 2:
+        ap.error(f"--episodes must be >= 2 (episode 0 is the cold start, reported apart), got {a.episodes}")
+    for k, v in run(a.quick, a.executors, a.episodes, not a.no_two_process).items():
         print(f"{k:36s} {v:10.3f}")

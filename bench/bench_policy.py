@@ -31,9 +31,15 @@ The faithful backend's tabulated Parzen densities (``python bench/bench_policy.p
 cutoff prunes nothing, policy_faithful_exact_ms_w30 and policy_faithful_table_ms_w30 (median over
 ``n_table`` states, the same inputs), policy_faithful_table_speedup_w30 (exact / table) and
 policy_faithful_table_agreement_w30 (share of moves within 0.5 degrees of each other).
+
+``--quick`` (``run(quick=True)``): the same bases and belief sizes, the fewest decisions that give every figure
+(one decision of each kind: fast, faithful, two-dimensional, information gain, one agreement state).
+
+    .venv/bin/python bench/bench_policy.py [--quick] [--faithful-table]
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -54,6 +60,12 @@ from avr_nodes.core.policy import InformationGainPolicy, KernelQConfig, KernelQP
 from avr_nodes.core.types import Belief, PoseSpace  # noqa: E402
 
 CLASSES = ("c0", "c1", "c2", "c3")
+FIGURES = ("policy_decision_ms_1d", "policy_decision_ms_1d_nelder_mead", "policy_refine_speedup_1d",
+           "policy_refine_agreement_1d", "policy_decision_ms_1d_before", "policy_speedup_1d_vs_before",
+           "policy_agreement_1d_vs_before", "policy_decision_ms_2d", "policy_decision_ms_1d_faithful",
+           "policy_speedup_1d", "policy_agreement_1d", "policy_decision_cpu_ms_1d", "policy_decision_cpu_ms_2d",
+           "policy_info_gain_decision_ms_1d", "policy_info_gain_decision_ms_1d_loop", "policy_info_gain_speedup_1d",
+           "policy_info_gain_agreement_1d", "policy_agreement_1d_5deg", "policy_agreement_states")
 
 
 def synthetic_belief(rng: np.random.Generator, space: PoseSpace, m: int) -> tuple[Belief, float]:
@@ -153,8 +165,12 @@ def _agreement(base: ExperienceBase, n: int, seed: int, tol: float = 5.0) -> dic
     return {"policy_agreement_1d_5deg": float(np.mean(near)), "policy_agreement_states": float(n)}
 
 
-def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int = 8,
-        n_agreement: int = 50) -> dict[str, float]:
+def run(quick: bool = False, n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int = 8,
+        n_agreement: int = 50, n_2d: int | None = None) -> dict[str, float]:
+    """Every figure of the module docstring but the faithful tables; ``quick``: the fewest decisions that give
+    them (``n_2d``: the two-dimensional decisions, default max(5, n_fast // 2))."""
+    if quick:
+        n_fast, n_faithful, n_info_gain, n_agreement, n_2d = 1, 1, 1, 1, 1
     rng = np.random.default_rng(seed)
     s1 = PoseSpace(1)
     base1 = synthetic_base(rng, s1, 1440, 280)
@@ -176,7 +192,7 @@ def run(n_fast: int = 20, n_faithful: int = 8, seed: int = 0, n_info_gain: int =
 
     s2 = PoseSpace(2)
     base2 = synthetic_base(rng, s2, 6720, 700)
-    queries2 = [synthetic_belief(rng, s2, 6720)[0] for _ in range(max(5, n_fast // 2))]
+    queries2 = [synthetic_belief(rng, s2, 6720)[0] for _ in range(max(5, n_fast // 2) if n_2d is None else n_2d)]
     fast2 = KernelQPolicy(base2, KernelQConfig(kernel_width=10.0, ekl="fast"))
     _decide(fast2, queries2[:1], seed)
     cpu2: list[float] = []
@@ -226,5 +242,17 @@ def faithful_table(n_table: int = 3, seed: int = 0, window: float = 30.0) -> dic
             f"policy_faithful_table_agreement_{tag}": float(np.mean(near))}
 
 
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="the fewest decisions that give every figure (the CI smoke)")
+    ap.add_argument("--faithful-table", action="store_true",
+                    help="only the faithful backend's exact sums against its tables (about a minute a decision)")
+    args = ap.parse_args(argv)
+    figures = faithful_table(n_table=1 if args.quick else 3) if args.faithful_table else run(args.quick)
+    for key, value in figures.items():
+        print(f"{key:40s} {value:10.3f}")
+    return 0
+
+
 if __name__ == "__main__":
-    print(faithful_table() if "--faithful-table" in sys.argv[1:] else run())
+    raise SystemExit(main())

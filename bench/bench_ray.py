@@ -14,7 +14,9 @@ Figures:
 - load_1min: the machine's 1-minute load average when the run started (other work on the cores).
 - episode_ms: the mean wall time of one episode on the local pool of 1 worker (how much work a task is).
 
-Usage: ``.venv/bin/python bench/bench_ray.py [EPISODES_PER_CLASS] [--policies rl,random]`` (default 16 and rl,random;
+``--quick``: one episode per class and policy, 5 empty tasks instead of 50.
+
+Usage: ``.venv/bin/python bench/bench_ray.py [EPISODES_PER_CLASS] [--policies rl,random] [--quick]`` (default 16 and rl,random;
 cups episodes take about 0.1 s, the worst case for the per-task overhead and the workers' start; ``--policies
 info_gain`` gives episodes of about a second, closer to the paper-size runs a cluster is for).
 """
@@ -39,6 +41,10 @@ from avr_nodes.experiments.backends import EpisodeBackend, PoolBackend  # noqa: 
 from avr_nodes.experiments.cli import DEFAULT_SOURCE  # noqa: E402
 from avr_nodes.experiments.ray_backend import RayBackend, RaySettings  # noqa: E402
 
+EPISODES_PER_CLASS, QUICK_EPISODES_PER_CLASS = 16, 1
+FIGURES = ("load_1min", "local_1w_eps", "local_2w_eps", "ray_1w_eps", "ray_2w_eps", "ray_empty_task_ms",
+           "ray_bench_episodes", "episode_ms", "ray_scaling_2w_over_1w", "ray_overhead_ms_per_episode")
+
 
 def _episodes_per_second(backend: EpisodeBackend, spec: ex.SourceSpec, source: ex.EpisodeSource,
                          settings: list[ex.Setting], epc: int) -> tuple[float, int]:
@@ -48,7 +54,11 @@ def _episodes_per_second(backend: EpisodeBackend, spec: ex.SourceSpec, source: e
     return n / (time.perf_counter() - t0), n
 
 
-def run(epc: int = 16, policies: tuple[str, ...] = ("rl", "random")) -> dict[str, float]:
+def run(quick: bool = False, epc: int | None = None, policies: tuple[str, ...] = ("rl", "random")
+        ) -> dict[str, float]:
+    """Every figure; ``quick``: one episode per class and policy, 5 empty tasks."""
+    epc = epc if epc is not None else (QUICK_EPISODES_PER_CLASS if quick else EPISODES_PER_CLASS)
+    n_empty = 5 if quick else 50
     load = os.getloadavg()[0]
     spec = ex.SourceSpec(DEFAULT_SOURCE, {"scenario": "cups"})
     settings = [ex.Setting(p) for p in policies]
@@ -67,9 +77,9 @@ def run(epc: int = 16, policies: tuple[str, ...] = ("rl", "random")) -> dict[str
                 noop = ray.remote(num_cpus=1)(_noop)
                 ray.get(noop.remote(), timeout=120)  # a warm worker
                 t0 = time.perf_counter()
-                for _ in range(50):
+                for _ in range(n_empty):
                     ray.get(noop.remote(), timeout=120)
-                out["ray_empty_task_ms"] = (time.perf_counter() - t0) / 50 * 1000.0
+                out["ray_empty_task_ms"] = (time.perf_counter() - t0) / n_empty * 1000.0
     out["ray_bench_episodes"] = float(n)
     out["episode_ms"] = 1000.0 / out["local_1w_eps"]
     out["ray_scaling_2w_over_1w"] = out["ray_2w_eps"] / out["ray_1w_eps"]
@@ -81,12 +91,23 @@ def _noop() -> None:
     return None
 
 
-if __name__ == "__main__":
+def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="the Ray backend against the local pool, 1 and 2 workers")
-    ap.add_argument("episodes_per_class", nargs="?", type=int, default=16)
+    ap.add_argument("episodes_per_class", nargs="?", type=int,
+                    help=f"default {EPISODES_PER_CLASS}, {QUICK_EPISODES_PER_CLASS} with --quick")
     ap.add_argument("--policies", default="rl,random", help="comma-separated policies (default rl,random)")
-    a = ap.parse_args()
-    print(f"policies: {a.policies}, {a.episodes_per_class} episodes per class")
-    figures = run(a.episodes_per_class, tuple(p for p in a.policies.split(",") if p))
+    ap.add_argument("--quick", action="store_true", help="one episode per class and policy (the CI smoke)")
+    a = ap.parse_args(argv)
+    epc = a.episodes_per_class if a.episodes_per_class is not None else (
+        QUICK_EPISODES_PER_CLASS if a.quick else EPISODES_PER_CLASS)
+    if epc < 1:
+        ap.error(f"EPISODES_PER_CLASS must be >= 1, got {epc}")
+    print(f"policies: {a.policies}, {epc} episodes per class")
+    figures = run(a.quick, epc, tuple(p for p in a.policies.split(",") if p))
     for k, v in figures.items():
         print(f"{k}: {v:.3f}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

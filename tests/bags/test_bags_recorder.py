@@ -26,6 +26,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 from sensor_msgs.msg import Image, JointState, PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String  # noqa: E402
+from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
 
 from avr_interfaces import topics as T  # noqa: E402
@@ -60,6 +61,9 @@ def _sample(t: T.Topic, i: int):
         m = Float32MultiArray(data=[0.25, 0.75 - 0.01 * i])
         m.layout.dim = [MultiArrayDimension(label="class:a,b", size=2, stride=2)]
         return m
+    elif t.msg_type is JointTrajectory:
+        m = JointTrajectory(joint_names=["j1", "j2"],
+                            points=[JointTrajectoryPoint(positions=[0.1 * i, 0.2], velocities=[0.0, 0.0])])
     elif t.msg_type is MarkerArray:
         return MarkerArray(markers=[Marker(header=make_header((100 + i) * 10**9 + 17 * i, t.frame_id), ns="avr", id=i)])
     else:

@@ -90,8 +90,8 @@ def planner_main(monkeypatch):
     parts = synthetic_components()
     monkeypatch.setattr(components, "load", lambda *a, **k: parts)
     monkeypatch.setattr(cli, "install_signal_handlers", lambda: None)
-    monkeypatch.setattr(cli, "make_graph_nodes", lambda parts, ctx, policy, scenario=None: make_graph_nodes(
-        parts, ctx, "random", simulator_factory=FailingOnce, scenario=scenario))
+    monkeypatch.setattr(cli, "make_graph_nodes", lambda parts, ctx, policy, scenario=None, **kw: make_graph_nodes(
+        parts, ctx, "random", simulator_factory=FailingOnce, scenario=scenario, **kw))
     return cli.main
 
 
@@ -132,7 +132,7 @@ def test_an_unknown_parameter_name_is_refused_with_the_closest_one():
     ctx = _context("-p", "n_particls:=5")  # the scenario's keys are candidates too
     try:
         with pytest.raises(ParameterError, match=r"termination: unknown parameter 'n_particls' \(did you mean "
-                                                 r"'n_particles'\?\).*its parameters: scenario"):
+                                                 r"'n_particles'\?\).*its parameters: future_margin_s, scenario"):
             TerminationNode(parts, context=ctx)
     finally:
         rclpy.shutdown(context=ctx)
@@ -172,7 +172,8 @@ def test_installed_nodes_refuse_a_misspelt_parameter_in_one_line():
     assert out.returncode != 0
     assert out.stderr.strip().splitlines() == [
         "termination: unknown parameter 'step_timout': not declared by termination, rclpy would ignore it; its "
-        "parameters: scenario (and a parameter file's /** section may hold the scenario's keys)"], out.stderr
+        "parameters: future_margin_s, scenario (and a parameter file's /** section may hold the scenario's keys)"], \
+        out.stderr
 
 
 @pytest.mark.sim

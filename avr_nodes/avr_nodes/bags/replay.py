@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import logging
 import os
+import shlex
 import sys
 import time
 import uuid
@@ -38,6 +39,8 @@ from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.params import CommandParser
+from avr_nodes.core.scenario import Scenario
 from avr_nodes.nodes import components
 from avr_nodes.nodes.belief_fusion import BeliefFusionNode
 from avr_nodes.nodes.common import cloud_belief, ensure_local_discovery
@@ -279,8 +282,35 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
 
 
 # --------------------------------------------------------------------------------------------- command line
+#: at most this many differing settings are named in the refusal of a scenario the bag was not recorded with
+MAX_NAMED_DIFFERENCES = 4
+#: the settings named first: what decides the shape of the recorded messages
+LEADING_SETTINGS = ("object_set", "dims")
+
+
+def scenario_mismatch(bag: Path, recorded: str, given: str) -> str | None:
+    """The refusal (two lines: the settings that differ, the command to use) when the scenario ``given`` differs in
+    its settings from the one the bag ``recorded`` (its custom data); None when they agree, or when either cannot
+    be loaded here (a file gone since, a misspelt name: the model's loading then says so)."""
+    if recorded == given:
+        return None
+    try:
+        ours, theirs = Scenario.load(recorded).to_params(), Scenario.load(given).to_params()
+    except (OSError, ValueError):
+        return None
+    keys = sorted(set(ours) | set(theirs), key=lambda k: (k not in LEADING_SETTINGS, k))
+    differ = [k for k in keys if ours.get(k) != theirs.get(k)]
+    if not differ:
+        return None
+    named = "; ".join(f"{k}: {ours.get(k)!r} / {theirs.get(k)!r}" for k in differ[:MAX_NAMED_DIFFERENCES])
+    more = f"; and {len(differ) - MAX_NAMED_DIFFERENCES} more" if len(differ) > MAX_NAMED_DIFFERENCES else ""
+    return (f"replay: {bag} was recorded with scenario {recorded}, not {given} (recorded / given: {named}{more})\n"
+            f"replay: use `replay {shlex.quote(str(bag))}` (its recorded scenario) or "
+            f"`replay {shlex.quote(str(bag))} --scenario {shlex.quote(recorded)}`")
+
+
 def _parse(argv: Sequence[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="replay", description=(__doc__ or "").splitlines()[0])
+    p = CommandParser(prog="replay", description=(__doc__ or "").splitlines()[0])
     p.add_argument("bag", type=Path, help="bag directory (holding metadata.yaml and the .mcap file)")
     p.add_argument("--scenario", default=None,
                    help="scenario of the run (default: the one the bag names in its custom data, else cups)")
@@ -310,6 +340,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         info = open_bag(ns.bag)
         scenario = ns.scenario or info.custom_data.get("scenario") or "cups"
+        recorded = info.custom_data.get("scenario")  # the settings first: a wrong scenario, then the messages
+        refusal = None if ns.scenario is None or recorded is None else scenario_mismatch(ns.bag, recorded, ns.scenario)
+        if refusal is not None:
+            print(refusal, file=sys.stderr)
+            return 2
         load_recording(ns.bag, ns.namespace)  # fail on a bad bag before loading the model
     except BagError as err:
         print(f"replay: {err}", file=sys.stderr)

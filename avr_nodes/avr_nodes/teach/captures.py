@@ -36,6 +36,7 @@ class Capture:
     pose: np.ndarray
     image: np.ndarray
     stamp: int  # ns of the capture's header stamp
+    radius: float = float("nan")  # m, the camera's distance from the object frame's origin
 
 
 def _stamp(header: object) -> int:
@@ -55,6 +56,7 @@ def read_captures(bag: str | Path, dims: int) -> list[Capture]:
     resets: list[tuple[int, str]] = []
     images: dict[int, np.ndarray] = {}
     poses: dict[int, np.ndarray] = {}
+    radii: dict[int, float] = {}
     for msg in read_messages(path, list(names)):
         if msg.topic == "/" + topics.SIM_RESET.name:
             req = cv.ResetRequest.from_msg(deserialize_message(msg.data, String))
@@ -65,12 +67,14 @@ def read_captures(bag: str | Path, dims: int) -> list[Capture]:
         else:
             ps = deserialize_message(msg.data, PoseStamped)
             poses[_stamp(ps.header)] = cv.pose_msg_to_viewpoint(ps, dims)
+            p = ps.pose.position
+            radii[_stamp(ps.header)] = float(np.linalg.norm([p.x, p.y, p.z]))
     resets.sort()
     out: list[Capture] = []
     for stamp in sorted(set(images) & set(poses)):
         owner = [name for s, name in resets if s <= stamp]
         if owner:
-            out.append(Capture(owner[-1], poses[stamp], images[stamp], stamp))
+            out.append(Capture(owner[-1], poses[stamp], images[stamp], stamp, radii[stamp]))
     return out
 
 

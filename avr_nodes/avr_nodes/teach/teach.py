@@ -14,6 +14,7 @@ object changed by hand between runs, no prompt). ``build_model --from-bag BAG...
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import threading
 import time
@@ -30,11 +31,12 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core import progress
 from avr_nodes.core.model_build import grid_poses
+from avr_nodes.core.params import CommandParser
 from avr_nodes.core.scenario import Scenario, parse_set_items
 
 from .captures import bag_parts, read_captures
 
-__all__ = ["TeachNode", "done_views", "main", "missing_views"]
+__all__ = ["TeachNode", "done_views", "main", "missing_views", "next_command"]
 
 
 class TeachNode(Node):
@@ -129,7 +131,7 @@ def missing_views(scenario: Scenario, classes: Sequence[str], done: set[tuple[st
 
 
 def _parse(argv: Sequence[str]) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="teach", description=(__doc__ or "").splitlines()[0])
+    p = CommandParser(prog="teach", description=(__doc__ or "").splitlines()[0])
     p.add_argument("--scenario", default="cups", help="scenario name or file (default cups)")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a scenario parameter")
     p.add_argument("--out", required=True, type=Path, help="the bag directory (parts part-NNN; resumed if present)")
@@ -213,8 +215,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         if rclpy.ok(context=ctx):
             rclpy.shutdown()
     print(f"bag: {part} ({getattr(summary, 'message_count', '?')} messages)")
-    print(f"next: build_model --from-bag {ns.out} --scenario {ns.scenario} --out MODEL.npz")
+    print(f"next: {next_command(ns.out, ns.scenario, ns.set)}")
     return 0
+
+
+def next_command(out: Path, scenario: str, settings: Sequence[str]) -> str:
+    """The ``build_model`` command that turns the bag ``out`` into a model of the same scenario: its name or file
+    and every ``--set KEY=VALUE`` teach was given, quoted for a shell."""
+    words = ["build_model", "--from-bag", str(out), "--scenario", scenario]
+    for item in settings:
+        words += ["--set", item]
+    return " ".join(shlex.quote(w) for w in words) + " --out MODEL.npz"
 
 
 if __name__ == "__main__":
