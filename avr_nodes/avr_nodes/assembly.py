@@ -59,9 +59,14 @@ if TYPE_CHECKING:
 
     from .core.kinematics import ArmKinematics
 
-__all__ = ["ENVIRONMENTS", "Likelihood", "Pipeline", "object_set_class_names", "simulator_settings"]
+__all__ = ["ENVIRONMENTS", "Likelihood", "ModelFileMissingError", "Pipeline", "object_set_class_names",
+           "simulator_settings"]
 
 log = logging.getLogger(__name__)
+
+
+class ModelFileMissingError(FileNotFoundError):
+    """A scenario's ``model_file`` does not exist; the message names the file and how to build it."""
 
 ENVIRONMENTS = ("views", "sim")
 Likelihood = GaussianLikelihood | GibbsLikelihood
@@ -89,7 +94,8 @@ def simulator_settings(s: Scenario) -> dict[str, Any]:
             "fixed_elevation_deg": float(s.fixed_elevation_deg), "elevation_min_deg": float(s.elevation_min_deg),
             "elevation_max_deg": float(s.elevation_max_deg), "background": s.background,
             "object_shift_px": float(s.object_shift_px), "image_noise_sigma": float(s.image_noise_sigma),
-            "motion_sigma_deg": [float(s.motion_sigma_deg)], "seed": int(s.seed)}
+            "motion_sigma_deg": [float(s.motion_sigma_deg)], "seed": int(s.seed),
+            **({} if (limits := s.view_limits()) is None else limits.flat_settings())}  # only when limited
 
 
 def _key(payload: Mapping[str, Any]) -> str:
@@ -268,7 +274,7 @@ class Pipeline:
         from .core.model import ModelMismatchError
 
         if not path.is_file():
-            raise FileNotFoundError(
+            raise ModelFileMissingError(
                 f"model file {path} (model_file of scenario {self.scenario.name}) does not exist; build it with "
                 f"`build_model --from-bag BAG... --scenario {self.scenario.name} --out {path}` (bags from `teach`), "
                 "or leave model_file out to render the model")
@@ -383,7 +389,7 @@ class Pipeline:
             shift = 0.0 if training else s.object_shift_px
             return RenderEnvironment(self.renderer(bg, shift).render, self.class_names, s.space,
                                      motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma,
-                                     travel=self.travel_model())
+                                     travel=self.travel_model(), limits=s.view_limits())
         if kind == "sim":
             try:
                 from avr_sim.simulator import Simulator, simulator_arguments

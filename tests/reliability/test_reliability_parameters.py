@@ -72,7 +72,7 @@ def test_unreadable_yaml_and_unknown_keys_are_named(tmp_path):
     with pytest.raises(ValueError, match=r"must be a ROS 2 parameter file"):
         Scenario.load(flat)
     typo = broken_scenario(tmp_path, "t_maxx", 3)
-    with pytest.raises(ValueError, match=r"unknown scenario parameter\(s\) t_maxx; known: .*t_max"):
+    with pytest.raises(ValueError, match=r"unknown scenario parameter\(s\) 't_maxx' \(did you mean 't_max'\?\)"):
         Scenario.load(typo)
 
 

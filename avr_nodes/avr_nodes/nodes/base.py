@@ -8,6 +8,8 @@ book, announces what the node runs with on the latched ``avr/node_info`` (``cons
 (an error on ``avr/errors`` naming both fingerprints and scenarios) and the node takes no part in that
 episode; an accepted one opens the episode (``start_stamp``) and calls :meth:`begin_episode`. An episode start
 stamped before the newest one seen is stale: refused (an error naming topic and stamp), the running episode goes on.
+One stamped more than ``future_margin_s`` ahead of the node's clock is refused too (``common.StampWindow``), and
+one a little ahead counts as the moment it arrived: a message from the future never locks the planner out.
 """
 from __future__ import annotations
 
@@ -22,7 +24,18 @@ from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param
 
 from . import components
-from .common import ErrorReporter, StampBook, declare, describe, read_episode_start, run_single, scenario_param
+from .common import (
+    ErrorReporter,
+    StampBook,
+    StampWindow,
+    declare,
+    describe,
+    future_margin_param,
+    node_clock_ns,
+    read_episode_start,
+    run_single,
+    scenario_param,
+)
 from .consistency import fingerprint, refusal
 
 T = TypeVar("T")
@@ -39,13 +52,17 @@ class RecognitionNode(Node):
 
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
         super().__init__(self.role, **node_kwargs)
-        self.params = declare(self, [scenario_param(), *self.extra_params])
+        self.params = declare(self, [scenario_param(), future_margin_param(), *self.extra_params])
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.errors = ErrorReporter(self)
         self.seen = StampBook()
         self.start_stamp: int | None = None  # the open episode's first capture (None: no episode to take part in)
         self.refused_from: int | None = None  # the first capture of a refused episode (None: none refused)
-        self.latest_start = 0  # the stamp of the newest episode start taken or refused: an older one is stale
+        # the newest episode start taken or refused: its stamp, and what it counts as (at most the moment it came, see
+        # common.StampWindow); a start at or before that is stale
+        self.last_start_stamp = 0
+        self.latest_start = 0
+        self.window = StampWindow(node_clock_ns(self), self.params["future_margin_s"])
         # first: an executor serves a node's ready subscriptions in the order they were made, so an episode start
         # that arrives together with the episode's first input is handled first
         self.sub_episode = topics.create_subscription(self, topics.EPISODE, self.on_episode)
@@ -77,15 +94,20 @@ class RecognitionNode(Node):
         if ep is None:
             return
         stamp = cv.stamp_to_ns(ep.header)
-        if self.latest_start and stamp <= self.latest_start:
-            if stamp == self.latest_start:
-                self.errors.drop("duplicate", f"duplicate episode start (stamp {stamp}) ignored")
-            else:  # an old episode start sent again: the running episode goes on
-                self.errors.report(ep.header, f"stale episode start on '{topics.EPISODE.name}' (stamp {stamp}) "
-                                   f"ignored: the current episode started at stamp {self.latest_start}; the "
-                                   f"running episode goes on", kind="stale")
+        future = self.window.refusal(topics.EPISODE.name, stamp)
+        if future is not None:  # never the newest: it would make every later episode start stale
+            self.errors.report(ep.header, f"episode start {ep.episode}: {future}; the running episode goes on",
+                               kind="future")
             return
-        self.latest_start = stamp
+        if self.last_start_stamp and stamp == self.last_start_stamp:
+            self.errors.drop("duplicate", f"duplicate episode start (stamp {stamp}) ignored")
+            return
+        if self.latest_start and stamp <= self.latest_start:  # an old episode start sent again: the episode goes on
+            self.errors.report(ep.header, f"stale episode start on '{topics.EPISODE.name}' (stamp {stamp}) "
+                               f"ignored: the current episode started at stamp {self.last_start_stamp}; the "
+                               f"running episode goes on", kind="stale")
+            return
+        self.last_start_stamp, self.latest_start = stamp, self.window.settled(stamp)
         expected = ep.fingerprints.get(self.role)
         if expected is not None and expected != self.node_info.fingerprint:
             self.start_stamp, self.refused_from = None, stamp

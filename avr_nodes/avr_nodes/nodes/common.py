@@ -1,5 +1,5 @@
 """What every avr node shares: discovery defaults, declared-and-validated parameters, stamp bookkeeping, the
-stand-alone entry point (``run_single``). The recognition nodes' scaffold is ``base.RecognitionNode``.
+guard of every callback (``guard_callbacks``), the stand-alone entry point (``run_single``). The recognition nodes' scaffold is ``base.RecognitionNode``.
 
 Nothing here computes anything of the recognition: the nodes convert messages with ``avr_interfaces``
 and call ``avr_nodes.core``.
@@ -36,6 +36,9 @@ DISCOVERY_VARIABLE = "ROS_AUTOMATIC_DISCOVERY_RANGE"
 LOG_THROTTLE_S = 1.0  # at most one log line per second and kind of drop
 MAX_ECHO = 200  # characters of a string from outside (a name, a value) echoed into a log line or an error
 MAX_REPORT = 2000  # characters of a whole error report (log line, avr/errors, avr/sim/status)
+SPIN_SLICE_S = 0.25  # seconds per spin of a stand-alone node's executor (new callbacks are guarded between them)
+FUTURE_MARGIN_S = 5.0  # how far ahead of a node's clock a stamp from outside may be (parameter future_margin_s)
+NS_PER_S = 1_000_000_000
 
 
 def clip(text: str, limit: int = MAX_ECHO) -> str:
@@ -146,6 +149,92 @@ class ErrorReporter:
                                        throttle_duration_sec=LOG_THROTTLE_S)
 
 
+class _Guarded:
+    """A callback that catches its unexpected exceptions: reported (:func:`guard_callbacks`), never raised."""
+
+    def __init__(self, node: Node, inner: Callable[..., Any], what: str) -> None:
+        self.node, self.inner, self.what = node, inner, what
+
+    def __call__(self, *args: Any) -> Any:
+        try:
+            return self.inner(*args)
+        except Exception as err:  # noqa: BLE001 - the one place no callback's exception can stop the executor
+            self._report(args, err)
+            return None
+
+    def _report(self, args: tuple[Any, ...], err: Exception) -> None:
+        header = getattr(args[0], "header", None) if args else None
+        text = (f"{self.node.get_name()}: unexpected {type(err).__name__} in the callback of {self.what}: "
+                f"{clip(str(err), 400)}; the message is dropped, the node goes on")
+        try:
+            reporter = getattr(self.node, "errors", None)
+            if not isinstance(reporter, ErrorReporter):
+                reporter = getattr(self.node, "_callback_errors", None) or ErrorReporter(self.node)
+                self.node._callback_errors = reporter  # type: ignore[attr-defined]
+            reporter.report(header if type(header).__name__ == "Header" else None, text, kind="callback_error")
+        except Exception as failed:  # noqa: BLE001 - the report itself failed (a context shutting down): log it
+            log.error("%s (not reported on avr/errors: %s)", text, describe(failed))
+
+
+def guard_callbacks(node: Node) -> int:
+    """Wrap each subscription and timer callback of ``node`` not wrapped yet, so that an unexpected exception is
+    caught: reported on ``avr/errors`` ("NODE: unexpected TYPE in the callback of 'TOPIC': ...; the message is
+    dropped, the node goes on", the message's header when it has one), counted ``callback_error`` in
+    ``node.dropped``, logged throttled. No callback can then stop the executor that spins the node. Returns how
+    many callbacks it wrapped (call it again after the node made new subscriptions)."""
+    wrapped = 0
+    for sub in list(getattr(node, "subscriptions", ())):
+        if not isinstance(sub.callback, _Guarded):
+            sub.callback = _Guarded(node, sub.callback, f"'{sub.topic_name.removeprefix('/')}'")
+            wrapped += 1
+    for timer in list(getattr(node, "timers", ())):
+        if not isinstance(timer.callback, _Guarded):
+            timer.callback = _Guarded(node, timer.callback, "a timer")
+            wrapped += 1
+    return wrapped
+
+
+class StampWindow:
+    """The plausibility window of the stamps a node takes from outside (episode starts, requests).
+
+    A stamp more than ``margin_s`` ahead of the node's clock (``now_ns``) is refused (:meth:`refusal`): one message
+    stamped at the largest time a stamp carries would otherwise be "the newest" for good. A stamp within the
+    margin is taken, but counts at most as the moment it arrived (:meth:`settled`): the owner's next request,
+    stamped by its clock after that moment, is newer, so no message ever shuts the owner out of newest-wins.
+    A clock that reads 0 (simulated time before its first message) has not started: then stamps are taken as
+    they are.
+    """
+
+    def __init__(self, now_ns: Callable[[], int], margin_s: float = FUTURE_MARGIN_S) -> None:
+        self.now_ns = now_ns
+        self.margin_s = float(margin_s)
+
+    def refusal(self, topic: str, stamp: int) -> str | None:
+        """Why ``stamp`` (ns) on ``topic`` is refused (too far ahead of the clock), or None when it is plausible."""
+        now = self.now_ns()
+        ahead = stamp - now
+        if now <= 0 or ahead <= self.margin_s * NS_PER_S:
+            return None
+        return (f"stamp {stamp} on '{topic}' is {ahead / NS_PER_S:.6g} s ahead of this node's clock (at most "
+                f"{self.margin_s:g} s, parameter future_margin_s): refused, not taken as the newest")
+
+    def settled(self, stamp: int) -> int:
+        """What ``stamp`` counts as in newest-wins comparisons: itself, or the clock's now if it is ahead of it."""
+        now = int(self.now_ns())
+        return int(stamp) if now <= 0 else min(int(stamp), now)
+
+
+def future_margin_param(default: float = FUTURE_MARGIN_S) -> Param:
+    return Param("future_margin_s", default, "how far ahead of this node's clock the stamp of an episode start or "
+                 "request may be, seconds; one further ahead is refused and reported", lo=0.0, hi=3600.0)
+
+
+def node_clock_ns(node: Node) -> Callable[[], int]:
+    """``node``'s clock (ROS time) as a function returning nanoseconds: the ``now_ns`` of a :class:`StampWindow`."""
+    clock = node.get_clock()
+    return lambda: int(clock.now().nanoseconds)
+
+
 def read_episode_start(msg: String, errors: ErrorReporter) -> cv.EpisodeStart | None:
     """The episode start in ``msg``, or None after reporting it as a bad episode start."""
     try:
@@ -223,20 +312,34 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
     executor = SingleThreadedExecutor()
     node = None
     name = getattr(node_factory, "__name__", "node")
+
+    def interrupted() -> SystemExit:  # a signal while the node starts: one line, status 130
+        print(f"{name}: interrupted", file=sys.stderr)
+        return SystemExit(130)
+
     try:
         try:
             node = node_factory()
-        except ParameterError as err:
-            raise SystemExit(str(err)) from None
+        except (KeyboardInterrupt, ExternalShutdownException):
+            raise interrupted() from None
         except Exception as err:  # e.g. an unknown scenario, a model or experience file it refuses (or cannot read)
+            if not rclpy.ok():  # the signal shut the context down under the node being made ("context is invalid")
+                raise interrupted() from None
+            if isinstance(err, ParameterError):
+                raise SystemExit(str(err)) from None
             log.debug("start-up of %s failed", name, exc_info=True)
             raise SystemExit(f"{name}: cannot start: {describe(err)}") from None
+        if not rclpy.ok():  # a signal (SIGTERM, SIGINT) ended it while it started
+            raise interrupted()
         info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, avr_sim's SimulatorNode)
         if isinstance(info, cv.NodeInfo):
             node.get_logger().info(ready_line(info))
         if rclpy.ok():  # else a signal (SIGTERM, SIGINT) ended it while it started: a normal end
+            guard_callbacks(node)
             executor.add_node(node)
-            executor.spin()
+            while executor.context.ok():
+                executor.spin_once(timeout_sec=SPIN_SLICE_S)
+                guard_callbacks(node)  # subscriptions made anew (the planner's announcements) are guarded too
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

@@ -24,6 +24,7 @@ from avr_nodes.core.rewards import Reward
 from avr_nodes.core.seeds import episode_seeds
 from avr_nodes.core.termination import Termination
 from avr_nodes.core.types import Belief, PoseSpace
+from avr_nodes.core.views import ViewLimits
 
 if TYPE_CHECKING:
     from avr_nodes.assembly import Pipeline
@@ -52,6 +53,9 @@ class Components:
     view_radius: float = 1.0
     simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
     settings: dict[str, Any] = field(default_factory=dict)  # "scenario": name; per node role: its scenario settings
+    # the scenario's reachable views (core.views): the viewpoint_policy node then waits for each capture's
+    # avr/allowed_moves; None: every view
+    view_limits: ViewLimits | None = None
 
     def simulator_ros_args(self) -> list[str]:
         """``--ros-args -p name:=value ...`` that start avr_sim's ``simulator`` for this scenario elsewhere."""
@@ -112,13 +116,14 @@ def episode_streams(seed: int) -> dict[str, Any]:
             "fusion": np.random.default_rng(seeds.filter), "policy": np.random.default_rng(seeds.policy)}
 
 
-def episode_start(space: PoseSpace, n_classes: int, seed: int) -> tuple[int, np.ndarray]:
+def episode_start(space: PoseSpace, n_classes: int, seed: int,
+                  limits: ViewLimits | None = None) -> tuple[int, np.ndarray]:
     """True class and start pose of the episode with ``seed``: class ``seed % n_classes`` (the planner gives
     episode i the seed ``seed + i``, so consecutive episodes cycle through the classes) and a start pose from
-    the seed's start stream (core.training.random_start_pose)."""
+    the seed's start stream (core.training.random_start_pose; in the allowed elevation band of ``limits``)."""
     from avr_nodes.core.training import random_start_pose
 
-    return int(seed) % int(n_classes), random_start_pose(space, episode_streams(seed)["start"])
+    return int(seed) % int(n_classes), random_start_pose(space, episode_streams(seed)["start"], limits)
 
 
 #: the recognition nodes' roles (their default node names)
@@ -162,6 +167,9 @@ def from_pipeline(pipe: Pipeline) -> Components:
     obs = pipe.observation_model()
     space = s.space
     names = tuple(pipe.class_names)
+    limits = s.view_limits()
+    # the limits are part of the policy node's settings only when set (the fingerprints of unlimited scenarios stay)
+    view_settings = {} if limits is None else {"view_limits": limits.to_dict()}
 
     def save_experience(base: ExperienceBase, overwrite: bool = False) -> Path:
         return pipe.store_experience(base, overwrite=overwrite)  # a new file unless overwrite
@@ -171,11 +179,12 @@ def from_pipeline(pipe: Pipeline) -> Components:
         make_filter=lambda rng: pipe.make_filter(rng),
         make_policy=lambda name: pipe.make_policy(name),
         termination=pipe.termination(),
-        episode_start=lambda seed, episode: episode_start(space, len(names), seed),
+        episode_start=lambda seed, episode: episode_start(space, len(names), seed, limits),
         episode_rngs=episode_streams,
         reward=pipe.reward(), gamma=float(s.gamma), save_experience=save_experience,
         experience_config=dict(pipe.experience_config(), trained_by="planner train mode (node graph)"),
         view_radius=float(s.radius), simulator_settings=simulator_settings(s),
         settings={"scenario": s.name, "belief_fusion": {k: getattr(s, k) for k in FUSION_SETTINGS},
-                  "viewpoint_policy": {k: getattr(s, k) for k in POLICY_SETTINGS}},
+                  "viewpoint_policy": {**{k: getattr(s, k) for k in POLICY_SETTINGS}, **view_settings}},
+        view_limits=limits,
     )

@@ -3,21 +3,28 @@
 Every node publishes one :class:`~avr_interfaces.payloads.NodeInfo` at start-up on the latched
 ``avr/node_info``: its role, scenario, the settings it uses (``Components.node_settings``; the simulator: its
 render and motion settings) and their :func:`fingerprint`. The planner compares them with its own scenario
-(:class:`GraphCheck`) and refuses to start an episode while they differ; its episode start carries the
-fingerprints it expects, so a node that joins later with other settings refuses the episode itself.
+(:class:`GraphCheck`) and refuses to start an episode while they differ, or while one node name is announced with
+different settings (a conflict); its episode start carries the fingerprints it expects, so a node that joins later
+with other settings refuses the episode itself. What the planner keeps of the announcements, and when it forgets
+them: ``nodes.announcements``.
 """
 from __future__ import annotations
 
 import hashlib
 import json
 import math
-from collections.abc import Iterable, Mapping
-from typing import Any
+from collections.abc import Callable, Iterable, Mapping
+from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
+from avr_interfaces import topics
 
+from .announcements import Announcements
 from .common import MAX_ECHO, clip
 from .components import NODE_ROLES
+
+if TYPE_CHECKING:
+    from rclpy.node import Node
 
 #: the recognition nodes' roles (``Components.node_settings``)
 ROLES = NODE_ROLES
@@ -102,29 +109,32 @@ def how_to_start(scenario: str, simulator_args: Iterable[str] = ()) -> str:
 
 
 class GraphCheck:
-    """The planner's view of the announcements: the latest :class:`NodeInfo` per node, compared with the
-    settings the planner's own components give each role (``expected``) and the simulator settings of its
-    scenario (``simulator``; empty: no simulator settings to compare, e.g. a stand-in simulator)."""
+    """The planner's view of the announcements (:class:`~avr_nodes.nodes.announcements.Announcements`: checked,
+    bounded, those of nodes in the graph), compared with the settings the planner's own components give each role
+    (``expected``) and the simulator settings of its scenario (``simulator``; empty: no simulator settings to
+    compare, e.g. a stand-in simulator). Two different announcements under one node name are a conflict."""
 
     def __init__(self, expected: Mapping[str, Mapping[str, Any]], simulator: Mapping[str, Any]) -> None:
         self.expected = {role: dict(s) for role, s in expected.items()}
         self.fingerprints = {role: fingerprint(s) for role, s in self.expected.items()}
         self.simulator = dict(simulator)
-        self.infos: dict[tuple[str, str, str], cv.NodeInfo] = {}
+        self.announcements = Announcements(fingerprint, (SIMULATOR, *ROLES))
         #: the mismatch line of each announcement (None: it matches), worked out once: checked every episode
-        self._lines: dict[tuple[str, str, str], str | None] = {}
+        self._lines: dict[tuple[str, str, str, str], str | None] = {}
+
+    def listen(self, node: Node, on_refused: Callable[[str], None] | None = None) -> None:
+        """Subscribe ``node`` to ``avr/node_info`` (``on_refused``: one line per refused announcement); from then on
+        only announcements of nodes that publish there count, and those of publishers that left are forgotten."""
+        self.announcements.listen(node, on_refused)
 
     def add(self, info: cv.NodeInfo) -> None:
-        """Keep an announcement (two nodes of one name, e.g. in two processes, are told apart by their
-        settings)."""
-        key = (info.node, info.role, info.fingerprint)
-        self.infos[key] = info
-        self._lines.pop(key, None)  # a repeated announcement may carry other settings under the same fingerprint
+        """Keep an announcement as it is (the subscription checks what it receives before it keeps it)."""
+        self.announcements.add(info)
 
     def present(self, nodes: Iterable[str] | None = None) -> list[cv.NodeInfo]:
-        """The announcements of the nodes in ``nodes`` (the graph's node names now; None: every one heard)."""
-        alive = None if nodes is None else set(nodes)
-        return [i for k, i in sorted(self.infos.items()) if alive is None or k[0] in alive]
+        """The announcements of the nodes in ``nodes`` (the graph's node names now; None: every one that counts)."""
+        self.announcements.refresh()
+        return self.announcements.current(nodes)
 
     def silent(self, nodes: Iterable[str] | None = None) -> list[str]:
         """The roles none of whose nodes has announced its settings yet."""
@@ -133,18 +143,30 @@ class GraphCheck:
         return [r for r in roles if r not in heard]
 
     def mismatches(self, nodes: Iterable[str] | None = None) -> list[str]:
-        """One line per node whose settings differ from the planner's: the node, its scenario, the settings."""
-        alive = None if nodes is None else set(nodes)
+        """One line per node whose settings differ from the planner's (the node, its scenario, the settings), and
+        one per node name announced with different settings (a conflict)."""
+        infos = self.present(nodes)
+        keys = {_key(i) for i in infos}
+        for key in [k for k in self._lines if k not in keys]:
+            del self._lines[key]
+        conflicts = self.announcements.conflicts(nodes)
         out = []
-        for key, info in sorted(self.infos.items()):
-            if alive is not None and key[0] not in alive:
-                continue
-            if key not in self._lines:
-                self._lines[key] = self._mismatch(info)
-            line = self._lines[key]
-            if line is not None:
+        for info in infos:
+            line = self._line(info)
+            if info.node not in conflicts and line is not None:
                 out.append(line)
+        for name, group in sorted(conflicts.items()):
+            each = "; ".join(self._line(info) or f"{_who(info)}: as the planner expects" for info in group)
+            out.append(f"{clip(name)} is announced on '{topics.NODE_INFO.name}' with {len(group)} different settings, "
+                       f"a conflict (another process announces itself as {clip(name)}: stop it, or run this graph on "
+                       f"a ROS_DOMAIN_ID of its own): {each}")
         return out
+
+    def _line(self, info: cv.NodeInfo) -> str | None:
+        key = _key(info)
+        if key not in self._lines:
+            self._lines[key] = self._mismatch(info)
+        return self._lines[key]
 
     def _mismatch(self, info: cv.NodeInfo) -> str | None:
         """The line naming how ``info``'s settings differ from the planner's; None when they do not."""
@@ -158,6 +180,13 @@ class GraphCheck:
             return None
         if not diffs:
             return None
-        who = f"{info.node} (scenario {info.scenario!r}, fingerprint {info.fingerprint})" if info.scenario \
-            else f"{info.node} (fingerprint {info.fingerprint})"
-        return f"{who}: {', '.join(diffs)}"
+        return f"{_who(info)}: {', '.join(diffs)}"
+
+
+def _key(info: cv.NodeInfo) -> tuple[str, str, str, str]:
+    return (info.node, info.role, info.fingerprint, info.scenario)
+
+
+def _who(info: cv.NodeInfo) -> str:
+    return f"{clip(info.node)} (scenario {clip(repr(info.scenario))}, fingerprint {info.fingerprint})" \
+        if info.scenario else f"{clip(info.node)} (fingerprint {info.fingerprint})"
