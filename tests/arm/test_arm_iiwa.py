@@ -58,7 +58,8 @@ def test_its_home_configuration_is_free_inside_the_limits_at_the_home_view(iiwa)
     margin = np.minimum(kin.home_q - kin.lower, kin.upper - kin.home_q)
     assert margin.min() > 0.2  # a comfortable posture, no joint near a limit (ik.home_start_rad)
     az, el, r = kin.cell_view(kin.home_q)
-    assert abs(az - 180.0) < 0.05 and abs(el - 45.0) < 0.05 and abs(r - 0.4) < 1e-3
+    # the home view: azimuth 180, elevation 45, the middle of the reach band (0.35-0.40 m)
+    assert abs(az - 180.0) < 0.05 and abs(el - 45.0) < 0.05 and abs(r - 0.375) < 1e-3
 
 
 @pytest.mark.parametrize("az,el", [(130.0, 10.0), (150.0, 20.0), (180.0, 20.0), (205.0, 35.0), (230.0, 10.0),

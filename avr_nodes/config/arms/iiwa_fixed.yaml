@@ -20,11 +20,13 @@ centre_height: 0.05
 # (IK inside the joint limits within 1 cm / 1 degree, 24 restarts, collision-free in the planning scene below,
 # core.collision). Measured with an IK sweep from the home configuration over azimuths 110-250 every 5 degrees:
 # at radius 0.40 m every view of azimuths 125-235 is reachable at elevations 10, 20, 45 (120-240 at 30), 130-230 at
-# 60; at radii 0.35 and 0.45 m the same at elevations 10, 35 and 60. An earlier coarser sweep (10 degrees, without
-# the camera housing) found 130-230 from elevation 5 to 60 and only 150-210 at 70. The sector below keeps 5 degrees
-# of margin at the low elevations (tests/arm/test_arm_iiwa.py checks views across it).
+# 60; at radius 0.35 m the same at elevations 10, 35 and 60. An earlier coarser sweep (10 degrees, without the
+# camera housing) found 130-230 from elevation 5 to 60 and only 150-210 at 70. The sector below keeps 5 degrees of
+# margin at the low elevations (tests/arm/test_arm_iiwa.py checks views across it). The radius stops at 0.40 m:
+# the reach tool (docs/results/reach) and the driver's IK (24 restarts) both miss azimuth 180 at elevations 15 and
+# 20 at 0.45 m, where joint 4 would have to fold past its limit.
 # home_azimuth_deg: the camera's azimuth at the home configuration (elevation 45).
-reach: {azimuth_deg: [[130.0, 230.0]], elevation_deg: [10.0, 60.0], radius: [0.35, 0.45], home_azimuth_deg: 180.0}
+reach: {azimuth_deg: [[130.0, 230.0]], elevation_deg: [10.0, 60.0], radius: [0.35, 0.40], home_azimuth_deg: 180.0}
 # what every move is checked against (core.planning_scene): the table top, the object body (the cups are
 # 10 cm tall, 4 cm in radius; the figures about 15 cm), the camera housing on the flange
 planning_scene:
