@@ -26,6 +26,9 @@ lint:
 typecheck:
 	@.venv/bin/mypy
 
+## The suite runs in two processes (pytest-xdist; each worker in a band of ROS domains of its own,
+## tests/conftest.py); the Ray tests share one worker (xdist_group "ray"). PYTEST_ARGS="-p no:xdist": one process.
+PYTEST_ARGS ?= -n 2 --dist loadgroup
 pytest:
 	@$(VENV_PY) -m pytest $(PYTEST_ARGS)
 

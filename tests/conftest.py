@@ -12,6 +12,15 @@ import os
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # A per-run domain in [1, 100] (the range whose DDS ports never collide), unless set for the run.
 os.environ.setdefault("AVR_TEST_DOMAIN_ID", str(1 + os.getpid() % 100))
+# Under pytest-xdist (`make test` runs the suite on both cores) worker i of n owns the i-th of n equal bands of
+# [1, 100]: its domain, and every domain its tests take k steps away (support.ros.offset_domain), stay in its band,
+# so no test of one worker ever shares a domain with a test of another.
+_WORKER = os.environ.get("PYTEST_XDIST_WORKER", "")
+if _WORKER.startswith("gw") and "AVR_TEST_DOMAIN_BAND" not in os.environ:
+    _size = 100 // max(1, int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1")))
+    _start = 1 + int(_WORKER[2:]) * _size
+    os.environ["AVR_TEST_DOMAIN_ID"] = str(_start + (int(os.environ["AVR_TEST_DOMAIN_ID"]) - 1) % _size)
+    os.environ["AVR_TEST_DOMAIN_BAND"] = f"{_start},{_size}"
 os.environ["ROS_DOMAIN_ID"] = os.environ["AVR_TEST_DOMAIN_ID"]
 os.environ.setdefault("MPLBACKEND", "Agg")
 # the graph's Fast DDS profile (fast heartbeats), as every avr process uses it (avr_interfaces.qos)

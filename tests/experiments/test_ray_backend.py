@@ -30,7 +30,8 @@ from avr_nodes.experiments.records import without_volatile
 
 pytest.importorskip("ray")
 pytest.importorskip("pybullet")
-pytestmark = pytest.mark.sim
+# one xdist worker runs every Ray test: never two local Ray instances at once on the 2 cores (Makefile)
+pytestmark = [pytest.mark.sim, pytest.mark.xdist_group("ray")]
 
 CUPS = {"model_azimuth_step_deg": 10.0, "n_particles": 144, "n_train_episodes": 1, "t_max": 3, "n_noisy": 4}
 FIGURES = {"model_azimuth_step_deg": 20.0, "model_elevation_step_deg": 20.0, "n_particles": 200,

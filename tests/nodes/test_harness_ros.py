@@ -6,7 +6,7 @@ import os
 import numpy as np
 import pytest
 
-from support.ros import other_domain_id, spin_until
+from support.ros import DOMAIN_BAND, TEST_DOMAIN_ID, offset_domain, other_domain_id, spin_until
 
 pytestmark = pytest.mark.ros
 
@@ -21,6 +21,21 @@ def _image(msg_cls, value: int):
 def test_discovery_is_local_and_domain_is_per_run():
     assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     assert os.environ["ROS_DOMAIN_ID"] == os.environ["AVR_TEST_DOMAIN_ID"]
+
+
+def test_offset_domains_stay_in_the_processs_band_and_off_its_own_domain():
+    """Every domain a test takes k steps away lies in this process's band (a pytest-xdist worker's own band, so
+    the two workers of `make test` never share one), in [1, 100], and is never the run's own."""
+    first, count = DOMAIN_BAND
+    assert 1 <= first and first + count - 1 <= 100 and first <= TEST_DOMAIN_ID < first + count
+    worker = os.environ.get("PYTEST_XDIST_WORKER")
+    if worker is not None:  # gw0 owns the first band, gw1 the second, ...
+        assert first == 1 + int(worker[2:]) * count
+    for k in (1, 29, 37, 49, 71, 93, 99):
+        d = offset_domain(k)
+        assert first <= d < first + count and d != TEST_DOMAIN_ID
+    with pytest.raises(ValueError, match="own domain"):
+        offset_domain(count)
 
 
 def test_two_nodes_exchange_an_image(ros_context):

@@ -11,7 +11,7 @@ import pytest
 
 from avr_nodes.core.experience import ExperienceBase, atomic_savez, next_version_path
 from support.nodes_harness import quick_cups
-from support.ros import TEST_DOMAIN_ID, installed
+from support.ros import installed, offset_domain
 
 
 def _digest(path) -> str:
@@ -104,7 +104,7 @@ def test_a_train_run_leaves_the_demo_result_unchanged(cups, tmp_path):
     """The demo path (planner recognize on cups, same seeds) gives the same decisions before and after a train run;
     train mode writes a versioned file, says what it collected and how to use it."""
     # a domain of its own: nodes of earlier tests whose DDS leases have not expired yet are not this graph's
-    env, exe = installed("avr_nodes", "planner", domain_id=1 + (TEST_DOMAIN_ID + 29) % 100)
+    env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(29))
     scenario = cups.scenario.save(tmp_path / "cups.yaml")
     common = ["--scenario", str(scenario), "--cache-dir", str(cups.cache_dir), "--no-plots", "--no-record"]
     default = cups.default_experience_path()

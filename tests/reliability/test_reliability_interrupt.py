@@ -8,7 +8,7 @@ import time
 
 import pytest
 
-from support.ros import TEST_DOMAIN_ID, installed
+from support.ros import installed, offset_domain
 
 
 @pytest.mark.ros
@@ -22,7 +22,7 @@ def test_an_interrupt_mid_run_is_one_line_not_a_traceback(tmp_path, sig):
         scenario = pipe.scenario.save(tmp_path / "cups.yaml")
     finally:
         pipe.close()
-    env, exe = installed("avr_nodes", "planner", domain_id=1 + (TEST_DOMAIN_ID + 37) % 100)
+    env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(37))
     proc = subprocess.Popen([str(exe), "--scenario", str(scenario), "--cache-dir", str(tmp_path / "cache"),
                              "--mode", "evaluate", "--episodes", "200", "--no-plots", "--no-record", "--no-progress"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)

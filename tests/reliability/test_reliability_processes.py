@@ -18,14 +18,14 @@ import pytest
 from avr_interfaces import topics
 from support.nodes_harness import spinning
 from support.reliability_harness import Probe
-from support.ros import TEST_DOMAIN_ID
+from support.ros import offset_domain
 
 pytestmark = [pytest.mark.ros, pytest.mark.sim]
 
 STEP_TIMEOUT = 6.0
 #: a ROS domain of this test's own (neither the run's nor support.ros.other_domain_id()): the killed process's DDS
 #: endpoints linger until their lease expires and must not be seen by the tests that follow
-DOMAIN_ID = 1 + (TEST_DOMAIN_ID + 49) % 100
+DOMAIN_ID = offset_domain(49)
 
 
 @pytest.fixture(scope="module")

@@ -15,9 +15,23 @@ TEST_DOMAIN_ID = int(os.environ.get("ROS_DOMAIN_ID", os.environ.get("AVR_TEST_DO
 REPO = Path(__file__).resolve().parents[2]
 
 
+#: the band of ROS domains this process's tests use, (first, count): all of [1, 100] in a plain run, the worker's
+#: own band under pytest-xdist (tests/conftest.py)
+DOMAIN_BAND = tuple(int(v) for v in os.environ.get("AVR_TEST_DOMAIN_BAND", "1,100").split(","))
+
+
+def offset_domain(k: int) -> int:
+    """The ROS domain ``k`` steps from the run's, inside this process's band: a test's own domain for the processes
+    it starts, away from the in-process graphs of the other tests. ValueError when ``k`` lands on the run's own."""
+    first, count = DOMAIN_BAND
+    if k % count == 0:
+        raise ValueError(f"domain offset {k} is the run's own domain in a band of {count}")
+    return first + (TEST_DOMAIN_ID - first + k) % count
+
+
 def other_domain_id() -> int:
     """A domain different from the run's, for isolation tests."""
-    return 1 + (TEST_DOMAIN_ID % 100)
+    return offset_domain(1)
 
 
 def spin_until(executor, condition: Callable[[], bool], timeout: float = 10.0, step: float = 0.02) -> bool:
