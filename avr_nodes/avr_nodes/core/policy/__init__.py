@@ -8,6 +8,9 @@
   hypotheses drawn from the current belief.
 - ``info_gain_cost``: :class:`~.info_gain_cost.InformationGainCostPolicy`: the same look-ahead, the move
   maximising expected information gain minus lambda x expected arm travel (needs a travel estimate).
+- ``lookahead``: :class:`~.lookahead.LookaheadPolicy`: a PFT-DPW tree search over the particle
+  belief valuing sequences of moves (information gain minus lambda x travel), settings in
+  :class:`~.lookahead.LookaheadConfig`.
 
 Moves, bounds and tie rules: :mod:`.base`. Nothing here imports rclpy.
 """
@@ -21,14 +24,15 @@ from .base import Policy, action_bounds, best_indices, first_best, pick_best, un
 from .info_gain import InformationGainPolicy
 from .info_gain_cost import InformationGainCostPolicy, TravelEstimate
 from .kernel_q import REFINE_METHODS, SEARCH_METHODS, KernelQConfig, KernelQPolicy, QDiagnostics
+from .lookahead import LookaheadConfig, LookaheadPolicy
 from .random import RandomPolicy
 
 __all__ = ["POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHODS", "InformationGainCostPolicy", "InformationGainPolicy",
-           "KernelQConfig", "TravelEstimate",
+           "KernelQConfig", "LookaheadConfig", "LookaheadPolicy", "TravelEstimate",
            "KernelQPolicy", "Policy", "QDiagnostics", "RandomPolicy", "action_bounds", "best_indices", "first_best",
            "make_policy", "pick_best", "uniform_moves", "wrap_move"]
 
-POLICY_NAMES = ("rl", "random", "info_gain", "info_gain_cost")
+POLICY_NAMES = ("rl", "random", "info_gain", "info_gain_cost", "lookahead")
 
 
 def make_policy(name: str, experience: ExperienceBase | None = None,
@@ -37,7 +41,9 @@ def make_policy(name: str, experience: ExperienceBase | None = None,
     """A policy by name: ``rl`` (needs ``experience``; ``knobs``: the fields of ``KernelQConfig``; with
     ``travel_cost_per_rad`` > 0 also ``travel``: it prices its moves, ``KernelQPolicy``), ``random``,
     ``info_gain`` (needs ``observation_model``; ``knobs``: ``InformationGainPolicy``'s keywords),
-    ``info_gain_cost`` (also ``travel``, the expected travel of moves, and ``travel_cost_per_rad``)."""
+    ``info_gain_cost`` (also ``travel``, the expected travel of moves, and ``travel_cost_per_rad``),
+    ``lookahead`` (an observation model; ``travel`` and ``travel_cost_per_rad`` when it prices
+    motion; ``knobs``: the fields of ``LookaheadConfig``)."""
     if name == "random":
         return RandomPolicy()
     if name == "rl":
@@ -53,4 +59,9 @@ def make_policy(name: str, experience: ExperienceBase | None = None,
             raise ValueError("policy 'info_gain_cost' needs an observation model and a travel estimate (a scenario "
                              "with an arm, e.g. arm: panda_turntable)")
         return InformationGainCostPolicy(observation_model, travel, travel_cost_per_rad, **knobs)
+    if name == "lookahead":
+        if observation_model is None:
+            raise ValueError("policy 'lookahead' needs an observation model")
+        config = LookaheadConfig.from_knobs(**knobs)
+        return LookaheadPolicy(observation_model, travel, travel_cost_per_rad, config)
     raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICY_NAMES)}")
