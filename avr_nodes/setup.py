@@ -15,6 +15,7 @@ setup(
         (os.path.join("share", PACKAGE), ["package.xml"]),
         (os.path.join('share', PACKAGE, 'config'), sorted(glob.glob('config/*.yaml'))),
         (os.path.join('share', PACKAGE, 'config', 'arms'), sorted(glob.glob('config/arms/*.yaml'))),
+        (os.path.join('share', PACKAGE, 'config', 'view_sets'), sorted(glob.glob('config/view_sets/*.yaml'))),
     ],
     install_requires=["setuptools"],
     zip_safe=True,
@@ -35,6 +36,7 @@ setup(
             'teach = avr_nodes.teach.teach:main',
             'build_model = avr_nodes.teach.build_model:main',
             'reach = avr_nodes.reach_cli:main',
+            'view_set_camera = avr_nodes.nodes.view_set_camera:main',
         ],
     },
 )

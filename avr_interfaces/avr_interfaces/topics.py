@@ -88,6 +88,11 @@ IMAGE = Topic(
     "avr/image", Image, "lockstep", ("simulator",), ("feature_extractor",), frames.CAMERA_OPTICAL,
     "The camera image of one capture (mono8, rgb8 or bgr8), stamped with the reset request's or move's stamp.",
     reader_depth=8192)  # a real capture survives a flood of thousands of stray images (reliability case 5)
+IMAGE_INFO = Topic(
+    "avr/camera_info", CameraInfo, "lockstep", ("view_set_camera",), (), frames.CAMERA_OPTICAL,
+    "The intrinsics of the capture's avr/image (pinhole, no distortion; its width and height), same stamp, sent "
+    "just before the image: nodes.view_set_camera sends the view's recorded intrinsics, else the scenario's fov_deg "
+    "(PinholeCamera.from_fov, as avr_sim describes its camera); avr_sim's simulator sends none.")
 CAMERA_POSE = Topic(
     "avr/camera_pose", PoseStamped, "lockstep", ("simulator",), ("planner",), frames.OBJECT,
     "Ground truth: the viewpoint actually reached for the capture (camera position on the view sphere "
@@ -182,9 +187,9 @@ TRAJECTORY_PREVIEW = Topic(
     "with positions, velocities, accelerations, time_from_start); with dry_run the arm gets none of them. Latched.")
 
 TOPICS: tuple[Topic[Any], ...] = (
-    MOVE, IMAGE, CAMERA_POSE, JOINT_STATES, TRAVEL, ALLOWED_MOVES, FEATURES, BELIEF, CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE,
-    NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS, NODE_INFO, SIM_PLACE, SIM_PLACED, MARKERS,
-    TRAJECTORY_PREVIEW,
+    MOVE, IMAGE, IMAGE_INFO, CAMERA_POSE, JOINT_STATES, TRAVEL, ALLOWED_MOVES, FEATURES, BELIEF,
+    CLASS_PROBABILITIES, TERMINATION, POSE_ESTIMATE, NEXT_MOVE, DECISION, EPISODE, SIM_RESET, SIM_STATUS, ERRORS,
+    NODE_INFO, SIM_PLACE, SIM_PLACED, MARKERS, TRAJECTORY_PREVIEW,
 )
 BY_NAME: dict[str, Topic[Any]] = {t.name: t for t in TOPICS}
 

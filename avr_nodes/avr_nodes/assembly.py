@@ -1,28 +1,19 @@
 """The composition root: what a run of one scenario needs, built from the core and the simulator (cached).
 
-:class:`Pipeline` joins the ROS-free core (``avr_nodes.core``) and the simulator (``avr_sim``, imported only
-inside the functions that render or simulate; a clear error says how to build it when it is missing). It
-caches the expensive parts in the cache directory (``avr_nodes.core.cache.default_cache_dir``:
-``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr``):
+:class:`Pipeline` joins the ROS-free core (``avr_nodes.core``) and the simulator (``avr_sim``, imported only inside
+the functions that render or simulate; a clear error says how to build it when it is missing). It caches the
+expensive parts in ``core.cache.default_cache_dir`` (``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else
+``~/.cache/avr``): ``model()``, the object model (``core.model``) rendered with ``avr_sim.views.ModelViewRenderer`` on
+a uniform background, or loaded from ``models/<scenario>_<key>.npz`` (a SHA-256 of every setting that changes the
+model, render settings included); ``experience()``, trained on first use (``core.training``, random moves on
+noise-added model views, uniform background: the paper trains on the plain images) and saved as
+``experience/<scenario>_<key>.npz`` (the key covers the model checksum and every training setting; a mismatched file
+is refused on load). An explicit ``experience_file`` is only loaded (a missing one is an error naming how to create
+it); ``store_experience`` (``planner --mode train``) never writes over a base without ``overwrite``. Then
+``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind)``, ``observation_model()``, ``reward()``...
 
-- ``model()``: the object model (``core.model``), rendered with ``avr_sim.views.ModelViewRenderer``
-  on a uniform background, or loaded from ``models/<scenario>_<key>.npz``; the key is a SHA-256 of every
-  setting that changes the model (render settings included), so other settings give another file.
-- ``experience()``: trained on first use (``core.training``, random moves on noise-added model views,
-  uniform background -- the paper trains on the plain images) and saved as
-  ``experience/<scenario>_<key>.npz``; the key covers the model checksum and every training setting,
-  and the file records them (a mismatched file is refused on load). An explicit ``experience_file`` (the
-  argument, else the scenario's key) is only loaded: a missing one is an error naming how to create it.
-  ``store_experience`` (``planner --mode train``) writes a new versioned file, never over a base without
-  ``overwrite``.
-- ``make_filter(seed)``, ``make_policy(name)``, ``make_environment(kind)``, ``observation_model()``, ``reward()``...
-
-The object sets are the simulator's: the pipeline learns the class names from the object set (or, once
-built, from the model) and checks the scenario's class-dependent parameters with them
-(``Scenario.check_classes``). :func:`simulator_settings` is the one translation of a scenario into the
-simulator's parameters (``avr_sim.simulator.simulator_arguments`` turns them into ``Simulator`` arguments).
-
-Each step says what it does through the ``avr_nodes.assembly`` logger.
+Classes: of the object set, a model file or a ``view_set`` (``core.view_sets``, its ``view_set_uses``).
+:func:`simulator_settings`: the simulator's parameters. Each step is logged (the ``avr_nodes.assembly`` logger).
 """
 from __future__ import annotations
 
@@ -37,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
+from .core import view_sets
 from .core.cache import default_cache_dir
 from .core.episode import RenderEnvironment
 from .core.experience import ExperienceBase
@@ -149,9 +141,11 @@ class Pipeline:
         self._file_model: ObjectModel | None = None
         if self._model_file_given and self.model_file is not None and self.model_file.is_file():
             self._file_model = ObjectModel.load(self.model_file)
-            self._object_set_classes = tuple(self._file_model.class_names)
+        file_classes = None if self._file_model is None else tuple(self._file_model.class_names)
+        if scenario.view_set:  # photographs with known poses (core.view_sets): its uses read no mesh
+            self._object_set_classes = view_sets.pipeline_classes(scenario, file_classes, object_set_class_names)
         else:
-            self._object_set_classes = object_set_class_names(scenario.object_set)
+            self._object_set_classes = file_classes or object_set_class_names(scenario.object_set)
         scenario.check_classes(self._object_set_classes)
         self.shared = shared if shared is not None else SharedParts()
         self._experience: ExperienceBase | None = None
@@ -159,8 +153,12 @@ class Pipeline:
         self._kinematics: ArmKinematics | None = None
 
     # ------------------------------------------------------------------------------ rendering
-    def renderer(self, background: str = "uniform", object_shift_px: float = 0.0) -> ModelViewRenderer:
-        """A model-view renderer (one pybullet client per distinct setting, reused)."""
+    def renderer(self, background: str = "uniform", object_shift_px: float = 0.0,
+                 use: str = "model") -> ModelViewRenderer | view_sets.NearestViews:
+        """A model-view renderer (one pybullet client per distinct setting, reused); or the views the scenario's
+        view set gives ``use`` (model, training, evaluation; ``core.view_sets.recorded``)."""
+        if (views := view_sets.recorded(self.scenario, use)) is not None:
+            return views
         key = _json_key([{k: getattr(self.scenario, k) for k in RENDER_KEYS}, background, float(object_shift_px)])
         if key not in self.shared.renderers:
             try:
@@ -260,9 +258,10 @@ class Pipeline:
             return loaded
         check_writable_dir(path.parent, "the model cache")  # a full or read-only cache: said before the build
         log.info("building the object model of scenario %s (%s, %d classes, %s features); it will be cached in %s",
-                 s.name, s.object_set, len(renderer.class_names), s.features, path)
+                 s.name, s.view_set or s.object_set, len(renderer.class_names), s.features, path)
         model = build_model(renderer.render, renderer.class_names, s.space, s.model_azimuths(), s.model_elevations(),
-                            settings=self.model_build_settings(), rng=s.seed, progress=self.progress)
+                            settings=self.model_build_settings(), rng=s.seed, progress=self.progress,
+                            partial=path.with_name(path.stem + ".partial.npz"))  # Ctrl-C keeps the views rendered
         model.save(path, overwrite=self.model_file is None)
         self.shared.models[key] = model
         return model
@@ -383,11 +382,13 @@ class Pipeline:
         and image noise; ``sim``: the pybullet arm simulator (``avr_sim.simulator.Simulator``) with the
         simulator node's settings of this scenario (:func:`simulator_settings`)."""
         s = self.scenario
-        rng = s.seed if seed is None else seed
+        rng, use = s.seed if seed is None else seed, "training" if training else "evaluation"
+        if kind == "views" and view_sets.uses.serves(s, use):  # recorded views: the view set's test views
+            return view_sets.scenario_environment(s, rng, self.travel_model())
         if kind == "views":
             bg = "uniform" if training else s.background
             shift = 0.0 if training else s.object_shift_px
-            return RenderEnvironment(self.renderer(bg, shift).render, self.class_names, s.space,
+            return RenderEnvironment(self.renderer(bg, shift, use).render, self.class_names, s.space,
                                      motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma,
                                      travel=self.travel_model(), limits=s.view_limits())
         if kind == "sim":
@@ -401,8 +402,8 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------ experience
     def experience_config(self) -> dict[str, Any]:
-        """The scenario's training settings for this model (``Scenario.experience_config``)."""
-        return self.scenario.experience_config(self.model().checksum)
+        """The scenario's training settings for this model (``Scenario.experience_config``; a view set's source)."""
+        return {**self.scenario.experience_config(self.model().checksum), **view_sets.experience_key(self.scenario)}
 
     def default_experience_path(self) -> Path:
         """The cached base: keyed by its experience configuration and the training's seeding (per episode since
@@ -437,8 +438,8 @@ class Pipeline:
                  s.t_max, s.reward, s.gamma, path)
         p = self.training_parts()
         base = train_experience(p.env, p.observation_model, p.filter, p.reward, p.termination, s.n_train_episodes,
-                                s.gamma, s.seed, config=config, progress=self.progress, returns=s.train_returns,
-                                reseed=p.reseed)
+                                s.gamma, s.training_seed, config=config, progress=self.progress,
+                                returns=s.train_returns, reseed=p.reseed)
         base.save(path)
         # use the saved file's contents (float32 particles), so a run that trains and a run that loads the
         # cache make the same decisions
@@ -446,10 +447,10 @@ class Pipeline:
         return self._experience
 
     def training_parts(self) -> TrainingParts:
-        """What the training episodes run on (``core.training``; the same wherever they run): model views on the
-        uniform background, the renderer reseeded per episode."""
+        """The training episodes' parts (``core.training``; the same anywhere): the renderer reseeded per episode."""
         return TrainingParts(self.make_environment("views", 0, training=True), self.observation_model(),
-                             self.make_filter(0), self.reward(), self.termination(), (self.renderer("uniform", 0.0),))
+                             self.make_filter(0), self.reward(), self.termination(),
+                             (self.renderer("uniform", 0.0, "training"),))
 
     def store_experience(self, base: ExperienceBase, overwrite: bool = False) -> Path:
         """Write an experience base trained elsewhere (e.g. ``planner --mode train``); refused, before anything is
@@ -475,10 +476,10 @@ class Pipeline:
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:
         """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``, ``info_gain_cost`` (needs an
-        ``arm``); with an arm, rl and info_gain_cost price travel at ``travel_cost_per_rad``."""
+        ``arm``), ``lookahead``; with an arm, rl and the last two price travel."""
         s = self.scenario
         name = s.policy if name is None else name
-        arm = self.travel_model() if name in ("rl", "info_gain_cost") else None
+        arm = self.travel_model() if name in ("rl", "info_gain_cost", "lookahead") else None
         priced: dict[str, Any] = {} if arm is None else {"travel": ExpectedTravel(arm),
                                                          "travel_cost_per_rad": s.travel_cost_per_rad}
         if name == "rl":
@@ -490,11 +491,10 @@ class Pipeline:
                                       "action_width_deg": s.action_width_deg,
                                       "parzen_table_step": s.ekl_parzen_table_step_deg, **overrides}
             return make_policy("rl", experience=self.experience(), **priced, **kwargs)
-        if name == "info_gain":
-            return make_policy("info_gain", observation_model=self.observation_model(), **overrides)
-        if name == "info_gain_cost":
-            if arm is None:
+        if name in ("info_gain", "info_gain_cost", "lookahead"):
+            if arm is None and name == "info_gain_cost":
                 raise ValueError(f"policy 'info_gain_cost' needs an arm: scenario {s.name} has none (set arm, e.g. "
                                  "panda_turntable, and travel_cost_per_rad)")
-            return make_policy("info_gain_cost", observation_model=self.observation_model(), **priced, **overrides)
+            knobs = {**s.policy_knobs(name), **overrides}
+            return make_policy(name, observation_model=self.observation_model(), **priced, **knobs)
         return make_policy(name, **overrides)

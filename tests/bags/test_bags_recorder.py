@@ -24,7 +24,7 @@ from mcap_ros2.decoder import DecoderFactory  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
-from sensor_msgs.msg import Image, JointState, PointCloud2, PointField  # noqa: E402
+from sensor_msgs.msg import CameraInfo, Image, JointState, PointCloud2, PointField  # noqa: E402
 from std_msgs.msg import Float32MultiArray, MultiArrayDimension, String  # noqa: E402
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint  # noqa: E402
 from visualization_msgs.msg import Marker, MarkerArray  # noqa: E402
@@ -54,6 +54,8 @@ def _sample(t: T.Topic, i: int):
         m.pose.position.x, m.pose.orientation.w = 0.3 + i, 1.0
     elif t.msg_type is JointState:
         m = JointState(name=["j1", "j2"], position=[0.1 * i, 0.2])
+    elif t.msg_type is CameraInfo:
+        m = CameraInfo(width=5, height=4, distortion_model="plumb_bob", k=[10.0 + i, 0, 2, 0, 10, 1.5, 0, 0, 1])
     elif t.msg_type is PointCloud2:
         m = PointCloud2(height=1, width=1, point_step=4, row_step=4, is_dense=True, data=bytes([i % 256, 0, 0, 63]),
                         fields=[PointField(name="weight", offset=0, datatype=PointField.FLOAT32, count=1)])

@@ -39,15 +39,18 @@ LIKELIHOODS = ("gaussian", "gibbs")
 EKLS = ("fast", "faithful")
 #: backgrounds of the evaluation views (the simulator renders them; models and training use "uniform")
 BACKGROUNDS = ("uniform", "mild", "heavy")
+#: what a scenario's view set may serve (``view_set_uses``; core.view_sets.uses)
+VIEW_SET_USES = ("model", "training", "evaluation")
 
 
 #: scenario keys that may name a file (``object_set`` also takes a built-in set's name)
-FILE_KEYS = ("object_set", "model_file", "experience_file", "arm")
+FILE_KEYS = ("object_set", "model_file", "experience_file", "arm", "view_set")
 #: file keys whose default (empty) means "the default": left out of :meth:`Scenario.to_params`
-OPTIONAL_FILE_KEYS = ("model_file", "experience_file", "arm")
+OPTIONAL_FILE_KEYS = ("model_file", "experience_file", "arm", "view_set")
 #: keys added after the records of the shipped scenarios: left out of :meth:`Scenario.to_params` at their default,
 #: so scenarios without them give the same parameters (records, cache keys) as before
-OPTIONAL_KEYS = (*OPTIONAL_FILE_KEYS, "travel_cost_per_rad", "view_azimuth_sectors", "view_elevation_band")
+OPTIONAL_KEYS = (*OPTIONAL_FILE_KEYS, "travel_cost_per_rad", "view_azimuth_sectors", "view_elevation_band",
+                 "train_seed", "lookahead_simulations", "lookahead_depth", "view_set_uses")
 
 
 def is_file_reference(value: str) -> bool:
@@ -124,6 +127,10 @@ class Scenario:
     ekl_parzen_table_step_deg: float = 0.0
     # the width of the learned policy's kernel over the move, degrees (0: none, Eq. 22; core.policy.kernel_q)
     action_width_deg: float = 0.0
+    # the look-ahead policy's budget (core.policy.lookahead): simulations per decision and moves
+    # per simulation
+    lookahead_simulations: int = 128
+    lookahead_depth: int = 2
     n_train_episodes: int = 10
     # where a training episode ends: t_max (every view) or terminal (the class certainty, core.training)
     train_returns: str = "t_max"
@@ -131,6 +138,8 @@ class Scenario:
     certainty_threshold: float = 0.9
     policy: str = "rl"
     seed: int = 0
+    # the experience base's training seed (core.training.training_seed; issue 27); -1: seed
+    train_seed: int = -1
     # files (empty: the default). model_file: a model built elsewhere (build_model --from-bag) used instead of
     # rendering one; experience_file: the experience base to load (it must exist) instead of the cached one.
     model_file: str = ""
@@ -138,6 +147,11 @@ class Scenario:
     # the arm that executes the moves (core.arm_config: a shipped name such as panda_turntable, or a file); the
     # views environment then reports each move's joint travel and duration (core.travel). Empty: no arm, no travel
     arm: str = ""
+    # photographs with known poses instead of an object set (core.view_sets: a COIL folder or a manifest): classes,
+    # model views and episode views come from it, no object set or mesh is read. Empty: the object set
+    view_set: str = ""
+    # what the view set serves (core.view_sets.uses); a use left out renders the object set. A list in a file
+    view_set_uses: tuple[str, ...] = VIEW_SET_USES
     # the reachable cell views (core.views.ViewLimits; docs/views.md): azimuth sectors [[lo, hi], ...] in the
     # workcell frame (empty: every azimuth) and an elevation band [lo, hi] (empty: the pose space's band). With
     # either set, the environments draw the object's yaw per episode and every policy and training move stays in
@@ -158,6 +172,8 @@ class Scenario:
             raise ValueError(f"scenario {self.name!r}: {exc}") from None
         object.__setattr__(self, "view_azimuth_sectors", limits.azimuth_deg)
         object.__setattr__(self, "view_elevation_band", () if limits.elevation_deg is None else limits.elevation_deg)
+        uses = self.view_set_uses
+        object.__setattr__(self, "view_set_uses", (uses,) if isinstance(uses, str) else tuple(uses))
         self.validate()
 
     # ------------------------------------------------------------------------------ validation
@@ -234,6 +250,9 @@ class Scenario:
             if max(lo, self.elevation_min_deg) > min(hi, self.elevation_max_deg):
                 raise self._err("view_elevation_band", f"[] or a band that overlaps the pose space's band "
                                 f"[{self.elevation_min_deg}, {self.elevation_max_deg}]")
+        if not self.view_set_uses or len(set(self.view_set_uses)) < len(self.view_set_uses) \
+                or not set(self.view_set_uses) <= set(VIEW_SET_USES):
+            raise self._err("view_set_uses", f"a non-empty list of distinct {', '.join(VIEW_SET_USES)}")
         return self
 
     def check_classes(self, class_names: Sequence[str]) -> Scenario:
@@ -284,7 +303,8 @@ class Scenario:
         params = dict(data["/**"]["ros__parameters"])
         for key in FILE_KEYS:  # a relative path in a scenario file is relative to that file
             value = params.get(key)
-            if isinstance(value, str) and value and is_file_reference(value) and not os.path.isabs(value):
+            if isinstance(value, str) and value and (is_file_reference(value) or key == "view_set") \
+                    and not os.path.isabs(value):
                 params[key] = str((path.parent / value).resolve())
         return cls.from_params(params, name=path.stem, source=str(path))
 
@@ -312,6 +332,12 @@ class Scenario:
     def space(self) -> PoseSpace:
         return PoseSpace(self.dims, (float(self.elevation_min_deg), float(self.elevation_max_deg)))
 
+    @property
+    def training_seed(self) -> int:
+        """The seed of the experience base's training episodes: ``train_seed``, or (-1) the
+        scenario's ``seed``."""
+        return int(self.seed if self.train_seed < 0 else self.train_seed)
+
     def view_limits(self) -> ViewLimits | None:
         """The reachable cell views of ``view_azimuth_sectors`` / ``view_elevation_band`` (None: every view; the
         elevation band only counts in 2-D)."""
@@ -336,6 +362,15 @@ class Scenario:
             return ((0, 0),)
         return tuple((dy * s, dx * s) for dy in range(-2, 3) for dx in range(-2, 3))
 
+    def policy_knobs(self, name: str) -> dict[str, Any]:
+        """The scenario's settings of policy ``name`` that ``core.policy.make_policy`` takes as
+        knobs: the look-ahead's budget and the termination rule's certainty for ``lookahead``, none
+        for the others."""
+        if name != "lookahead":
+            return {}
+        return {"simulations": self.lookahead_simulations, "depth": self.lookahead_depth,
+                "threshold": self.certainty_threshold}
+
     def bandwidth(self, n_classes: int) -> float:
         """The Parzen bandwidth of the EKL densities: the scenario's, or (0) the spacing of ``n_particles``
         particles spread evenly over ``n_classes`` classes (``core.ekl.default_bandwidth``)."""
@@ -357,6 +392,8 @@ class Scenario:
                 "t_max": self.t_max, "certainty_threshold": self.certainty_threshold, "n_particles": self.n_particles,
                 "motion_sigma_deg": self.motion_sigma_deg, "image_noise_sigma": self.image_noise_sigma,
                 "ekl_azimuth_step_deg": self.ekl_azimuth_step_deg, "seed": self.seed,
+                # a training seed of its own only when not the scenario's (today's bases keep their key)
+                **({"train_seed": self.training_seed} if self.training_seed != self.seed else {}),
                 # only when not the default, so the bases trained before the keys existed keep their cache key
                 # (a base without it is a t_max base: core.experience.CONFIG_DEFAULTS)
                 **({} if self.train_returns == "t_max" else {"train_returns": self.train_returns}),
@@ -383,6 +420,8 @@ def _params() -> dict[str, Param]:
                        "and cache the model", None, None, None),
         "experience_file": ("experience base file to load (it must exist; planner --mode train writes one); empty: "
                             "the cached base, trained on first use", None, None, None),
+        "view_set": ("a view set (folder of obj<N>__<angle>.png, or a manifest .csv / .yaml) used instead of the "
+                     "object set: no mesh is read (core.view_sets); empty: the object set", None, None, None),
         "dims": ("pose space: 1 (azimuth) or 2 (azimuth, elevation)", None, None, (1, 2)),
         "image_width": ("image width, pixels", 16, 1024, None),
         "image_height": ("image height, pixels", 16, 1024, None),
@@ -421,6 +460,11 @@ def _params() -> dict[str, Param]:
                                       "faithful)", 0, 90, None),
         "action_width_deg": ("the width of the learned policy's kernel over the move, degrees (0: none, the paper's "
                              "Eq. 22; core.policy.kernel_q, 'A kernel over the move too')", 0, 360, None),
+        "lookahead_simulations": ("the look-ahead policy's simulations per decision (core.policy."
+                                  "lookahead; bench/bench_lookahead.py measures the decision time)",
+                                  1, 100000, None),
+        "lookahead_depth": ("the look-ahead policy's moves per simulation (core.policy.lookahead)",
+                            1, 8, None),
         "parzen_bandwidth_deg": ("Parzen bandwidth of the EKL densities, degrees (0: automatic, the spacing of "
                                  "evenly spread particles)", 0, 90, None),
         "n_train_episodes": ("N_R, training episodes per class", 1, None, None),
@@ -429,6 +473,8 @@ def _params() -> dict[str, Param]:
                           "(ends there, rewards counted as r - goal)", None, None,
                           TRAIN_RETURNS),
         "seed": ("seed of every random choice the scenario makes", 0, None, None),
+        "train_seed": ("seed of the experience base's training episodes (-1: seed; experiment "
+                       "--train-seeds)", -1, None, None),
     }
     defaults = {f.name: f.default for f in fields(Scenario)}
     return {name: Param(name, defaults[name], text, lo, hi, choices)  # type: ignore[arg-type]
@@ -448,6 +494,7 @@ def parse_set_items(items: Sequence[str], owner: str = "--set") -> dict[str, Any
         if not sep or not key.strip():
             raise ValueError(f"{owner} expects KEY=VALUE, got {item!r}")
         out[key.strip()] = yaml.safe_load(value)
-        if key.strip() in FILE_KEYS and isinstance(out[key.strip()], str) and is_file_reference(out[key.strip()]):
+        if key.strip() in FILE_KEYS and isinstance(out[key.strip()], str) and out[key.strip()] \
+                and (is_file_reference(out[key.strip()]) or key.strip() == "view_set"):
             out[key.strip()] = str(Path(out[key.strip()]).resolve())  # every process sees the same file
     return out

@@ -120,7 +120,7 @@ class ActiveRecognitionEnv(gymnasium.Env[Observation, np.ndarray]):
         self._grid = self.layout.grid
         self.observation_space = self.layout.observation_space()
         self.action_space = move_box(sc.space)
-        self._renderer = self.pipeline.renderer(sc.background, sc.object_shift_px)
+        self._renderer = self.pipeline.renderer(sc.background, sc.object_shift_px, "evaluation")
         self._env: RenderEnvironment = self.pipeline.make_environment("views", 0)
         self._obs_model = self.pipeline.observation_model()
         self._filter = self.pipeline.make_filter(0)

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The view-set figures of docs/your-objects.md ("I have photographs, not meshes"), regenerated: the SYNTHETIC
+# blocks view set (tools/make_view_set.py), the example scenario on it (rl, info_gain, random), the same with a
+# per-image lighting flicker of +-3 %, and the rendered blocks at the example's 10-degree grid for comparison.
+# Each run in a fresh cache below OUT_DIR. Usage: tools/view_set_results.sh OUT_DIR
+set -euo pipefail
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+out=${1:?usage: tools/view_set_results.sh OUT_DIR}
+export MPLBACKEND=Agg
+py="$root/.venv/bin/python"
+scenario="$root/avr_nodes/config/view_sets/coil.yaml"
+blocks="$root/tests/objects/data/blocks.yaml"
+run() {
+  local name=$1; shift
+  echo "view_set_results: $name"
+  AVR_CACHE_DIR="$out/cache-$name" "$py" "$root/tools/ros2_run.py" avr_nodes experiment --out "$out/$name" \
+      --scenario "$scenario" --seed 11 --episodes-per-class 25 --gammas 0 --kernel-widths 3 --no-progress \
+      --workers 1 "$@"
+}
+"$py" "$root/tools/make_view_set.py" --out "$out/blocks_synthetic" --seed 0
+"$py" "$root/tools/make_view_set.py" --out "$out/blocks_flicker" --seed 0 --flicker 0.03
+run synthetic --set "view_set=$out/blocks_synthetic" --policies rl,info_gain,random
+run flicker --set "view_set=$out/blocks_flicker" --policies rl,random
+run rendered_10deg --set "view_set=''" --set "object_set=$blocks" --policies rl,random
