@@ -25,8 +25,9 @@ class FakeSource:
     than random, so its rates are higher. Kernel width D scales the strength a little, so rows differ.
     """
 
-    def __init__(self, n_classes: int = 3, t_max: int = 4, threshold: float = 0.9, scenario: str = "fake") -> None:
-        self.class_names = tuple(f"c{i}" for i in range(n_classes))
+    def __init__(self, n_classes: int = 3, t_max: int = 4, threshold: float = 0.9, scenario: str = "fake",
+                 class_names: tuple[str, ...] | None = None) -> None:
+        self.class_names = tuple(class_names or (f"c{i}" for i in range(n_classes)))
         self.t_max = t_max
         self.threshold = threshold
         self.pose_dims = 2
@@ -269,7 +270,8 @@ def test_write_outputs_json_tables_and_plots(tmp_path):
     names = {p.name for p in paths}
     assert {"summary.json", "tables.md", "cups_table1_rate.png", "cups_fig5_views_vs_nr.png"} <= names
     back = json.loads((tmp_path / "summary.json").read_text())
-    assert back["format_version"] == ex.FORMAT_VERSION and back["theoretical_min_views"] == pytest.approx(13 / 6)
+    # the theoretical minimum (13/6 views) belongs to the paper's cups A1..B2, not to these fake classes c0..
+    assert back["format_version"] == ex.FORMAT_VERSION and "theoretical_min_views" not in back
     assert set(back["policies"]) >= {"random", "info_gain", "rl(gamma=0,D=2)"}
     for p in paths:
         if p.suffix == ".png":
@@ -278,6 +280,16 @@ def test_write_outputs_json_tables_and_plots(tmp_path):
     assert "Unplanned (random)" in md and "Table 1" in md and "t=4" in md
     series = ex.fig5_series(s, [n for n, e in s["policies"].items() if "fig5" in e["groups"]])
     assert [nr for nr, _ in series[0.0]] == [1, 3]
+
+
+def test_the_theoretical_minimum_is_reported_for_the_papers_cups_only():
+    settings = [Setting("random")]
+    cups = ex.run_experiment(SourceSpec(FAKE, {"class_names": ["A1", "A2", "B1", "B2"]}), settings, 2, seed=0,
+                             workers=0, progress=False, scenario="cups")
+    assert cups["theoretical_min_views"] == pytest.approx(13 / 6)
+    other = ex.run_experiment(SourceSpec(FAKE, {"n_classes": 4}), settings, 2, seed=0, workers=0, progress=False,
+                              scenario="cups")
+    assert "theoretical_min_views" not in other
 
 
 def test_cli_end_to_end_on_fake_source(tmp_path, capsys):

@@ -2,6 +2,7 @@
 its backend's workers, in any order, and stores the same experience base the pipeline trains by itself."""
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from avr_nodes.core.training import (
     training_seed,
 )
 from avr_nodes.core.types import PoseSpace
+from avr_nodes.experiments.provenance import read_episodes
 from support.synthetic_views import MarkToy
 
 NAMES = ("A", "B")
@@ -94,3 +96,38 @@ def test_the_experiment_trains_on_its_workers_the_base_the_pipeline_trains_alone
     same_base(spread_base, alone_base)
     for p in [*gammas, alone]:
         p.close()
+
+
+@pytest.mark.sim
+def test_train_seeds_train_one_cached_base_per_seed_on_one_model(tmp_path: Path, monkeypatch):
+    """``--train-seeds 0,1`` (issue 27): two bases, cached under their training seed (seed 0:
+    today's cache key), on the one model; every rl record names its base."""
+    pytest.importorskip("pybullet")
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("AVR_CACHE_DIR", str(cache))
+    sets = [a for k, v in CUPS.items() for a in ("--set", f"{k}={v}")]
+    out = tmp_path / "out"
+    assert ex.main(["--scenario", "cups", "--seed", "0", "--episodes-per-class", "1",
+                    "--out", str(out), "--no-progress", "--no-plots", "--workers", "0",
+                    "--policies", "rl,random", "--gammas", "0", "--kernel-widths", "5",
+                    "--train-seeds", "0,1", *sets]) == 0
+    scenario = Scenario.load("cups").replace(**CUPS, gamma=0.0, kernel_width_d=5.0)
+    pipes = [Pipeline(scenario.replace(train_seed=t), cache_dir=cache, progress=False)
+             for t in (0, 1)]
+    try:
+        paths = [p.experience_path() for p in pipes]
+        default = Pipeline(scenario, cache_dir=cache, progress=False).experience_path()
+        assert paths[0] == default != paths[1]
+        assert all(p.is_file() for p in paths) and len(list((cache / "models").glob("*.npz"))) == 1
+        a, b = (p.experience() for p in pipes)
+        assert b.config["train_seed"] == 1 and "train_seed" not in a.config
+        n = min(a.size, b.size)
+        assert n > 0 and not np.array_equal(a.actions[:n], b.actions[:n])
+    finally:
+        for p in pipes:
+            p.close()
+    head, back = read_episodes(out / "episodes.jsonl")
+    assert {r.train_seed for r in back["rl(gamma=0,D=5,base=1)"]} == {1}
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["train_seeds"] == [0, 1]
+    assert "over_bases" in summary["policies"]["rl(gamma=0,D=5)"]

@@ -87,7 +87,8 @@ def test_episode_records_round_trip_to_the_same_summary(tmp_path):
     recs["rl"][0].pose_error[0, 0] = np.nan  # a missing pose error is null in the file, NaN again when read
     path = write_episodes(tmp_path / EPISODES_FILE, recs, 0.9, {"scenario": "toy"})
     head, back = read_episodes(path)
-    assert head["scenario"] == "toy" and head["format_version"] == 1 and set(back) == {"rl", "random"}
+    assert head["scenario"] == "toy" and head["format_version"] == 2
+    assert set(back) == {"rl", "random"}
     assert np.isnan(back["rl"][0].pose_error[0, 0])
     for name in recs:
         a, b = summarize(recs[name], 0.9, 3), summarize(back[name], 0.9, 3)
@@ -104,7 +105,7 @@ def test_read_episodes_names_the_bad_line(tmp_path):
     with pytest.raises(ValueError, match=r"episodes.jsonl:4: not an episode record"):
         read_episodes(path)
     (tmp_path / "old.jsonl").write_text('{"format_version": 0}\n')
-    with pytest.raises(ValueError, match="format_version 0 is not 1"):
+    with pytest.raises(ValueError, match="format_version 0 is none of 1, 2"):
         read_episodes(tmp_path / "old.jsonl")
 
 

@@ -24,7 +24,8 @@ from: an *episode source* (``EpisodeSource``) turns (setting, class, seed) into 
 
 Modules: ``settings`` (Setting, the paper's grids, the rows per scenario), ``records`` (EpisodeRecord,
 EpisodeSource), ``statistics`` (rate at t, views to decision, confidence interval, summary entry),
-``parallel`` (seeds, the run of all settings), ``backends`` (where episodes run: the ``EpisodeBackend``
+``parallel`` (seeds, the run of all settings), ``bases`` (several
+experience bases per row, ``--train-seeds``), ``backends`` (where episodes run: the ``EpisodeBackend``
 Protocol, this process or a worker pool), ``ray_backend`` (a Ray cluster, docs/cluster.md), ``sources`` (the core
 and pipeline episode sources), ``tables`` (Markdown), ``plots`` (PNG), ``outputs`` (the files of a run), ``cli``
 (the command).

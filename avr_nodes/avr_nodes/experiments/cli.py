@@ -23,7 +23,16 @@ from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items
 
 from .outputs import write_outputs
 from .parallel import RunInterrupted, SourceSpec, run_experiment
-from .provenance import EPISODES_FILE, DirtyTreeError, check_results_tree, provenance, read_episodes
+from .provenance import (
+    EPISODES_FILE,
+    SEED_ROLES,
+    DirtyTreeError,
+    SeedRoleError,
+    check_results_tree,
+    check_seed_role,
+    provenance,
+    read_episodes,
+)
 from .records import FORMAT_VERSION, EpisodeRecord
 from .settings import (
     BACKGROUNDS,
@@ -82,7 +91,16 @@ def build_parser() -> argparse.ArgumentParser:
                         "and defaults of the paper's scenario with its object set")
     p.add_argument("--list-scenarios", action="store_true", help="print the shipped scenarios' names, one a line")
     p.add_argument("--list-policies", action="store_true", help="print the policies' names, one a line")
-    p.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="master seed of the evaluation episodes (default 0)")
+    p.add_argument("--train-seeds", type=ints, default=None, metavar="T1,T2,...",
+                   help="rl: one experience base per training seed (distinct bases; tables add "
+                        "the mean and spread over them beside the pooled interval); default: the "
+                        "scenario's train_seed (-1: its seed)")
+    p.add_argument("--seed-role", choices=SEED_ROLES, default=None,
+                   help="what this run's seeds were for: tuning (settings chosen on them) or "
+                        "held-out (never used to choose a setting); required for --out under "
+                        "docs/results, recorded in summary.json")
     p.add_argument("--episodes-per-class", type=int, default=None,
                    help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
                         "default: the scenario's quick budget, see docs/results/README.md)")
@@ -245,6 +263,8 @@ def _interrupted(args: argparse.Namespace, exc: RunInterrupted, identity: dict[s
     with _no_interrupts():
         if exc.summary is not None:
             exc.summary["provenance"] = provenance(args.out)
+            if args.seed_role is not None:
+                exc.summary["seed_role"] = args.seed_role
             write_outputs(exc.summary, args.out, plots=not args.no_plots, records=exc.records, header=identity)
     resume = command if args.resume else command + " --resume"
     print(f"experiment: interrupted after {exc.finished} of {exc.planned} episodes; the finished ones are in "
@@ -290,7 +310,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _rewrite(args)
     try:  # a run under docs/results names its commit: not from uncommitted changes
         check_results_tree(args.out)
-    except DirtyTreeError as exc:
+        check_seed_role(args.out, args.seed_role)
+    except (DirtyTreeError, SeedRoleError) as exc:
         raise SystemExit(f"experiment: {exc}") from None
     family, source_scenario, label = _scenario(args.scenario)
     if args.workers < 0:
@@ -299,13 +320,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     if epc < 1:
         raise SystemExit(f"experiment: --episodes-per-class must be >= 1, got {epc}")
     overrides = _parse_overrides(args.set, source_scenario)
+    given_base = Scenario.load(source_scenario).replace(**overrides).experience_file
+    if args.train_seeds is not None and given_base:
+        raise SystemExit("experiment: --train-seeds trains one base per seed, but the scenario "
+                         "loads its experience_file: leave it out (--set experience_file=) to "
+                         "train them")
     try:
         policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[family])
         # --set reward=... is the swept rows' reward (they name one: without it they would override the --set)
         settings = default_settings(family, full=args.full, policies=policies, gammas=args.gammas,
                                     kernel_widths=args.kernel_widths, n_train=args.n_train,
                                     n_components=args.n_components, backgrounds=args.backgrounds,
-                                    reward=overrides.get("reward"))
+                                    reward=overrides.get("reward"), train_seeds=args.train_seeds)
     except ValueError as exc:
         raise SystemExit(f"experiment: {exc}") from exc
     kwargs: dict[str, Any] = {"scenario": source_scenario}
@@ -317,6 +343,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     identity: dict[str, Any] = {"scenario": label, "seed": int(args.seed), "episodes_per_class": int(epc),
                                 "settings": [s.name for s in dedupe_settings(settings)],
                                 "overrides": json.loads(json.dumps(overrides, default=str)), "source": args.source}
+    if args.seed_role is not None:
+        identity["seed_role"] = args.seed_role
     done = _resume_records(args.out, identity) if args.resume else None
     records: dict[str, list[EpisodeRecord]] = {}
     try:
@@ -330,6 +358,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ModelFileMissingError as exc:
         raise SystemExit(f"experiment: {exc}") from None
     summary["provenance"] = provenance(args.out)
+    if args.seed_role is not None:
+        summary["seed_role"] = args.seed_role
     paths = write_outputs(summary, args.out, plots=not args.no_plots, records=records, header=identity)
     print(markdown_tables(summary))
     print("wrote " + ", ".join(str(p) for p in paths))

@@ -143,28 +143,57 @@ def _travel_to_decision(rec: EpisodeRecord, threshold: float) -> float | None:
     return float(np.sum(np.asarray(rec.travel_rad)[:n]))
 
 
+def _values(recs: Sequence[EpisodeRecord],
+            threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """Per record: correct at every t (N, T), the views to the decision (undecided: T_max) and the
+    travel until it (None unless every record has travel)."""
+    probs = np.stack([r.probs for r in recs])
+    y = np.array([r.class_index for r in recs])
+    views = views_to_decision(probs, threshold)
+    travel = [_travel_to_decision(r, threshold) for r in recs]
+    return ((np.argmax(probs, axis=2) == y[:, None]).astype(np.float64),
+            np.where(views > 0, views, probs.shape[1]).astype(np.float64),
+            None if any(v is None for v in travel) else np.array(travel, dtype=np.float64))
+
+
 def compare_settings(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord], threshold: float) -> dict[str, Any]:
     """Paired differences a - b: the rate at every t (0/1 correct), the views to the decision (undecided counted as
-    T_max) and, when both report travel, the travel until the decision (rad)."""
-    pairs = pair_records(a, b)
-    if not pairs:
+    T_max) and, when both report travel, the travel until the decision (rad).
+
+    ``a`` may hold several records of one ``(class_index, episode)`` (the same episode on several
+    training bases, ``bases``): their mean is paired with ``b``'s record, so an episode counts once
+    (``bases`` in the result; no McNemar p-value, the values are no longer 0/1)."""
+    index = {(r.class_index, r.episode): r for r in b}
+    groups: dict[tuple[int, int], list[EpisodeRecord]] = {}
+    for r in a:
+        if (r.class_index, r.episode) in index:
+            groups.setdefault((r.class_index, r.episode), []).append(r)
+    if not groups:
         return {"pairs": 0}
-    ra, rb = [p[0] for p in pairs], [p[1] for p in pairs]
-    pa, pb = np.stack([r.probs for r in ra]), np.stack([r.probs for r in rb])
-    y = np.array([r.class_index for r in ra])
-    ca, cb = np.argmax(pa, axis=2) == y[:, None], np.argmax(pb, axis=2) == y[:, None]
-    t_max = pa.shape[1]
-    va, vb = views_to_decision(pa, threshold), views_to_decision(pb, threshold)
-    va, vb = np.where(va > 0, va, t_max), np.where(vb > 0, vb, t_max)
+    keys = list(groups)
+    flat = [r for k in keys for r in groups[k]]
+    owner = np.repeat(np.arange(len(keys)), [len(groups[k]) for k in keys])
+    counts = np.bincount(owner).astype(np.float64)
+
+    def mean_per_episode(v: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(keys),) + v.shape[1:])
+        np.add.at(out, owner, v)
+        return out / counts.reshape((-1,) + (1,) * (v.ndim - 1))
+
+    ca, va, ta = (None if v is None else mean_per_episode(v) for v in _values(flat, threshold))
+    cb, vb, tb = _values([index[k] for k in keys], threshold)
+    assert ca is not None and va is not None
+    binary = bool(np.all(counts == 1))
     out: dict[str, Any] = {
-        "pairs": len(pairs),
-        "rate_at_t": [paired_difference(ca[:, t], cb[:, t], binary=True).to_dict() for t in range(t_max)],
+        "pairs": len(keys),
+        "rate_at_t": [paired_difference(ca[:, t], cb[:, t], binary=binary).to_dict()
+                      for t in range(ca.shape[1])],
         "views_undecided_as_t_max": paired_difference(va, vb).to_dict(),
     }
-    ta = [_travel_to_decision(r, threshold) for r in ra]
-    tb = [_travel_to_decision(r, threshold) for r in rb]
-    if all(v is not None for v in ta + tb):
-        out["travel_rad"] = paired_difference(np.array(ta, dtype=np.float64), np.array(tb, dtype=np.float64)).to_dict()
+    if not binary:
+        out["bases"] = int(counts.max())
+    if ta is not None and tb is not None:
+        out["travel_rad"] = paired_difference(ta, tb).to_dict()
     return out
 
 

@@ -20,6 +20,7 @@ from avr_nodes.core.progress import bar as progress_bar
 from avr_nodes.core.training import TrainingEpisode
 
 from .backends import BLOCK, EpisodeBackend, SourceSpec, Task, episode_seed, local_backend
+from .bases import base_groups, pooled_base_entries, stamp_train_seeds
 from .intervals import calibration, comparisons, record_intervals
 from .records import FORMAT_VERSION, EpisodeRecord, EpisodeSource
 from .settings import CUPS_THEORETICAL_MIN_VIEWS, PAPER_EPISODES_PER_CLASS, Setting, dedupe_settings
@@ -247,6 +248,18 @@ def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mappin
     if records_out is not None:
         records_out.update({s.name: records[s] for s in settings})
     prepare_times.update({s.name: prepare_times.get(same_as[s].name, 0.0) for s in settings})
+    train_seeds = stamp_train_seeds(source, records)  # every record names its experience base (rl)
+    policies = _policy_entries(source, settings, records, prepare_times)
+    for name, base_seed in train_seeds.items():
+        if base_seed is not None and name in policies:
+            policies[name]["train_seed"] = base_seed
+    groups = base_groups(settings)  # several bases of one row (--train-seeds): pooled by the row
+    policies.update(pooled_base_entries(groups, records, policies, float(source.threshold),
+                                        len(source.class_names)))
+    compared = {s.name: records[s] for s in settings if records[s]}
+    compared.update({n: [r for s in g for r in records[s]] for n, g in groups.items()
+                     if n in policies})
+    compared_policies = {**{s.name: s.policy for s in settings}, **{n: "rl" for n in groups}}
     summary: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
         "scenario": scenario,
@@ -258,10 +271,9 @@ def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mappin
         "certainty_threshold": float(source.threshold),
         "config": source.config(),
         "settings": [{"name": s.name, "policy": s.policy, **s.params(), "groups": list(s.groups)} for s in settings],
-        "policies": _policy_entries(source, settings, records, prepare_times),
-        "comparisons": comparisons({s.name: records[s] for s in settings if records[s]},
-                                   {s.name: s.policy for s in settings},
-                                   float(source.threshold)),
+        "train_seeds": sorted({t for t in train_seeds.values() if t is not None}),
+        "policies": policies,
+        "comparisons": comparisons(compared, compared_policies, float(source.threshold)),
         "run_time_seconds": {
             "total": t_done - t_start,
             "prepare": t_prepared - t_start,
@@ -273,8 +285,8 @@ def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mappin
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": command,
     }
-    if scenario == "cups":
-        summary["theoretical_min_views"] = CUPS_THEORETICAL_MIN_VIEWS
+    if scenario == "cups" and tuple(source.class_names) == ("A1", "A2", "B1", "B2"):  # the paper's cups only, not
+        summary["theoretical_min_views"] = CUPS_THEORETICAL_MIN_VIEWS  # another object set run on the cups scenario
     return summary
 
 

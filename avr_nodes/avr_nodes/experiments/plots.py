@@ -52,7 +52,8 @@ def _plot_calibration(summary: Summary, out: Path, plt: ModuleType) -> Path:
     """The reliability diagram of the terminal certainty: accuracy against mean certainty per bin, one line per
     policy setting (the best planned one and the baselines when there are many), the diagonal and the threshold."""
     pols = summary["policies"]
-    rl = [n for n, e in pols.items() if e["policy"] == "rl"]
+    # one of several training bases: its pooled row stands for it
+    rl = [n for n, e in pols.items() if e["policy"] == "rl" and "base_of" not in e]
     best = best_planned(summary)
     names = [n for n, e in pols.items() if e["policy"] != "rl" and "pooled" not in e.get("groups", [])]
     names = (rl if len(rl) <= 4 else [best] if best else []) + names

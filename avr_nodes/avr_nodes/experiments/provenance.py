@@ -22,13 +22,17 @@ import numpy as np
 
 from .records import EpisodeRecord
 
-__all__ = ["EPISODES_FILE", "EPISODES_FORMAT_VERSION", "PACKAGES", "DirtyTreeError", "GitState", "check_results_tree",
-           "git_state", "provenance", "read_episodes", "write_episodes"]
+__all__ = ["EPISODES_FILE", "EPISODES_FORMAT_VERSION", "EPISODES_READABLE_VERSIONS", "PACKAGES",
+           "SEED_ROLES", "DirtyTreeError", "GitState", "SeedRoleError", "check_results_tree",
+           "check_seed_role", "git_state", "provenance", "read_episodes", "under_results",
+           "write_episodes"]
 
 #: the per-episode records of a run folder, one JSON object a line after a header line
 EPISODES_FILE = "episodes.jsonl"
-#: the version of ``episodes.jsonl``'s schema (docs/results/README.md)
-EPISODES_FORMAT_VERSION = 1
+#: the version of ``episodes.jsonl``'s schema (docs/results/README.md); 2 added ``train_seed``
+EPISODES_FORMAT_VERSION = 2
+#: the versions ``read_episodes`` reads (version 1's records have no ``train_seed``: read as None)
+EPISODES_READABLE_VERSIONS = (1, 2)
 #: the distributions whose versions a summary records (those the numbers depend on)
 PACKAGES = ("numpy", "scipy", "opencv-python-headless", "PyWavelets", "pybullet", "pin", "coal", "ompl", "toppra",
             "rosbags", "ray", "matplotlib")
@@ -110,9 +114,8 @@ def provenance(out: Path | None = None, argv: Sequence[str] | None = None, root:
 def check_results_tree(out: Path, root: Path = REPO_ROOT) -> None:
     """DirtyTreeError when ``out`` lies under ``root/docs/results`` and the tree has uncommitted changes (outside
     ``out`` itself); nothing when ``out`` is elsewhere or ``root`` is not a git checkout."""
-    results = (root / "docs" / "results").resolve()
     target = Path(out).resolve()
-    if target != results and results not in target.parents:
+    if not under_results(target, root):
         return
     state = git_state(root, ignore=[target])
     if state.commit is None or not state.dirty:
@@ -121,6 +124,36 @@ def check_results_tree(out: Path, root: Path = REPO_ROOT) -> None:
     raise DirtyTreeError(f"--out {out} is under docs/results but the tree has {len(state.changed)} uncommitted "
                          f"change(s) ({shown}): commit them first, so that the run names the commit that made it, "
                          "or write the run elsewhere")
+
+
+#: what a run's seeds were used for (``experiment --seed-role``; docs/results/README.md, "Tuning and
+#: held-out seeds")
+SEED_ROLES = ("tuning", "held-out")
+
+
+class SeedRoleError(ValueError):
+    """A run would be written under docs/results without saying whether its seeds tuned settings or
+    were held out."""
+
+
+def under_results(out: Path, root: Path = REPO_ROOT) -> bool:
+    """Whether ``out`` is ``root/docs/results`` or lies under it."""
+    results = (root / "docs" / "results").resolve()
+    target = Path(out).resolve()
+    return target == results or results in target.parents
+
+
+def check_seed_role(out: Path, role: str | None, root: Path = REPO_ROOT) -> None:
+    """SeedRoleError when ``out`` lies under ``root/docs/results`` and ``role`` is not one of
+    ``SEED_ROLES``: a reported run says whether settings were chosen on its seeds (tuning) or not
+    (held-out)."""
+    if role is not None and role not in SEED_ROLES:
+        raise SeedRoleError(f"--seed-role {role!r} is none of {', '.join(SEED_ROLES)}")
+    if role is None and under_results(out, root):
+        raise SeedRoleError(f"--out {out} is under docs/results but the run does not say what its "
+                            "seeds were for: add --seed-role tuning (settings were chosen on these "
+                            "evaluation and training seeds) or --seed-role held-out (seeds never "
+                            "used to choose a setting; docs/results/README.md)")
 
 
 def _array(value: np.ndarray | None, digits: int | None = None) -> Any:
@@ -141,6 +174,7 @@ def _record_line(setting: str, rec: EpisodeRecord, threshold: float) -> dict[str
     views = int(reached[0]) + 1 if reached.size else None
     return {
         "setting": setting, "class_index": int(rec.class_index), "episode": int(rec.episode),
+        "train_seed": None if rec.train_seed is None else int(rec.train_seed),
         "views_to_decision": views,
         "decision": int(top[views - 1]) if views is not None else None,
         "certainty_at_t": _array(certainty, 6), "correct_at_t": [bool(c) for c in top == rec.class_index],
@@ -169,6 +203,12 @@ def write_episodes(path: Path, records: Mapping[str, Sequence[EpisodeRecord]], t
     return path
 
 
+def _seed(line: dict[str, Any]) -> int | None:
+    """A record's training seed (None: none, or a version 1 record, which has no such field)."""
+    value = line.get("train_seed")
+    return None if value is None else int(value)
+
+
 def _optional(value: Any) -> np.ndarray | None:
     return None if value is None else np.array(value, dtype=np.float64)
 
@@ -186,9 +226,11 @@ def read_episodes(path: Path) -> tuple[dict[str, Any], dict[str, list[EpisodeRec
         head = json.loads(lines[0])
     except ValueError:
         raise ValueError(f"{path}:1 is not JSON: not an episodes file") from None
-    if not isinstance(head, dict) or head.get("format_version") != EPISODES_FORMAT_VERSION:
-        raise ValueError(f"{path}: format_version {head.get('format_version') if isinstance(head, dict) else None} "
-                         f"is not {EPISODES_FORMAT_VERSION}: written by another version of avr")
+    if not isinstance(head, dict) or head.get("format_version") not in EPISODES_READABLE_VERSIONS:
+        found = head.get("format_version") if isinstance(head, dict) else None
+        readable = ", ".join(map(str, EPISODES_READABLE_VERSIONS))
+        raise ValueError(f"{path}: format_version {found} is none of {readable}: written by "
+                         "another version of avr")
     out: dict[str, list[EpisodeRecord]] = {}
     for number, line in enumerate(lines[1:], start=2):
         try:
@@ -197,7 +239,8 @@ def read_episodes(path: Path) -> tuple[dict[str, Any], dict[str, list[EpisodeRec
                                 probs=np.array(d["probs"], dtype=np.float64), pose_error=_optional(d["pose_error"]),
                                 seconds=float(d["seconds"]), moves=_optional(d["moves"]),
                                 pose_error_true_class=_optional(d["pose_error_true_class"]),
-                                travel_rad=_optional(d["travel_rad"]), duration_s=_optional(d["duration_s"]))
+                                travel_rad=_optional(d["travel_rad"]),
+                                duration_s=_optional(d["duration_s"]), train_seed=_seed(d))
         except (ValueError, KeyError, TypeError) as err:
             raise ValueError(f"{path}:{number}: not an episode record ({type(err).__name__}: {err})") from None
         out.setdefault(str(d["setting"]), []).append(rec)

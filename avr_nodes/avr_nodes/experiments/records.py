@@ -39,6 +39,8 @@ class EpisodeRecord:
     azimuth wrapped to [0, 180]) of the pose estimate of the true class after t views, or None.
     ``travel_rad[t-2]`` / ``duration_s[t-2]``: the joint travel (rad) and duration (s) of the move before view t
     (shape (T-1,)), when the environment reports travel (a scenario with an ``arm``, ``core.travel``), else None.
+    ``train_seed``: the training seed of the experience base the episode's policy used (rl), None
+    without one.
     """
 
     class_index: int
@@ -50,6 +52,7 @@ class EpisodeRecord:
     pose_error_true_class: np.ndarray | None = None
     travel_rad: np.ndarray | None = None
     duration_s: np.ndarray | None = None
+    train_seed: int | None = None
 
     def __post_init__(self) -> None:
         self.probs = np.asarray(self.probs, dtype=np.float64)

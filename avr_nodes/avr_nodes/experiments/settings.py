@@ -42,7 +42,8 @@ PAPER_EPISODES_PER_CLASS = 250
 #: The values a setting parameter takes: numbers, the reward's name, the background's name.
 ParamValue = float | int | str
 #: What makes two settings the same run (``Setting.identity``).
-Identity = tuple[str, float | None, float | None, int | None, int | None, str | None, str | None]
+Identity = tuple[str, float | None, float | None, int | None, int | None, str | None, str | None,
+                 int | None]
 
 
 @dataclass(frozen=True)
@@ -51,6 +52,8 @@ class Setting:
 
     ``None`` means "the scenario's value". ``groups`` names the tables/figures the row belongs to
     (it is not part of the identity: one run of a setting serves every table that shows it).
+    ``train_seed`` (rl): the seed of the experience base's training episodes (``experiment
+    --train-seeds``; None: the scenario's).
     """
 
     policy: str
@@ -60,6 +63,7 @@ class Setting:
     n_components: int | None = None
     reward: str | None = None
     background: str | None = None
+    train_seed: int | None = None
     groups: tuple[str, ...] = field(default=(), compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -75,18 +79,21 @@ class Setting:
             raise ValueError(f"N_c (eigenvectors) must be >= 1, got {self.n_components}")
         if self.background is not None and self.background not in BACKGROUNDS:
             raise ValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
+        if self.train_seed is not None and self.train_seed < 0:
+            raise ValueError(f"the training seed must be >= 0, got {self.train_seed}")
 
     @property
     def identity(self) -> Identity:
         """What makes two settings the same run; baselines ignore the RL-only parameters."""
         if self.policy == "rl":
             return (self.policy, self.gamma, self.kernel_width, self.n_train, self.n_components, self.reward,
-                    self.background)
-        return (self.policy, None, None, None, self.n_components, None, self.background)
+                    self.background, self.train_seed)
+        return (self.policy, None, None, None, self.n_components, None, self.background, None)
 
     def params(self) -> dict[str, ParamValue]:
         """The parameters that matter for this policy (None entries dropped)."""
-        keys: tuple[str, ...] = ("gamma", "kernel_width", "n_train", "n_components", "reward", "background")
+        keys: tuple[str, ...] = ("gamma", "kernel_width", "n_train", "n_components", "reward",
+                                 "background", "train_seed")
         if self.policy != "rl":
             keys = ("n_components", "background")
         return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
@@ -95,7 +102,7 @@ class Setting:
     def name(self) -> str:
         """``rl`` for the scenario's own setting; ``rl(gamma=0,D=10,...)`` when parameters are set."""
         short = {"gamma": "gamma", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c",
-                 "reward": "reward", "background": "bg"}
+                 "reward": "reward", "background": "bg", "train_seed": "base"}
         parts = [f"{short[k]}={fmt_num(v)}" for k, v in self.params().items()]
         return self.policy + (f"({','.join(parts)})" if parts else "")
 
@@ -113,11 +120,14 @@ def fmt_num(v: object) -> str:
 def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = PAPER_POLICIES,
                      gammas: Sequence[float] | None = None, kernel_widths: Sequence[float] | None = None,
                      n_train: Sequence[int] | None = None, n_components: Sequence[int] | None = None,
-                     backgrounds: Sequence[str] | None = None, reward: str | None = None) -> list[Setting]:
+                     backgrounds: Sequence[str] | None = None, reward: str | None = None,
+                     train_seeds: Sequence[int] | None = None) -> list[Setting]:
     """The rows to run. Without ``full`` and without grids: the scenario's own rl setting and the
     baselines (the quick default). ``full``: the paper's grids for the scenario. Explicit grids
     (gammas, kernel widths, N_R, N_c) override the paper's. ``reward`` (figures; ``--set reward=...``): the
-    reward of the swept gamma x D rows instead of Table 3's class certainty (entropy rows are Table 4's)."""
+    reward of the swept gamma x D rows instead of Table 3's class certainty (entropy rows are Table
+    4's). ``train_seeds`` (``--train-seeds``): every rl row once per training seed, each on its own
+    experience base (the baselines have none and run once)."""
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
     for p in policies:
@@ -132,6 +142,13 @@ def default_settings(scenario: str, *, full: bool = False, policies: Sequence[st
         out = _figures_settings(rl, baselines, sweep, full, gammas, kernel_widths, n_components, reward)
     else:
         out = _clutter_settings(rl, baselines, sweep, gammas, kernel_widths, backgrounds)
+    if train_seeds is not None:
+        seeds = [int(t) for t in train_seeds]
+        if not seeds or any(t < 0 for t in seeds) or len(set(seeds)) != len(seeds):
+            raise ValueError(f"--train-seeds must be distinct integers >= 0, got "
+                             f"{list(train_seeds)}")
+        out = [dataclasses.replace(s, train_seed=t) for s in out
+               for t in (seeds if s.policy == "rl" else [None])]
     return dedupe_settings(out)
 
 

@@ -153,7 +153,8 @@ class CoreEpisodeSource:
 
 #: Setting fields -> scenario parameters (core.scenario.Scenario).
 SCENARIO_KEYS = {"gamma": "gamma", "kernel_width": "kernel_width_d", "n_train": "n_train_episodes",
-                 "n_components": "n_components", "reward": "reward", "background": "background"}
+                 "n_components": "n_components", "reward": "reward", "background": "background",
+                 "train_seed": "train_seed"}
 class PipelinePool:
     """The pipelines of one experiment, one per resolved scenario, sharing renderers, object models and
     observation models where their scenarios agree (``assembly.SharedParts``): the settings differ in learning
@@ -215,11 +216,19 @@ class PipelineEpisodeSource(CoreEpisodeSource):
 
     def canonical(self, setting: Setting) -> Hashable:
         """Settings with the same policy and resolved scenario parameters are the same run."""
-        params = self.scenario_for(setting).to_params()
+        scenario = self.scenario_for(setting)
+        params = scenario.to_params()
+        params.pop("train_seed", None)  # the training seed as it resolves (-1: the scenario's)
         if setting.policy != "rl":  # learning parameters do not change a baseline
             for k in ("gamma", "kernel_width_d", "n_train_episodes", "reward", "action_cost"):
                 params.pop(k, None)
+        else:
+            params["training_seed"] = scenario.training_seed
         return (setting.policy, tuple(sorted(params.items())))
+
+    def train_seed_of(self, setting: Setting) -> int | None:
+        """The training seed of the setting's experience base (rl; None: a baseline, none)."""
+        return self.scenario_for(setting).training_seed if setting.policy == "rl" else None
 
     def scenario_for(self, setting: Setting) -> Scenario:
         changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
@@ -247,7 +256,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         with self.pipeline(setting) as pipe:
             s, path = pipe.scenario, pipe.experience_path()
             missing = pipe.experience_file is None and not path.is_file()
-            return (int(s.n_train_episodes) if missing else 0), int(s.seed), str(path)
+            return (int(s.n_train_episodes) if missing else 0), int(s.training_seed), str(path)
 
     def train_episode(self, setting: Setting, class_index: int, episode: int,
                       seed: np.random.SeedSequence) -> TrainingEpisode:
@@ -272,7 +281,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
             env = pipe.make_environment("views", 0)
             policy = pipe.make_policy(setting.policy, **({"kernel_width": sc.kernel_width_d}
                                                          if setting.policy == "rl" else {}))
-            renderer = pipe.renderer(sc.background, sc.object_shift_px)
+            renderer = pipe.renderer(sc.background, sc.object_shift_px, "evaluation")
             if MemoRender.applies(renderer) and getattr(env, "render_fn", None) == renderer.render:
                 key = id(renderer)
                 if key not in self._memo:

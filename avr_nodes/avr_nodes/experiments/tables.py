@@ -12,7 +12,8 @@ import numpy as np
 
 from .settings import fmt_num
 
-__all__ = ["BASELINE_LABELS", "best_planned", "fig5_series", "markdown_tables", "row_label", "table_groups"]
+__all__ = ["BASELINE_LABELS", "bases_table", "best_planned", "fig5_series", "markdown_tables",
+           "row_label", "table_groups"]
 
 #: A summary (``summary.json``) as a dict; its schema is in docs/results/README.md.
 Summary = dict[str, Any]
@@ -55,7 +56,7 @@ def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
         extra = {k: v for k, v in entry["setting"].items() if k not in drop}
         return label + (" " + ", ".join(f"{k}={fmt_num(v)}" for k, v in extra.items()) if extra else "")
     short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "reward": "reward",
-             "background": "background"}
+             "background": "background", "train_seed": "base"}
     parts = [f"{short[k]}={fmt_num(v)}" for k, v in entry["setting"].items() if k not in drop]
     return "planned (rl)" + (" " + ", ".join(parts) if parts else " (scenario defaults)")
 
@@ -76,6 +77,13 @@ def markdown_tables(summary: Summary) -> str:
         lines += ["", f"**Interrupted**: {summary.get('episodes_finished', 0)} of {summary.get('episodes_planned', 0)} "
                   "planned episodes finished; the numbers are those of the finished episodes only (resume the run "
                   "with its command and `--resume`)."]
+    if summary.get("train_seeds"):
+        seeds = ", ".join(str(t) for t in summary["train_seeds"])
+        lines += ["", f"Experience bases trained with seed(s) {seeds} (the training episodes' "
+                  "seed, `--train-seeds`; the evaluation episodes' is the seed above)."]
+    if summary.get("seed_role"):
+        lines += ["", f"Seed role: **{summary['seed_role']}** (docs/results/README.md: settings "
+                  "are chosen on tuning seeds and reported on held-out ones)."]
     if summary.get("command"):
         lines += ["", f"Command: `{summary['command']}`"]
     overrides = (summary.get("config") or {}).get("overrides")
@@ -118,7 +126,50 @@ def markdown_tables(summary: Summary) -> str:
                                                         and n in _comparable(pols, best)]]
         lines.append("")
     lines += _interval_tables(summary)
+    lines += bases_table(summary)
     return "\n".join(lines) + "\n"
+
+
+def _spread_cell(ob: dict[str, Any], t: int) -> str:
+    """``mean ± sd [min, max]`` of the rate at t over the bases, in %."""
+    m, sd, lo, hi = (ob[f"rate_at_t_{k}"][t - 1] for k in ("mean", "sd", "min", "max"))
+    if m is None:
+        return "-"
+    return f"{_pct(m)} ± {_pct(sd) if sd is not None else '-'} [{_pct(lo)}, {_pct(hi)}]"
+
+
+def bases_table(summary: Summary) -> list[str]:
+    """The rows run on several experience bases (``--train-seeds``): the rate per base, the mean ±
+    the standard deviation over the bases [min, max], and the pooled rate of all their episodes with
+    its Wilson interval."""
+    pols, t_max = summary["policies"], summary["t_max"]
+    rows = [n for n, e in pols.items() if "over_bases" in e]
+    if not rows:
+        return []
+    ts = sorted({min(2, t_max), t_max})
+    out = ["## Training variance: several experience bases", "",
+           "Each row below ran on one experience base per training seed (`--train-seeds`), on the "
+           "same evaluation episodes. Per t: the rate of each base, the mean ± the sample standard "
+           "deviation over the bases [min, max], and the rate pooled over all their episodes with "
+           "its Wilson 95 % interval (it counts episodes, not bases: the spread over the bases is "
+           "the training variance it leaves out).", "",
+           "| setting | training seeds | "
+           + " | ".join(f"t={t} per base | t={t} over bases | t={t} pooled [95 % CI]" for t in ts)
+           + " | undecided per base |",
+           "|---|---|" + "---:|---:|---:|" * len(ts) + "---:|"]
+    for n in rows:
+        e, ob = pols[n], pols[n]["over_bases"]
+        bases = [b for b, x in pols.items() if x.get("base_of") == n]
+        cis = e.get("rate_at_t_ci95") or [None] * t_max
+        cells = []
+        for t in ts:
+            per_base = ", ".join(_pct(pols[b]["rate_at_t"][t - 1]) for b in bases)
+            cells += [per_base, _spread_cell(ob, t),
+                      f"{_pct(e['rate_at_t'][t - 1])}{_ci_pct(cis[t - 1])}"]
+        seeds = ", ".join(str(x) for x in ob["train_seeds"])
+        undecided = ", ".join(str(u) for u in ob["undecided"])
+        out.append(f"| {row_label(e)} | {seeds} | " + " | ".join(cells) + f" | {undecided} |")
+    return out + [""]
 
 
 def _ci_pct(ci: Sequence[float] | None) -> str:
@@ -150,6 +201,8 @@ def _interval_tables(summary: Summary) -> list[str]:
            + f" | wrong at certainty >= {summary['certainty_threshold']:g} [95 % CI] |",
            "|---|" + "---:|" * (len(ts) + 1)]
     for e in pols.values():
+        if "base_of" in e:  # one of several bases: its pooled row stands for it (bases_table)
+            continue
         cis = e.get("rate_at_t_ci95") or [None] * t_max
         cal = e.get("calibration") or {}
         wrong = "-" if cal.get("wrong_at_decision") is None else \
@@ -158,7 +211,8 @@ def _interval_tables(summary: Summary) -> list[str]:
             f"{_pct(e['rate_at_t'][t - 1])}{_ci_pct(cis[t - 1])}" for t in ts) + f" | {wrong} |")
     out.append("")
     comp = summary.get("comparisons") or {}
-    rows = [(n, base, c) for n, bases in comp.items() for base, c in bases.items() if c.get("pairs")]
+    rows = [(n, base, c) for n, bases in comp.items() for base, c in bases.items()
+            if c.get("pairs") and "base_of" not in pols.get(n, {})]
     if rows:
         travel = any("travel_rad" in c for _, _, c in rows)
         out += ["| setting | against | " + " | ".join(f"rate t={t}, points" for t in ts)
@@ -180,6 +234,8 @@ def table_groups(pols: dict[str, Any]) -> dict[str, list[str]]:
     (the baselines belong to every table, but a table of baselines alone repeats another one)."""
     groups: dict[str, list[str]] = {}
     for name, e in pols.items():
+        if "base_of" in e:  # one of several training bases: its pooled row is in the tables
+            continue
         for g in e.get("groups", []):
             groups.setdefault(g, []).append(name)
     return {g: names for g, names in groups.items() if any(pols[n]["policy"] == "rl" for n in names)}
@@ -228,7 +284,8 @@ def _comparable(pols: dict[str, Any], name: str) -> list[str]:
 
 def best_planned(summary: Summary) -> str | None:
     """The rl setting with the highest rate at t=2 (then t=3, then the fewest mean views)."""
-    cands = [n for n, e in summary["policies"].items() if e["policy"] == "rl" and "pooled" not in e.get("groups", [])]
+    cands = [n for n, e in summary["policies"].items()
+             if e["policy"] == "rl" and "pooled" not in e.get("groups", []) and "base_of" not in e]
     if not cands:
         return None
 
