@@ -1,11 +1,15 @@
 """A hostile or broken neighbour in a process of its own, on the test's ROS domain (this machine only).
 
-Holds no tests. ``python outsider.py SPEC_JSON`` (``spawn`` starts it): a node ``spec["node"]`` waits until its
+Holds no tests. ``python outsider.py SPEC_JSON`` (``spawn`` starts it): a node ``spec["node"]``
+subscribes to the topics ``spec["subscribe"]`` (if any; the messages are ignored), waits until its
 publishers have matched ``spec["wait_for"]`` (topic name -> number of subscriptions), publishes
 ``spec["messages"]`` (each ``{"topic", "data"}``: a std_msgs/String payload) one by one, each acknowledged by every
 reader, then ``spec["flood"]`` (``{"count", "chars"}``: announcements on ``avr/node_info`` of node names
 ``stranger-<i>``, padded to about ``chars`` characters; with ``"valid"`` their fingerprints are right), prints ``sent <n>`` and, with ``spec["stay"]``, stays
-until SIGINT (leaving the graph cleanly), else leaves at once. The graph's QoS is ``avr_interfaces.topics``'.
+until SIGINT (leaving the graph cleanly), else leaves at once. With ``spec["stream"]``
+(``{"topic", "data": [payloads], "publishers": k}``) it then publishes the payloads round after
+round, as fast as it can and without waiting for acknowledgements, from ``k`` publishers of nodes
+``<node>_<i>`` (a flood), until SIGINT. The graph's QoS is ``avr_interfaces.topics``'.
 """
 from __future__ import annotations
 
@@ -24,20 +28,20 @@ from std_msgs.msg import String
 from avr_interfaces import topics
 from avr_interfaces.payloads import NodeInfo
 from avr_nodes.nodes.consistency import fingerprint
-from support.ros import TEST_DOMAIN_ID
+from support.ros import offset_domain
 
 REPO = Path(__file__).resolve().parents[2]
 MATCH_TIMEOUT_S = 30.0
 
 
 def domain(k: int) -> int:
-    """A ROS domain of one test's own, ``k`` steps from the run's (``support.ros.TEST_DOMAIN_ID``): an outsider's
+    """A ROS domain of one test's own, ``k`` steps from the run's (``support.ros.offset_domain``): an outsider's
     endpoints linger after it is gone when its goodbye is lost (until their lease expires), and a later test must
     not see them (a publisher of ``avr/episode`` that lingers is a second planner). ``k`` 0, 29, 37, 49 and 99 are
     other tests' (or the run's own) domains."""
     if k % 100 in (0, 29, 37, 49, 99):
         raise ValueError(f"domain offset {k} is taken by another test")
-    return 1 + (TEST_DOMAIN_ID + k) % 100
+    return offset_domain(k)
 
 
 def spawn(spec: dict[str, Any], domain_id: int, script: str = __file__) -> subprocess.Popen:
@@ -81,6 +85,8 @@ def _main(spec: dict[str, Any]) -> int:
             pubs[name] = topics.create_publisher(node, topics.BY_NAME[name])
         return pubs[name]
 
+    subs = [topics.create_subscription(node, topics.BY_NAME[name], lambda _msg: None)
+            for name in spec.get("subscribe", [])]  # a reader that acknowledges while it runs
     try:
         wanted = dict(spec.get("wait_for", {}))
         for name in wanted:
@@ -109,15 +115,37 @@ def _main(spec: dict[str, Any]) -> int:
                 pub.wait_for_all_acked(Duration(seconds=10))
                 sent += 1
         print(f"sent {sent}", flush=True)
+        stream = spec.get("stream")
+        if stream:
+            _stream(node, stream)
         if spec.get("stay"):
             while True:
                 time.sleep(0.1)
     except KeyboardInterrupt:
         pass
     finally:
+        for sub in subs:
+            node.destroy_subscription(sub)
         node.destroy_node()
         rclpy.try_shutdown()
     return 0
+
+
+def _stream(node: Any, stream: dict[str, Any]) -> None:
+    """Publish ``stream["data"]`` round after round from ``stream["publishers"]`` publishers
+    until SIGINT."""
+    t = topics.BY_NAME[stream["topic"]]
+    count = int(stream.get("publishers", 1))
+    senders = [rclpy.create_node(f"{node.get_name()}_{i}") for i in range(count)]
+    pubs = [topics.create_publisher(n, t) for n in senders]
+    msgs = [String(data=d) for d in stream["data"]]
+    try:
+        while True:
+            for i, msg in enumerate(msgs):
+                pubs[i % len(pubs)].publish(msg)
+    finally:
+        for n in senders:
+            n.destroy_node()
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ before it is parsed and leaves the planner's memory bounded."""
 from __future__ import annotations
 
 import gc
+import threading
 import time
 
 import outsider
@@ -115,14 +116,55 @@ def test_a_second_termination_is_a_conflict_while_its_sender_is_there_and_forgot
         assert fresh.run_episode(3, 4).decision is not None
 
 
-@pytest.mark.xfail(strict=False, reason="the forgotten count after the valid flood stayed below MAX_KEPT in a "
-                   "fresh-clone CI run and once locally (it passed in the full runs before): under investigation, "
-                   "see the closing note of 2026-12-25")
+def test_a_conflict_from_a_sender_that_leaves_is_waited_out_not_the_end_of_the_run(
+        ros_context_factory):
+    """The run loop checks the graph after a failed episode (``wait_for_graph``); a second
+    termination announced by a process that leaves a moment later must not end the run there (the
+    hostile soak lost 147 of 200 episodes so: the check refused the conflict at once)."""
+    domain = outsider.domain(93)
+    ctx = ros_context_factory(domain)
+    parts = synthetic_components()
+    nodes = make_graph_nodes(parts, ctx, "random", simulator_factory=FakeSimulator)
+    termination = next(n for n in nodes if isinstance(n, TerminationNode))
+    planner = _planner(parts, ctx)
+    with spinning(ctx, [*nodes, planner]):
+        planner.wait_for_graph()
+        other = {**termination.node_info.settings, "t_max": 4}
+        second = cv.NodeInfo("termination", "termination", "cups", fingerprint(other), other)
+        hostile = outsider.spawn({"node": "hostile", "wait_for": {topics.NODE_INFO.name: 1},
+                                  "stay": True, "messages": [_announcement(second)]}, domain)
+        try:
+            assert outsider.wait_sent(hostile) == 1
+            assert _until(lambda: planner.graph_check.announcements.conflicts())
+            with pytest.raises(StepError, match=r"termination is announced on 'avr/node_info' "
+                                                r"with 2 different settings, a conflict"):
+                planner.run_episode(0, 1)  # refused while its sender is there
+            leaving = threading.Timer(1.0, outsider.leave, (hostile,))
+            leaving.start()
+            planner.wait_for_graph(timeout=20.0)  # waits until the sender has left
+            leaving.join()
+        finally:
+            outsider.leave(hostile)
+        assert not planner.graph_check.announcements.conflicts()
+        assert planner.run_episode(1, 2).decision is not None
+
+
 def test_a_flood_of_announcements_keeps_the_planners_memory_bounded(ros_context_factory):
+    """The valid flood reaches the planner's callback only in part when its executor lags (nice'd,
+    a loaded CI runner): the DDS reader keeps ``topics.NODE_INFO.reader_depth`` unread
+    announcements and the writer's ``wait_for_all_acked`` waits for that history, not for the
+    callback, so the oldest are overwritten. Hence the test counts what was taken (at least
+    ``reader_depth``, the history's last ones), not what was sent, and bounds the kept
+    announcements below ``reader_depth`` so that the bound is exercised however slow the executor
+    (``MAX_KEPT`` equals ``reader_depth``: with it, a run that took only 64 forgot none)."""
     domain = outsider.domain(67)
     ctx = ros_context_factory(domain)
     planner = _planner(synthetic_components(), ctx)
-    planner.graph_check.announcements.grace_s = 3600.0  # strangers are kept as long as the bound lets them
+    kept = planner.graph_check.announcements
+    kept.grace_s = 3600.0  # strangers are kept as long as the bound lets them
+    kept.max_kept = MAX_KEPT // 4
+    depth = topics.NODE_INFO.reader_depth
+    assert kept.max_kept < depth
     with spinning(ctx, [planner]):
         planner.graph_check.present()
         gc.collect()
@@ -131,6 +173,7 @@ def test_a_flood_of_announcements_keeps_the_planners_memory_bounded(ros_context_
                                "flood": {"count": 150, "chars": 900_000}}, domain)
         assert outsider.wait_sent(huge, timeout=120) == 150
         outsider.leave(huge)
+        # all taken (refused before parsed): a 900 KB write is slower than a refusal, none is lost
         assert _until(lambda: planner.dropped["refused"] == 150, timeout=30), planner.dropped
         gc.collect()
         grown = _rss_bytes() - before
@@ -139,6 +182,9 @@ def test_a_flood_of_announcements_keeps_the_planners_memory_bounded(ros_context_
                                "flood": {"count": 2 * MAX_KEPT, "chars": 1000, "valid": True}}, domain)
         assert outsider.wait_sent(many) == 2 * MAX_KEPT
         outsider.leave(many)
-        assert _until(lambda: planner.graph_check.announcements.counts.get("forgotten", 0) >= MAX_KEPT)
-        assert len(planner.graph_check.announcements) <= MAX_KEPT
+        assert _until(lambda: kept.taken >= depth, timeout=30), kept.taken
+        with kept._lock:  # no refresh ran since: every taken announcement is kept or was forgotten
+            taken, forgotten, held = kept.taken, kept.counts.get("forgotten", 0), len(kept)
+        assert held == kept.max_kept and forgotten == taken - held, (taken, forgotten, held)
         assert planner.graph_check.present() == []  # no stranger counts
+        assert len(kept) <= kept.max_kept

@@ -55,6 +55,11 @@ log = logging.getLogger(__name__)
 
 DEFAULT_SETTLE = 0.1
 """Seconds without a new message after which ``close`` considers nothing more in flight."""
+#: arm rmw's MESSAGE_LOST event on every recorded topic. Off: with the pinned rmw_fastrtps
+#: (8.4.x), taking the event (rmw's lock, then the reader's) races the reader's on_sample_lost
+#: (the reverse order), an AB-BA deadlock that froze the whole planner process, GIL held, in
+#: a hostile soak's flood (issue 32; fixed upstream in ros2/rmw_fastrtps#890, not in these wheels)
+MESSAGE_LOST_EVENTS = False
 DEFAULT_DEPTH: int | None = None
 """History of the recorder's subscriptions: None keeps all (the DDS reader holds every message until the
 executor takes it, so a burst is never overwritten); an int is a keep-last depth (at least the topic's)."""
@@ -137,7 +142,8 @@ class Recorder(Node):
         atexit.register(_close_at_exit, weakref.ref(self))
         try:
             for t, name in zip(topics, resolved):
-                events = SubscriptionEventCallbacks(message_lost=partial(self._on_lost, name))
+                events = (SubscriptionEventCallbacks(message_lost=partial(self._on_lost, name))
+                          if MESSAGE_LOST_EVENTS else None)
                 try:
                     sub = self.create_subscription(t.msg_type, name, partial(self._on_message, name),
                                                    recorder_qos(t, depth), raw=True, event_callbacks=events)
@@ -340,6 +346,12 @@ def add_recording_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--runs-dir", type=Path, default=DEFAULT_RUNS_DIR,
                         help="directory for the run's bag, named <UTC time>_<scenario> (default ./runs)")
     parser.add_argument("--no-record", action="store_true", help="do not record the run into a bag")
+    parser.add_argument("--keep-bags", type=int, default=None, metavar="N",
+                        help="after the run keep only the newest N bags of --runs-dir "
+                             "(default: all)")
+    parser.add_argument("--keep-gb", type=float, default=None, metavar="G",
+                        help="after the run remove the oldest bags of --runs-dir beyond G GB in "
+                             "all (default: no limit)")
 
 
 def run_recorder(context: Context, scenario: str, runs_dir: str | Path = DEFAULT_RUNS_DIR, enabled: bool = True,

@@ -64,6 +64,10 @@ class Announcements:
         self._names: set[str] = set()  # node names of the avr/node_info publishers in the graph at the last look
         #: what was refused or forgotten, by kind (``refused``, ``forgotten``, ``rebuilt``)
         self.counts: dict[str, int] = {}
+        #: announcements taken (:meth:`add`) so far; a flood may reach the callback only in part:
+        #: the reader's history holds ``topics.NODE_INFO.reader_depth`` unread messages, and a
+        #: lagging executor loses the oldest
+        self.taken = 0
 
     # -- the subscription -------------------------------------------------------------------------------------
     def listen(self, node: Node, on_refused: Callable[[str], None] | None = None) -> None:
@@ -113,6 +117,7 @@ class Announcements:
                              sort_keys=True, default=str)
         key = (info.node, self.fingerprint_of({"announcement": content}))
         with self._lock:
+            self.taken += 1
             self._kept.pop(key, None)
             self._kept[key] = (info, self.clock())
             while len(self._kept) > self.max_kept:

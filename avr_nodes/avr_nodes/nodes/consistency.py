@@ -76,8 +76,24 @@ def differences(expected: Mapping[str, Any], announced: Mapping[str, Any],
     want, have = flatten(expected), flatten(announced)
     names = sorted(set(want) | set(have)) if keys is None else list(keys)
     missing = "<not set>"
-    return [f"{k} {json.dumps(have.get(k, missing))} (planner: {json.dumps(want.get(k, missing))})"
+    return [f"{k} {_value(have.get(k, missing))} (planner: {_value(want.get(k, missing))})"
             for k in names if not same(want.get(k, missing), have.get(k, missing))]
+
+
+#: characters of one setting's value in a mismatch line, and settings named per node (a class list,
+#: an experience configuration: a refusal stays short)
+MAX_VALUE = 60
+MAX_DIFFERENCES = 6
+
+
+def _value(v: object) -> str:
+    text = json.dumps(v, default=str)
+    return text if len(text) <= MAX_VALUE else f"{text[:MAX_VALUE - 3]}..."
+
+
+def _shorten(diffs: list[str]) -> list[str]:
+    more = len(diffs) - MAX_DIFFERENCES
+    return diffs if more <= 0 else [*diffs[:MAX_DIFFERENCES], f"and {more} more setting(s)"]
 
 
 def ready_line(info: cv.NodeInfo) -> str:
@@ -155,12 +171,30 @@ class GraphCheck:
             line = self._line(info)
             if info.node not in conflicts and line is not None:
                 out.append(line)
+        wrong = [i for i in infos if i.node not in conflicts and self._line(i) is not None]
+        fix = self.majority_fix(infos, wrong)
+        if fix is not None:
+            out.append(fix)
         for name, group in sorted(conflicts.items()):
             each = "; ".join(self._line(info) or f"{_who(info)}: as the planner expects" for info in group)
             out.append(f"{clip(name)} is announced on '{topics.NODE_INFO.name}' with {len(group)} different settings, "
                        f"a conflict (another process announces itself as {clip(name)}: stop it, or run this graph on "
                        f"a ROS_DOMAIN_ID of its own): {each}")
         return out
+
+    @staticmethod
+    def majority_fix(infos: list[cv.NodeInfo], wrong: list[cv.NodeInfo]) -> str | None:
+        """When most announced nodes differ from the planner and those that name a scenario all name
+        the same one, the one command that fixes it is the planner's (one process), not restarting
+        them: that line; else None."""
+        named = {i.scenario for i in wrong if i.scenario}
+        if not infos or 2 * len(wrong) <= len(infos) or len(named) != 1:
+            return None
+        (scenario,) = named
+        return (f"most nodes ({len(wrong)} of {len(infos)}) run scenario {clip(repr(scenario))}: "
+                "the one command that fixes it is to restart the planner alone on it, "
+                f"`planner --scenario {clip(scenario)}` (or, to keep the planner's scenario, restart "
+                "those nodes as follows)")
 
     def _line(self, info: cv.NodeInfo) -> str | None:
         key = _key(info)
@@ -180,7 +214,7 @@ class GraphCheck:
             return None
         if not diffs:
             return None
-        return f"{_who(info)}: {', '.join(diffs)}"
+        return f"{_who(info)}: {', '.join(_shorten(diffs))}"
 
 
 def _key(info: cv.NodeInfo) -> tuple[str, str, str, str]:

@@ -3,7 +3,9 @@
 A coordinator opens a step (its stamp), publishes the request and waits until the answers it needs have
 arrived. Callbacks (on executor threads) ``put`` the first valid message per topic of the open step;
 an answer for a stamp that is not open is *stale* (an earlier step's, another coordinator's) and a
-second one on the same topic a *duplicate*: both are refused, the caller counts them. A node's error
+second one on the same topic a *duplicate*: both are refused, the caller counts them (stale ones
+per topic and step too, :meth:`StepInbox.note_foreign`: a flood that may have pushed the step's own
+answer out of a reader's keep-last history is named in a timeout). A node's error
 for the step ends the wait at once; an error stamped 0 (a message so broken it had no stamp: an unreadable
 episode start or reset) belongs to no step and ends none.
 
@@ -14,7 +16,7 @@ from __future__ import annotations
 
 import threading
 import time
-from collections import OrderedDict
+from collections import Counter, OrderedDict
 from collections.abc import Collection
 from enum import Enum
 from typing import Generic, TypeVar
@@ -73,6 +75,9 @@ class StepInbox:
         #: what each blocked :meth:`wait` waits for (stamp, names): a put wakes the waiters only when it completes
         #: one of them (a step has ~7 answers; waking the coordinator's thread at each would contend for the GIL)
         self._waiting: list[tuple[int, Collection[str]]] = []
+        #: per topic, the messages of other stamps (stale ones) that came while the open step
+        #: waited: a flood
+        self._foreign: Counter[str] = Counter()
 
     @property
     def current(self) -> int | None:
@@ -85,6 +90,19 @@ class StepInbox:
         with self._cond:
             self._boxes = {stamp: {}}
             self._current = stamp
+            self._foreign = Counter()
+
+    def note_foreign(self, name: str) -> None:
+        """A message on ``name`` for no open step came (a stale one: another step's, another
+        coordinator's)."""
+        with self._cond:
+            self._foreign[name] += 1
+
+    def foreign(self) -> dict[str, int]:
+        """Topic name -> messages of other stamps since the open step was opened
+        (:meth:`note_foreign`)."""
+        with self._cond:
+            return dict(self._foreign)
 
     def admission(self, stamp: int, name: str) -> Admission:
         """Whether :meth:`put` would take an answer on ``name`` for ``stamp`` (check before decoding it)."""

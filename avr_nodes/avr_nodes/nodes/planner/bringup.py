@@ -28,6 +28,8 @@ from typing import TYPE_CHECKING, Protocol
 from rclpy.context import Context
 from rclpy.node import Node
 
+from avr_nodes.core.view_sets.uses import serves_params
+
 from .. import components
 from ..common import guard_callbacks
 
@@ -72,6 +74,10 @@ def make_graph_nodes(parts: components.Components, context: Context, policy: str
     try:
         if with_simulator and check_layout(layout) == "robot":
             nodes.extend(make_robot_nodes(parts, context))
+        elif with_simulator and simulator_factory is None and serves_params(parts.scenario_params, "evaluation"):
+            from ..view_set_camera import view_set_camera  # photographs in place of the simulator (core.view_sets)
+
+            nodes.append(view_set_camera(parts, context))
         elif with_simulator:
             if simulator_factory is None:
                 from avr_sim.sim_node import SimulatorNode

@@ -40,6 +40,7 @@ from ..common import (
 )
 from ..consistency import ROLES, GraphCheck, how_to_start
 from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
+from .diagnosis import flood_note, flood_timeout, forged_note, publishers_now, subscribers_now
 from .handshake import second_planner_error, unmatched
 from .records import GraphEpisode, GraphStep
 
@@ -176,6 +177,7 @@ class PlannerNode(Node):
             admission = self.inbox.admission(stamp, name)
             if admission is Admission.STALE:
                 self.dropped["stale"] += 1  # an answer of an earlier step (or another planner's): normal
+                self.inbox.note_foreign(name)  # ... unless a flood: named in a timeout of this step
                 return
             if admission is Admission.DUPLICATE:
                 self._drop("duplicate", f"duplicate message on {name} for stamp {stamp} ignored")
@@ -220,7 +222,18 @@ class PlannerNode(Node):
         except cv.ConversionError as bad:
             self._drop("refused", f"unreadable message on {topics.ERRORS.name} ignored: {bad}", error=True)
             return
-        self.inbox.fail(cv.stamp_to_ns(err.header), f"{clip(err.node)}: {clip(err.message, MAX_REPORT)}")
+        stamp = cv.stamp_to_ns(err.header)
+        reason = f"{clip(err.node)}: {clip(err.message, MAX_REPORT)}"
+        if stamp != 0 and stamp == self.inbox.current:  # it ends the step: may it be forged?
+            reason += forged_note(self, topics.ERRORS.name, self._graph_names())
+        if not self.inbox.fail(stamp, reason) and stamp != 0:
+            self.inbox.note_foreign(topics.ERRORS.name)
+
+    def _graph_names(self) -> set[str]:
+        """The node names of the graph: those that announced themselves (as of the last look), this
+        planner and its helpers. Safe on an executor thread (no refresh of the announcements)."""
+        announced = {i.node for i in self.graph_check.announcements.current()}
+        return {*announced, self.get_name(), *self.own_helpers}
 
     def _on_status(self, msg: String) -> None:
         try:
@@ -255,11 +268,17 @@ class PlannerNode(Node):
             missing = next((c for c in chain if c.name not in late.received), wanted)
             got = ", ".join(sorted(late.received)) or "nothing"
             self._refuse_silence(missing, t, stamp)
+            head = (f"view {t} (stamp {stamp}): no message on '{missing.name}' "
+                    f"({missing.type_name}) within {timeout:g} s (received for this step: {got})")
+            producer = self.producers.get(missing.name, "publishing")
+            domain = os.environ.get("ROS_DOMAIN_ID", "0")
+            note = flood_note(self, self.inbox.foreign(), self.producers)
+            if note:  # the flood, not the producer
+                text = flood_timeout(head, note, producer, domain)
+                raise StepError(text + self._second_planner_note()) from None
             raise StepError(
-                f"view {t} (stamp {stamp}): no message on '{missing.name}' ({missing.type_name}) within "
-                f"{timeout:g} s (received for this step: {got}): is the "
-                f"{self.producers.get(missing.name, 'publishing')} node running on ROS_DOMAIN_ID="
-                f"{os.environ.get('ROS_DOMAIN_ID', '0')}? (parameter step_timeout sets the limit)"
+                f"{head}: {publishers_now(self, missing.name)}: is the {producer} node running on "
+                f"ROS_DOMAIN_ID={domain}? (parameter step_timeout sets the limit)"
                 f"{self._second_planner_note()}") from None
 
     def _refuse_silence(self, missing: topics.Topic, t: int, stamp: int) -> None:
@@ -286,7 +305,9 @@ class PlannerNode(Node):
     # -- start-up -----------------------------------------------------------------------------
     def wait_for_graph(self, timeout: float | None = None) -> None:
         """Wait until every node of the graph is matched and has announced what it runs with; raise StepError
-        naming the missing ones, or at once naming the nodes whose settings differ from this planner's scenario."""
+        naming the missing ones, or at once naming the nodes whose settings differ from this
+        planner's scenario (a node name announced with two settings, a conflict, is waited out
+        until the timeout)."""
         timeout = self.params["startup_timeout"] if timeout is None else timeout
         deadline = time.monotonic() + timeout
         while True:
@@ -298,7 +319,11 @@ class PlannerNode(Node):
             if not missing:
                 missing = [f"{role} has not announced its settings on '{topics.NODE_INFO.name}'"
                            for role in self.graph_check.silent(self.get_node_names())]
-            if not missing:
+            names = self.get_node_names()
+            conflicted = not missing and self.graph_check.announcements.conflicts(names)
+            if not missing and not (conflicted and time.monotonic() <= deadline):
+                # a conflict (another process announces under a node's name) is waited out: it is
+                # forgotten once its sender leaves; a node's own other settings are refused at once
                 self.refuse_mismatched_nodes()
                 return
             if time.monotonic() > deadline:
@@ -350,8 +375,8 @@ class PlannerNode(Node):
         # the episode start must be in every node's queue before the first capture's messages
         if not self.pub_episode.wait_for_all_acked(Duration(seconds=self.params["step_timeout"])):
             raise StepError(f"episode {episode}: the episode start on '{topics.EPISODE.name}' was not acknowledged "
-                            f"within {self.params['step_timeout']:g} s by belief_fusion, viewpoint_policy and "
-                            f"termination")
+                            f"by every subscriber within {self.params['step_timeout']:g} s; "
+                            f"{subscribers_now(self, topics.EPISODE.name, self._graph_names())}")
         env_seed = int(parts.episode_rngs(seed).get("env_seed", seed))  # the simulator's noise stream
         # the seed's class: a simulator shows it (also in recognize mode: its world needs an object); a driver of a
         # real arm ignores it

@@ -1,0 +1,57 @@
+"""The hostile soak (issue 32, must-show): tools/soak.py --hostile, a few episodes of a tiny
+scenario with every node in a process of its own while a process of its own cycles through the
+attacks; and the soak's judge."""
+from __future__ import annotations
+
+import pytest
+
+from support.ros import offset_domain
+
+soak = pytest.importorskip("soak")
+
+#: the soak's own domain (outsider.domain's offsets are other tests')
+DOMAIN_ID = offset_domain(91)
+
+
+def test_the_judge_names_a_wrong_reason_a_lost_episode_and_memory_growth():
+    flood = ("view 1 (stamp 5): no message on 'avr/termination' ..., and the graph's topics were "
+             "flooded during this step")
+    wrong = "view 1 (stamp 5): no message on 'avr/termination' ...: is the termination node running"
+    samples = [100.0, 101.0, 120.0, 149.0]
+    good = soak.judge({"episodes": 4, "decided": 3}, [flood], 2, samples, True)
+    assert good["ok"] and good["refused_by_reason"]["flood"] == 1
+    assert good["rss_mb_max_over_warmup"] == 48.0
+    assert not soak.judge({"episodes": 4, "decided": 3}, [wrong], 2, samples, True)["ok"]
+    assert not soak.judge({"episodes": 4, "decided": 2}, [flood], 2, samples, True)["ok"]  # not run
+    grown = [*samples, 152.0]  # 51 MB over the value after the warm-up
+    assert not soak.judge({"episodes": 4, "decided": 4}, [], 2, grown, True)["ok"]
+    assert not soak.judge({"episodes": 4, "decided": 4}, [], 2, samples, False)["ok"]  # a node gone
+
+
+@pytest.mark.slow
+@pytest.mark.ros
+def test_a_short_hostile_soak_decides_or_rightly_refuses_every_episode(tmp_path, monkeypatch):
+    pytest.importorskip("pybullet")
+    from avr_nodes.assembly import Pipeline
+    from avr_nodes.core.scenario import Scenario
+    from avr_nodes.nodes import components
+
+    scenario = Scenario.load("cups").replace(
+        name="tiny", image_width=16, image_height=16, model_azimuth_step_deg=30.0,
+        n_components=4, likelihood="gibbs", gibbs_mu=1.0, n_noisy=0, n_particles=120, t_max=12,
+        certainty_threshold=1.0, policy="random")
+    pipe = Pipeline(scenario, cache_dir=tmp_path / "cache", progress=False)
+    components.from_pipeline(pipe)  # the model built once here, loaded by every node
+    pipe.close()
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    path = scenario.save(tmp_path / "tiny.yaml")
+    try:
+        result = soak.soak("processes", 16, str(path), 0, DOMAIN_ID, 2,
+                           ["--cache-dir", str(tmp_path / "cache"), "--step-timeout", "3"],
+                           hostile=True, attack_period=1.0)
+    except FileNotFoundError as err:  # no colcon install space
+        pytest.skip(str(err))
+    hostile = result["hostile"]
+    assert sum(hostile["attacks"].values()) >= len(soak.ATTACKS), hostile  # a whole cycle ran
+    assert hostile["ok"], (hostile, result["planner_stderr_tail"])
+    assert result["decided"] >= 1, result
