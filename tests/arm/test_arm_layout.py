@@ -10,9 +10,11 @@ from rclpy.parameter import Parameter
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.arm_config import load_arm_config
+from avr_nodes.core.scenario import Scenario
 from avr_nodes.core.travel import joint_travel
 from avr_nodes.nodes.planner import PlannerNode, StepError, make_graph_nodes
-from avr_nodes.nodes.planner.arm_layout import use_layout
+from avr_nodes.nodes.planner.arm_layout import arm_view_overrides, use_layout
 from avr_nodes.nodes.planner.cli import DEFAULT_LAYOUT, _parse
 from support.nodes_harness import spinning, synthetic_components
 
@@ -170,3 +172,19 @@ def test_the_robot_and_the_driver_get_the_same_arm_configuration_and_any_object_
     finally:
         robot.destroy_node()
         driver.destroy_node()
+
+
+def test_an_arm_without_a_turntable_limits_the_scenarios_views_to_its_reach_unless_the_user_did():
+    """planner --arm-config iiwa_fixed: the scenario's views are the arm's reach (so the experience base is trained
+    on moves the arm can make); a turntable arm or limits the user gave leave the scenario as it is."""
+    reach = load_arm_config("iiwa_fixed").view_limits()
+    sectors = [list(s) for s in reach.azimuth_deg]
+    assert sectors and reach.elevation_deg is not None
+    cups = arm_view_overrides("iiwa_fixed", "cups", {})
+    assert cups == {"view_azimuth_sectors": sectors}  # 1-D: no elevation band
+    figures = arm_view_overrides("iiwa_fixed", "figures", {})
+    assert figures == {"view_azimuth_sectors": sectors, "view_elevation_band": list(reach.elevation_deg)}
+    limited = Scenario.load("figures").replace(**figures)  # the keys are valid scenario keys
+    assert limited.view_limits() == reach
+    assert arm_view_overrides("panda_turntable", "cups", {}) == {}
+    assert arm_view_overrides("iiwa_fixed", "cups", {"view_azimuth_sectors": [[150, 200]]}) == {}

@@ -155,10 +155,13 @@ class ViewpointDriverNode(Node):
         #: with a turntable: the scenario's view limits (object frame; None: every view), kept like the simulator's
         self.scenario_limits: ViewLimits | None = None
         limited = any(k in capture for k in ("view_azimuth_sectors", "view_elevation_band"))
+        given = ViewLimits.from_flat(capture.get("view_azimuth_sectors", FLAT_EVERY_AZIMUTH),
+                                     capture.get("view_elevation_band", FLAT_ANY_ELEVATION)) if limited else None
+        reach = config.view_limits()
         if limited and self.turntable:
-            self.scenario_limits = ViewLimits.from_flat(capture.get("view_azimuth_sectors", FLAT_EVERY_AZIMUTH),
-                                                        capture.get("view_elevation_band", FLAT_ANY_ELEVATION))
-        elif limited:
+            self.scenario_limits = given
+        elif given is not None and (given.azimuth_deg != reach.azimuth_deg or given.elevation_deg not in
+                                    (None, reach.elevation_deg)):  # the planner sets the arm's own: no warning
             self.get_logger().warning("the scenario limits the views (view_azimuth_sectors / view_elevation_band): "
                                       "an arm without a turntable visits the views its configuration reaches "
                                       f"({config.source}: reach.azimuth_deg, reach.elevation_deg) instead")

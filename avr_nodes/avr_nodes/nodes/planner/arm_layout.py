@@ -4,6 +4,7 @@ default (faster: no trajectory timing, no camera stream) for experiments and tes
 ``--layout robot``."""
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from rclpy.context import Context
@@ -12,6 +13,8 @@ from rclpy.parameter import Parameter
 
 from avr_interfaces import topics
 
+from ...core.arm_config import load_arm_config
+from ...core.scenario import Scenario
 from .. import components
 
 if TYPE_CHECKING:
@@ -46,6 +49,31 @@ SIM_TIME_SCALE = 0.1
 #: elevation by up to ~0.3 degrees, which a 1-D model does not represent: 12 of 16 cups episodes decided right
 #: against 16 of 16 without it (docs/your-arm.md)
 SIM_JOINT_NOISE_RAD = 0.0002
+
+
+#: the scenario keys that limit the views (docs/views.md)
+VIEW_LIMIT_KEYS = ("view_azimuth_sectors", "view_elevation_band")
+
+
+def arm_view_overrides(arm_config: str, scenario: str, given: Mapping[str, Any]) -> dict[str, Any]:
+    """The scenario keys that limit a run's views to what an arm without a turntable reaches (its ``reach:``
+    block, ``ArmConfig.view_limits``): ``view_azimuth_sectors`` and, for a 2-D scenario, ``view_elevation_band``.
+    With them the experience base is trained on moves the arm can make (its cache key holds the limits), as in
+    an experiment with the same keys. Empty with a turntable (every view is reachable), and when the scenario
+    file or the command line (``given``) already limits the views: the user's limits win."""
+    arm = load_arm_config(arm_config)
+    if arm.has_turntable or any(given.get(k) for k in VIEW_LIMIT_KEYS):
+        return {}
+    loaded = Scenario.load(scenario)
+    if loaded.view_azimuth_sectors or loaded.view_elevation_band:
+        return {}
+    limits = arm.view_limits()
+    out: dict[str, Any] = {}
+    if limits.azimuth_deg:
+        out["view_azimuth_sectors"] = [list(sector) for sector in limits.azimuth_deg]
+    if loaded.dims == 2 and limits.elevation_deg is not None:
+        out["view_elevation_band"] = list(limits.elevation_deg)
+    return out
 
 
 def robot_settings(parts: components.Components, **overrides: Any) -> dict[str, Any]:
