@@ -14,7 +14,7 @@ from avr_nodes import bags as R
 from avr_nodes.core.params import CommandParser
 from avr_nodes.experiments.cli import build_parser
 from avr_nodes.teach.teach import next_command
-from support.ros import TEST_DOMAIN_ID, installed
+from support.ros import TEST_DOMAIN_ID, installed, offset_domain
 
 STRING = "std_msgs/msg/String"
 
@@ -26,7 +26,7 @@ def _lines(text: str) -> list[str]:
 
 
 def _command(executable: str, *args: str, timeout: float = 120, **extra_env: str) -> subprocess.CompletedProcess[str]:
-    env, exe = installed("avr_nodes", executable, domain_id=1 + (TEST_DOMAIN_ID + 41) % 100, **extra_env)
+    env, exe = installed("avr_nodes", executable, domain_id=offset_domain(41), **extra_env)
     return subprocess.run([str(exe), *args], env=env, capture_output=True, text=True, timeout=timeout)
 
 
@@ -152,7 +152,7 @@ run_single({name}, ["{name}"])
     "rclpy.get_default_context().shutdown()",  # what the signal does to rcl: "rcl node's context is invalid"
 ])
 def test_a_node_interrupted_while_it_starts_says_interrupted(action) -> None:
-    env, _ = installed("avr_nodes", "termination", domain_id=1 + (TEST_DOMAIN_ID + 43) % 100)
+    env, _ = installed("avr_nodes", "termination", domain_id=offset_domain(43))
     code = _START_UP.format(name="starting_node", action=action)
     proc = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 130, proc.stderr
@@ -162,7 +162,7 @@ def test_a_node_interrupted_while_it_starts_says_interrupted(action) -> None:
 @pytest.mark.ros
 @pytest.mark.sim
 def test_the_planner_interrupted_while_it_loads_says_interrupted(tmp_path) -> None:
-    env, exe = installed("avr_nodes", "planner", domain_id=1 + (TEST_DOMAIN_ID + 47) % 100)
+    env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(47))
     proc = subprocess.Popen([str(exe), "--cache-dir", str(tmp_path / "cache"), "--no-record", "--no-plots",
                              "--no-progress"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -193,7 +193,7 @@ def test_the_planner_on_ctrl_c_prints_the_summary_and_keeps_the_plots(tmp_path) 
         scenario = pipe.scenario.save(tmp_path / "cups.yaml")
     finally:
         pipe.close()
-    env, exe = installed("avr_nodes", "planner", domain_id=1 + (TEST_DOMAIN_ID + 53) % 100)
+    env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(53))
     plots = tmp_path / "plots"
     proc = subprocess.Popen([str(exe), "--scenario", str(scenario), "--cache-dir", str(tmp_path / "cache"),
                              "--mode", "evaluate", "--episodes", "200", "--out", str(plots), "--no-record",
@@ -224,3 +224,142 @@ def test_the_planner_on_ctrl_c_prints_the_summary_and_keeps_the_plots(tmp_path) 
     written = sorted(p.name for p in plots.glob("*/episode_*.png"))
     assert written[:1] == ["episode_000.png"], (written, out[-3000:])
     assert "episode_001.png" in written and "episode 1 (seed 1) interrupted after" in out, (written, out[-3000:])
+
+
+# ------------------------------------------------------------------------------- scenario keys as node parameters
+def test_scenario_keys_of_the_command_line_and_the_parameter_file_become_scenario_overrides(tmp_path) -> None:
+    from avr_nodes.nodes import overrides
+
+    params = tmp_path / "p.yaml"
+    params.write_text("/**:\n  ros__parameters: {t_max: 4, step_timeout: 9.0, object_set: sets/blocks.yaml}\n")
+    args = ["--ros-args", "-p", "certainty_threshold:=0.3", "-p", "planner:t_max:=1", "-p", "step_timeout:=5.0",
+            "-p", "object_set:=my.yaml"]
+    got = overrides.scenario_overrides(args, params)
+    # -p wins over the file; node parameters (step_timeout) are no scenario key; a file relative to where it is given
+    assert got == {"t_max": 1, "certainty_threshold": 0.3, "object_set": str(Path("my.yaml").resolve())}
+    assert overrides.scenario_overrides([], params) == {"t_max": 4,
+                                                        "object_set": str(tmp_path / "sets" / "blocks.yaml")}
+    assert overrides.scenario_overrides(["-p", "t_max:=1"]) == {}  # not after --ros-args: no ROS argument
+
+
+@pytest.mark.ros
+def test_a_scenario_key_a_node_would_ignore_is_refused_in_one_line() -> None:
+    import rclpy
+
+    from avr_nodes.core.params import ParameterError
+    from avr_nodes.nodes.termination import TerminationNode
+    from support.nodes_harness import synthetic_components
+
+    parts = synthetic_components(t_max=5)
+    parts.scenario_params = {"t_max": 5, "certainty_threshold": 0.9}
+    parts.settings["scenario"] = "synthetic"
+    for args, refused in ((["-p", "t_max:=1", "-p", "certainty_threshold:=0.9"], True),
+                          (["-p", "t_max:=5", "-p", "certainty_threshold:=0.9"], False)):
+        ctx = rclpy.Context()
+        rclpy.init(context=ctx, args=["--ros-args", *args], domain_id=TEST_DOMAIN_ID)
+        try:
+            if refused:
+                with pytest.raises(ParameterError) as err:
+                    TerminationNode(parts, context=ctx)
+                text = str(err.value)
+                assert "\n" not in text and text.startswith("termination: scenario key(s) t_max:=1 (it runs 5)")
+                assert "certainty_threshold" not in text and "-p scenario:=FILE" in text
+            else:
+                TerminationNode(parts, context=ctx).destroy_node()  # the values its scenario holds: taken
+        finally:
+            rclpy.shutdown(context=ctx)
+
+
+@pytest.mark.ros
+@pytest.mark.sim
+def test_the_planner_honours_scenario_keys_given_as_parameters(tmp_path) -> None:
+    small = ["-p", "model_azimuth_step_deg:=10", "-p", "n_particles:=144", "-p", "n_noisy:=4"]
+    proc = _command("planner", "--episodes", "1", "--policy", "random", "--no-plots", "--no-record",
+                    "--no-progress", "--cache-dir", str(tmp_path / "cache"), "--ros-args", *small,
+                    "-p", "certainty_threshold:=0.3", "-p", "t_max:=1", timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    out = _lines(proc.stdout)
+    assert "certainty_threshold=0.3" in out[0] and "t_max=1" in out[0]
+    decision = next(line for line in out if line.startswith("decision:"))
+    assert "after 1 view " in decision and "threshold" in decision  # cups at 0.9 / t_max 10 takes more views
+    proc = _command("planner", "--episodes", "1", "--no-record", "--ros-args", "-p",
+                    f"object_set:={tmp_path / 'missing.yaml'}", timeout=120)
+    assert proc.returncode == 2 and len(_lines(proc.stderr)) == 1 and "missing.yaml" in proc.stderr, proc.stderr
+
+
+def test_the_mismatch_refusal_stays_short_with_long_settings() -> None:
+    from avr_interfaces import conversions as cv
+    from avr_nodes.nodes.consistency import MAX_DIFFERENCES, GraphCheck, fingerprint
+
+    ours = {"classes": [f"class_{i}" for i in range(10)], **{f"s{i}": i for i in range(10)}}
+    theirs = {"classes": [f"other_{i}" for i in range(10)], **{f"s{i}": i + 1 for i in range(10)}}
+    check = GraphCheck({"feature_extractor": ours}, {})
+    check.add(cv.NodeInfo("feature_extractor", "feature_extractor", "figures", fingerprint(theirs), theirs))
+    line, fix = check.mismatches()  # the node, and the command (the one node announced runs figures)
+    assert "`planner --scenario figures`" in fix and len(line) < 600 and line.count("(planner: ") == MAX_DIFFERENCES, line
+    assert line.endswith(f"and {11 - MAX_DIFFERENCES} more setting(s)") and '["other_0", "other_1", ' in line
+    assert '"other_9"' not in line  # the value is cut, not the whole list of 10 names
+
+
+def test_the_step_table_is_explained_once_and_the_summary_names_the_object_set() -> None:
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from avr_nodes.nodes.planner.cli import run_label
+    from avr_nodes.nodes.planner.report import StepPrinter, print_summary, views_text
+
+    lines: list[str] = []
+    table = StepPrinter(lines.append)
+    for episode in range(2):
+        table.started(SimpleNamespace(episode=episode, seed=episode, mode="recognize", true_class=None,
+                                      start_pose=np.array([10.0])))
+    legends = [line for line in lines if line.startswith("the tables below: t: the view")]
+    assert len(legends) == 1 and lines[0] == legends[0] and "reflected: " in legends[0] and "executed: " in legends[0]
+    assert "true class" not in legends[0]  # recognize mode's table has no such column
+    assert views_text(1) == "1 view" and views_text(2) == "2 views"
+    parts = SimpleNamespace(scenario="cups", scenario_params={"object_set": "/x/my_sets/blocks.yaml"})
+    assert run_label(parts) == "scenario cups, object set blocks"  # type: ignore[arg-type]
+    done = SimpleNamespace(steps=[1], travel_rad=None, true_class=None, decision=SimpleNamespace(class_name="plain"))
+    lines.clear()
+    print_summary([done], lines.append, label=run_label(parts))  # type: ignore[list-item]
+    assert lines[-1].endswith("decisions: plain x1 (scenario cups, object set blocks)"), lines
+
+
+def test_the_mismatch_refusal_names_the_planner_command_when_most_nodes_agree_on_another_scenario() -> None:
+    from avr_interfaces import conversions as cv
+    from avr_nodes.nodes.consistency import ROLES, GraphCheck, fingerprint
+
+    ours, theirs = {"classes": ["A1", "A2"]}, {"classes": ["F1", "F2"]}
+    for n_wrong in (4, 3, 1):
+        check = GraphCheck({role: ours for role in ROLES}, {})
+        for i, role in enumerate(ROLES):
+            settings, scenario = (theirs, "figures") if i < n_wrong else (ours, "cups")
+            check.add(cv.NodeInfo(role, role, scenario, fingerprint(settings), settings))
+        lines = check.mismatches()
+        assert len(lines) == n_wrong + (n_wrong > 2)
+        assert ("`planner --scenario figures`" in lines[-1]) == (n_wrong > 2), lines
+
+
+@pytest.mark.ros
+@pytest.mark.sim
+def test_a_node_started_on_its_own_applies_the_scenario_keys_it_is_given(tmp_path, monkeypatch) -> None:
+    pytest.importorskip("pybullet")
+    import rclpy
+
+    from avr_nodes.core.scenario import Scenario
+    from avr_nodes.nodes.termination import TerminationNode
+
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    small = Scenario.load("cups").replace(model_azimuth_step_deg=30.0, n_particles=144, n_noisy=2, t_max=5)
+    scenario = small.save(tmp_path / "small.yaml")
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, args=["--ros-args", "-p", f"scenario:={scenario}", "-p", "t_max:=2", "-p",
+                                  "certainty_threshold:=0.5"], domain_id=TEST_DOMAIN_ID)
+    try:
+        node = TerminationNode(context=ctx)
+        assert (node.parts.termination.t_max, node.parts.termination.threshold) == (2, 0.5)
+        assert node.node_info.settings["t_max"] == 2  # announced as it runs: the planner compares that
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)

@@ -18,6 +18,7 @@ are unusable (the message names the file and the topic).
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
 import shlex
@@ -46,7 +47,7 @@ from avr_nodes.nodes.belief_fusion import BeliefFusionNode
 from avr_nodes.nodes.common import cloud_belief, ensure_local_discovery
 from avr_nodes.nodes.feature_extractor import FeatureExtractorNode
 from avr_nodes.nodes.inbox import StepFailed, StepInbox, StepTimedOut
-from avr_nodes.nodes.planner.report import TABLE_HEADER, Printer, format_row
+from avr_nodes.nodes.planner.report import STOP_REASONS, TABLE_HEADER, Printer, format_row, views_text
 from avr_nodes.nodes.termination import TerminationNode
 
 from .layout import BagError
@@ -275,9 +276,11 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
     else:
         decision_ok = (d.class_name == verdict.class_name and d.views == len(steps) and d.reason == verdict.reason
                        and abs(d.certainty - verdict.certainty) <= pace.atol)
-        text = f"recorded {d.class_name} (certainty {d.certainty:.3f}, {d.reason}) after {d.views} views"
-    printer(f"decision: {verdict.class_name} (certainty {verdict.certainty:.3f}, {verdict.reason or 'not done'}) "
-            f"after {len(steps)} views -- {text}: {'match' if decision_ok else 'MISMATCH'}")
+        text = (f"recorded {d.class_name} (certainty {d.certainty:.3f}, {_why(d.reason)}) after "
+                f"{views_text(d.views)}")
+    printer(f"decision: {verdict.class_name} (certainty {verdict.certainty:.3f}, "
+            f"{_why(verdict.reason)}) after {views_text(len(steps))} -- {text}: "
+            f"{'match' if decision_ok else 'MISMATCH'}")
     return ReplayedEpisode(rec.start.episode, rec.start.seed, rec.true_class, steps, verdict, d, decision_ok)
 
 
@@ -286,6 +289,11 @@ def _replay_episode(rec: RecordedEpisode, parts: components.Components, source: 
 MAX_NAMED_DIFFERENCES = 4
 #: the settings named first: what decides the shape of the recorded messages
 LEADING_SETTINGS = ("object_set", "dims")
+
+
+def _why(reason: str | None) -> str:
+    """A stop reason in words (``certainty`` -> 'the certainty threshold was reached')."""
+    return STOP_REASONS.get(reason or "", reason or "not done")
 
 
 def scenario_mismatch(bag: Path, recorded: str, given: str) -> str | None:
@@ -351,8 +359,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     print(f"replay: bag {ns.bag} ({info.message_count} messages), scenario '{scenario}', "
           f"{'as fast as possible' if ns.rate is None else f'rate x{ns.rate:g}'}", flush=True)
+    # the scenario keys the run was given as parameters (planner -p t_max:=1), on its recorded scenario
     try:
-        parts = components.load(scenario)
+        recorded_keys = info.custom_data.get("scenario_overrides") or "{}"
+        given = json.loads(recorded_keys) if scenario == recorded else {}
+        parts = components.load(scenario, overrides=given)
     except (OSError, ValueError) as err:
         print(f"replay: cannot load scenario {scenario!r} (give the run's scenario with --scenario): {err}",
               file=sys.stderr)

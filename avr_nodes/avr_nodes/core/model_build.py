@@ -10,13 +10,17 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
+import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .features import PCAFeatures, WaveletFeatures, to_grey
+from .files import write_npz
 from .model import ObjectModel, model_checksum, model_inputs
 from .progress import bar as progress_bar
 from .types import PoseSpace
@@ -223,12 +227,17 @@ def _perturbed_copies(grey: np.ndarray, u_view: int, n: int, noise_sigma: float,
 def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Sequence[str], space: PoseSpace,
                 azimuths: Sequence[float] | np.ndarray, elevations: Sequence[float] | np.ndarray | None = None,
                 *, settings: ModelBuildSettings | None = None, rng: np.random.Generator | int | None = None,
-                progress: bool = True, **changes: Any) -> ObjectModel:
+                progress: bool = True, partial: str | os.PathLike[str] | None = None,
+                **changes: Any) -> ObjectModel:
     """Render every model view, extract its features and (``n_noisy > 0``) the Eq. 6 statistics.
 
     ``render(class_name, pose) -> image`` (uint8). ``settings``: how to build (default
-    ``ModelBuildSettings()``); ``changes`` are fields of it to change for this build (e.g. ``n_components=6``).
-    ``rng``: the seed (an int, recorded in the inputs) or Generator of the noisy copies.
+    ``ModelBuildSettings()``); ``changes`` are fields of it to change for this build (e.g.
+    ``n_components=6``). ``rng``: the seed (an int, recorded in the inputs) or Generator of the
+    noisy copies. ``partial``: a file that keeps the views rendered so far when the build is
+    interrupted (Ctrl-C, SIGTERM, an error): the next build with the same inputs resumes after them
+    (the model is the same as an uninterrupted build's); one with other inputs discards the file; a
+    finished build removes it.
     """
     s = settings or ModelBuildSettings()
     if changes:
@@ -244,10 +253,23 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
     poses = grid_poses(space, az, el)
     inputs = build_inputs(names, space, az, el, s, seed, extractor=ext)
     view_shape = (az.size,) if space.dims == 1 else (az.size, el.size)  # type: ignore[union-attr]
-    greys = []
-    for name in progress_bar(names, enabled=progress, desc="model views", unit="class"):
-        greys.append(np.stack([to_grey(render(name, p)) for p in poses]))
-    grey = np.stack(greys)  # (K, L, H, W)
+    key = model_checksum(inputs)
+    # per class: the views rendered before
+    done = load_partial(partial, key, len(names), len(poses))
+    try:
+        classes = progress_bar(names, enabled=progress, desc="model views", unit="class")
+        for c, name in enumerate(classes):
+            for p in poses[len(done[c]):]:
+                done[c].append(to_grey(render(name, p)))
+    except BaseException:  # Ctrl-C, SIGTERM (SystemExit), an error: keep the views for the next build
+        if partial is not None and any(done):
+            save_partial(partial, key, done)
+            log.warning("model build interrupted after %d of %d views; they are kept in %s for the "
+                        "next build", sum(map(len, done)), len(names) * len(poses), partial)
+        raise
+    grey = np.stack([np.stack(views) for views in done])  # (K, L, H, W)
+    if partial is not None:
+        Path(partial).unlink(missing_ok=True)
     k, n_views = grey.shape[:2]
     if isinstance(ext, PCAFeatures) and not ext.fitted:
         if s.between_class_components:
@@ -264,7 +286,51 @@ def build_model(render: Callable[[str, np.ndarray], np.ndarray], class_names: Se
                                                          progress)
     return ObjectModel(class_names=names, space=space, azimuths=az, elevations=el, features=features,
                        extractor_config=ext.config(), extractor_arrays=ext.to_arrays(), stat_mean=stat_mean,
-                       stat_cov=stat_cov, covariance=cov_kind, inputs=inputs, checksum=model_checksum(inputs))
+                       stat_cov=stat_cov, covariance=cov_kind, inputs=inputs, checksum=key)
+
+
+#: the format of a partial build's file (:func:`save_partial`); another version is discarded, never
+#: read
+PARTIAL_FORMAT = 1
+
+
+def save_partial(path: str | os.PathLike[str], key: str,
+                 done: Sequence[Sequence[np.ndarray]]) -> Path:
+    """Write the views rendered so far (``done``: per class, in grid order) to ``path`` atomically,
+    with the format version and ``key`` (the checksum of the build's inputs)."""
+    views = [v for views in done for v in views]
+    return write_npz(path, {"format_version": np.array(PARTIAL_FORMAT), "key": np.array(key),
+                            "counts": np.array([len(v) for v in done], dtype=np.int64),
+                            "views": np.stack(views)}, what="partial model build")
+
+
+def load_partial(path: str | os.PathLike[str] | None, key: str, n_classes: int,
+                 n_views: int) -> list[list[np.ndarray]]:
+    """The views a build with the inputs ``key`` kept when it was interrupted (per class, in grid
+    order); none when there is no such file. A file of another format or inputs (other settings), or
+    one that does not read, is removed and the build starts anew."""
+    done: list[list[np.ndarray]] = [[] for _ in range(n_classes)]
+    if path is None or not Path(path).is_file():
+        return done
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            counts = z["counts"]
+            same = (int(z["format_version"]) == PARTIAL_FORMAT and str(z["key"]) == key
+                    and counts.shape == (n_classes,)
+                    and bool(np.all((counts >= 0) & (counts <= n_views))))
+            views = z["views"] if same else None
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
+        same, views = False, None
+    if not same or views is None or len(views) != int(counts.sum()):
+        log.info("discarding %s: views of another model build (other settings or format)", path)
+        Path(path).unlink(missing_ok=True)
+        return done
+    start = 0
+    for c, n in enumerate(int(n) for n in counts):
+        done[c] = list(views[start:start + n])
+        start += n
+    log.info("resuming the model build: %d view(s) rendered before are kept from %s", start, path)
+    return done
 
 
 def _view_statistics(grey: np.ndarray, ext: Extractor, view_shape: tuple[int, ...], f_dim: int,

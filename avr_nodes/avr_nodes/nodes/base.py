@@ -23,7 +23,7 @@ from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param
 
-from . import components
+from . import components, overrides
 from .common import (
     ErrorReporter,
     StampBook,
@@ -53,7 +53,12 @@ class RecognitionNode(Node):
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
         super().__init__(self.role, **node_kwargs)
         self.params = declare(self, [scenario_param(), future_margin_param(), *self.extra_params])
-        self.parts = parts if parts is not None else components.load(self.params["scenario"])
+        # started on its own: the scenario keys it was given (-p t_max:=1, a --params-file) apply to
+        # its scenario
+        self.parts = parts if parts is not None else components.load(
+            self.params["scenario"], overrides=overrides.given_scenario_values(self))
+        # a scenario key given as a parameter that its scenario does not hold: refused
+        overrides.refuse_ignored(self)
         self.errors = ErrorReporter(self)
         self.seen = StampBook()
         self.start_stamp: int | None = None  # the open episode's first capture (None: no episode to take part in)

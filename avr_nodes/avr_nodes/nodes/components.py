@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -56,6 +56,9 @@ class Components:
     # the scenario's reachable views (core.views): the viewpoint_policy node then waits for each capture's
     # avr/allowed_moves; None: every view
     view_limits: ViewLimits | None = None
+    # the scenario's parameters (core.scenario.Scenario.to_params): what a scenario key given to a
+    # node as a parameter is compared with (nodes.overrides); empty when put together by hand
+    scenario_params: dict[str, Any] = field(default_factory=dict)
 
     def simulator_ros_args(self) -> list[str]:
         """``--ros-args -p name:=value ...`` that start avr_sim's ``simulator`` for this scenario elsewhere."""
@@ -138,19 +141,24 @@ POLICY_SETTINGS = ("kernel_width_d", "ekl", "parzen_bandwidth_deg", "ekl_azimuth
                    "q_prior_weight", "ekl_distance_scale", "min_move_deg",
                    "action_width_deg", "ekl_parzen_table_step_deg")
 
-_CACHE: dict[tuple[str, str | None, str | None], Components] = {}
+_CACHE: dict[tuple[str, str | None, str | None, str], Components] = {}
 
 
-def load(scenario: str, cache_dir: str | None = None, experience_file: str | None = None) -> Components:
-    """Components for a scenario name or YAML path via the composition root (model and experience cached on
-    disk). A parameter the object set's classes refuse is named with the scenario file."""
-    key = (scenario, cache_dir, experience_file)
+def load(scenario: str, cache_dir: str | None = None, experience_file: str | None = None,
+         overrides: Mapping[str, Any] | None = None) -> Components:
+    """Components for a scenario name or YAML path via the composition root (model and experience
+    cached on disk), with ``overrides`` (scenario keys, as ``experiment --set`` gives them) applied.
+    A parameter the object set's classes refuse is named with the scenario file."""
+    given = json.dumps(dict(overrides or {}), sort_keys=True, default=str)
+    key = (scenario, cache_dir, experience_file, given)
     if key not in _CACHE:
         from avr_nodes.assembly import Pipeline
         from avr_nodes.core.scenario import Scenario, scenario_file
 
         loaded = Scenario.load(scenario)
         try:
+            if overrides:
+                loaded = loaded.replace(**overrides)
             pipe = Pipeline(loaded, cache_dir=cache_dir, experience_file=experience_file)
         except ValueError as exc:  # the class-dependent checks (Scenario.check_classes) or an unknown object set
             raise ValueError(f"{scenario_file(scenario)}: {exc}") from exc
@@ -186,5 +194,5 @@ def from_pipeline(pipe: Pipeline) -> Components:
         view_radius=float(s.radius), simulator_settings=simulator_settings(s),
         settings={"scenario": s.name, "belief_fusion": {k: getattr(s, k) for k in FUSION_SETTINGS},
                   "viewpoint_policy": {**{k: getattr(s, k) for k in POLICY_SETTINGS}, **view_settings}},
-        view_limits=limits,
+        view_limits=limits, scenario_params=_json(s.to_params()),
     )

@@ -7,8 +7,10 @@ experience base (Eq. 19, ``core.training``) that recognize runs load.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import os
+import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -19,6 +21,7 @@ from rclpy.node import Node
 
 from avr_nodes.bags.layout import default_bag_path
 from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
+from avr_nodes.bags.retention import prune
 from avr_nodes.core import progress
 from avr_nodes.core.arm_config import ArmConfigError, load_arm_config
 from avr_nodes.core.experience import ExperienceBase
@@ -28,7 +31,7 @@ from avr_nodes.core.policy import POLICY_NAMES
 
 from .. import components, overrides
 from ..common import ParameterError, describe, ensure_local_discovery, init_ros
-from .arm_layout import LAYOUTS, make_robot_nodes, use_layout
+from .arm_layout import LAYOUTS, arm_view_overrides, make_robot_nodes, use_layout
 from .bringup import GraphSpinner, effective_policy, make_graph_nodes
 from .coordinator import MODES, PlannerNode, StepError
 from .outcome import EpisodeList, FailedEpisode
@@ -70,7 +73,8 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
         else:
             printer(train_summary(0, len(results.failures), 0, None, scenario))
     elif episodes > 1:
-        print_summary(results, printer, results.failures, results.not_run)
+        print_summary(results, printer, results.failures, results.not_run,
+                      label=run_label(planner.parts))
     return results
 
 
@@ -119,8 +123,19 @@ def _keep_interrupted(planner: PlannerNode, episodes: int, mode: str, out: Path 
                 "(run the training again)")
         return
     not_run = episodes - len(results) - len(results.failures)
-    print_summary(results, printer, results.failures, not_run)
+    print_summary(results, printer, results.failures, not_run, label=run_label(planner.parts))
     printer(f"(interrupted: {len(results)} of {episodes} episode(s) completed)")
+
+
+def run_label(parts: components.Components) -> str:
+    """'scenario cups, object set blocks': what a summary ran (the object set's name, a file's
+    stem)."""
+    label = f"scenario {parts.scenario}" if parts.scenario else ""
+    object_set = str(parts.scenario_params.get("object_set") or "")
+    if object_set:
+        name = Path(object_set).stem if object_set.endswith((".yaml", ".yml")) else object_set
+        label += f"{', ' if label else ''}object set {name}"
+    return label
 
 
 def train_summary(completed: int, failed: int, triples: int, path: Path | None, scenario: str) -> str:
@@ -220,6 +235,10 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
                 "layout has its own Panda, and with --coordinator-only start the driver with -p arm_config:=...")
     if ns.episodes is not None and ns.episodes < 1:
         p.error(f"--episodes must be >= 1, got {ns.episodes}")
+    if ns.keep_bags is not None and ns.keep_bags < 1:
+        p.error(f"--keep-bags must be >= 1 (this run's bag), got {ns.keep_bags}")
+    if ns.keep_gb is not None and ns.keep_gb <= 0:
+        p.error(f"--keep-gb must be > 0, got {ns.keep_gb}")
     if ns.seed is not None and ns.seed < 0:
         p.error(f"--seed must be >= 0, got {ns.seed}")
     if ns.params_file is not None and not ns.params_file.is_file():
@@ -233,6 +252,21 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     if unknown and "--ros-args" not in rest[: rest.index(unknown[0])]:
         p.error(f"unrecognized arguments: {' '.join(unknown)}")
     return ns, rest
+
+
+def _keep_bags(ns: argparse.Namespace, bag: Path, started: bool, summary: object) -> None:
+    """After the run: a refused run (no episode started) leaves no bag; else the bag is named and
+    the runs directory pruned to ``--keep-bags`` / ``--keep-gb`` (docs/bags.md, Retention)."""
+    if not started:
+        shutil.rmtree(bag, ignore_errors=True)
+        return
+    dropped, error = getattr(summary, "dropped", 0), getattr(summary, "error", None)
+    print(f"bag: {bag} ({getattr(summary, 'message_count', 0)} messages"
+          + (f", {dropped} dropped" if dropped else "") + (f"; {error}" if error else "") + ")")
+    limit = None if ns.keep_gb is None else int(ns.keep_gb * 1e9)
+    removed = prune(ns.runs_dir, ns.keep_bags, limit, protect=bag)
+    if removed:
+        print(f"bags: removed the {len(removed)} oldest of {ns.runs_dir} (--keep-bags / --keep-gb)")
 
 
 def plot_folder(ns: argparse.Namespace, recorder: Recorder) -> Path:
@@ -265,8 +299,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     ros_args = list(rest)
     if ns.params_file is not None:
         ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
-    print(f"planner: scenario {ns.scenario}; loading the object model (built on first use, then cached; a "
-          f"recognize run with policy rl also trains the experience base on first use)", flush=True)
+    # scenario keys given as node parameters (-p t_max:=1, a --params-file's /** section): applied
+    try:
+        given = overrides.scenario_overrides(rest, ns.params_file)
+    except ValueError as err:
+        print(f"planner: {err}", file=sys.stderr)
+        return 2
+    shown = "".join(f", {k}={v}" for k, v in sorted(overrides.scenario_overrides(rest).items()))
+    print(f"planner: scenario {ns.scenario}{shown}; loading the object model (built on first use, "
+          "then cached; a recognize run with policy rl also trains the experience base on first use)",
+          flush=True)
     if ns.experience_file is not None and ns.mode != "train" and not Path(ns.experience_file).is_file():
         print(f"planner: --experience-file {ns.experience_file} does not exist (it is only loaded); create it with "
               f"`planner --scenario {ns.scenario} --mode train --episodes N --experience-file {ns.experience_file}`, "
@@ -278,8 +320,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ArmConfigError as err:
             print(f"planner: --arm-config {ns.arm_config}: {err}", file=sys.stderr)
             return 2
+        try:  # an arm without a turntable: train and plan within its reach (arm_layout.arm_view_overrides)
+            reach = arm_view_overrides(ns.arm_config, ns.scenario, given)
+        except (ValueError, OSError):  # a scenario that does not load: components.load below names why
+            reach = {}
+        if reach:
+            given = {**given, **reach}
+            print(f"planner: --arm-config {ns.arm_config} has no turntable: the views are limited to its reach ("
+                  + ", ".join(f"{k}={v}" for k, v in reach.items()) + "), so the experience base is trained on "
+                  "moves the arm can make (a scenario file with view_azimuth_sectors sets others)", flush=True)
     try:
-        parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file)
+        parts = components.load(ns.scenario, ns.cache_dir, ns.experience_file, overrides=given)
     except KeyboardInterrupt:  # Ctrl-C while the model or the experience base is built
         print("planner: interrupted", file=sys.stderr)
         return 130
@@ -297,9 +348,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     nodes: list[Node] = []
     spinner = GraphSpinner(ctx)  # the graph's one executor (bringup.py: EventsExecutor, spun in bounded slices)
     recorder: Recorder | None = None
+    started = False
     try:
         # the recorder first, so that it hears everything the graph publishes
         recorder = run_recorder(ctx, ns.scenario, ns.runs_dir, enabled=not ns.no_record)
+        if given:  # replay applies them to the recorded scenario
+            recorder.set_custom_data("scenario_overrides", json.dumps(given, sort_keys=True))
         spinner.add(recorder)
         planner_params = [Parameter("scenario", value=ns.scenario)]
         for name in ("mode", "episodes", "seed"):
@@ -333,6 +387,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"planner: mode {p['mode']}, {p['episodes']} episode(s) from seed {p['seed']}"
               + ("" if ns.coordinator_only else f", policy {ns.policy or 'from the parameters (default rl)'}"),
               flush=True)
+        # from here the bag holds episodes (before: a refused run, whose bag is removed)
+        started = True
         results = run(planner, p["episodes"], p["seed"], p["mode"], None if ns.no_plots else plot_folder(ns, recorder),
                       overwrite=ns.overwrite, scenario=ns.scenario)
         for failed in results.failures:  # on stdout beside the table; the errors of the run on stderr too
@@ -359,9 +415,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if recorder is not None:
             summary = recorder.close()
             if summary is not None and getattr(summary, "path", None) is not None:
-                print(f"bag: {summary.path} ({summary.message_count} messages"
-                      + (f", {summary.dropped} dropped" if summary.dropped else "")
-                      + (f"; {summary.error}" if summary.error else "") + ")")
+                _keep_bags(ns, Path(summary.path), started, summary)
         spinner.stop()  # joins the spin thread before nodes and context go
         for n in nodes:
             n.destroy_node()

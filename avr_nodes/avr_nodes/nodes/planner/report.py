@@ -105,6 +105,17 @@ def print_episode(res: GraphEpisode, printer: Printer = console) -> None:
     print_decision(res, printer)
 
 
+def table_legend(recognize: bool) -> str:
+    """The line explaining the columns of the step table (printed before the first table of a run).
+    """
+    scored = "" if recognize else ("; true class, pose err: the placed object and the pose "
+                                   "estimate's error (deg)")
+    return ("the tables below: t: the view; move: the commanded move, azimuth[, elevation] deg, "
+            "'start' the first view; top class and its certainty (Eq. 16)" + scored + "; executed: "
+            "the move the camera made, from the reached poses; reflected: the commanded target left "
+            "the elevation band and was reflected back into it")
+
+
 class StepPrinter:
     """An ``EpisodeObserver`` printing the table while the episode runs: the heading when it starts, each row
     when its view is recorded. ``current`` is the episode being printed (its steps so far)."""
@@ -112,9 +123,15 @@ class StepPrinter:
     def __init__(self, printer: Printer = console) -> None:
         self.printer = printer
         self.current: GraphEpisode | None = None
+        # the tables whose columns were explained (recognize or not)
+        self._explained: set[bool] = set()
 
     def started(self, episode: GraphEpisode) -> None:
         self.current = episode
+        recognize = episode.true_class is None
+        if recognize not in self._explained:  # the first table of its kind: a legend line before it
+            self._explained.add(recognize)
+            self.printer(table_legend(recognize))
         print_heading(episode, self.printer)
 
     def stepped(self, episode: GraphEpisode, step: GraphStep) -> None:
@@ -129,15 +146,18 @@ def print_failure(failed: FailedEpisode, printer: Printer = console) -> None:
 
 
 def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
-                  failures: Sequence[FailedEpisode] = (), not_run: int = 0) -> None:
-    """Recognition rate and mean number of views of the completed episodes; the failed ones counted apart."""
+                  failures: Sequence[FailedEpisode] = (), not_run: int = 0,
+                  label: str = "") -> None:
+    """Recognition rate and mean number of views of the completed episodes; the failed ones counted
+    apart. ``label`` (e.g. 'scenario cups, object set blocks') names what ran."""
     head = f"\nsummary: {len(results) + len(failures) + not_run} episodes"
+    tail = f" ({label})" if label else ""
     if failures:
         head += f", {len(failures)} failed (episode {', '.join(str(f.episode) for f in failures)})"
     if not_run:
         head += f", {not_run} not run"
     if not results:
-        printer(head + ", none completed")
+        printer(head + ", none completed" + tail)
         return
     views = np.mean([len(r.steps) for r in results])
     of = f" of the {len(results)} completed" if failures or not_run else ""
@@ -147,10 +167,10 @@ def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
     if any(r.true_class is None for r in results):  # recognize: no ground truth, the decisions per class
         counts = Counter(r.decision.class_name for r in results if r.decision is not None)
         decided = ", ".join(f"{name} x{n}" for name, n in sorted(counts.items()))
-        printer(f"{head}, mean views {views:.2f}{of}; decisions: {decided}")
+        printer(f"{head}, mean views {views:.2f}{of}; decisions: {decided}{tail}")
         return
     rate = np.mean([r.correct for r in results])
-    printer(f"{head}, recognition rate {rate:.3f}, mean views {views:.2f}{of}")
+    printer(f"{head}, recognition rate {rate:.3f}, mean views {views:.2f}{of}{tail}")
 
 
 def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], threshold: float | None = None) -> Path:
