@@ -48,10 +48,12 @@ def test_a_short_hostile_soak_decides_or_rightly_refuses_every_episode(tmp_path,
     try:
         result = soak.soak("processes", 16, str(path), 0, DOMAIN_ID, 2,
                            ["--cache-dir", str(tmp_path / "cache"), "--step-timeout", "3"],
-                           hostile=True, attack_period=1.0)
+                           hostile=True, attack_period=0.5)
     except FileNotFoundError as err:  # no colcon install space
         pytest.skip(str(err))
     hostile = result["hostile"]
-    assert sum(hostile["attacks"].values()) >= len(soak.ATTACKS), hostile  # a whole cycle ran
+    # every attack of the cycle ran at least once (the closing quiet period may still be running when the 16
+    # episodes end: how far the cycle gets depends on the machine's speed, not on the graph)
+    assert all(hostile["attacks"].get(a, 0) >= 1 for a in soak.ATTACKS if a != "quiet"), hostile
     assert hostile["ok"], (hostile, result["planner_stderr_tail"])
     assert result["decided"] >= 1, result
