@@ -2,10 +2,14 @@
 # The view-set figures of docs/your-objects.md ("I have photographs, not meshes"), regenerated: the SYNTHETIC
 # blocks view set (tools/make_view_set.py), the example scenario on it (rl, info_gain, random), the same with a
 # per-image lighting flicker of +-3 %, and the rendered blocks at the example's 10-degree grid for comparison.
-# Each run in a fresh cache below OUT_DIR. Usage: tools/view_set_results.sh OUT_DIR
+# Each run in a fresh cache below OUT_DIR. Usage: tools/view_set_results.sh OUT_DIR [SEED ROLE]
+# (default seed 11, role tuning: the example scenario and the view set were made while looking at seed-11 runs;
+# docs/your-objects.md reports a held-out seed as well: tools/view_set_results.sh OUT 12 held-out)
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
-out=${1:?usage: tools/view_set_results.sh OUT_DIR}
+out=${1:?usage: tools/view_set_results.sh OUT_DIR [SEED ROLE]}
+seed=${2:-11}
+role=${3:-tuning}
 export MPLBACKEND=Agg
 py="$root/.venv/bin/python"
 scenario="$root/avr_nodes/config/view_sets/coil.yaml"
@@ -14,7 +18,7 @@ run() {
   local name=$1; shift
   echo "view_set_results: $name"
   AVR_CACHE_DIR="$out/cache-$name" "$py" "$root/tools/ros2_run.py" avr_nodes experiment --out "$out/$name" \
-      --scenario "$scenario" --seed 11 --episodes-per-class 25 --gammas 0 --kernel-widths 3 --no-progress \
+      --scenario "$scenario" --seed "$seed" --seed-role "$role" --episodes-per-class 25 --gammas 0 --kernel-widths 3 --no-progress \
       --workers 1 "$@"
 }
 "$py" "$root/tools/make_view_set.py" --out "$out/blocks_synthetic" --seed 0
