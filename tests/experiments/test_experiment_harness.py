@@ -26,15 +26,17 @@ class FakeSource:
     """
 
     def __init__(self, n_classes: int = 3, t_max: int = 4, threshold: float = 0.9, scenario: str = "fake",
-                 class_names: tuple[str, ...] | None = None) -> None:
+                 class_names: tuple[str, ...] | None = None, object_set: str | None = None) -> None:
         self.class_names = tuple(class_names or (f"c{i}" for i in range(n_classes)))
+        self.object_set = object_set
         self.t_max = t_max
         self.threshold = threshold
         self.pose_dims = 2
         self.prepared: list[str] = []
 
     def config(self) -> dict:
-        return {"fake": True, "t_max": self.t_max}
+        out = {"fake": True, "t_max": self.t_max}
+        return out if self.object_set is None else {**out, "parameters": {"object_set": self.object_set}}
 
     def prepare(self, setting: Setting) -> None:
         self.prepared.append(setting.name)
@@ -95,6 +97,9 @@ def test_mean_ci95_matches_student_t():
     assert math.isnan(m0) and ci0 is None
     # constant values: zero-width interval
     assert ex.mean_ci95([2.0, 2.0, 2.0])[1] == pytest.approx((2.0, 2.0))
+    # two episodes of 1 and 5 views: the t interval (-22.4, 28.4) clipped to what a mean of views can be
+    assert ex.mean_ci95([1.0, 5.0])[1][0] < 0
+    assert ex.mean_ci95([1.0, 5.0], bounds=(1.0, 8.0)) == (3.0, (1.0, 8.0))
 
 
 def test_summarize_schema_and_values():
@@ -290,6 +295,25 @@ def test_the_theoretical_minimum_is_reported_for_the_papers_cups_only():
     other = ex.run_experiment(SourceSpec(FAKE, {"n_classes": 4}), settings, 2, seed=0, workers=0, progress=False,
                               scenario="cups")
     assert "theoretical_min_views" not in other
+
+
+def test_the_summary_and_tables_name_the_object_set_and_an_own_set_has_no_cups_minimum():
+    from avr_nodes.core.scenario import run_label
+
+    settings = [Setting("random")]
+    cups = {"class_names": ["A1", "A2", "B1", "B2"]}
+    own = ex.run_experiment(SourceSpec(FAKE, {**cups, "object_set": "/x/my_sets/blocks.yaml"}), settings, 2, seed=0,
+                            workers=0, progress=False, scenario="cups")
+    assert own["object_set"] == "/x/my_sets/blocks.yaml" and "theoretical_min_views" not in own
+    md = ex.markdown_tables(own)
+    assert md.splitlines()[0] == "# Results: scenario `cups`, object set `blocks`" and "Theoretical minimum" not in md
+    paper = ex.run_experiment(SourceSpec(FAKE, {**cups, "object_set": "cups"}), settings, 2, seed=0, workers=0,
+                              progress=False, scenario="cups")
+    assert paper["theoretical_min_views"] == pytest.approx(13 / 6)
+    assert ex.markdown_tables(paper).splitlines()[0] == "# Results: scenario `cups`, object set `cups`"
+    # the planner's summary label is the same helper's
+    assert run_label("cups", "/x/my_sets/blocks.yaml") == "scenario cups, object set blocks"
+    assert run_label("", "figures") == "object set figures" and run_label("cups", "") == "scenario cups"
 
 
 def test_cli_end_to_end_on_fake_source(tmp_path, capsys):

@@ -64,10 +64,14 @@ def certain_on_wrong_class(true_classes: np.ndarray, probs: np.ndarray, certaint
     return np.any((probs.max(axis=2) >= certainty) & (np.argmax(probs, axis=2) != y[:, None]), axis=1)
 
 
-def mean_ci95(values: Sequence[float] | np.ndarray) -> tuple[float, tuple[float, float] | None]:
+def mean_ci95(values: Sequence[float] | np.ndarray,
+              bounds: tuple[float, float] | None = None) -> tuple[float, tuple[float, float] | None]:
     """Mean and the 95 % confidence interval of the mean (Student t, n-1 degrees of freedom).
 
-    NaN mean for no values; no interval (None) for fewer than two values.
+    NaN mean for no values; no interval (None) for fewer than two values. ``bounds``: the range the
+    values can take (e.g. views to a decision: 1 .. T_max); the interval is clipped to it, so a few
+    values never give an interval outside what a mean can be (two episodes of 1 and 5 views: not
+    [-9.7, 15.7]).
     """
     from scipy import stats
 
@@ -78,7 +82,10 @@ def mean_ci95(values: Sequence[float] | np.ndarray) -> tuple[float, tuple[float,
     if x.size < 2:
         return m, None
     half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
-    return m, (m - half, m + half)
+    lo, hi = m - half, m + half
+    if bounds is not None:
+        lo, hi = max(lo, float(bounds[0])), min(hi, float(bounds[1]))
+    return m, (lo, hi)
 
 
 def stack_records(records: Sequence[EpisodeRecord], n_classes: int | None = None) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +106,7 @@ def summarize(records: Sequence[EpisodeRecord], threshold: float, n_classes: int
     y, probs = stack_records(records, n_classes)
     views = views_to_decision(probs, threshold)
     decided = views > 0
-    mean, ci = mean_ci95(views[decided])
+    mean, ci = mean_ci95(views[decided], bounds=(1.0, float(probs.shape[1])))
     final_pick = decided_class(probs, views)
     out: dict[str, Any] = {
         "episodes": len(records),
