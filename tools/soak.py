@@ -179,11 +179,26 @@ def soak(layout: str, episodes: int, scenario: str, seed: int, domain_id: int, w
 
 def _hostile_summary(err: list[str], attacks: list[str], warmup: int, samples: list[float],
                      alive: bool, episodes: int, decided: int) -> dict:
-    reasons = [line.split(" failed: ", 1)[1].strip() for line in err
-               if line.startswith("planner: episode ") and " failed: " in line]
+    reasons = failure_reasons(err)
     done = [a.split()[1] for a in attacks if a.startswith("attack ")]
     verdict = judge({"episodes": episodes, "decided": decided}, reasons, warmup, samples, alive)
     return {"hostile": {"attacks": {a: done.count(a) for a in ATTACKS}, **verdict}}
+
+
+def failure_reasons(err: list[str]) -> list[str]:
+    """The reason of each ``planner: episode N failed: ...`` line of the planner's stderr, with the lines that
+    continue it (a refusal of several lines: indented ones, ``fix: ...``) joined to it."""
+    reasons: list[str] = []
+    continued = False
+    for line in err:
+        if line.startswith("planner: episode ") and " failed: " in line:
+            reasons.append(line.split(" failed: ", 1)[1].strip())
+            continued = True
+        elif continued and (line.startswith("  ") or line.startswith("fix: ")):
+            reasons[-1] += " " + line.strip()
+        else:
+            continued = False
+    return reasons
 
 
 # -- the hostile neighbour (issue 32): a process of its own on the soak's domain ---------------

@@ -31,18 +31,18 @@ import numpy as np
 from .core import view_sets
 from .core.cache import default_cache_dir
 from .core.episode import RenderEnvironment
-from .core.experience import ExperienceBase
+from .core.experience import ExperienceBase, config_differences, next_version_path
 from .core.features import PCAFeatures, WaveletFeatures
 from .core.files import check_writable_dir
 from .core.fusion import ParticleFilter
-from .core.likelihood import GaussianLikelihood, GibbsLikelihood
-from .core.model import ObjectModel
-from .core.model_build import ModelBuildSettings
-from .core.policy import Policy, make_policy
-from .core.rewards import Reward
+from .core.likelihood import GaussianLikelihood, GibbsLikelihood, estimate_gibbs_mu
+from .core.model import ModelMismatchError, ObjectModel, model_checksum
+from .core.model_build import ModelBuildSettings, build_inputs, build_model
+from .core.policy import Policy, PolicyParts, build_policy, policy_spec
+from .core.rewards import Reward, make_reward
 from .core.scenario import Scenario
 from .core.termination import Termination
-from .core.training import TrainingParts, train_experience
+from .core.training import TrainingParts, random_start_pose, train_experience
 from .core.travel import ArmTravel, ExpectedTravel
 
 if TYPE_CHECKING:
@@ -216,8 +216,6 @@ class Pipeline:
 
     def expected_model_inputs(self) -> dict[str, Any]:
         """The inputs (``core.model.model_inputs``) of the model this scenario builds, code versions included."""
-        from .core.model_build import build_inputs
-
         s = self.scenario
         if self._file_model is not None:  # where the file's views came from is not compared (settings.render)
             return build_inputs(self._file_model.class_names, s.space, s.model_azimuths(), s.model_elevations(),
@@ -230,8 +228,6 @@ class Pipeline:
         change of settings or of how the statistics are estimated builds a new file, never reuses a stale one)."""
         if self.model_file is not None:
             return self.model_file
-        from .core.model import model_checksum
-
         key = model_checksum(self.expected_model_inputs())
         return self.cache_dir / "models" / f"{self.scenario.name}_{key[:20]}.npz"
 
@@ -240,8 +236,6 @@ class Pipeline:
         key = self._model_key()
         if key in self.shared.models:
             return self.shared.models[key]
-        from .core.model_build import build_model
-
         path = self.model_path()
         s = self.scenario
         if self._model_file_given:
@@ -270,8 +264,6 @@ class Pipeline:
         """A scenario's ``model_file`` (e.g. ``build_model --from-bag``): loaded, never built; its recorded inputs
         must be what this scenario builds (classes, grid, features, statistics, scenario settings) but where its
         views came from (``settings.render``: a renderer or recorded views). ModelMismatchError names the rest."""
-        from .core.model import ModelMismatchError
-
         if not path.is_file():
             raise ModelFileMissingError(
                 f"model file {path} (model_file of scenario {self.scenario.name}) does not exist; build it with "
@@ -310,8 +302,6 @@ class Pipeline:
             return float(self.scenario.gibbs_mu)
         if self._gibbs_mu is not None:
             return self._gibbs_mu
-        from .core.likelihood import estimate_gibbs_mu
-        from .core.training import random_start_pose
 
         s = self.scenario
         model = self.model()
@@ -347,8 +337,6 @@ class Pipeline:
         return Termination(s.certainty_threshold, s.t_max, n_classes=len(self.class_names))
 
     def reward(self) -> Reward:
-        from .core.rewards import make_reward
-
         s = self.scenario
         params: dict[str, Any] = {}
         if s.reward == "entropy":
@@ -458,8 +446,6 @@ class Pipeline:
         to the explicit ``experience_file`` when it does not exist yet, else to a new versioned file beside the
         base (``<base>.train-NNN.npz``, ``core.experience.next_version_path``); with ``overwrite`` to the
         explicit file, else over the cached base recognize runs load. Returns the path written."""
-        from .core.experience import config_differences, next_version_path
-
         diffs = config_differences(base.config, self.experience_config(), "base", "scenario")
         if diffs:
             raise ValueError(f"the experience base does not match scenario {self.scenario.name} ("
@@ -476,25 +462,30 @@ class Pipeline:
 
     def make_policy(self, name: str | None = None, **overrides: Any) -> Policy:
         """A policy by name (default: the scenario's): ``rl``, ``random``, ``info_gain``, ``info_gain_cost`` (needs an
-        ``arm``), ``lookahead``; with an arm, rl and the last two price travel."""
+        ``arm``), ``lookahead``, or an installed plug-in (``core.policy.registry``, docs/plugins.md); with an arm,
+        the policies that price travel (rl, the last two, plug-ins) get the expected travel of moves."""
         s = self.scenario
         name = s.policy if name is None else name
-        arm = self.travel_model() if name in ("rl", "info_gain_cost", "lookahead") else None
+        spec = policy_spec(name)
+        arm = self.travel_model() if spec.prices_travel else None
+        if arm is None and spec.needs_travel:
+            raise ValueError(f"policy {name!r} needs an arm: scenario {s.name} has none (set arm, e.g. "
+                             "panda_turntable, and travel_cost_per_rad)")
         priced: dict[str, Any] = {} if arm is None else {"travel": ExpectedTravel(arm),
                                                          "travel_cost_per_rad": s.travel_cost_per_rad}
-        if name == "rl":
-            kwargs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl,
-                                      "bandwidth": s.bandwidth(len(self.class_names)),
-                                      "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
-                                      "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
-                                      "min_move_deg": s.min_move_deg,
-                                      "action_width_deg": s.action_width_deg,
-                                      "parzen_table_step": s.ekl_parzen_table_step_deg, **overrides}
-            return make_policy("rl", experience=self.experience(), **priced, **kwargs)
-        if name in ("info_gain", "info_gain_cost", "lookahead"):
-            if arm is None and name == "info_gain_cost":
-                raise ValueError(f"policy 'info_gain_cost' needs an arm: scenario {s.name} has none (set arm, e.g. "
-                                 "panda_turntable, and travel_cost_per_rad)")
+        if name == "rl":  # the kernel-Q policy's settings (KernelQConfig) from the scenario
+            knobs: dict[str, Any] = {"kernel_width": s.kernel_width_d, "ekl": s.ekl,
+                                     "bandwidth": s.bandwidth(len(self.class_names)),
+                                     "az_step": s.ekl_azimuth_step_deg, "el_step": s.ekl_elevation_step_deg,
+                                     "prior_weight": s.q_prior_weight, "distance_scale": s.ekl_distance_scale,
+                                     "min_move_deg": s.min_move_deg,
+                                     "action_width_deg": s.action_width_deg,
+                                     "parzen_table_step": s.ekl_parzen_table_step_deg, **overrides}
+        else:
             knobs = {**s.policy_knobs(name), **overrides}
-            return make_policy(name, observation_model=self.observation_model(), **priced, **knobs)
-        return make_policy(name, **overrides)
+        observed = spec.needs_observation_model or spec.plugin
+        parts = PolicyParts(name, self.observation_model() if observed else None,
+                            self.experience if spec.needs_experience or spec.plugin else None, **priced,
+                            space=s.space, class_names=self.class_names, scenario=s.name, settings=s.to_params(),
+                            seed=int(s.seed), knobs=knobs)
+        return build_policy(spec, parts)

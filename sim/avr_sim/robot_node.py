@@ -35,7 +35,7 @@ from avr_interfaces import frames, topics
 from avr_interfaces.convert.trajectory import PinholeCamera, camera_info_to_msg
 from avr_nodes.core.arm_config import DEFAULT_ARM, load_arm_config
 from avr_nodes.core.params import Param, ParameterError
-from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single
+from avr_nodes.nodes.common import LOG_THROTTLE_S, declare, run_single, scenario_setting
 
 from .arm_scene import ARM_MESHES, ArmScene
 from .client import PybulletClientOwner
@@ -47,16 +47,16 @@ PARAMETERS: tuple[Param, ...] = (
     Param("arm_config", DEFAULT_ARM, "arm configuration: a shipped name (avr_nodes/config/arms/) or a YAML path"),
     Param("arm_meshes", "coarse", "draw the arm with its collision geometry (coarse, fast) or its visual meshes "
           "(full); the arm is never in the image", choices=ARM_MESHES),
-    Param("object_set", "cups", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
+    scenario_setting("object_set", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
     Param("object", "", "class in the cell at start ('' = the set's first)"),
-    Param("seed", 0, "seed of the joint noise and image noise (a placement's seed restarts it)", lo=0, hi=2**31 - 1),
+    scenario_setting("seed", "seed of the joint noise and image noise (a placement's seed restarts it)"),
     Param("joint_noise_sigma_rad", 0.002, "Gaussian noise of each executed joint goal, rad", lo=0.0, hi=0.5),
     Param("width", 128, "camera width, pixels", lo=8, hi=2048),
     Param("height", 128, "camera height, pixels", lo=8, hi=2048),
-    Param("fov_deg", 30.0, "camera vertical field of view, degrees", lo=5.0, hi=120.0),
+    scenario_setting("fov_deg", "camera vertical field of view, degrees"),
     Param("encoding", "rgb8", "camera encoding: mono8, rgb8 or bgr8", choices=tuple(cv.IMAGE_ENCODINGS)),
-    Param("image_noise_sigma", 0.0, "Gaussian image noise, grey levels", lo=0.0, hi=128.0),
-    Param("background", "uniform", "background: uniform, mild or heavy", choices=("uniform", "mild", "heavy")),
+    scenario_setting("image_noise_sigma", "Gaussian image noise, grey levels"),
+    scenario_setting("background", "background: uniform, mild or heavy"),
     Param("background_seed", 0, "seed of the clutter layout", lo=0, hi=2**31 - 1),
     Param("time_scale", 1.0, "execution time = the trajectory's time_from_start x this (0: at once)", lo=0.0, hi=100.0),
     Param("joint_state_rate_hz", 50.0, "joint_states rate", lo=1.0, hi=1000.0),

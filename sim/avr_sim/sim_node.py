@@ -26,7 +26,6 @@ The logic lives in :class:`SimulatorNode`; tests spin it in-process on their own
 from __future__ import annotations
 
 import logging
-import time
 from collections import Counter, OrderedDict
 from collections.abc import Sequence
 from dataclasses import replace
@@ -40,18 +39,20 @@ from std_msgs.msg import Header, String
 from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
 from avr_nodes.core.params import Param, ParameterError, ParamValue
-from avr_nodes.core.scenario import BACKGROUNDS
+from avr_nodes.core.scenario import SCENARIO_PARAMS
 from avr_nodes.core.views import FLAT_ANY_ELEVATION, FLAT_EVERY_AZIMUTH
 from avr_nodes.nodes.common import (
     LOG_THROTTLE_S,
     MAX_REPORT,
     StampWindow,
+    await_image_readers,
     clip,
     declare,
     future_margin_param,
     heard,
     node_clock_ns,
     run_single,
+    scenario_setting,
 )
 from avr_nodes.nodes.consistency import SIMULATOR, fingerprint
 
@@ -60,33 +61,37 @@ from .simulator import RADIUS_RANGE, Simulator, SimulatorError, simulator_argume
 
 log = logging.getLogger(__name__)
 
-#: the simulator's parameters (read-only; a scenario file is a valid parameter file: see ``motion_sigma_deg``)
+#: the image size the planner gives as ``width`` / ``height`` (0: the scenario file's ``image_width`` /
+#: ``image_height``); a size given is checked against the scenario's range
+SIZE_ALIASES = {"width": "image_width", "height": "image_height"}
+
+#: the simulator's parameters (read-only; a scenario file is a valid parameter file: its render and motion settings
+#: are parameters of the same name, default and range)
 PARAMETERS: tuple[Param, ...] = (
-    Param("object_set", "cups", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
+    scenario_setting("object_set", f"object set: {', '.join(OBJECT_SETS)} or an object set YAML file"),
     Param("object", "", "class put on the turntable at start ('' = the set's first class)"),
     Param("start_pose_deg", [0.0, 45.0], "pose at start, degrees: [azimuth] or [azimuth, elevation] (only the first "
           "value is used in 1-D)"),
-    Param("seed", 0, "seed of the motion noise, image noise and object shifts (a reset request's seed restarts it)",
-          lo=0, hi=2**31 - 1),
-    Param("motion_sigma_deg", [2.0], "motion noise sigma per axis, degrees (one value for all axes or one per axis; a "
-          "single number is accepted too, as in a scenario file)", lo=0.0, hi=45.0, dynamic=True),
-    Param("image_noise_sigma", 0.0, "Gaussian image noise sigma, grey levels", lo=0.0, hi=128.0),
-    Param("width", 64, "image width, pixels", lo=8, hi=2048),
-    Param("height", 64, "image height, pixels", lo=8, hi=2048),
-    Param("image_width", 0, "image width as a scenario file names it, pixels (0 = use width)", lo=0, hi=2048),
-    Param("image_height", 0, "image height as a scenario file names it, pixels (0 = use height)", lo=0, hi=2048),
-    Param("fov_deg", 30.0, "vertical field of view, degrees", lo=5.0, hi=120.0),
-    Param("radius", 0.0, f"camera distance from the hemisphere centre, m (0 = the object set's default; allowed "
-          f"{RADIUS_RANGE[0]}..{RADIUS_RANGE[1]})", lo=0.0, hi=RADIUS_RANGE[1]),
-    Param("dims", 1, "pose space: 1 = [azimuth] at fixed_elevation_deg, 2 = [azimuth, elevation]", lo=1, hi=2),
-    Param("fixed_elevation_deg", 30.0, "elevation of 1-D poses, degrees", lo=10.0, hi=80.0),
-    Param("elevation_min_deg", 10.0, "lower edge of the elevation band, degrees", lo=10.0, hi=80.0),
-    Param("elevation_max_deg", 80.0, "upper edge of the elevation band, degrees", lo=10.0, hi=80.0),
+    scenario_setting("seed", "seed of the motion noise, image noise and object shifts (a reset request's seed "
+                     "restarts it)"),
+    scenario_setting("motion_sigma_deg", "motion noise sigma per axis, degrees (one value for all axes or one per "
+                     "axis; a single number is accepted too, as in a scenario file)", per_axis=True),
+    scenario_setting("image_noise_sigma", "Gaussian image noise sigma, grey levels"),
+    Param("width", 0, "image width, pixels (0 = image_width)", lo=0, hi=SCENARIO_PARAMS["image_width"].hi),
+    Param("height", 0, "image height, pixels (0 = image_height)", lo=0, hi=SCENARIO_PARAMS["image_height"].hi),
+    scenario_setting("image_width", "image width as a scenario file names it, pixels (used when width is 0)"),
+    scenario_setting("image_height", "image height as a scenario file names it, pixels (used when height is 0)"),
+    scenario_setting("fov_deg", "vertical field of view, degrees"),
+    scenario_setting("radius", f"camera distance from the hemisphere centre, m (the arm allows "
+                     f"{RADIUS_RANGE[0]}..{RADIUS_RANGE[1]})"),
+    scenario_setting("dims", "pose space: 1 = [azimuth] at fixed_elevation_deg, 2 = [azimuth, elevation]"),
+    scenario_setting("fixed_elevation_deg", "elevation of 1-D poses, degrees (inside the elevation band)"),
+    scenario_setting("elevation_min_deg", "lower edge of the elevation band, degrees (the arm allows 10..80)"),
+    scenario_setting("elevation_max_deg", "upper edge of the elevation band, degrees (the arm allows 10..80)"),
     Param("encoding", "mono8", "image encoding: mono8, rgb8 or bgr8", choices=tuple(cv.IMAGE_ENCODINGS)),
-    Param("background", "uniform", "background: uniform, mild or heavy clutter", choices=tuple(BACKGROUNDS)),
+    scenario_setting("background", "background: uniform, mild or heavy clutter"),
     Param("background_seed", 0, "seed of the clutter layout", lo=0, hi=2**31 - 1),
-    Param("object_shift_px", 0.0, "maximum random object shift per axis, pixels at 256x256 (scaled with the width)",
-          lo=0.0, hi=64.0),
+    scenario_setting("object_shift_px", "maximum random object shift per axis, pixels at 256x256 (scaled with the width)"),
     Param("cache_dir", "", "cache directory of the generated assets ('' = $AVR_CACHE_DIR, else $XDG_CACHE_HOME/avr, "
           "else ~/.cache/avr)"),
     Param("view_azimuth_sectors", list(FLAT_EVERY_AZIMUTH), "reachable cell-frame azimuth sectors, degrees, flat "
@@ -154,6 +159,9 @@ class SimulatorNode(Node):
             object_set(pr["object_set"])
         except ValueError as err:
             raise ParameterError(f"simulator: parameter 'object_set': {err}") from None
+        for alias, name in SIZE_ALIASES.items():
+            if pr[alias]:  # a size given under the planner's name: the scenario's range too
+                replace(SCENARIO_PARAMS[name], name=alias).check(pr[alias], "simulator")
         sigma = pr["motion_sigma_deg"]
         if len(sigma) not in (1, pr["dims"]):
             raise ParameterError(f"simulator: motion_sigma_deg must have 1 or {pr['dims']} values, got {sigma}")
@@ -281,21 +289,8 @@ class SimulatorNode(Node):
             self._recover("reset", req.header, err)
             return
         self.last_executed = self.window.settled(stamp)
-        self._await_image_readers(req.image_readers)
+        await_image_readers(self, self.pub_image, req.image_readers, self.params["reader_wait_s"])
         self._answer("reset", req.header, image, stamp)
-
-    def _await_image_readers(self, wanted: int) -> None:
-        """Before an episode's first image: wait (at most ``reader_wait_s``) until the image publisher has matched
-        the ``wanted`` readers the planner counted. A reader in a process this simulator has not matched yet would
-        miss the image (volatile), and the episode would stall at its first view."""
-        deadline = time.monotonic() + float(self.params["reader_wait_s"])
-        while self.pub_image.get_subscription_count() < wanted and time.monotonic() < deadline:
-            time.sleep(0.005)
-        matched = self.pub_image.get_subscription_count()
-        if matched < wanted:
-            self.get_logger().warning(f"{matched} of the {wanted} avr/image readers the planner counts are matched "
-                                      f"after {self.params['reader_wait_s']:g} s; sending the image anyway",
-                                      throttle_duration_sec=LOG_THROTTLE_S)
 
     def on_move(self, msg: Vector3Stamped) -> None:
         stamp = cv.stamp_to_ns(msg.header)

@@ -33,6 +33,7 @@ from scipy.spatial.transform import Rotation
 
 from avr_nodes.core.arm_config import load_arm_config
 from avr_nodes.core.kinematics import move_duration
+from avr_nodes.core.scenario import Scenario
 from avr_nodes.core.travel import Travel, joint_travel
 from avr_nodes.core.types import PoseSpace
 from avr_nodes.core.views import CellViews, MoveSet, ViewLimits
@@ -68,7 +69,7 @@ def simulator_arguments(settings: Mapping[str, Any]) -> dict[str, Any]:
     (``avr_sim.sim_node.PARAMETERS``: ``width``/``image_width``, ``fixed_elevation_deg``, ``elevation_min_deg``,
     ...): the one translation used by the node, the composition root (``avr_nodes.assembly``) and the tests that
     run the core on the node's simulator. Absent settings keep the Simulator's defaults; the node's "unset"
-    values (``object: ''``, ``radius: 0``, ``image_width: 0``, ``cache_dir: ''``) become the Simulator's
+    values (``object: ''``, ``radius: 0``, ``width: 0``, ``cache_dir: ''``) become the Simulator's
     ``None`` / the other name; the encodings bgr8 and rgb8 both render rgb8 (the node converts)."""
     st = dict(settings)
     out: dict[str, Any] = {}
@@ -80,9 +81,9 @@ def simulator_arguments(settings: Mapping[str, Any]) -> dict[str, Any]:
     for key, arg in (("object", "object"), ("radius", "radius"), ("cache_dir", "cache_dir")):
         if key in st:
             out[arg] = st[key] or None
-    for size in ("width", "height"):
-        if st.get(f"image_{size}") or size in st:
-            out[size] = st.get(f"image_{size}") or st[size]
+    for size in ("width", "height"):  # the planner's name first, else the scenario file's (the node's 0: unset)
+        if st.get(size) or f"image_{size}" in st:
+            out[size] = st.get(size) or st[f"image_{size}"]
     if "encoding" in st:
         out["encoding"] = "mono8" if st["encoding"] == "mono8" else "rgb8"
     if "elevation_min_deg" in st or "elevation_max_deg" in st:
@@ -113,9 +114,11 @@ class Simulator(PybulletClientOwner):
     """
 
     def __init__(self, object_set: str | ObjectSet = "cups", object: str | None = None, seed: int = 0,
-                 motion_sigma_deg: float | Sequence[float] = 2.0, image_noise_sigma: float = 0.0, width: int = 64,
-                 height: int = 64, fov_deg: float = 30.0, radius: float | None = None, dims: int = 1,
-                 fixed_elevation: float = 30.0, encoding: str = "mono8", background: str = "uniform",
+                 motion_sigma_deg: float | Sequence[float] = Scenario.motion_sigma_deg,
+                 image_noise_sigma: float = 0.0, width: int = Scenario.image_width,
+                 height: int = Scenario.image_height, fov_deg: float = Scenario.fov_deg, radius: float | None = None,
+                 dims: int = 1, fixed_elevation: float = Scenario.fixed_elevation_deg, encoding: str = "mono8",
+                 background: str = "uniform",
                  background_seed: int = 0, object_shift_px: float = 0.0,
                  elevation_range: Sequence[float] = (10.0, 80.0), space: PoseSpace | None = None,
                  cache_dir: str | os.PathLike[str] | None = None, rng: int | np.random.Generator | None = None,

@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 import pybullet as p
 
+from avr_nodes.core.scenario import Scenario
+
 from . import assets
 from .client import PybulletClientOwner
 from .objects import ObjectSet
@@ -68,10 +70,11 @@ class ModelViewRenderer(PybulletClientOwner):
     width; 0 = centred), ``seed`` (noise and shifts), ``background_seed`` (clutter layout).
     """
 
-    def __init__(self, object_set: str | ObjectSet, width: int = 64, height: int = 64, fov_deg: float = 30.0,
+    def __init__(self, object_set: str | ObjectSet, width: int = Scenario.image_width,
+                 height: int = Scenario.image_height, fov_deg: float = Scenario.fov_deg,
                  radius: float | None = None, background: str = "uniform", image_noise_sigma: float = 0.0,
                  encoding: str = "mono8", cache_dir: str | os.PathLike[str] | None = None,
-                 fixed_elevation: float = 30.0, elevation_range: Sequence[float] = (10.0, 80.0),
+                 fixed_elevation: float = Scenario.fixed_elevation_deg, elevation_range: Sequence[float] = (10.0, 80.0),
                  object_shift_px: float = 0.0, seed: int = 0, background_seed: int = 0) -> None:
         self.object_set = _object_set(object_set) if isinstance(object_set, str) else object_set
         check_render_settings(width, height, fov_deg, encoding, image_noise_sigma, background)

@@ -199,6 +199,21 @@ BLOCKS: dict[str, Entry] = {
         expect=("stepped",)),
     "docs/gym.md#f12bd27f0e": NotInCI("installs stable-baselines3 and PyTorch (a few GB) into a venv of its own"),
     "docs/gym.md#6eba6b48c5": NotInCI("needs stable-baselines3 (not in the project's lock) and 50,000 steps"),
+    # -- docs/plugins.md: the example package (tests/plugins writes, installs and runs it from the page)
+    "docs/plugins.md#5a0a924d85": NotInCI(
+        "the example package's pyproject.toml (a file, not a command); the test writes it from this page and "
+        "installs it", covered_by="tests/plugins/test_policy_plugins.py"),
+    "docs/plugins.md#e48d8ab113": Python(
+        check="from avr_nodes.core.policy import PolicyParts\n"
+              "from avr_nodes.core.types import Belief, PoseSpace\n"
+              "b = Belief(('a',), np.zeros(2, dtype=np.int64), np.zeros((2, 1)), np.full(2, 0.5), PoseSpace(dims=1))\n"
+              "print('move', make_policy(PolicyParts('turn')).select(b, np.random.default_rng(0)))\n",
+        expect=("move [90.]",)),
+    "docs/plugins.md#6b4a786a8d": NotInCI(
+        "installs the example package (a folder the page describes) and starts a node that runs until stopped; "
+        "the test installs the same package with the same pip options into a temporary folder and runs "
+        "experiment --list-policies, experiment --policies turn and the viewpoint_policy node",
+        covered_by="tests/plugins/test_policy_plugins.py"),
     # -- docs/policy.md
     "docs/policy.md#cdf6086085": Shell(runs=(
         "{cmd} --episodes-per-class 1 --kernel-widths 2 --gammas 0 {small_set} --no-progress --no-plots",),

@@ -298,7 +298,7 @@ def test_the_theoretical_minimum_is_reported_for_the_papers_cups_only():
 
 
 def test_the_summary_and_tables_name_the_object_set_and_an_own_set_has_no_cups_minimum():
-    from avr_nodes.core.scenario import run_label
+    from avr_nodes.core.labels import run_label
 
     settings = [Setting("random")]
     cups = {"class_names": ["A1", "A2", "B1", "B2"]}
@@ -397,3 +397,22 @@ def test_tasks_run_in_class_and_episode_blocks_with_records_back_per_setting():
     assert seen[:4] == [("rl", 0, 0), ("rl", 0, 1), ("random", 0, 0), ("random", 0, 1)]  # a block: both settings
     for s in settings:
         assert [(r.class_index, r.episode) for r in out[s]] == [(c, e) for c in range(3) for e in range(2)]
+
+
+def test_rate_plots_end_at_100_percent(tmp_path, monkeypatch):
+    """A rate of 100 % is drawn at the top of the axis, not under matplotlib's margin up to 104 %."""
+    from avr_nodes.experiments import plots
+
+    figures = []
+
+    def keep(plt, fig, path, title=None):
+        figures.append(fig)
+        return path
+
+    monkeypatch.setattr(plots, "_save", keep)
+    s = ex.run_experiment(SourceSpec(FAKE, {"t_max": 8}), SETTINGS, 6, seed=1, workers=0, progress=False,
+                          scenario="cups")
+    assert max(max(e["rate_at_t"]) for e in s["policies"].values()) == 1.0  # some setting reaches 100 %
+    plots.write_plots(s, tmp_path)
+    rate_axes = [ax for fig in figures for ax in fig.axes if "rate [%]" in ax.get_ylabel()]
+    assert rate_axes and all(ax.get_ylim()[1] == 100.0 and ax.get_ylim()[0] >= 0.0 for ax in rate_axes)

@@ -49,7 +49,7 @@ def test_every_node_announces_what_it_runs_with(ros_context):
 
 
 @pytest.mark.parametrize(("role", "other", "named"), [
-    ("termination", dict(t_max=4), "t_max 4 (planner: 5)"),
+    ("termination", dict(t_max=4), "t_max: ours 5 / theirs 4"),
     ("belief_fusion", dict(n_particles=200), "classes"),  # hand-made components: the particles are not announced
 ])
 def test_the_planner_refuses_a_node_with_other_settings(ros_context, role, other, named):
@@ -66,8 +66,9 @@ def test_the_planner_refuses_a_node_with_other_settings(ros_context, role, other
         with pytest.raises(StepError, match="no episode started"):
             planner.run_episode(0, 0)  # not even when asked directly
     text = str(refused.value)
-    assert f"{role} (scenario 'cups', fingerprint " in text and named in text, text
-    assert "--ros-args --params-file" in text and "-p scenario:=" in text
+    assert f"\n  {role}: {named}" in text, text
+    assert text.splitlines()[-1].startswith(f"fix: restart {role} on the planner's scenario 'cups': "
+                                            f"`ros2 run avr_nodes {role} --ros-args --params-file "), text
     assert not probe.got[topics.EPISODE.name] and not probe.got[topics.SIM_RESET.name]
     assert not probe.got[topics.DECISION.name]
 
@@ -130,7 +131,8 @@ def test_a_node_that_joins_with_other_settings_is_refused_before_the_next_episod
             time.sleep(0.05)
         episodes_before = len(probe.got[topics.EPISODE.name])
         decisions_before = len(probe.got[topics.DECISION.name])
-        with pytest.raises(StepError, match=r"termination.*t_max 3 \(planner: 5\)"):
+        with pytest.raises(StepError, match=r"\n  termination is announced on 'avr/node_info' with 2 different "
+                                            r"settings, a conflict .*: t_max: ours 5 / theirs 3"):  # one name, two
             planner.run_episode(1, 1)
         assert len(probe.got[topics.EPISODE.name]) == episodes_before
         assert len(probe.got[topics.DECISION.name]) == decisions_before

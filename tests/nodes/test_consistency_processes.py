@@ -50,8 +50,8 @@ def test_a_node_of_other_settings_in_its_own_process_is_refused_and_refuses(ros_
     probe = Probe(ros_context, watched=(topics.ERRORS, topics.TERMINATION, topics.DECISION))
     try:
         with spinning(ros_context, [*nodes, planner, probe.node]):
-            with pytest.raises(StepError, match=r"termination \(scenario 'cups', fingerprint \w+\): .*t_max 4 "
-                                                r"\(planner: 5\)"):
+            with pytest.raises(StepError, match=r"\n  termination: t_max: ours 5 / theirs 4\n"
+                                                r"(.*\n)*fix: restart termination on the planner's scenario"):
                 planner.wait_for_graph()
             # the planner's episode start, sent anyway: the node refuses it on avr/errors
             pub = probe.publisher(topics.EPISODE)

@@ -6,7 +6,8 @@ import json
 import pytest
 
 from avr_interfaces import conversions as cv
-from avr_nodes.nodes.consistency import GraphCheck, differences, fingerprint, ready_line, same
+from avr_nodes.nodes.common import ready_line
+from avr_nodes.nodes.consistency import GraphCheck, differences, fingerprint, same
 from support.nodes_harness import synthetic_components
 
 
@@ -45,12 +46,12 @@ def test_fingerprints_follow_the_settings():
 
 def test_comparison_names_each_differing_setting():
     assert same([1.0], [1.0, 1.0]) and same(20, 20.0) and not same([2.0], [1.0]) and not same(True, 1)
-    assert differences({"a": {"b": 1}, "c": 2}, {"a": {"b": 3}, "c": 2}) == ["a.b 3 (planner: 1)"]
-    assert differences({"x": 1}, {}) == ['x "<not set>" (planner: 1)']
+    assert differences({"a": {"b": 1}, "c": 2}, {"a": {"b": 3}, "c": 2}) == ["a.b: ours 1 / theirs 3"]
+    assert differences({"x": 1}, {}) == ['x: ours 1 / theirs "<not set>"']
     check = GraphCheck({"termination": {"t_max": 5}}, {"fixed_elevation_deg": 20.0, "seed": 0})
     check.add(cv.NodeInfo("simulator", "simulator", "", "f", {"fixed_elevation_deg": 30.0, "seed": 7, "extra": 1}))
     check.add(cv.NodeInfo("termination", "termination", "cups", fingerprint({"t_max": 5}), {"t_max": 5}))
-    assert check.mismatches() == ["simulator (fingerprint f): fixed_elevation_deg 30.0 (planner: 20.0)"]  # not seed
+    assert check.mismatches() == ["simulator: fixed_elevation_deg: ours 20.0 / theirs 30.0"]  # not seed
     assert check.silent() == [] and check.silent(["simulator"]) == ["termination"]
     line = ready_line(cv.NodeInfo("termination", "termination", "cups", "abc", {"t_max": 5}))
     assert line == "termination ready: scenario 'cups', fingerprint abc, settings {\"t_max\": 5}"

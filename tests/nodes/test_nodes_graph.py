@@ -176,6 +176,40 @@ def test_plot_of_a_two_dimensional_belief(tmp_path):
     assert png.stat().st_size > 1000
 
 
+def test_the_episode_plot_shows_the_camera_images_beside_the_belief(tmp_path):
+    """The images the feature extractor saw (avr/image, kept serialized by the planner) are decoded into the steps
+    and drawn: a pure red test image appears in the PNG, a view without one says so; a bad message is no image."""
+    from matplotlib.image import imread
+    from rclpy.serialization import serialize_message
+
+    from avr_interfaces import conversions as cv
+    from avr_nodes.core.types import Belief, PoseSpace
+    from avr_nodes.nodes.planner import GraphEpisode, GraphStep, plot_episode
+    from avr_nodes.nodes.planner.records import captured_image
+
+    red = np.zeros((48, 48, 3), np.uint8)
+    red[..., 0] = 255
+    raw = serialize_message(cv.image_to_msg(red, cv.make_header(7)))
+    assert np.array_equal(captured_image(raw), red)
+    assert captured_image(b"not an image") is None and captured_image(None) is None
+    rng = np.random.default_rng(0)
+    space = PoseSpace(dims=1)
+    names = tuple(f"c{i}" for i in range(10))
+    steps = []
+    for t, image in ((1, captured_image(raw)), (2, None)):
+        w = rng.uniform(size=100)
+        b = Belief(names, rng.integers(0, 10, 100), rng.uniform(0, 360, (100, 1)), w / w.sum(), space)
+        steps.append(GraphStep(t, None, "c0", 0.5, b.class_probabilities(), b, None, None, None, t, image=image))
+    res = GraphEpisode(0, 0, "recognize", None, np.array([0.0]), steps)
+    pixels = imread(plot_episode(res, tmp_path / "with.png", names, 0.9))[..., :3]
+    is_red = (pixels[..., 0] > 0.99) & (pixels[..., 1] < 0.01) & (pixels[..., 2] < 0.01)
+    assert is_red.sum() > 400, is_red.sum()  # the image, scaled into its panel (no line of the belief is pure red)
+    res.drop_images()
+    assert all(s.image is None for s in res.steps)
+    pixels = imread(plot_episode(res, tmp_path / "without.png", names, 0.9))[..., :3]
+    assert not ((pixels[..., 0] > 0.99) & (pixels[..., 1] < 0.01) & (pixels[..., 2] < 0.01)).any()
+
+
 def test_float32_wire_runs_an_episode(ros_context):
     """wire_precision float32 (the compact form of the contract) still gives a complete, valid episode."""
     from avr_nodes.nodes.belief_fusion import BeliefFusionNode
@@ -195,4 +229,6 @@ def test_float32_wire_runs_an_episode(ros_context):
         res = planner.run_episode(0, 4)
     assert res.decision is not None and res.decision.views == len(res.steps) >= 1
     assert all(abs(float(s.probabilities.sum()) - 1.0) < 1e-9 for s in res.steps)
+    # every view's camera image reached the planner for the episode's plot (avr/image, no topic of its own)
+    assert all(s.image is not None and s.image.dtype == np.uint8 and s.image.ndim in (2, 3) for s in res.steps)
     assert sum(planner.dropped.values()) == sum(planner.dropped[k] for k in ("stale",))  # nothing refused

@@ -288,6 +288,8 @@ def test_the_planner_honours_scenario_keys_given_as_parameters(tmp_path) -> None
 
 
 def test_the_mismatch_refusal_stays_short_with_long_settings() -> None:
+    import re
+
     from avr_interfaces import conversions as cv
     from avr_nodes.nodes.consistency import MAX_DIFFERENCES, GraphCheck, fingerprint
 
@@ -295,10 +297,17 @@ def test_the_mismatch_refusal_stays_short_with_long_settings() -> None:
     theirs = {"classes": [f"other_{i}" for i in range(10)], **{f"s{i}": i + 1 for i in range(10)}}
     check = GraphCheck({"feature_extractor": ours}, {})
     check.add(cv.NodeInfo("feature_extractor", "feature_extractor", "figures", fingerprint(theirs), theirs))
-    line, fix = check.mismatches()  # the node, and the command (the one node announced runs figures)
-    assert "`planner --scenario figures`" in fix and len(line) < 600 and line.count("(planner: ") == MAX_DIFFERENCES, line
-    assert line.endswith(f"and {11 - MAX_DIFFERENCES} more setting(s)") and '["other_0", "other_1", ' in line
-    assert '"other_9"' not in line  # the value is cut, not the whole list of 10 names
+    text = check.refusal("cups")
+    assert text is not None and len(text) < 1200, text
+    head, *settings, more, fix = text.splitlines()
+    assert head.endswith("no episode started:") and len(settings) == MAX_DIFFERENCES, text
+    assert all(re.fullmatch(r"  feature_extractor: [\w.]+: ours .+ / theirs .+", line) and len(line) < 200
+               for line in settings), settings
+    assert "  feature_extractor: s0: ours 0 / theirs 1" in settings
+    assert more == f"  feature_extractor: and {11 - MAX_DIFFERENCES} more setting(s)"
+    classes = next(line for line in settings if ": classes: " in line)
+    assert '/ theirs ["other_0", "other_1", ' in classes and '"other_9"' not in classes  # cut, not 10 names
+    assert fix.startswith("fix: `planner --scenario figures`"), fix  # the one node announced runs figures
 
 
 def test_the_step_table_is_explained_once_and_the_summary_names_the_object_set() -> None:
@@ -328,17 +337,43 @@ def test_the_step_table_is_explained_once_and_the_summary_names_the_object_set()
 
 def test_the_mismatch_refusal_names_the_planner_command_when_most_nodes_agree_on_another_scenario() -> None:
     from avr_interfaces import conversions as cv
-    from avr_nodes.nodes.consistency import ROLES, GraphCheck, fingerprint
+    from avr_nodes.core.scenario import scenario_file
+    from avr_nodes.nodes.consistency import ROLES, GraphCheck, fingerprint, planner_command
 
     ours, theirs = {"classes": ["A1", "A2"]}, {"classes": ["F1", "F2"]}
-    for n_wrong in (4, 3, 1):
-        check = GraphCheck({role: ours for role in ROLES}, {})
+    argv = ["--coordinator-only", "--scenario", "cups", "--episodes", "3", "--ros-args", "-p", "t_max:=2"]
+    for n_wrong in (4, 3, 2, 1):
+        check = GraphCheck({role: ours for role in ROLES}, {"fixed_elevation_deg": 20.0})
         for i, role in enumerate(ROLES):
             settings, scenario = (theirs, "figures") if i < n_wrong else (ours, "cups")
             check.add(cv.NodeInfo(role, role, scenario, fingerprint(settings), settings))
-        lines = check.mismatches()
-        assert len(lines) == n_wrong + (n_wrong > 2)
-        assert ("`planner --scenario figures`" in lines[-1]) == (n_wrong > 2), lines
+        text = check.refusal("cups", planner_argv=argv)
+        assert text is not None and "Start every node alike" not in text, text  # no generic advice
+        lines = text.splitlines()
+        assert len(lines) == 1 + n_wrong + 1, text  # the heading, one line per setting, the command
+        assert all(f"  {role}: classes: ours [\"A1\", \"A2\"] / theirs [\"F1\", \"F2\"]" in lines
+                   for role in ROLES[:n_wrong]), text
+        if n_wrong > 2:  # most nodes run figures: the planner's command, with the user's other options
+            assert lines[-1].startswith("fix: `planner --scenario figures --coordinator-only --episodes 3` ("), text
+        else:  # most run cups: the differing nodes, restarted on the planner's scenario file
+            assert lines[-1].startswith(f"fix: restart {', '.join(sorted(ROLES[:n_wrong]))} on the planner's scenario"), text
+            assert all(f"`ros2 run avr_nodes {role} --ros-args --params-file {scenario_file('cups')}`" in lines[-1]
+                       for role in ROLES[:n_wrong]) and "planner --scenario" not in text, text
+    # the issue's case: every node runs figures (the simulator too), the planner alone is at cups
+    check = GraphCheck({role: ours for role in ROLES}, {"fixed_elevation_deg": 20.0})
+    for role in ROLES:
+        check.add(cv.NodeInfo(role, role, "figures", fingerprint(theirs), theirs))
+    check.add(cv.NodeInfo("simulator", "simulator", "", "f", {"fixed_elevation_deg": 30.0}))
+    text = check.refusal("cups") or ""
+    assert "  simulator: fixed_elevation_deg: ours 20.0 / theirs 30.0" in text.splitlines(), text
+    assert text.splitlines()[-1] == "fix: `planner --scenario figures` (most nodes, 5 of 5, agree on scenario 'figures')"
+    # nodes that name the planner's own scenario but run other settings: the nodes are restarted, not the planner
+    check = GraphCheck({role: ours for role in ROLES}, {})
+    for role in ROLES:
+        check.add(cv.NodeInfo(role, role, "cups", fingerprint(theirs), theirs))
+    assert "fix: restart " in (check.refusal("cups") or "")
+    assert planner_command("figures", ["--params-file=x.yaml", "--policy", "random", "--scenario=cups"]) == \
+        "planner --scenario figures --policy random"
 
 
 @pytest.mark.ros

@@ -60,7 +60,7 @@ def test_a_copy_of_the_simulators_announcement_with_other_settings_is_refused(ro
     planner = _planner(parts, ctx)
     planner.graph_check.simulator = dict(SCENARIO_SIM)
     with spinning(ctx, [*nodes, planner]):
-        with pytest.raises(StepError, match=r"simulator \(fingerprint \w+\): fixed_elevation_deg 30.0 \(planner: 20.0\)"):
+        with pytest.raises(StepError, match=r"\n  simulator: fixed_elevation_deg: ours 20.0 / theirs 30.0\n"):
             planner.wait_for_graph(timeout=10.0)
         # the same node name, role and fingerprint, but the settings the planner wants to see
         spoof = cv.NodeInfo("simulator", "simulator", "", fingerprint(real), dict(SCENARIO_SIM))
@@ -69,7 +69,7 @@ def test_a_copy_of_the_simulators_announcement_with_other_settings_is_refused(ro
         try:
             assert outsider.wait_sent(hostile) == 1
             assert _until(lambda: planner.dropped["refused"] == 1), "the copy was not refused"
-            with pytest.raises(StepError, match=r"fixed_elevation_deg 30.0 \(planner: 20.0\)"):
+            with pytest.raises(StepError, match=r"\n  simulator: fixed_elevation_deg: ours 20.0 / theirs 30.0\n"):
                 planner.run_episode(0, 1)  # still the real simulator's settings: refused
         finally:
             outsider.leave(hostile)
@@ -101,7 +101,7 @@ def test_a_second_termination_is_a_conflict_while_its_sender_is_there_and_forgot
             assert planner.dropped["refused"] == 1  # the forged fingerprint
             assert "stranger" not in {i.node for i in planner.graph_check.present()}
             with pytest.raises(StepError, match=r"termination is announced on 'avr/node_info' with 2 different "
-                                                r"settings, a conflict .*t_max 4 \(planner: 5\)"):
+                                                r"settings, a conflict .*t_max: ours 5 / theirs 4"):
                 planner.run_episode(1, 2)
         finally:
             outsider.leave(hostile)  # the sender leaves: what it said is forgotten

@@ -96,7 +96,7 @@ def test_simulator_parameters_name_the_allowed_range(ros_context, tmp_path, monk
     from avr_sim.sim_node import SimulatorNode
 
     monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path))
-    for name, value, words in (("radius", 0.9, ("radius", "[0.0, 0.45]")),
+    for name, value, words in (("radius", 0.9, ("radius", "[0.25, 0.45]")),
                                ("elevation_min_deg", 70.0, ("elevation_min_deg", "below", "elevation_max_deg")),
                                ("motion_sigma_deg", [1.0, 2.0, 3.0], ("motion_sigma_deg", "1 or 1 values")),
                                ("encoding", "yuv", ("encoding", "mono8", "rgb8", "bgr8"))):

@@ -239,5 +239,5 @@ def test_a_scenario_file_is_a_valid_simulator_parameter_file(ros_context, tmp_pa
     params["/**"]["ros__parameters"]["dims"] = "two"
     bad = tmp_path / "bad.yaml"
     bad.write_text(yaml.safe_dump(params))
-    with pytest.raises(SimParameterError, match=r"parameter 'dims' is invalid.*INTEGER.*must be in \[1, 2\]"):
+    with pytest.raises(SimParameterError, match=r"parameter 'dims' is invalid.*INTEGER.*must be one of 1, 2"):
         SimulatorNode(context=ros_context, cli_args=["--ros-args", "--params-file", str(bad)])

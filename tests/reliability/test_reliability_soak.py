@@ -13,6 +13,20 @@ soak = pytest.importorskip("soak")
 DOMAIN_ID = offset_domain(91)
 
 
+def test_a_refusal_of_several_lines_is_one_reason_with_its_continuation():
+    err = ["planner: episode 3 failed: the graph's nodes do not run what the planner runs (scenario 'tiny'); no "
+           "episode started:\n",
+           "  termination is announced on 'avr/node_info' with 2 different settings, a conflict (...): ...\n",
+           "fix: `planner --scenario tiny`\n",
+           "decision: A1 (certainty 0.95) -- correct\n",
+           "  an indented line after something else is not a continuation\n",
+           "planner: episode 4 failed: view 1 (stamp 5): no message on 'avr/termination'\n"]
+    reasons = soak.failure_reasons(err)
+    assert len(reasons) == 2
+    assert soak.RIGHT_REASONS["conflict"] in reasons[0] and reasons[0].endswith("fix: `planner --scenario tiny`")
+    assert "indented" not in reasons[1] and reasons[1].startswith("view 1 (stamp 5)")
+
+
 def test_the_judge_names_a_wrong_reason_a_lost_episode_and_memory_growth():
     flood = ("view 1 (stamp 5): no message on 'avr/termination' ..., and the graph's topics were "
              "flooded during this step")

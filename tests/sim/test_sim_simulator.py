@@ -22,9 +22,10 @@ def cache(tmp_path):
 
 
 def test_node_parameters_become_simulator_arguments():
-    """One translation of the simulator node's parameters (the node's "unset" values become the defaults)."""
-    node = {"object_set": "figures", "object": "", "seed": 3, "motion_sigma_deg": [1.0], "width": 64,
-            "image_width": 32, "height": 48, "image_height": 0, "radius": 0.0, "dims": 2, "fixed_elevation_deg": 30.0,
+    """One translation of the simulator node's parameters (the node's "unset" values become the defaults; a size
+    given as width / height, the planner's names, before the scenario file's image_width / image_height)."""
+    node = {"object_set": "figures", "object": "", "seed": 3, "motion_sigma_deg": [1.0], "width": 0,
+            "image_width": 32, "height": 48, "image_height": 64, "radius": 0.0, "dims": 2, "fixed_elevation_deg": 30.0,
             "elevation_min_deg": 20.0, "elevation_max_deg": 70.0, "encoding": "bgr8", "cache_dir": ""}
     assert simulator_arguments(node) == {
         "object_set": "figures", "object": None, "seed": 3, "motion_sigma_deg": [1.0], "width": 32, "height": 48,

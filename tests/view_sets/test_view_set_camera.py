@@ -50,7 +50,8 @@ def test_the_camera_answers_with_recorded_views_and_refuses_what_it_cannot_do(ro
         assert spin_until(ex, lambda: got["image"] and got["pose"])
         image = cv.msg_to_image(got["image"][0])
         assert image.shape == (32, 32) and image.dtype == np.uint8
-        assert cv.pose_msg_to_viewpoint(got["pose"][0], 1)[0] == 45.0  # the nearest test view (5, 15, ..., 355)
+        # the nearest test view (5, 15, ..., 355), published at the scenario's radius
+        assert cv.pose_msg_to_viewpoint(got["pose"][0], 1)[0] == pytest.approx(45.0, abs=1e-9)
         assert got["pose"][0].header.stamp == got["image"][0].header.stamp == cv.make_header(stamp).stamp
         # no intrinsics in a COIL folder: the scenario's camera, described as avr_sim describes its own
         assert spin_until(ex, lambda: got["camera"])

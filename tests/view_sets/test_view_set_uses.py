@@ -267,3 +267,28 @@ def test_experiment_with_the_model_from_meshes_trains_and_evaluates_on_the_recor
         "training_views"
     ].startswith("view set ")
     assert len(meshes) == 2 * 4 * len(BLOCK_NAMES) and meshes == views
+
+
+def test_view_set_uses_without_a_view_set_is_one_line_naming_the_key_and_the_fix(tmp_path):
+    """Issue 30: ``view_set_uses`` with no ``view_set`` serves nothing; refused, not ignored (in code, from a file
+    and with --set), while a view set with its uses and the default without a view set load."""
+    cups = Scenario.load("cups")
+    for make in (lambda: cups.replace(view_set_uses=["training"]),
+                 lambda: Scenario.load(_uses_file(tmp_path / "uses.yaml"))):
+        with pytest.raises(ValueError) as refused:
+            make()
+        text = str(refused.value)
+        assert "\n" not in text and "view_set_uses = ['training'] is set but view_set is empty" in text, text
+        assert "set view_set (a folder of obj<N>__<angle>.png, or a manifest .csv / .yaml)" in text, text
+        assert text.endswith("or leave view_set_uses out"), text
+    assert cups.view_set == "" and cups.view_set_uses == ("model", "training", "evaluation")
+    assert cups.replace(view_set="photos", view_set_uses=["training"]).view_set_uses == ("training",)
+
+
+def _uses_file(path: Path) -> Path:
+    from avr_nodes.core.scenario import scenario_file
+
+    text = scenario_file("cups").read_text()
+    assert "ros__parameters:" in text
+    path.write_text(text.replace("ros__parameters:", "ros__parameters:\n    view_set_uses: [training]", 1))
+    return path

@@ -27,9 +27,14 @@ from typing import Any
 import numpy as np
 import yaml
 
+from .ekl import default_bandwidth
+from .experience import FORMAT_VERSION
 from .locations import config_dir
 from .params import Param, did_you_mean
 from .policy.kernel_q import KernelQConfig
+from .policy.registry import POLICY_NAMES
+from .rewards import GOAL_REWARDS, REWARDS
+from .training import TRAIN_RETURNS
 from .types import PoseSpace
 from .views import ViewLimits
 
@@ -213,7 +218,6 @@ class Scenario:
         owner = f"scenario {self.name!r}"
         for param in SCENARIO_PARAMS.values():
             param.check(getattr(self, param.name), owner)
-        self._number("fov_deg", 0, 120, lo_open=True)
         if not self.elevation_min_deg < self.elevation_max_deg:
             raise self._err("elevation_max_deg", f"> elevation_min_deg ({self.elevation_min_deg})")
         self._number("fixed_elevation_deg", self.elevation_min_deg, self.elevation_max_deg)
@@ -240,8 +244,6 @@ class Scenario:
             self._divides("ekl_elevation_step_deg", self.elevation_max_deg - self.elevation_min_deg,
                           "the elevation band")
         self._number("t_max", 1, integer=True, text="an integer >= 1 (T_max, views per episode)")
-        from .policy import POLICY_NAMES
-
         self._choice("policy", POLICY_NAMES)
         if self.travel_cost_per_rad > 0 and not self.arm:
             raise self._err("travel_cost_per_rad", "0 without an arm (set arm, e.g. panda_turntable, to count travel)")
@@ -253,6 +255,10 @@ class Scenario:
         if not self.view_set_uses or len(set(self.view_set_uses)) < len(self.view_set_uses) \
                 or not set(self.view_set_uses) <= set(VIEW_SET_USES):
             raise self._err("view_set_uses", f"a non-empty list of distinct {', '.join(VIEW_SET_USES)}")
+        if not self.view_set and self.view_set_uses != VIEW_SET_USES:  # the uses of no view set: never ignored
+            raise ValueError(f"scenario {self.name!r}: view_set_uses = {list(self.view_set_uses)} is set but "
+                             "view_set is empty; set view_set (a folder of obj<N>__<angle>.png, or a manifest "
+                             ".csv / .yaml), or leave view_set_uses out")
         return self
 
     def check_classes(self, class_names: Sequence[str]) -> Scenario:
@@ -374,8 +380,6 @@ class Scenario:
     def bandwidth(self, n_classes: int) -> float:
         """The Parzen bandwidth of the EKL densities: the scenario's, or (0) the spacing of ``n_particles``
         particles spread evenly over ``n_classes`` classes (``core.ekl.default_bandwidth``)."""
-        from .ekl import default_bandwidth
-
         if self.parzen_bandwidth_deg > 0:
             return float(self.parzen_bandwidth_deg)
         return default_bandwidth(self.space, self.n_particles, int(n_classes))
@@ -383,9 +387,6 @@ class Scenario:
     def experience_config(self, model_checksum: str) -> dict[str, Any]:
         """Every setting an experience base of this scenario is trained with (``ExperienceBase.config``; its cache
         key), for the model of ``model_checksum``."""
-        from .experience import FORMAT_VERSION
-        from .rewards import GOAL_REWARDS
-
         return {"format_version": FORMAT_VERSION, "model_checksum": model_checksum,
                 "likelihood": self.likelihood, "gibbs_mu": self.gibbs_mu, "reward": self.reward,
                 "action_cost": self.action_cost, "gamma": self.gamma, "n_train_episodes": self.n_train_episodes,
@@ -409,9 +410,6 @@ class Scenario:
 
 def _params() -> dict[str, Param]:
     """One Param per scenario parameter that has a plain range or set of choices (the default is the field's)."""
-    from .rewards import REWARDS
-    from .training import TRAIN_RETURNS
-
     rules: dict[str, tuple[str, float | None, float | None, tuple[Any, ...] | None]] = {
         # name: (description, lo, hi, choices)
         "object_set": ("the simulator's object set: a built-in name (cups, figures, objects10) or an object set "
@@ -426,6 +424,8 @@ def _params() -> dict[str, Param]:
         "image_width": ("image width, pixels", 16, 1024, None),
         "image_height": ("image height, pixels", 16, 1024, None),
         "radius": ("camera distance from the hemisphere centre, m", 0.15, 1.2, None),
+        "fov_deg": ("vertical field of view of the camera, degrees", 5.0, 120.0, None),
+        "fixed_elevation_deg": ("elevation of the 1-D poses, degrees (inside the elevation band)", 0, 89, None),
         "elevation_min_deg": ("lower edge of the elevation band, degrees", 0, 89, None),
         "elevation_max_deg": ("upper edge of the elevation band, degrees", 0, 89, None),
         "background": ("background of the evaluation views (models and training: uniform)", None, None,
@@ -472,7 +472,7 @@ def _params() -> dict[str, Param]:
                           "terminal (the first view at the certainty threshold; core.training) or terminal_shortfall "
                           "(ends there, rewards counted as r - goal)", None, None,
                           TRAIN_RETURNS),
-        "seed": ("seed of every random choice the scenario makes", 0, None, None),
+        "seed": ("seed of every random choice the scenario makes", 0, 2**31 - 1, None),
         "train_seed": ("seed of the experience base's training episodes (-1: seed; experiment "
                        "--train-seeds)", -1, None, None),
     }

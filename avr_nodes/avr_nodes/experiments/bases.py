@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from avr_nodes.core.policy import needs_experience
+
 from .intervals import calibration, record_intervals
 from .records import EpisodeRecord, EpisodeSource
 from .settings import Setting
@@ -31,7 +33,7 @@ def train_seed_of(source: EpisodeSource, setting: Setting) -> int | None:
     if resolve is not None:
         seed = resolve(setting)
         return None if seed is None else int(seed)
-    return setting.train_seed if setting.policy == "rl" else None
+    return setting.train_seed if needs_experience(setting.policy) else None
 
 
 def stamp_train_seeds(

@@ -19,6 +19,7 @@ from typing import Any, TypeVar
 from avr_nodes.assembly import ModelFileMissingError
 from avr_nodes.core.files import FileWriteError, check_writable_dir
 from avr_nodes.core.params import CommandParser, did_you_mean
+from avr_nodes.core.policy import PolicyPluginError, policy_names, policy_spec
 from avr_nodes.core.scenario import Scenario, is_file_reference, parse_set_items, scenario_file, shipped_scenarios
 
 from .outputs import write_outputs
@@ -79,6 +80,18 @@ def _names_arg(allowed: Sequence[str]) -> Callable[[str], list[str]]:
     return parse
 
 
+def _policies_arg(text: str) -> list[str]:
+    """``--policies``: built-in names, or also installed plug-ins' (their entry points read only then)."""
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    if names and all(n in POLICIES for n in names):
+        return names
+    try:
+        known = policy_names()
+    except PolicyPluginError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    return _names_arg(known)(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     floats, ints = _list_arg(float, "numbers"), _list_arg(int, "integers")
     p = CommandParser(
@@ -90,7 +103,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "scenario file, as the planner takes; one other than cups, figures, clutter gets the tables "
                         "and defaults of the paper's scenario with its object set")
     p.add_argument("--list-scenarios", action="store_true", help="print the shipped scenarios' names, one a line")
-    p.add_argument("--list-policies", action="store_true", help="print the policies' names, one a line")
+    p.add_argument("--list-policies", action="store_true",
+                   help="print the policies' names, one a line: the built-ins, then installed plug-ins' (docs/plugins.md)")
     p.add_argument("--seed", type=int, default=0,
                    help="master seed of the evaluation episodes (default 0)")
     p.add_argument("--train-seeds", type=ints, default=None, metavar="T1,T2,...",
@@ -105,9 +119,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"evaluation episodes per class and setting (paper: {PAPER_EPISODES_PER_CLASS}; "
                         "default: the scenario's quick budget, see docs/results/README.md)")
     p.add_argument("--out", type=Path, default=None, help="output directory (created; required for a run)")
-    p.add_argument("--policies", type=_names_arg(POLICIES), default=None,
-                   help=f"comma-separated among {','.join(POLICIES)} (default rl,random,info_gain; clutter: "
-                        "rl,random)")
+    p.add_argument("--policies", type=_policies_arg, default=None,
+                   help=f"comma-separated among {','.join(POLICIES)} or installed plug-ins' names (--list-policies; "
+                        "default rl,random,info_gain; clutter: rl,random)")
     p.add_argument("--gammas", type=floats, default=None, help="rl: gamma grid, e.g. 0,0.5,1")
     p.add_argument("--kernel-widths", type=floats, default=None, help="rl: kernel width D grid, e.g. 2,5,10")
     p.add_argument("--n-train", type=ints, default=None,
@@ -295,7 +309,10 @@ def _run(args: argparse.Namespace, spec: SourceSpec, settings: list[Setting], ep
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.list_scenarios or args.list_policies:
-        print("\n".join(shipped_scenarios() if args.list_scenarios else POLICIES))
+        try:
+            print("\n".join(shipped_scenarios() if args.list_scenarios else policy_names()))
+        except PolicyPluginError as exc:
+            raise SystemExit(f"experiment: {exc}") from None
         return 0
     if args.out is None:
         raise SystemExit("experiment: --out DIR is required for a run (where summary.json, episodes.jsonl, tables.md "
@@ -327,6 +344,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                          "train them")
     try:
         policies = args.policies if args.policies is not None else list(DEFAULT_POLICIES[family])
+        for name in policies:  # a plug-in that cannot be imported: said before anything is built
+            policy_spec(name)
         # --set reward=... is the swept rows' reward (they name one: without it they would override the --set)
         settings = default_settings(family, full=args.full, policies=policies, gammas=args.gammas,
                                     kernel_widths=args.kernel_widths, n_train=args.n_train,

@@ -16,6 +16,7 @@ import time
 from collections.abc import Hashable, Mapping, Sequence
 from typing import Any, Protocol, runtime_checkable
 
+from avr_nodes.core.policy import needs_experience
 from avr_nodes.core.progress import bar as progress_bar
 from avr_nodes.core.training import TrainingEpisode
 
@@ -134,7 +135,7 @@ def train_settings(spec: SourceSpec, source: EpisodeSource, settings: Sequence[S
     k = len(source.class_names)
     plans: dict[str, tuple[Setting, int, int]] = {}
     for s in settings:
-        if s.policy == "rl":
+        if needs_experience(s.policy):
             n, seed, key = source.training_needed(s)
             if n > 0 and key not in plans:
                 plans[key] = (s, int(n), int(seed))
@@ -260,16 +261,19 @@ def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mappin
     compared.update({n: [r for s in g for r in records[s]] for n, g in groups.items()
                      if n in policies})
     compared_policies = {**{s.name: s.policy for s in settings}, **{n: "rl" for n in groups}}
+    config = source.config()
     summary: dict[str, Any] = {
         "format_version": FORMAT_VERSION,
         "scenario": scenario,
+        # the object set the episodes showed (a set of one's own on the cups scenario is not cups)
+        "object_set": str((config.get("parameters") or {}).get("object_set") or ""),
         "seed": int(seed),
         "episodes_per_class": int(episodes_per_class),
         "paper_episodes_per_class": PAPER_EPISODES_PER_CLASS,
         "class_names": list(source.class_names),
         "t_max": int(source.t_max),
         "certainty_threshold": float(source.threshold),
-        "config": source.config(),
+        "config": config,
         "settings": [{"name": s.name, "policy": s.policy, **s.params(), "groups": list(s.groups)} for s in settings],
         "train_seeds": sorted({t for t in train_seeds.values() if t is not None}),
         "policies": policies,
@@ -285,8 +289,9 @@ def _summary(source: EpisodeSource, settings: Sequence[Setting], same_as: Mappin
         "date_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
         "command": command,
     }
-    if scenario == "cups" and tuple(source.class_names) == ("A1", "A2", "B1", "B2"):  # the paper's cups only, not
-        summary["theoretical_min_views"] = CUPS_THEORETICAL_MIN_VIEWS  # another object set run on the cups scenario
+    if (scenario == "cups" and tuple(source.class_names) == ("A1", "A2", "B1", "B2")  # the paper's cups only, not
+            and summary["object_set"] in ("", "cups")):  # another object set run on the cups scenario
+        summary["theoretical_min_views"] = CUPS_THEORETICAL_MIN_VIEWS
     return summary
 
 

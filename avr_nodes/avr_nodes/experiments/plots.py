@@ -108,6 +108,7 @@ def _plot_rates(summary: Summary, g: str, names: Sequence[str], out: Path, plt: 
         ax.plot([], [], color="grey", lw=0.8, label=f"other planned settings ({len(rl_names) - 1})")
     ax.set_xlabel("views t")
     ax.set_ylabel("classification rate [%]")
+    rate_axis(ax)
     ax.set_title(f"{scen}: rate after t views ({g})")
     ax.set_xticks(t)
     ax.grid(alpha=0.3)
@@ -154,6 +155,7 @@ def _plot_fig11(summary: Summary, names: Sequence[str], out: Path, plt: ModuleTy
                                     label=f"{lab}, {'horizontal' if axis == 'azimuth' else 'vertical'}")
         axes[0, j].set_title(f"background: {bg}")
         axes[0, j].set_ylabel("classification rate [%]")
+        rate_axis(axes[0, j])
         axes[1, j].set_ylabel("pose error [deg]")
         axes[1, j].set_xlabel("views t")
         for a in axes[:, j]:
@@ -208,6 +210,7 @@ def plot_rate_against_travel(summaries: Sequence[Summary], path: Path, title: st
                     ax.annotate(f"λ={lv:g}", (x, y), textcoords="offset points", xytext=(4, 4), fontsize=7, color=c)
         ax.set_xlabel("mean arm travel until the decision [rad]")
         ax.set_ylabel(f"classification rate [%] {name}")
+        rate_axis(ax)
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8)
     return _save(plt, fig, path, title or "rate against arm travel, one point per travel cost λ")
@@ -221,6 +224,12 @@ def _save(plt: ModuleType, fig: Any, path: Path, title: str | None = None) -> Pa
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def rate_axis(ax: Any) -> None:
+    """A rate axis in percent ends at 100 (matplotlib's margin would draw it to 104 %), from 0 or the lowest rate's
+    margin below, whichever is higher."""
+    ax.set_ylim(max(0.0, ax.get_ylim()[0]), 100.0)
 
 
 def _percent(values: Sequence[float | None]) -> np.ndarray:

@@ -36,6 +36,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol, runtime_checkable
 
+from avr_nodes.core.policy import needs_experience
+
 from .backends import BLOCK, Outcome, SourceSpec, Task, Work, limit_threads, run_task, single_thread_env
 from .records import EpisodeSource
 from .settings import Setting
@@ -89,7 +91,7 @@ def cache_files(source: EpisodeSource, settings: Sequence[Setting]) -> CacheFile
         return out
     for s in settings:
         with source.pipeline(s) as pipe:
-            paths = [pipe.model_path()] + ([pipe.experience_path()] if s.policy == "rl" else [])
+            paths = [pipe.model_path()] + ([pipe.experience_path()] if needs_experience(s.policy) else [])
             root = Path(pipe.cache_dir).resolve()
             for p in paths:
                 p = Path(p).resolve()

@@ -7,6 +7,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 from avr_nodes.core.policy import POLICY_NAMES as POLICIES
+from avr_nodes.core.policy import policy_names
 from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.core.scenario import SCENARIO_NAMES as SCENARIOS
 
@@ -67,8 +68,8 @@ class Setting:
     groups: tuple[str, ...] = field(default=(), compare=False, hash=False)
 
     def __post_init__(self) -> None:
-        if self.policy not in POLICIES:
-            raise ValueError(f"policy must be one of {POLICIES}, got {self.policy!r}")
+        if self.policy not in POLICIES and self.policy not in policy_names():  # built-in, else a plug-in
+            raise ValueError(f"policy must be one of {policy_names()}, got {self.policy!r}")
         if self.gamma is not None and not 0.0 <= self.gamma <= 1.0:
             raise ValueError(f"gamma must lie in [0, 1], got {self.gamma}")
         if self.kernel_width is not None and not self.kernel_width > 0.0:
@@ -130,9 +131,10 @@ def default_settings(scenario: str, *, full: bool = False, policies: Sequence[st
     experience base (the baselines have none and run once)."""
     if scenario not in SCENARIOS:
         raise ValueError(f"scenario must be one of {SCENARIOS}, got {scenario!r}")
+    known = POLICIES if all(p in POLICIES for p in policies) else policy_names()  # plug-ins: entry points
     for p in policies:
-        if p not in POLICIES:
-            raise ValueError(f"--policies entries must be among {POLICIES}, got {p!r}")
+        if p not in known:
+            raise ValueError(f"--policies entries must be among {known}, got {p!r}")
     rl = "rl" in policies
     baselines = [p for p in policies if p != "rl"]
     sweep = full or any(g is not None for g in (gammas, kernel_widths, n_train, n_components))

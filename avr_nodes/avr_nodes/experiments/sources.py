@@ -15,7 +15,7 @@ from avr_nodes.assembly import Pipeline, SharedParts
 from avr_nodes.core.angles import wrap_azimuth
 from avr_nodes.core.episode import EpisodeResult, ObservationModel, run_episode
 from avr_nodes.core.fusion import ParticleFilter, pose_estimates
-from avr_nodes.core.policy import Policy
+from avr_nodes.core.policy import Policy, needs_experience
 from avr_nodes.core.protocols import Seeded, SeededEnvironment
 from avr_nodes.core.scenario import Scenario
 from avr_nodes.core.seeds import episode_seeds
@@ -219,7 +219,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         scenario = self.scenario_for(setting)
         params = scenario.to_params()
         params.pop("train_seed", None)  # the training seed as it resolves (-1: the scenario's)
-        if setting.policy != "rl":  # learning parameters do not change a baseline
+        if not needs_experience(setting.policy):  # learning parameters do not change a policy without a base
             for k in ("gamma", "kernel_width_d", "n_train_episodes", "reward", "action_cost"):
                 params.pop(k, None)
         else:
@@ -228,7 +228,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
 
     def train_seed_of(self, setting: Setting) -> int | None:
         """The training seed of the setting's experience base (rl; None: a baseline, none)."""
-        return self.scenario_for(setting).training_seed if setting.policy == "rl" else None
+        return self.scenario_for(setting).training_seed if needs_experience(setting.policy) else None
 
     def scenario_for(self, setting: Setting) -> Scenario:
         changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
@@ -242,7 +242,7 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         """Build (or load) the model and, for rl, the experience base, so the workers only load them."""
         with self.pipeline(setting) as pipe:
             pipe.observation_model()
-            if setting.policy == "rl":
+            if needs_experience(setting.policy):
                 pipe.experience()
 
     def prepare_model(self, setting: Setting) -> None:

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from avr_nodes.core.labels import run_label
+
 from .settings import fmt_num
 
 __all__ = ["BASELINE_LABELS", "bases_table", "best_planned", "fig5_series", "markdown_tables",
@@ -66,7 +68,7 @@ def markdown_tables(summary: Summary) -> str:
     mean views with the undecided ones counted as T_max, undecided."""
     t_max = summary["t_max"]
     pols = summary["policies"]
-    lines = [f"# Results: scenario `{summary['scenario']}`", ""]
+    lines = [f"# Results: {run_label(summary['scenario'], summary.get('object_set', ''), quote='`')}", ""]
     lines.append(f"Seed {summary['seed']}, {summary['episodes_per_class']} evaluation episodes per class and setting "
                  f"(paper: {summary['paper_episodes_per_class']}), classes {', '.join(summary['class_names'])}, "
                  f"T_max = {t_max}, certainty threshold {summary['certainty_threshold']}. "

@@ -50,9 +50,14 @@ class RecognitionNode(Node):
     #: the node parameters that are no scenario setting, announced (and logged) but not compared
     announced_params: ClassVar[tuple[str, ...]] = ()
 
+    @classmethod
+    def parameters(cls) -> tuple[Param, ...]:
+        """Every parameter the node declares: the scenario, the future margin and :attr:`extra_params`."""
+        return (scenario_param(), future_margin_param(), *cls.extra_params)
+
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
         super().__init__(self.role, **node_kwargs)
-        self.params = declare(self, [scenario_param(), future_margin_param(), *self.extra_params])
+        self.params = declare(self, self.parameters())
         # started on its own: the scenario keys it was given (-p t_max:=1, a --params-file) apply to
         # its scenario
         self.parts = parts if parts is not None else components.load(

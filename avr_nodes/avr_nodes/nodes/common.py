@@ -6,16 +6,20 @@ and call ``avr_nodes.core``.
 """
 from __future__ import annotations
 
+import json
 import logging
 import os
 import sys
+import time
 from collections import Counter, OrderedDict
 from collections.abc import Callable, Iterable, Sequence
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import qos, topics
 from avr_nodes.core.params import Param, ParameterError
+from avr_nodes.core.scenario import SCENARIO_PARAMS
 
 from . import overrides
 
@@ -224,6 +228,16 @@ class StampWindow:
         return int(stamp) if now <= 0 else min(int(stamp), now)
 
 
+def scenario_setting(name: str, description: str, per_axis: bool = False) -> Param:
+    """A node's parameter of scenario key ``name``: the scenario's default and range (``core.scenario.SCENARIO_PARAMS``,
+    the one definition) with the node's description; ``per_axis``: a list of one value per axis (the scenario's one
+    value as the default; a single number is accepted, as in a scenario file)."""
+    base = SCENARIO_PARAMS[name]
+    if per_axis:
+        return replace(base, default=[base.default], description=description, dynamic=True)
+    return replace(base, description=description)
+
+
 def future_margin_param(default: float = FUTURE_MARGIN_S) -> Param:
     return Param("future_margin_s", default, "how far ahead of this node's clock the stamp of an episode start or "
                  "request may be, seconds; one further ahead is refused and reported", lo=0.0, hi=3600.0)
@@ -242,6 +256,20 @@ def read_episode_start(msg: String, errors: ErrorReporter) -> cv.EpisodeStart | 
     except cv.ConversionError as err:
         errors.report(None, f"bad episode start: {err}")
         return None
+
+
+def await_image_readers(node: Node, publisher: Publisher, wanted: int, timeout_s: float) -> None:
+    """Before an episode's first image: wait (at most ``timeout_s``) until the image publisher has matched the
+    ``wanted`` readers the planner counted. A reader in a process not matched yet would miss the image (volatile),
+    and the episode would stall at its first view; after the timeout the image goes anyway (a throttled warning)."""
+    deadline = time.monotonic() + float(timeout_s)
+    while publisher.get_subscription_count() < wanted and time.monotonic() < deadline:
+        time.sleep(0.005)
+    matched = publisher.get_subscription_count()
+    if matched < wanted:
+        node.get_logger().warning(f"{matched} of the {wanted} {topics.IMAGE.name} readers the planner counts are "
+                                  f"matched after {float(timeout_s):g} s; sending the image anyway",
+                                  throttle_duration_sec=LOG_THROTTLE_S)
 
 
 def heard(publisher: Publisher) -> bool:
@@ -278,6 +306,16 @@ def precision_param() -> Param:
                  "(float64 keeps the core's values exactly)", choices=("float32", "float64"))
 
 
+def ready_line(info: cv.NodeInfo) -> str:
+    """The one log line a node started on its own writes once it is ready."""
+    scenario = f"scenario {info.scenario!r}" if info.scenario else "no scenario (render settings)"
+    text = f"{info.node} ready: {scenario}, fingerprint {info.fingerprint}, settings " \
+           f"{json.dumps(info.settings, sort_keys=True)}"
+    if info.parameters:
+        text += f", parameters {json.dumps(info.parameters, sort_keys=True)}"
+    return text
+
+
 def init_ros(args: Sequence[str], who: str) -> None:
     """``rclpy.init(args=args)``; ParameterError in one line when the ROS arguments do not parse (``-p episodes``
     without ``:=value``: rcl's RCLError would be a traceback)."""
@@ -294,12 +332,10 @@ def init_ros(args: Sequence[str], who: str) -> None:
 
 def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = None) -> None:
     """``main()`` of a stand-alone node: local discovery default, init, one "ready" log line with the node's
-    scenario and settings (``consistency.ready_line``), spin until Ctrl-C, clean shutdown."""
+    scenario and settings (:func:`ready_line`), spin until Ctrl-C, clean shutdown."""
     import rclpy
     from rclpy._rclpy_pybind11 import RCLError
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
-
-    from .consistency import ready_line
 
     ensure_local_discovery()
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")

@@ -13,11 +13,13 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Callable, Iterable, Mapping
+import shlex
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes.core.scenario import scenario_file
 
 from .announcements import Announcements
 from .common import MAX_ECHO, clip
@@ -71,12 +73,12 @@ def same(a: object, b: object) -> bool:
 
 def differences(expected: Mapping[str, Any], announced: Mapping[str, Any],
                 keys: Iterable[str] | None = None) -> list[str]:
-    """``name announced (planner: expected)`` for every differing setting (``keys``: only these; default every
-    key of either side, nested keys flattened)."""
+    """``name: ours <planner's value> / theirs <announced value>`` for every differing setting (``keys``: only
+    these; default every key of either side, nested keys flattened)."""
     want, have = flatten(expected), flatten(announced)
     names = sorted(set(want) | set(have)) if keys is None else list(keys)
     missing = "<not set>"
-    return [f"{k} {_value(have.get(k, missing))} (planner: {_value(want.get(k, missing))})"
+    return [f"{k}: ours {_value(want.get(k, missing))} / theirs {_value(have.get(k, missing))}"
             for k in names if not same(want.get(k, missing), have.get(k, missing))]
 
 
@@ -96,14 +98,30 @@ def _shorten(diffs: list[str]) -> list[str]:
     return diffs if more <= 0 else [*diffs[:MAX_DIFFERENCES], f"and {more} more setting(s)"]
 
 
-def ready_line(info: cv.NodeInfo) -> str:
-    """The one log line a node started on its own writes once it is ready."""
-    scenario = f"scenario {info.scenario!r}" if info.scenario else "no scenario (render settings)"
-    text = f"{info.node} ready: {scenario}, fingerprint {info.fingerprint}, settings " \
-           f"{json.dumps(info.settings, sort_keys=True)}"
-    if info.parameters:
-        text += f", parameters {json.dumps(info.parameters, sort_keys=True)}"
-    return text
+def _package(role: str) -> str:
+    """The package of the executable that runs ``role`` (the simulator is avr_sim's, the rest avr_nodes')."""
+    return "avr_sim" if role == SIMULATOR else "avr_nodes"
+
+
+def planner_command(scenario: str, argv: Sequence[str] = ()) -> str:
+    """The planner's command on ``scenario``: ``planner --scenario <scenario>`` with the planner options of ``argv``
+    (its command line) but its scenario (``--scenario``, ``--params-file``) and its ``--ros-args`` (whose scenario
+    keys would set the settings the other nodes do not run again), quoted for a shell."""
+    words = ["planner", "--scenario", scenario]
+    args = list(argv)
+    if "--ros-args" in args:
+        args = args[:args.index("--ros-args")]
+    skip = False
+    for arg in args:
+        if skip:
+            skip = False
+            continue
+        if arg in ("--scenario", "--params-file"):
+            skip = True
+            continue
+        if not arg.startswith(("--scenario=", "--params-file=")):
+            words.append(arg)
+    return " ".join(shlex.quote(w) for w in words)
 
 
 def refusal(node: str, ep: cv.EpisodeStart, scenario: str, own: str, role: str) -> str:
@@ -115,8 +133,6 @@ def refusal(node: str, ep: cv.EpisodeStart, scenario: str, own: str, role: str) 
 
 def how_to_start(scenario: str, simulator_args: Iterable[str] = ()) -> str:
     """How to start the nodes with the settings of ``scenario`` (its parameter file)."""
-    from avr_nodes.core.scenario import scenario_file
-
     path = scenario_file(scenario) if scenario else "<scenario>.yaml"
     text = (f"Start every node alike: the recognition nodes with `--ros-args --params-file {path}` "
             f"(or `-p scenario:={scenario or '<scenario>'}`), the simulator with `--ros-args --params-file {path}`")
@@ -135,8 +151,8 @@ class GraphCheck:
         self.fingerprints = {role: fingerprint(s) for role, s in self.expected.items()}
         self.simulator = dict(simulator)
         self.announcements = Announcements(fingerprint, (SIMULATOR, *ROLES))
-        #: the mismatch line of each announcement (None: it matches), worked out once: checked every episode
-        self._lines: dict[tuple[str, str, str, str], str | None] = {}
+        #: the differing settings of each announcement (empty: it matches), worked out once: checked every episode
+        self._lines: dict[tuple[str, str, str, str], list[str]] = {}
 
     def listen(self, node: Node, on_refused: Callable[[str], None] | None = None) -> None:
         """Subscribe ``node`` to ``avr/node_info`` (``on_refused``: one line per refused announcement); from then on
@@ -159,62 +175,82 @@ class GraphCheck:
         return [r for r in roles if r not in heard]
 
     def mismatches(self, nodes: Iterable[str] | None = None) -> list[str]:
-        """One line per node whose settings differ from the planner's (the node, its scenario, the settings), and
-        one per node name announced with different settings (a conflict)."""
+        """One line per differing setting of each node whose settings differ from the planner's (``node: setting:
+        ours <value> / theirs <value>``, at most MAX_DIFFERENCES a node), and one per node name announced with
+        different settings (a conflict)."""
         infos = self.present(nodes)
         keys = {_key(i) for i in infos}
         for key in [k for k in self._lines if k not in keys]:
             del self._lines[key]
         conflicts = self.announcements.conflicts(nodes)
-        out = []
-        for info in infos:
-            line = self._line(info)
-            if info.node not in conflicts and line is not None:
-                out.append(line)
-        wrong = [i for i in infos if i.node not in conflicts and self._line(i) is not None]
-        fix = self.majority_fix(infos, wrong)
-        if fix is not None:
-            out.append(fix)
+        out = [f"{clip(info.node)}: {diff}" for info in infos if info.node not in conflicts
+               for diff in self._diffs(info)]
         for name, group in sorted(conflicts.items()):
-            each = "; ".join(self._line(info) or f"{_who(info)}: as the planner expects" for info in group)
+            each = "; ".join(f"{_who(info)}: {', '.join(self._diffs(info)) or 'as the planner expects'}"
+                             for info in group)
             out.append(f"{clip(name)} is announced on '{topics.NODE_INFO.name}' with {len(group)} different settings, "
                        f"a conflict (another process announces itself as {clip(name)}: stop it, or run this graph on "
                        f"a ROS_DOMAIN_ID of its own): {each}")
         return out
 
-    @staticmethod
-    def majority_fix(infos: list[cv.NodeInfo], wrong: list[cv.NodeInfo]) -> str | None:
-        """When most announced nodes differ from the planner and those that name a scenario all name
-        the same one, the one command that fixes it is the planner's (one process), not restarting
-        them: that line; else None."""
-        named = {i.scenario for i in wrong if i.scenario}
-        if not infos or 2 * len(wrong) <= len(infos) or len(named) != 1:
+    def fix(self, scenario: str, nodes: Iterable[str] | None = None, planner_argv: Sequence[str] = (),
+            simulator_args: Sequence[str] = ()) -> str | None:
+        """The one command that makes the graph alike, on the side most nodes agree on (None: nothing differs but
+        conflicts, or nothing at all). When most announced nodes differ from the planner (``scenario``) and those
+        that name a scenario all name the same other one: the planner's command on it (:func:`planner_command`,
+        its options from ``planner_argv``); else the command that restarts the differing node(s) on the planner's
+        scenario (the simulator with ``simulator_args``: its own ``-p`` arguments of the planner's scenario)."""
+        conflicts = self.announcements.conflicts(nodes)
+        infos = [i for i in self.present(nodes) if i.node not in conflicts]
+        wrong = [i for i in infos if self._diffs(i)]
+        if not wrong:
             return None
-        (scenario,) = named
-        return (f"most nodes ({len(wrong)} of {len(infos)}) run scenario {clip(repr(scenario))}: "
-                "the one command that fixes it is to restart the planner alone on it, "
-                f"`planner --scenario {clip(scenario)}` (or, to keep the planner's scenario, restart "
-                "those nodes as follows)")
+        named = {i.scenario for i in wrong if i.scenario}
+        if 2 * len(wrong) > len(infos) and len(named) == 1 and scenario not in named:
+            (theirs,) = named
+            return (f"`{planner_command(clip(theirs), planner_argv)}` (most nodes, {len(wrong)} of {len(infos)}, "
+                    f"agree on scenario {clip(repr(theirs))})")
+        path = scenario_file(scenario) if scenario else None
+        commands = []
+        for info in wrong:
+            if info.role == SIMULATOR and simulator_args:  # exactly the settings the planner expects
+                tail = " ".join(a for a in simulator_args if a != "--ros-args")
+            else:
+                tail = f"--params-file {path if path is not None else '<scenario>.yaml'}"
+            commands.append(f"`ros2 run {_package(info.role)} {info.role} --ros-args {tail}`")
+        who = ", ".join(clip(i.node) for i in wrong)
+        return f"restart {who} on the planner's scenario {clip(repr(scenario))}: {'; '.join(commands)}"
 
-    def _line(self, info: cv.NodeInfo) -> str | None:
+    def refusal(self, scenario: str, nodes: Iterable[str] | None = None, planner_argv: Sequence[str] = (),
+                simulator_args: Sequence[str] = (), label: str = "") -> str | None:
+        """The planner's refusal to start an episode (None: every node runs what it runs): a heading line, one
+        indented line per differing setting (:meth:`mismatches`) and ``fix: <the one command>`` (:meth:`fix`)."""
+        lines = self.mismatches(nodes)
+        if not lines:
+            return None
+        text = (f"the graph's nodes do not run what the planner runs (scenario {clip(repr(label or scenario))}); "
+                "no episode started:\n" + "\n".join(f"  {line}" for line in lines))
+        fix = self.fix(scenario, nodes, planner_argv, simulator_args)
+        return text if fix is None else f"{text}\nfix: {fix}"
+
+    def _diffs(self, info: cv.NodeInfo) -> list[str]:
         key = _key(info)
         if key not in self._lines:
             self._lines[key] = self._mismatch(info)
         return self._lines[key]
 
-    def _mismatch(self, info: cv.NodeInfo) -> str | None:
-        """The line naming how ``info``'s settings differ from the planner's; None when they do not."""
+    def _mismatch(self, info: cv.NodeInfo) -> list[str]:
+        """``setting: ours <value> / theirs <value>`` for each setting of ``info`` that differs from the planner's
+        (at most MAX_DIFFERENCES and a count of the rest); empty when none does."""
         if info.role == SIMULATOR:
             keys = [k for k in self.simulator if k not in UNCOMPARED_SIMULATOR_SETTINGS]
             diffs = differences(self.simulator, info.settings, keys)
         elif info.role in self.expected and info.fingerprint != self.fingerprints[info.role]:
             diffs = differences(self.expected[info.role], info.settings) or [
-                f"fingerprint {info.fingerprint} (planner: {self.fingerprints[info.role]})"]
+                f"fingerprint: ours {self.fingerprints[info.role]} / theirs {info.fingerprint}"]
         else:
-            return None
-        if not diffs:
-            return None
-        return f"{_who(info)}: {', '.join(_shorten(diffs))}"
+            return []
+        return _shorten(diffs)
 
 
 def _key(info: cv.NodeInfo) -> tuple[str, str, str, str]:

@@ -21,7 +21,6 @@ on its own: ``ros2 run avr_nodes view_set_camera --ros-args -p scenario:=S``.
 from __future__ import annotations
 
 import sys
-import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -36,7 +35,7 @@ from avr_nodes.core import view_sets
 from avr_nodes.core.params import Param
 from avr_nodes.core.scenario import Scenario
 
-from .common import declare, run_single
+from .common import await_image_readers, declare, run_single, scenario_setting
 from .components import Components
 from .consistency import SIMULATOR, fingerprint
 
@@ -44,8 +43,8 @@ __all__ = ["PARAMETERS", "ViewSetCameraNode", "main", "view_set_camera"]
 
 PARAMETERS: tuple[Param, ...] = (
     Param("scenario", "", "the scenario (a shipped name or a file) whose view_set is played"),
-    Param("radius", 1.0, "the camera distance published with the reached pose, m (photographs carry none)",
-          lo=0.01, hi=100.0),
+    # the scenario's default and range: the camera distance the node announces (simulator_settings) is the scenario's
+    scenario_setting("radius", "the camera distance published with the reached pose, m (photographs carry none)"),
     Param("reader_wait_s", 2.0, "an episode's first image waits at most this long until the avr/image readers the "
           "reset request counts are matched, seconds", lo=0.0, hi=60.0),
 )
@@ -97,18 +96,6 @@ class ViewSetCameraNode(Node):
         self.pub_image.publish(cv.image_to_msg(image, optical))
         self.requests_done += 1
 
-    def _await_image_readers(self, wanted: int) -> None:
-        """Before an episode's first image: wait (at most ``reader_wait_s``) until the image publisher has matched
-        the ``wanted`` readers the planner counted (a reader in a process not matched yet would miss the image)."""
-        deadline = time.monotonic() + float(self.params["reader_wait_s"])
-        while self.pub_image.get_subscription_count() < wanted and time.monotonic() < deadline:
-            time.sleep(0.005)
-        matched = self.pub_image.get_subscription_count()
-        if matched < wanted:
-            self.get_logger().warning(f"{matched} of the {wanted} avr/image readers the planner counts are matched "
-                                      f"after {self.params['reader_wait_s']:g} s; sending the image anyway",
-                                      throttle_duration_sec=2.0)
-
     def _refuse(self, text: str, header: Any) -> None:
         self.requests_refused += 1
         self.get_logger().error(text, throttle_duration_sec=2.0)
@@ -132,7 +119,7 @@ class ViewSetCameraNode(Node):
         except ValueError as err:
             self._refuse(f"view_set_camera: reset refused ({err})", req.header)
             return
-        self._await_image_readers(req.image_readers)
+        await_image_readers(self, self.pub_image, req.image_readers, self.params["reader_wait_s"])
         self._answer(image, req.header)
 
     def on_move(self, msg: Any) -> None:

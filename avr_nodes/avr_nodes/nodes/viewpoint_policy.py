@@ -13,6 +13,7 @@ the set is missing and proposes no move for that belief.
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import OrderedDict
 
@@ -23,7 +24,7 @@ from std_msgs.msg import String
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
-from avr_nodes.core.policy import POLICY_NAMES, Policy
+from avr_nodes.core.policy import POLICY_NAMES, Policy, policy_names
 from avr_nodes.core.views import MoveSet
 
 from .base import RecognitionNode, object_header
@@ -38,11 +39,19 @@ HOLD_CHECK_S = 0.05
 class ViewpointPolicyNode(RecognitionNode):
     role = "viewpoint_policy"
     extra_params = (Param("policy", "rl", "viewpoint selection in recognize episodes: rl (the learned kernel-Q "
-                          "policy), random, info_gain (one-step information gain)", choices=POLICY_NAMES),
+                          "policy), random, info_gain (one-step information gain), info_gain_cost, lookahead, or "
+                          "an installed plug-in's name (docs/plugins.md)", choices=POLICY_NAMES),
                     Param("allowed_moves_timeout_s", 5.0, "with limited views: how long a belief waits for the "
                           "avr/allowed_moves of its capture before the node reports it missing, seconds",
                           lo=0.01, hi=600.0))
     announced_params = ("policy",)
+
+    @classmethod
+    def parameters(cls) -> tuple[Param, ...]:
+        """The node's parameters, ``policy`` taking the built-in names and the installed plug-ins' (their entry
+        points in group ``avr.policies`` read now, ``core.policy.registry``)."""
+        names = policy_names()
+        return tuple(dataclasses.replace(p, choices=names) if p.name == "policy" else p for p in super().parameters())
 
     def setup(self) -> None:
         self.policies: dict[str, Policy] = {}

@@ -12,7 +12,9 @@
   belief valuing sequences of moves (information gain minus lambda x travel), settings in
   :class:`~.lookahead.LookaheadConfig`.
 
-Moves, bounds and tie rules: :mod:`.base`. Nothing here imports rclpy.
+Every policy by name, the built-ins' specs and the plug-ins of entry point group ``avr.policies`` (a package
+of its own, docs/plugins.md): :mod:`.registry`. Moves, bounds and tie rules: :mod:`.base`. Nothing here imports
+rclpy.
 """
 from __future__ import annotations
 
@@ -26,13 +28,25 @@ from .info_gain_cost import InformationGainCostPolicy, TravelEstimate
 from .kernel_q import REFINE_METHODS, SEARCH_METHODS, KernelQConfig, KernelQPolicy, QDiagnostics
 from .lookahead import LookaheadConfig, LookaheadPolicy
 from .random import RandomPolicy
+from .registry import (
+    ENTRY_POINT_GROUP,
+    POLICY_NAMES,
+    PolicyParts,
+    PolicyPluginError,
+    PolicySpec,
+    build_policy,
+    needs_experience,
+    plugin_names,
+    policy_names,
+    policy_spec,
+)
 
-__all__ = ["POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHODS", "InformationGainCostPolicy", "InformationGainPolicy",
-           "KernelQConfig", "LookaheadConfig", "LookaheadPolicy", "TravelEstimate",
-           "KernelQPolicy", "Policy", "QDiagnostics", "RandomPolicy", "action_bounds", "best_indices", "first_best",
-           "make_policy", "pick_best", "uniform_moves", "wrap_move"]
-
-POLICY_NAMES = ("rl", "random", "info_gain", "info_gain_cost", "lookahead")
+__all__ = ["ENTRY_POINT_GROUP", "POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHODS", "InformationGainCostPolicy",
+           "InformationGainPolicy", "KernelQConfig", "LookaheadConfig", "LookaheadPolicy", "TravelEstimate",
+           "KernelQPolicy", "Policy", "PolicyParts", "PolicyPluginError", "PolicySpec", "QDiagnostics",
+           "RandomPolicy", "action_bounds", "best_indices", "build_policy", "first_best", "make_policy",
+           "needs_experience", "pick_best", "plugin_names", "policy_names", "policy_spec", "uniform_moves",
+           "wrap_move"]
 
 
 def make_policy(name: str, experience: ExperienceBase | None = None,
@@ -44,24 +58,6 @@ def make_policy(name: str, experience: ExperienceBase | None = None,
     ``info_gain_cost`` (also ``travel``, the expected travel of moves, and ``travel_cost_per_rad``),
     ``lookahead`` (an observation model; ``travel`` and ``travel_cost_per_rad`` when it prices
     motion; ``knobs``: the fields of ``LookaheadConfig``)."""
-    if name == "random":
-        return RandomPolicy()
-    if name == "rl":
-        if experience is None:
-            raise ValueError("policy 'rl' needs an experience base (train one first)")
-        return KernelQPolicy(experience, KernelQConfig.from_knobs(**knobs), travel, travel_cost_per_rad)
-    if name == "info_gain":
-        if observation_model is None:
-            raise ValueError("policy 'info_gain' needs an observation model")
-        return InformationGainPolicy(observation_model, **knobs)
-    if name == "info_gain_cost":
-        if observation_model is None or travel is None:
-            raise ValueError("policy 'info_gain_cost' needs an observation model and a travel estimate (a scenario "
-                             "with an arm, e.g. arm: panda_turntable)")
-        return InformationGainCostPolicy(observation_model, travel, travel_cost_per_rad, **knobs)
-    if name == "lookahead":
-        if observation_model is None:
-            raise ValueError("policy 'lookahead' needs an observation model")
-        config = LookaheadConfig.from_knobs(**knobs)
-        return LookaheadPolicy(observation_model, travel, travel_cost_per_rad, config)
-    raise ValueError(f"unknown policy {name!r}; known: {', '.join(POLICY_NAMES)}")
+    spec = policy_spec(name)  # a built-in or an installed plug-in (.registry); ValueError naming the known
+    load = None if experience is None else (lambda: experience)
+    return build_policy(spec, PolicyParts(name, observation_model, load, travel, travel_cost_per_rad, knobs=knobs))

@@ -13,14 +13,17 @@ By default ``main()`` brings up the whole graph in this process (simulator, feat
 belief_fusion, viewpoint_policy, termination and the planner, each its own Node on one
 EventsExecutor through bringup.GraphSpinner); ``--coordinator-only`` runs just the planner against nodes in other processes
 (same ROS_DOMAIN_ID). It prints a per-step table as the steps happen, the decision and the number of views,
-and writes a PNG per episode (belief over azimuth per class at each step, certainty curve) into a folder of
-its own per run, named like the run's bag. A failed episode is reported with its reason and the run goes on;
+and writes a PNG per episode (the camera image of each step beside the belief over pose per class, the certainty
+curve with the threshold) into a folder of its own per run, named like the run's bag. A failed episode is reported with its reason and the run goes on;
 the command exits non-zero if any failed.
 
 Modules: :mod:`.coordinator` (the PlannerNode and its step loop), :mod:`.records` (what it keeps of an
-episode), :mod:`.outcome` (completed and failed episodes of a run), :mod:`.report` (console table
-as the steps happen, and plot), :mod:`.bringup` (the whole graph in one process),
-:mod:`.cli` (command line, the run, training save).
+episode, the views' camera images included), :mod:`.outcome` (completed and failed episodes of a run),
+:mod:`.report` (console table as the steps happen, and plot), :mod:`.handshake` (the start-up handshake: peers
+matched, no second planner), :mod:`.diagnosis` (what a timeout or refusal says about its cause: a flood, who
+publishes or subscribes now, a report that may be forged; exercised by ``tools/soak.py --hostile``),
+:mod:`.bringup` (the whole graph in one process), :mod:`.arm_layout` (the ``robot`` layout: avr_sim's stand-in
+robot behind the viewpoint_driver), :mod:`.cli` (command line, the run, training save).
 """
 from .bringup import SimulatorFactory, effective_policy, make_graph_nodes
 from .cli import experience_from_results, main, run, save_training

@@ -31,7 +31,7 @@ from rclpy.node import Node
 from avr_nodes.core.view_sets.uses import serves_params
 
 from .. import components
-from ..common import guard_callbacks
+from ..common import describe, ensure_local_discovery, guard_callbacks
 
 if TYPE_CHECKING:
     from rclpy.executors import Executor
@@ -230,8 +230,6 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from avr_nodes.bags.recorder import install_signal_handlers
     from avr_nodes.core.policy import POLICY_NAMES
-
-    from ..common import describe, ensure_local_discovery
 
     p = argparse.ArgumentParser(prog="python -m avr_nodes.nodes.planner.bringup", description=main.__doc__)
     p.add_argument("--scenario", default="cups", help="scenario name or file (default cups)")

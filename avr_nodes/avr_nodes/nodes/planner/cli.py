@@ -26,6 +26,7 @@ from avr_nodes.core import progress
 from avr_nodes.core.arm_config import ArmConfigError, load_arm_config
 from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.files import FileWriteError, check_writable_dir
+from avr_nodes.core.labels import run_label as scenario_label
 from avr_nodes.core.params import CommandParser
 from avr_nodes.core.policy import POLICY_NAMES
 
@@ -52,6 +53,7 @@ def run(planner: PlannerNode, episodes: int, seed: int, mode: str, out: Path | N
     episodes are not run). Returns the completed episodes; ``.failures`` the failed ones.
     """
     results = EpisodeList()
+    planner.keep_images = out is not None  # the camera images only for the plots
     planner.wait_for_graph()
     table = StepPrinter(printer)
     try:
@@ -100,6 +102,7 @@ def _run_episodes(planner: PlannerNode, episodes: int, seed: int, mode: str, out
         if out is not None:
             png = plot_episode(res, out / f"episode_{i:03d}.png", planner.parts.class_names, threshold)
             printer(f"plot: {png}")
+            res.drop_images()
         if mode != "train":  # training needs every belief for the experience base; recognition only the summary
             res.drop_beliefs()
 
@@ -130,12 +133,7 @@ def _keep_interrupted(planner: PlannerNode, episodes: int, mode: str, out: Path 
 def run_label(parts: components.Components) -> str:
     """'scenario cups, object set blocks': what a summary ran (the object set's name, a file's
     stem)."""
-    label = f"scenario {parts.scenario}" if parts.scenario else ""
-    object_set = str(parts.scenario_params.get("object_set") or "")
-    if object_set:
-        name = Path(object_set).stem if object_set.endswith((".yaml", ".yml")) else object_set
-        label += f"{', ' if label else ''}object set {name}"
-    return label
+    return scenario_label(parts.scenario, str(parts.scenario_params.get("object_set") or ""))
 
 
 def train_summary(completed: int, failed: int, triples: int, path: Path | None, scenario: str) -> str:
@@ -364,6 +362,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         # the nodes of this process share its --ros-args: a name is unknown when none of them declares it
         with overrides.together():
             planner = PlannerNode(parts, context=ctx, parameter_overrides=planner_params)
+            planner.command_line = argv  # a refusal's planner command keeps the user's options
             nodes.append(planner)
             use_layout(planner, ns.layout)
             if not ns.coordinator_only:

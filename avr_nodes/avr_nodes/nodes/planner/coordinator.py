@@ -37,12 +37,13 @@ from ..common import (
     declare,
     describe,
     scenario_param,
+    scenario_setting,
 )
-from ..consistency import ROLES, GraphCheck, how_to_start
+from ..consistency import ROLES, GraphCheck
 from ..inbox import Admission, StepFailed, StepInbox, StepTimedOut
 from .diagnosis import flood_note, flood_timeout, forged_note, publishers_now, subscribers_now
 from .handshake import second_planner_error, unmatched
-from .records import GraphEpisode, GraphStep
+from .records import GraphEpisode, GraphStep, captured_image
 
 #: the planner's modes: 'recognize' (operation: the decision, no ground truth), 'evaluate' (simulator only: the
 #: object is placed and the decision scored) and 'train'
@@ -89,6 +90,27 @@ class EpisodeObserver(Protocol):
     def stepped(self, episode: GraphEpisode, step: GraphStep) -> None: ...  # each view, once recorded
 
 
+#: the planner's parameters (one named as a scenario key has the scenario's default and range)
+PARAMETERS: tuple[Param, ...] = (
+    scenario_param(),
+    Param("mode", "recognize", "recognize (use the policy; no ground truth), evaluate (simulator only: "
+          "score the decision) or train (random moves, write the experience base)", choices=MODES),
+    Param("episodes", 1, "number of episodes to run", lo=1, hi=100000),
+    scenario_setting("seed", "seed of the first episode (episode i uses seed + i)"),
+    Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
+    Param("startup_timeout", 30.0, "seconds to wait for the other nodes to appear", lo=0.1, hi=3600.0),
+    Param("max_travel_rad", 64.0, "the most joint-space travel (rad, summed over the joints) one move may "
+          "report on avr/travel; a larger report is refused, not summed (the default is above 8 joints x a full "
+          "turn)",
+          lo=0.0, hi=1e4),
+    Param("silence_limit_s", 120.0, "a capture producer (simulator, robot or camera) that has published "
+          "nothing on avr/image for longer than this (s) ends the run at its step's timeout, instead of "
+          "failing every remaining episode one timeout at a time (0: never)", lo=0.0, hi=86400.0),
+    Param("max_move_s", 3600.0, "the longest duration (s) one move may report on avr/travel; a longer "
+          "report is refused", lo=0.0, hi=1e6),
+)
+
+
 class PlannerNode(Node):
     """The coordinator. ``run_episode`` blocks; spin the node on an executor in another thread."""
 
@@ -97,24 +119,7 @@ class PlannerNode(Node):
 
     def __init__(self, parts: components.Components | None = None, **node_kwargs: Any) -> None:
         super().__init__("planner", **node_kwargs)
-        self.params = declare(self, [
-            scenario_param(),
-            Param("mode", "recognize", "recognize (use the policy; no ground truth), evaluate (simulator only: "
-                  "score the decision) or train (random moves, write the experience base)", choices=MODES),
-            Param("episodes", 1, "number of episodes to run", lo=1, hi=100000),
-            Param("seed", 0, "seed of the first episode (episode i uses seed + i)", lo=0, hi=2**31 - 1),
-            Param("step_timeout", 30.0, "seconds to wait for each answer of a step", lo=0.1, hi=3600.0),
-            Param("startup_timeout", 30.0, "seconds to wait for the other nodes to appear", lo=0.1, hi=3600.0),
-            Param("max_travel_rad", 64.0, "the most joint-space travel (rad, summed over the joints) one move may "
-                  "report on avr/travel; a larger report is refused, not summed (the default is above 8 joints x a full "
-                  "turn)",
-                  lo=0.0, hi=1e4),
-            Param("silence_limit_s", 120.0, "a capture producer (simulator, robot or camera) that has published "
-                  "nothing on avr/image for longer than this (s) ends the run at its step's timeout, instead of "
-                  "failing every remaining episode one timeout at a time (0: never)", lo=0.0, hi=86400.0),
-            Param("max_move_s", 3600.0, "the longest duration (s) one move may report on avr/travel; a longer "
-                  "report is refused", lo=0.0, hi=1e6),
-        ])
+        self.params = declare(self, list(PARAMETERS))
         self.parts = parts if parts is not None else components.load(self.params["scenario"])
         self.inbox = StepInbox()
         #: who publishes each awaited topic (named in a timeout); the robot layout sets its own (arm_layout)
@@ -122,6 +127,10 @@ class PlannerNode(Node):
         # the optional topics someone publishes (ground truth, arm travel): run_episode looks them up once per episode
         self._optional: tuple[topics.Topic[Any], ...] = OPTIONAL_STEP_TOPICS
         self._last_stamp = 0
+        #: the planner command's options (``planner.cli``), carried into the command a refusal names
+        self.command_line: list[str] = []
+        #: keep each view's camera image in its step (``GraphStep.image``, for the episode's plot)
+        self.keep_images = True
         #: why nothing spins this node any more (set by :meth:`executor_stopped`); None while it is spun
         self.stopped: str | None = None
         #: when a capture (any message on avr/image) was last heard, or the first request asked for one (monotonic s)
@@ -339,15 +348,12 @@ class PlannerNode(Node):
             raise StepError(error)
 
     def refuse_mismatched_nodes(self) -> None:
-        """Raise StepError naming every node (heard so far) whose settings differ from this planner's scenario,
-        the differing settings and how to start the nodes alike."""
-        wrong = self.graph_check.mismatches(self.get_node_names())
-        if wrong:
-            scenario = self.params["scenario"]
-            raise StepError(
-                f"the graph's nodes do not run what the planner runs (scenario {self.parts.scenario or scenario!r}); "
-                f"no episode started: {'; '.join(wrong)}. "
-                f"{how_to_start(scenario, ['simulator', *self.parts.simulator_ros_args()])}")
+        """Raise StepError naming every setting of a node (heard so far) that differs from this planner's scenario,
+        one a line, and the one command that makes the graph alike (``GraphCheck.refusal``)."""
+        text = self.graph_check.refusal(self.params["scenario"], self.get_node_names(), self.command_line,
+                                        self.parts.simulator_ros_args(), label=self.parts.scenario)
+        if text is not None:
+            raise StepError(text)
 
     # -- episodes -----------------------------------------------------------------------------
     def run_episode(self, episode: int, seed: int, mode: str = "evaluate",
@@ -477,4 +483,5 @@ class PlannerNode(Node):
         err = float(np.linalg.norm(space.difference(est, true))) if known else None
         return GraphStep(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
                          est, true, err, stamp, travel_rad=None if travel is None else travel.joint_rad,
-                         duration_s=None if travel is None else travel.duration_s)
+                         duration_s=None if travel is None else travel.duration_s,
+                         image=captured_image(box.get(topics.IMAGE.name)) if self.keep_images else None)

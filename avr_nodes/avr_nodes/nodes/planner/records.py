@@ -11,9 +11,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from rclpy.serialization import deserialize_message
 
 from avr_interfaces import conversions as cv
+from avr_interfaces import topics
 from avr_nodes.core.types import Belief
+
+
+def captured_image(raw: object) -> np.ndarray | None:
+    """The pixels of a capture's ``avr/image`` as the planner keeps it (serialized: only its stamp is read on
+    arrival), for the episode's plot; None when there is none or it does not decode."""
+    if not isinstance(raw, (bytes, bytearray)):
+        return None
+    try:
+        return cv.msg_to_image(deserialize_message(bytes(raw), topics.IMAGE.msg_type))
+    except Exception:  # noqa: BLE001 - a plot without that image, not a failed step
+        return None
 
 
 @dataclass
@@ -41,6 +54,10 @@ class GraphStep:
     #: the first view); None when nobody reports travel (a driver without it)
     travel_rad: float | None = None
     duration_s: float | None = None
+    #: the camera image of this view (``avr/image``, what the feature extractor saw; ``(H, W)`` or ``(H, W, 3)``
+    #: uint8), for the episode's plot; None when it did not reach the planner or once plotted
+    #: (``GraphEpisode.drop_images``)
+    image: np.ndarray | None = None
 
 
 @dataclass
@@ -72,6 +89,11 @@ class GraphEpisode:
         set, ~30-60 KB a view), so a long run's memory does not grow with its episodes."""
         for s in self.steps:
             s.belief = None
+
+    def drop_images(self) -> None:
+        """Keep no camera image of the episode (once its plot is written, or without plots)."""
+        for s in self.steps:
+            s.image = None
 
     @property
     def travel_rad(self) -> float | None:

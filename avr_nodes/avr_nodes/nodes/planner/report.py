@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -174,9 +175,10 @@ def print_summary(results: Sequence[GraphEpisode], printer: Printer = console,
 
 
 def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], threshold: float | None = None) -> Path:
-    """PNG: per step the belief over pose for every class (1-D: weighted histogram over azimuth; 2-D: particles
-    over azimuth x elevation, dot area ~ weight; x: the true pose), and the certainty curve with the certainty
-    ``threshold`` (when given) as a dashed line. The legend goes beside the first panel, in columns that fit."""
+    """PNG: per step the camera image of the view (what the feature extractor saw, when the planner received it)
+    beside the belief over pose for every class (1-D: weighted histogram over azimuth; 2-D: particles over azimuth
+    x elevation, dot area ~ weight; x: the true pose), and the certainty curve with the certainty ``threshold``
+    (when given) as a dashed line. The legend goes above the first panel, in columns that fit."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -185,7 +187,13 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], t
 
     n = len(result.steps)
     rows_legend = int(np.ceil(len(class_names) / 4))
-    fig, axes = plt.subplots(n + 1, 1, figsize=(7, 1.6 * (n + 1) + 0.5 + 0.18 * rows_legend), squeeze=False)
+    with_images = any(s.image is not None for s in result.steps)
+    fig = plt.figure(figsize=(8.6 if with_images else 7, 1.6 * (n + 1) + 0.5 + 0.18 * rows_legend))
+    grid = fig.add_gridspec(n + 1, 2 if with_images else 1, width_ratios=[1, 4.5] if with_images else [1])
+    axes = np.array([[fig.add_subplot(grid[i, -1])] for i in range(n)] + [[fig.add_subplot(grid[n, :])]])
+    if with_images:
+        for i, step in enumerate(result.steps):
+            _show_image(fig.add_subplot(grid[i, 0]), step.image, step.t)
     bins = np.linspace(0.0, 360.0, 73)
     for ax, step in zip(axes[:n, 0], result.steps):
         b = step.belief
@@ -232,3 +240,14 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], t
     fig.savefig(path, dpi=80)
     plt.close(fig)
     return path
+
+
+def _show_image(ax: Any, image: np.ndarray | None, t: int) -> None:
+    """The camera image of view ``t`` on ``ax`` (mono in grey), or a note that the planner did not receive it."""
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if image is None:
+        ax.text(0.5, 0.5, "no image", ha="center", va="center", fontsize=7, transform=ax.transAxes)
+    else:
+        ax.imshow(image, cmap="gray" if image.ndim == 2 else None, vmin=0, vmax=255)
+    ax.set_title(f"view {t}", fontsize=7, pad=2)
