@@ -37,7 +37,8 @@ def _marker(mid: int, kind: int, header: StampLike | None, rgba: tuple[float, fl
     return m
 
 
-def viewing_markers(path_deg: Sequence[Sequence[float]] | np.ndarray, next_deg: Sequence[float] | None,
+def viewing_markers(path_deg: Sequence[Sequence[float] | np.ndarray] | np.ndarray,
+                    next_deg: Sequence[float] | np.ndarray | None,
                     radius: float, header: StampLike | None = None, elevation_deg: float = 0.0,
                     elevation_range: tuple[float, float] = (10.0, 80.0)) -> MarkerArray:
     """The hemisphere (points on a 10-degree grid of the band), the camera's path (a line through the viewpoints

@@ -107,6 +107,7 @@ class ActiveRecognitionEnv(gymnasium.Env[Observation, np.ndarray]):
     """
 
     metadata: dict[str, Any] = {"render_modes": []}
+    action_space: spaces.Box  # narrower than gymnasium.Env's Space[ActType]: step clips to its low/high
 
     def __init__(self, scenario: str | Path = "cups", overrides: dict[str, Any] | None = None,
                  cache_dir: str | Path | None = None, shared: SharedParts | None = None,
@@ -118,7 +119,8 @@ class ActiveRecognitionEnv(gymnasium.Env[Observation, np.ndarray]):
         self.class_names = tuple(self.pipeline.class_names)
         self.layout = ObservationLayout(len(self.class_names), sc.space, int(azimuth_bins), int(elevation_bins))
         self._grid = self.layout.grid
-        self.observation_space = self.layout.observation_space()
+        # gymnasium's stub makes spaces.Dict a Space[dict[str, Space]]; its samples are Observation dicts
+        self.observation_space = self.layout.observation_space()  # type: ignore[assignment]
         self.action_space = move_box(sc.space)
         self._renderer = self.pipeline.renderer(sc.background, sc.object_shift_px, "evaluation")
         self._env: RenderEnvironment = self.pipeline.make_environment("views", 0)

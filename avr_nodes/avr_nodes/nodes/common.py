@@ -131,25 +131,35 @@ class ErrorReporter:
     """Counts the node's dropped input messages (``node.dropped``: kind -> count) and reports refusals on
     ``avr/errors`` (and in the log, throttled), stamped with the refused message's stamp."""
 
+    #: the node attribute that holds the counts; any rclpy Node may get one, and Node declares none (so the
+    #: reporter sets and reads it by name)
+    COUNTS_ATTRIBUTE = "dropped"
+
     def __init__(self, node: Node) -> None:
         self.node = node
-        if not hasattr(node, "dropped"):
-            node.dropped = Counter()
+        if not hasattr(node, self.COUNTS_ATTRIBUTE):
+            setattr(node, self.COUNTS_ATTRIBUTE, Counter())
         self.publisher = topics.create_publisher(node, topics.ERRORS)
+
+    @property
+    def dropped(self) -> Counter[str]:
+        """The node's ``dropped`` counter itself (one per node, shared by all its reporters)."""
+        counts: Counter[str] = getattr(self.node, self.COUNTS_ATTRIBUTE)
+        return counts
 
     def report(self, header: Header | None, message: str, kind: str = "refused") -> None:
         """Count, log and publish ``message`` for the message with ``header`` (None: not tied to a capture)."""
         from std_msgs.msg import Header
 
-        self.node.dropped[kind] += 1
+        self.dropped[kind] += 1
         message = clip(message, MAX_REPORT)
         self.node.get_logger().error(message, throttle_duration_sec=LOG_THROTTLE_S)
         self.publisher.publish(cv.NodeError(self.node.get_name(), message, header or Header()).to_msg())
 
     def drop(self, kind: str, message: str) -> None:
         """Count a dropped message that is no error of its sender's (duplicate, stale, early, orphan) and log it."""
-        self.node.dropped[kind] += 1
-        self.node.get_logger().warning(f"{message} (dropped so far: {dict(self.node.dropped)})",
+        self.dropped[kind] += 1
+        self.node.get_logger().warning(f"{message} (dropped so far: {dict(self.dropped)})",
                                        throttle_duration_sec=LOG_THROTTLE_S)
 
 

@@ -140,7 +140,7 @@ def together() -> Iterator[list[Node]]:
 def given_value(node: Node, name: str) -> Any:
     """The value of the override ``name`` given to ``node`` (lists as lists)."""
     overrides = getattr(node, "_parameter_overrides", None) or {}  # see given_names
-    value = getattr(overrides.get(name), "value", None)
+    value: Any = getattr(overrides.get(name), "value", None)  # a ParameterValue's content, or None
     listed = isinstance(value, (tuple, list)) or type(value).__name__ == "array"
     return list(value) if listed else value
 

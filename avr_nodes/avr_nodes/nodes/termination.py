@@ -29,7 +29,7 @@ class TerminationNode(RecognitionNode):
 
     def setup(self) -> None:
         self.t = 0
-        self.asked = Solicited()
+        self.asked: Solicited[PointCloud2] = Solicited()
         self.pub_verdict = topics.create_publisher(self, topics.TERMINATION)
         self.pub_pose = topics.create_publisher(self, topics.POSE_ESTIMATE)
         self.sub_move = topics.create_subscription(self, topics.MOVE, self.on_move)

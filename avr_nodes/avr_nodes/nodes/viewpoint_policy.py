@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 import time
 from collections import OrderedDict
+from typing import TYPE_CHECKING
 
 import numpy as np
 from geometry_msgs.msg import Vector3Stamped
@@ -29,6 +30,9 @@ from avr_nodes.core.views import MoveSet
 
 from .base import RecognitionNode, object_header
 from .common import Param, admit, cloud_belief
+
+if TYPE_CHECKING:
+    from rclpy.timer import Timer
 
 #: how many captures' allowed moves the node keeps (the newest)
 KEPT_SETS = 256
@@ -61,7 +65,7 @@ class ViewpointPolicyNode(RecognitionNode):
         self.limited = self.parts.view_limits is not None
         self.allowed: OrderedDict[int, MoveSet] = OrderedDict()  # capture stamp -> its allowed moves
         self.held: dict[int, tuple[PointCloud2, float]] = {}  # beliefs waiting for their set: stamp -> (msg, since)
-        self.hold_timer = None
+        self.hold_timer: Timer | None = None
         self.pub = topics.create_publisher(self, topics.NEXT_MOVE)
         self.sub_allowed = topics.create_subscription(self, topics.ALLOWED_MOVES, self.on_allowed)
         self.sub = topics.create_subscription(self, topics.BELIEF, self.on_belief)
@@ -117,6 +121,7 @@ class ViewpointPolicyNode(RecognitionNode):
         def work() -> Vector3Stamped:
             belief = cloud_belief(self.parts, msg)
             policy = self.policy(self.policy_name)
+            assert self.rng is not None  # begin_episode sets it before any belief is admitted
             move = policy.select(belief, self.rng) if moves is None else policy.select(belief, self.rng, allowed=moves)
             return cv.move_to_msg(move, object_header(msg.header))
 

@@ -152,7 +152,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 1
     finally:
         pipe.close()
-    n_views = len(scenario.model_azimuths()) * (1 if scenario.dims == 1 else len(scenario.model_elevations()))
+    elevations = scenario.model_elevations()  # None exactly for a 1-D scenario
+    n_views = len(scenario.model_azimuths()) * (1 if elevations is None else len(elevations))
     print(f"model written: {out} ({len(names)} classes x {n_views} grid views from {len(captures)} captures, "
           f"checksum {model.checksum[:12]})")
     print(f"use it: {use_command(ns.scenario, ns.set, out)}  (or model_file: {out} in the scenario; the planner "

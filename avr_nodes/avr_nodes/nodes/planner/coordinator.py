@@ -409,6 +409,7 @@ class PlannerNode(Node):
             step = self._record(stamp, t, move, verdict, scored)
             if train and move is not None:
                 # the move's travel (avr/travel) enters the reward's travel price, as in the core's training
+                assert parts.reward is not None and step.belief is not None  # checked above; _record sets it
                 step.reward = float(parts.reward(step.belief, verdict.reason == "certainty", move,
                                                  travel_rad=step.travel_rad))
             result.add(step)  # fills the executed move from the reached camera poses
@@ -479,8 +480,9 @@ class PlannerNode(Node):
         travel = cast("cv.TravelReport | None", box.get(topics.TRAVEL.name))
         est = cast("np.ndarray | None", box.get(topics.POSE_ESTIMATE.name))
         true = cast("np.ndarray | None", box.get(topics.CAMERA_POSE.name))
-        known = scored and est is not None and true is not None  # recognize: the camera pose is no ground truth
-        err = float(np.linalg.norm(space.difference(est, true))) if known else None
+        err: float | None = None
+        if scored and est is not None and true is not None:  # recognize: the camera pose is no ground truth
+            err = float(np.linalg.norm(space.difference(est, true)))
         return GraphStep(t, move, verdict.class_name, verdict.certainty, belief.class_probabilities(), belief,
                          est, true, err, stamp, travel_rad=None if travel is None else travel.joint_rad,
                          duration_s=None if travel is None else travel.duration_s,

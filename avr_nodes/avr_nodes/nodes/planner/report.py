@@ -197,6 +197,7 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], t
     bins = np.linspace(0.0, 360.0, 73)
     for ax, step in zip(axes[:n, 0], result.steps):
         b = step.belief
+        assert b is not None, "plot_episode needs every step's belief: plot before GraphEpisode.drop_beliefs"
         wmax = float(b.weights.max()) or 1.0
         for k, name in enumerate(class_names):
             sel = b.classes == k
@@ -216,7 +217,9 @@ def plot_episode(result: GraphEpisode, path: Path, class_names: Sequence[str], t
             ax.set_ylim(*b.space.elevation_range)
         ax.set_xlim(0, 360)
         ax.set_ylabel(f"t={step.t}" + ("" if b.space.dims == 1 else "\nelev."))
-    over = "azimuth" if result.steps[0].belief.space.dims == 1 else "azimuth x elevation"
+    first = result.steps[0].belief
+    assert first is not None  # checked in the loop above
+    over = "azimuth" if first.space.dims == 1 else "azimuth x elevation"
     truth = "" if result.true_class is None else f" (true: {result.true_class})"
     # the class names four a row between the title and the first panel: ten classes fit too
     axes[0, 0].set_title(f"episode {result.episode}: belief over {over} per class{truth}", pad=4 + 9 * rows_legend)
