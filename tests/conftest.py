@@ -8,6 +8,14 @@ every node and executor; ``support.ros.spin_until`` spins an executor until a co
 from __future__ import annotations
 
 import os
+import signal
+
+# A shell without job control starts a background job (`make test &`, `nohup ... &`) with SIGINT ignored, and every
+# process it starts inherits that: Python then installs no KeyboardInterrupt handler, and the tests that press
+# Ctrl-C on a planner, an experiment or a recorder would see it ignored. The tests' processes take Ctrl-C as a user's
+# terminal does (a Python handler is reset to the default in each child, which then installs its own).
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 # A per-run domain in [1, 100] (the range whose DDS ports never collide), unless set for the run.
