@@ -179,3 +179,36 @@ def test_a_plugin_that_cannot_be_imported_is_refused_in_one_line(tmp_path, monke
     with pytest.raises(SystemExit) as exc:
         ex.main(["--policies", "broken", "--out", str(tmp_path / "out"), "--no-progress"])
     assert str(exc.value) == f"experiment: {message}"
+
+
+def test_the_planner_takes_a_plugin_policy_name_and_suggests_the_closest(turn_installed, capsys):
+    from avr_nodes.nodes.planner.cli import _parse
+
+    ns, _ = _parse(["--policy", "turn"])
+    assert ns.policy == "turn"
+    with pytest.raises(SystemExit) as e:
+        _parse(["--policy", "trun"])
+    err = capsys.readouterr().err.strip()
+    assert e.value.code == 2 and len(err.splitlines()) == 1
+    assert "invalid choice: 'trun'" in err and "did you mean 'turn'?" in err
+
+
+@pytest.mark.ros
+@pytest.mark.sim
+def test_the_planner_runs_a_plugin_policy_through_the_graph(turn_installed, tmp_path, monkeypatch, capsys):
+    pytest.importorskip("pybullet")
+    from avr_nodes.core.scenario import Scenario
+    from avr_nodes.nodes.planner import cli
+
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(cli, "install_signal_handlers", lambda: None)
+    scenario = Scenario.load("cups").replace(
+        name="tiny", image_width=16, image_height=16, model_azimuth_step_deg=30.0, n_components=4,
+        likelihood="gibbs", gibbs_mu=1.0, n_noisy=0, n_particles=120, t_max=3, certainty_threshold=1.0)
+    path = scenario.save(tmp_path / "tiny.yaml")
+    assert cli.main(["--scenario", str(path), "--policy", "turn", "--episodes", "1", "--no-plots", "--no-progress",
+                     "--runs-dir", str(tmp_path / "runs"), "--step-timeout", "30"]) == 0
+    out = capsys.readouterr().out
+    assert "policy turn" in out and "decision: A" in out, out
+    moves = [line.split()[1:3] for line in out.splitlines() if line.strip()[:1] in "23" and "[" in line]
+    assert moves == [["[", "+90.0]"], ["[", "+90.0]"]], out  # the plug-in's move at views 2 and 3

@@ -37,6 +37,7 @@ from .registry import (
     build_policy,
     needs_experience,
     plugin_names,
+    policy_arg,
     policy_names,
     policy_spec,
 )
@@ -45,7 +46,7 @@ __all__ = ["ENTRY_POINT_GROUP", "POLICY_NAMES", "REFINE_METHODS", "SEARCH_METHOD
            "InformationGainPolicy", "KernelQConfig", "LookaheadConfig", "LookaheadPolicy", "TravelEstimate",
            "KernelQPolicy", "Policy", "PolicyParts", "PolicyPluginError", "PolicySpec", "QDiagnostics",
            "RandomPolicy", "action_bounds", "best_indices", "build_policy", "first_best", "make_policy",
-           "needs_experience", "pick_best", "plugin_names", "policy_names", "policy_spec", "uniform_moves",
+           "needs_experience", "pick_best", "plugin_names", "policy_arg", "policy_names", "policy_spec", "uniform_moves",
            "wrap_move"]
 
 

@@ -15,6 +15,7 @@ its package (:class:`PolicyPluginError`, one line). Nothing here imports rclpy.
 """
 from __future__ import annotations
 
+import argparse
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib.metadata import EntryPoint, entry_points
@@ -32,7 +33,7 @@ from .lookahead import LookaheadConfig, LookaheadPolicy
 from .random import RandomPolicy
 
 __all__ = ["BUILTIN_SPECS", "ENTRY_POINT_GROUP", "POLICY_NAMES", "PolicyParts", "PolicyPluginError", "PolicySpec",
-           "build_policy", "needs_experience", "plugin_names", "policy_names", "policy_spec"]
+           "build_policy", "needs_experience", "plugin_names", "policy_arg", "policy_names", "policy_spec"]
 
 #: the entry point group of policy plug-ins
 ENTRY_POINT_GROUP = "avr.policies"
@@ -161,6 +162,21 @@ def plugin_names() -> tuple[str, ...]:
 def policy_names() -> tuple[str, ...]:
     """Every policy name: the built-ins, then the installed plug-ins' (sorted)."""
     return POLICY_NAMES + plugin_names()
+
+
+def policy_arg(text: str) -> str:
+    """A command's ``--policy NAME`` (``type=`` of argparse): a built-in name at once, else an installed plug-in's
+    (the entry points read only then). An unknown name is argparse's "invalid choice" (so the avr parsers add the
+    closest name), a broken plug-in its one line."""
+    if text in POLICY_NAMES:
+        return text
+    try:
+        known = policy_names()
+    except PolicyPluginError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+    if text not in known:
+        raise argparse.ArgumentTypeError(f"invalid choice: {text!r} (choose from {', '.join(map(repr, known))})")
+    return text
 
 
 def _plugin_spec(ep: EntryPoint) -> PolicySpec:

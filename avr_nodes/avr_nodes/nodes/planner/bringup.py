@@ -229,11 +229,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     import rclpy
 
     from avr_nodes.bags.recorder import install_signal_handlers
-    from avr_nodes.core.policy import POLICY_NAMES
+    from avr_nodes.core.policy import policy_arg
 
     p = argparse.ArgumentParser(prog="python -m avr_nodes.nodes.planner.bringup", description=main.__doc__)
     p.add_argument("--scenario", default="cups", help="scenario name or file (default cups)")
-    p.add_argument("--policy", choices=POLICY_NAMES, default="rl", help="viewpoint policy (default rl)")
+    p.add_argument("--policy", type=policy_arg, default="rl", help="viewpoint policy (default rl; plug-ins too)")
     p.add_argument("--executor", choices=EXECUTOR_KINDS, default="events", help="executor (default events)")
     p.add_argument("--layout", choices=("simulator", "robot"), default="simulator",
                    help="simulator (default) or robot: the stand-in robot and the viewpoint_driver (docs/your-arm.md)")

@@ -28,7 +28,7 @@ from avr_nodes.core.experience import ExperienceBase
 from avr_nodes.core.files import FileWriteError, check_writable_dir
 from avr_nodes.core.labels import run_label as scenario_label
 from avr_nodes.core.params import CommandParser
-from avr_nodes.core.policy import POLICY_NAMES
+from avr_nodes.core.policy import policy_arg
 
 from .. import components, overrides
 from ..common import ParameterError, describe, ensure_local_discovery, init_ros
@@ -199,7 +199,8 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
                "come from --params-file (its /** section applies to every node), else the defaults.")
     p.add_argument("--scenario", help="scenario name (cups, figures, clutter) or parameter-file path; default: "
                    "the --params-file, else cups")
-    p.add_argument("--policy", choices=POLICY_NAMES, help="viewpoint policy in recognize mode (default rl)")
+    p.add_argument("--policy", type=policy_arg, help="viewpoint policy in recognize mode (default rl): a built-in "
+                   "(experiment --list-policies) or an installed plug-in's name (docs/plugins.md)")
     p.add_argument("--mode", choices=MODES, help="recognize (default: the decision, no ground truth), evaluate "
                    "(simulator only: the object placed, the decision scored) or train")
     p.add_argument("--episodes", type=int, help="number of episodes (default 1)")
