@@ -269,7 +269,7 @@ class Verdict:
 class TravelReport:
     """``travel``: the joint-space travel (rad: sum over the arm's joints and the turntable of ``|delta q|``) and the
     duration (s, at the arm's velocity limits) of the move that produced the capture with ``header``'s stamp; 0
-    and 0 for an episode's first capture (issue 18, ``core.travel``)."""
+    and 0 for an episode's first capture (``core.travel``)."""
 
     joint_rad: float
     duration_s: float

@@ -394,8 +394,8 @@ class Pipeline:
         return {**self.scenario.experience_config(self.model().checksum), **view_sets.experience_key(self.scenario)}
 
     def default_experience_path(self) -> Path:
-        """The cached base: keyed by its experience configuration and the training's seeding (per episode since
-        issue 19, so no base trained before is taken for one of today's)."""
+        """The cached base: keyed by its experience configuration and the training's seeding (per episode: the
+        key says so, so no base trained with the older shared stream is taken for one of today's)."""
         key = _key({**self.experience_config(), "training_seeds": "per_episode"})
         return self.cache_dir / "experience" / f"{self.scenario.name}_{key[:20]}.npz"
 

@@ -179,7 +179,7 @@ class Simulator(PybulletClientOwner):
         self._reached: np.ndarray | None = None
         self._shift = (0.0, 0.0)
         self.last_executed_action: np.ndarray | None = None
-        #: the last capture's joint-space travel and duration (a reset: none; issue 18, ``core.travel``)
+        #: the last capture's joint-space travel and duration (a reset: none; ``core.travel``)
         self.last_travel = Travel(0.0, 0.0)
         # timing as the shipped arm configuration (config/arms/panda_turntable.yaml) times this Panda's moves
         arm = load_arm_config()

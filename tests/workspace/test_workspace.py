@@ -99,3 +99,13 @@ def test_bootstrap_is_idempotent():
         assert proc.returncode == 0, proc.stderr
     again = runs[1].stdout
     assert "installing" not in again and "colcon build" not in again, again
+
+
+def test_package_code_names_no_issue_numbers():
+    """History belongs to git and docs/results: the packages' code, docstrings and messages name no issue."""
+    pattern = re.compile(r"\bissues? #?\d+", re.IGNORECASE)
+    found = [f"{p.relative_to(ROOT)}:{i}" for folder in ("avr_nodes/avr_nodes", "avr_interfaces/avr_interfaces",
+                                                         "sim/avr_sim")
+             for p in sorted((ROOT / folder).rglob("*.py"))
+             for i, line in enumerate(p.read_text().splitlines(), 1) if pattern.search(line)]
+    assert not found, found

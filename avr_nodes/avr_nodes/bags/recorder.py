@@ -58,7 +58,7 @@ DEFAULT_SETTLE = 0.1
 #: arm rmw's MESSAGE_LOST event on every recorded topic. Off: with the pinned rmw_fastrtps
 #: (8.4.x), taking the event (rmw's lock, then the reader's) races the reader's on_sample_lost
 #: (the reverse order), an AB-BA deadlock that froze the whole planner process, GIL held, in
-#: a hostile soak's flood (issue 32; fixed upstream in ros2/rmw_fastrtps#890, not in these wheels)
+#: a hostile soak's flood (fixed upstream in ros2/rmw_fastrtps#890, not in these wheels)
 MESSAGE_LOST_EVENTS = False
 DEFAULT_DEPTH: int | None = None
 """History of the recorder's subscriptions: None keeps all (the DDS reader holds every message until the

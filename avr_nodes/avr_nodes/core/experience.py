@@ -7,7 +7,7 @@ File format (``.npz``, ``allow_pickle=False``): ``format_version``, ``config`` (
 model checksum, reward, gamma, ... -- whatever the trainer records), ``class_names``, ``dims``,
 ``elevation_range``, ``classes`` (N, M) int16, ``poses`` (N, M, D) float32, ``weights`` (N, M)
 float32, ``actions`` (N, D), ``q`` (N,), ``episode`` (N,), ``step`` (N,), and, in bases trained on an arm
-(issue 18), ``travel_rad`` (N,): the joint-space travel of each stored move a_t (rad, ``core.travel``), which
+``travel_rad`` (N,): the joint-space travel of each stored move a_t (rad, ``core.travel``), which
 a travel-aware policy takes out of Q (``policy.kernel_q``). The gridded densities and the Monte Carlo samples
 of the distance backends are derived on load (:meth:`prepared`), not stored.
 """

@@ -126,7 +126,7 @@ class Scenario:
     parzen_bandwidth_deg: float = 0.0  # 0: the spacing of evenly spread particles
     # the EKL distances are multiplied by this before the kernel of Eq. 31 (a normalisation of D; 1: none)
     ekl_distance_scale: float = 1.0
-    # the shortest move the learned policy considers, degrees (0: every move; for a priced policy, issue 18)
+    # the shortest move the learned policy considers, degrees (0: every move; for a priced policy)
     min_move_deg: float = 0.0
     # faithful EKL only (1-D): its Parzen densities tabulated at this step, degrees (0: exact sums; core.ekl.faithful)
     ekl_parzen_table_step_deg: float = 0.0
@@ -143,7 +143,7 @@ class Scenario:
     certainty_threshold: float = 0.9
     policy: str = "rl"
     seed: int = 0
-    # the experience base's training seed (core.training.training_seed; issue 27); -1: seed
+    # the experience base's training seed (core.training.training_seed); -1: seed
     train_seed: int = -1
     # files (empty: the default). model_file: a model built elsewhere (build_model --from-bag) used instead of
     # rendering one; experience_file: the experience base to load (it must exist) instead of the cached one.

@@ -30,7 +30,7 @@ band, in the allowed band: ``random_start_pose(..., limits)``).
 view limits (``RenderEnvironment(limits=...)``) the random moves are drawn from the allowed moves of each step
 (``RandomPolicy.select(..., allowed=env.allowed_moves())``): the base holds the moves the arm can make.
 
-**Randomness per episode** (issue 19): training episode (class c, episode e) draws everything (start pose, motion
+**Randomness per episode**: training episode (class c, episode e) draws everything (start pose, motion
 and image noise, filter noise, random moves, a renderer's own noise) from ``training_seed(seed, c, e)`` alone
 (the streams of ``core.seeds.episode_seeds``), so the N_R x classes episodes can run anywhere and in any order
 (``experiment``'s backends spread them) and give the same base as :func:`train_experience` in one process. A

@@ -1,4 +1,4 @@
-"""Travel as the arm sees it (issue 18; the paper's future work, action costs): the joint-space travel and the
+"""Travel as the arm sees it (the paper's future work, action costs): the joint-space travel and the
 duration of each executed move. ROS-free.
 
 A camera move between two viewpoints is executed by the arm and the turntable of an arm configuration

@@ -1,4 +1,4 @@
-"""Several experience bases per planned setting (issue 27, ``experiment --train-seeds 0,1,2``).
+"""Several experience bases per planned setting (``experiment --train-seeds 0,1,2``).
 
 Each rl row runs once per training seed, each on its own base (``Setting.train_seed``, the scenario
 key ``train_seed``; the bases' cache files are keyed by it), on the same evaluation episodes. The

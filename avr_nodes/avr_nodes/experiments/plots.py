@@ -1,6 +1,6 @@
 """PNG plots of a summary (matplotlib, Agg backend): the rate against t per table, the mean views against
 N_R (the paper's Fig. 5), the rate and pose errors per step and background (Fig. 11), and the rate against arm
-travel of a travel-cost sweep (issue 18: one summary per lambda, ``plot_rate_against_travel``)."""
+travel of a travel-cost sweep (one summary per lambda, ``plot_rate_against_travel``)."""
 from __future__ import annotations
 
 from collections.abc import Sequence

@@ -1,4 +1,4 @@
-"""The cost-aware greedy baseline (issue 18): expected information gain minus lambda x expected arm travel."""
+"""The cost-aware greedy baseline: expected information gain minus lambda x expected arm travel."""
 from __future__ import annotations
 
 import numpy as np

@@ -19,7 +19,7 @@ late, already certain state with a high Q), so unexplored moves win; measured on
 extrapolation came from the EKL's Parzen window (``bandwidth``) at the 1-degree particle spacing; with the
 cups' 30-degree window (config/cups.yaml, docs/policy.md) Eq. 22 alone does as well and the cups ship w0 = 0.
 
-**The price of motion** (issue 18, beyond the paper): with ``travel_cost_per_rad`` lambda > 0 the rewards of
+**The price of motion** (beyond the paper): with ``travel_cost_per_rad`` lambda > 0 the rewards of
 training carry ``- lambda x travel`` of each move (``core.rewards``). Eq. 22 compares the *moved* states
 theta(s, a) only, so a stored pair reached by a long move and one reached by a short move look alike, and the
 cost of the move itself, part of each stored Q, averages out instead of steering the choice (measured on
@@ -208,7 +208,7 @@ class KernelQPolicy:
                              "core.travel.ExpectedTravel of the scenario's arm)")
         if lam > 0 and experience.travel is None:
             raise ValueError("the experience base does not record its moves' travel (trained without an arm, or "
-                             "before issue 18's travel_rad array), but the policy prices travel "
+                             "by a version without its travel_rad array), but the policy prices travel "
                              f"(travel_cost_per_rad {lam:g}): retrain the base with the scenario's arm")
         self.travel = travel
         self.travel_cost_per_rad = lam

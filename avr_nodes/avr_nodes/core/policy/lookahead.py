@@ -1,4 +1,4 @@
-"""Planning ahead under motion cost (issue 29): a PFT-DPW Monte Carlo tree search over the particle
+"""Planning ahead under motion cost: a PFT-DPW Monte Carlo tree search over the particle
 belief.
 
 PFT-DPW (particle filter tree with double progressive widening; Sunberg and Kochenderfer 2018) is an

@@ -1,4 +1,4 @@
-"""What the planner's timeouts and refusals say about their cause (issue 32, items 5 and 11).
+"""What the planner's timeouts and refusals say about their cause (floods, wrong causes: docs/reliability.md, round three).
 
 - **A flood.** The lock-step topics are keep-last with a small depth
   (``avr_interfaces.qos.LOCKSTEP_DEPTH``) and their messages keyless standard ones, so a reader
