@@ -40,10 +40,7 @@ def make_filter(seed=0):
 
 
 def first_view_belief(pose: float, seed: int = 0) -> Belief:
-    pf = make_filter(seed)
-    f = WORLD.observe(WORLD.render("A", [pose]))
-    pf.step(None, lambda c, p: WORLD.log_likelihood(f, c, p))
-    return pf.belief
+    return WORLD.first_view_belief(make_filter(seed), pose)
 
 
 @pytest.fixture(scope="module")

@@ -185,14 +185,9 @@ def test_the_planner_interrupted_while_it_loads_says_interrupted(tmp_path) -> No
 @pytest.mark.sim
 @pytest.mark.slow
 def test_the_planner_on_ctrl_c_prints_the_summary_and_keeps_the_plots(tmp_path) -> None:
-    from support.nodes_harness import quick_cups
+    from support.nodes_harness import quick_cups_file
 
-    pipe = quick_cups(tmp_path / "cache")
-    try:
-        pipe.model(), pipe.experience()  # built here, so the planner's run is all episodes
-        scenario = pipe.scenario.save(tmp_path / "cups.yaml")
-    finally:
-        pipe.close()
+    scenario = quick_cups_file(tmp_path / "cache", tmp_path / "cups.yaml")  # the planner's run is all episodes
     env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(53))
     plots = tmp_path / "plots"
     proc = subprocess.Popen([str(exe), "--scenario", str(scenario), "--cache-dir", str(tmp_path / "cache"),

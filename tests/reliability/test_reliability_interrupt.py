@@ -14,14 +14,9 @@ from support.ros import installed, offset_domain
 @pytest.mark.ros
 @pytest.mark.parametrize("sig", [signal.SIGINT])
 def test_an_interrupt_mid_run_is_one_line_not_a_traceback(tmp_path, sig):
-    from support.nodes_harness import quick_cups
+    from support.nodes_harness import quick_cups_file
 
-    pipe = quick_cups(tmp_path / "cache")
-    try:
-        pipe.model(), pipe.experience()  # built here, so the planner's run is all episodes
-        scenario = pipe.scenario.save(tmp_path / "cups.yaml")
-    finally:
-        pipe.close()
+    scenario = quick_cups_file(tmp_path / "cache", tmp_path / "cups.yaml")  # the planner's run is all episodes
     env, exe = installed("avr_nodes", "planner", domain_id=offset_domain(37))
     proc = subprocess.Popen([str(exe), "--scenario", str(scenario), "--cache-dir", str(tmp_path / "cache"),
                              "--mode", "evaluate", "--episodes", "200", "--no-plots", "--no-record", "--no-progress"],

@@ -152,3 +152,14 @@ def quick_cups(cache_dir: Path):
 
     scenario = Scenario.load("cups").replace(model_azimuth_step_deg=3.0, n_train_episodes=2)
     return Pipeline(scenario, cache_dir=cache_dir, progress=False)
+
+
+def quick_cups_file(cache_dir: Path, path: Path) -> Path:
+    """:func:`quick_cups` with its model and experience base built into ``cache_dir`` (so a planner started on it
+    runs episodes at once) and its scenario written to ``path``, the file a planner process takes."""
+    pipe = quick_cups(cache_dir)
+    try:
+        pipe.model(), pipe.experience()
+        return pipe.scenario.save(path)
+    finally:
+        pipe.close()

@@ -82,3 +82,9 @@ class MarkToy:
 
     def expected_features(self, classes, poses):
         return self.mean(classes, poses)
+
+    def first_view_belief(self, particle_filter, pose: float, class_name: str = "A"):
+        """The belief of ``particle_filter`` after one view of ``class_name`` at ``pose`` (no move before it)."""
+        f = self.observe(self.render(class_name, [pose]))
+        particle_filter.step(None, lambda c, p: self.log_likelihood(f, c, p))
+        return particle_filter.belief
