@@ -13,7 +13,7 @@ from rclpy.parameter import Parameter
 
 from avr_interfaces import topics
 
-from ...core.arm_config import load_arm_config
+from ...core.arm_config import ArmConfig, load_arm_config
 from ...core.scenario import Scenario
 from .. import components
 
@@ -55,13 +55,13 @@ SIM_JOINT_NOISE_RAD = 0.0002
 VIEW_LIMIT_KEYS = ("view_azimuth_sectors", "view_elevation_band")
 
 
-def arm_view_overrides(arm_config: str, scenario: str, given: Mapping[str, Any]) -> dict[str, Any]:
+def arm_view_overrides(arm_config: ArmConfig | str, scenario: str, given: Mapping[str, Any]) -> dict[str, Any]:
     """The scenario keys that limit a run's views to what an arm without a turntable reaches (its ``reach:``
     block, ``ArmConfig.view_limits``): ``view_azimuth_sectors`` and, for a 2-D scenario, ``view_elevation_band``.
     With them the experience base is trained on moves the arm can make (its cache key holds the limits), as in
     an experiment with the same keys. Empty with a turntable (every view is reachable), and when the scenario
     file or the command line (``given``) already limits the views: the user's limits win."""
-    arm = load_arm_config(arm_config)
+    arm = load_arm_config(arm_config) if isinstance(arm_config, str) else arm_config  # a name, a file, or loaded
     if arm.has_turntable or any(given.get(k) for k in VIEW_LIMIT_KEYS):
         return {}
     loaded = Scenario.load(scenario)

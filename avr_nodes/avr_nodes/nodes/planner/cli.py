@@ -315,12 +315,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if ns.arm_config is not None:
         try:  # a missing or inconsistent file: one line before the model is loaded
-            load_arm_config(ns.arm_config)
+            arm = load_arm_config(ns.arm_config)
         except ArmConfigError as err:
             print(f"planner: --arm-config {ns.arm_config}: {err}", file=sys.stderr)
             return 2
         try:  # an arm without a turntable: train and plan within its reach (arm_layout.arm_view_overrides)
-            reach = arm_view_overrides(ns.arm_config, ns.scenario, given)
+            reach = arm_view_overrides(arm, ns.scenario, given)
         except (ValueError, OSError):  # a scenario that does not load: components.load below names why
             reach = {}
         if reach:
