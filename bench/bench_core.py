@@ -26,6 +26,7 @@ of each instead of hundreds.
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -37,7 +38,6 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
         sys.path.insert(0, p)
 
 import numpy as np  # noqa: E402
-from _cli import quick_main  # noqa: E402  (bench/_cli.py: the shared --quick command line)
 
 from avr_nodes.core.features import PCAFeatures, WaveletFeatures  # noqa: E402
 from avr_nodes.core.fusion import ParticleFilter  # noqa: E402
@@ -133,7 +133,11 @@ def run(quick: bool = False) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return quick_main(__doc__, run, "a few repeats of each figure (the CI smoke)", argv)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few repeats of each figure (the CI smoke)")
+    for key, value in run(ap.parse_args(argv).quick).items():
+        print(f"{key:34s} {value:10.3f}")
+    return 0
 
 
 if __name__ == "__main__":

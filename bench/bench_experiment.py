@@ -19,6 +19,7 @@ Figures:
 """
 from __future__ import annotations
 
+import argparse
 import os
 import sys
 import time
@@ -32,7 +33,6 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 import numpy as np  # noqa: E402
-from _cli import quick_main  # noqa: E402  (bench/_cli.py: the shared --quick command line)
 
 from avr_nodes import experiments as ex  # noqa: E402
 from avr_nodes.experiments.cli import DEFAULT_SOURCE  # noqa: E402
@@ -70,7 +70,11 @@ def run(quick: bool = False) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return quick_main(__doc__, run, "one episode per class and policy (the CI smoke)", argv, width=40)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="one episode per class and policy (the CI smoke)")
+    for key, value in run(ap.parse_args(argv).quick).items():
+        print(f"{key:40s} {value:10.3f}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -23,6 +23,7 @@ model (about two minutes; cached after).
 
 from __future__ import annotations
 
+import argparse
 import sys
 import time
 from pathlib import Path
@@ -34,7 +35,6 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
         sys.path.insert(0, p)
 
 import numpy as np  # noqa: E402
-from _cli import quick_main  # noqa: E402  (bench/_cli.py: the shared --quick command line)
 
 from avr_nodes.assembly import Pipeline  # noqa: E402
 from avr_nodes.core.episode import EpisodeRun  # noqa: E402
@@ -120,7 +120,12 @@ def run(quick: bool = False, n_beliefs: int = 12, seed: int = 0) -> dict[str, fl
 
 
 def main(argv: list[str] | None = None) -> int:
-    return quick_main(__doc__, run, "two beliefs, every figure (the CI smoke)", argv, width=40)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="two beliefs, every figure (the CI smoke)")
+    args = ap.parse_args(argv)
+    for key, value in run(args.quick).items():
+        print(f"{key:40s} {value:10.3f}")
+    return 0
 
 
 if __name__ == "__main__":

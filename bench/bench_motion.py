@@ -19,6 +19,7 @@ jobs load the machine). ``--quick``: 3 moves an arm instead of 20.
 """
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import sys
 import time
@@ -31,7 +32,6 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 
 import numpy as np  # noqa: E402
 import pinocchio as pin  # noqa: E402
-from _cli import quick_main  # noqa: E402  (bench/_cli.py: the shared --quick command line)
 
 from avr_nodes.core.arm_config import load_arm_config  # noqa: E402
 from avr_nodes.core.collision import CollisionChecker  # noqa: E402
@@ -136,7 +136,11 @@ def run(quick: bool = False, seed: int = 0) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return quick_main(__doc__, run, "3 moves an arm instead of 20 (the CI smoke)", argv)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="3 moves an arm instead of 20 (the CI smoke)")
+    for key, value in run(ap.parse_args(argv).quick).items():
+        print(f"{key:34s} {value:10.3f}")
+    return 0
 
 
 if __name__ == "__main__":

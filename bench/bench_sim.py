@@ -11,6 +11,7 @@ the table and the IK add to an image). ``--quick``: 5 renders, steps and IK solu
 """
 from __future__ import annotations
 
+import argparse
 import sys
 import tempfile
 import time
@@ -22,7 +23,6 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
         sys.path.insert(0, str(ROOT / sub))
 
 import numpy as np  # noqa: E402
-from _cli import quick_main  # noqa: E402  (bench/_cli.py: the shared --quick command line)
 
 FIGURES = ("model_view_ms_64", "model_view_ms_128", "episode_step_ms_64", "ik_warm_ms", "episode_step_over_model_view_64")
 
@@ -73,7 +73,11 @@ def run(quick: bool = False) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return quick_main(__doc__, run, "a few renders, steps and IK solutions (the CI smoke)", argv)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="a few renders, steps and IK solutions (the CI smoke)")
+    for key, value in run(ap.parse_args(argv).quick).items():
+        print(f"{key:34s} {value:10.3f}")
+    return 0
 
 
 if __name__ == "__main__":
