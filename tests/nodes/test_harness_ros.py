@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import os
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -96,3 +98,17 @@ def test_another_domain_does_not_see_it(ros_context_factory):
         ex_there.shutdown()
         for n in (pub_node, same_node, other_node):
             n.destroy_node()
+
+
+def test_no_two_tests_take_the_same_domain_offset_within_a_band():
+    """A test's processes and outsiders get ``offset_domain(k)`` / ``outsider.domain(k)``, the k-th domain of the
+    worker's band. Endpoints can linger after a process is gone, so two tests whose k agree modulo the band's size
+    (50 with `make test`'s two workers) could see each other's lingering planner: every literal k of the suite
+    must differ from the others modulo 50 (and not be 0 modulo 50, the run's own domain)."""
+    pattern = re.compile(r"(?:offset_domain|outsider\.domain|[^_\w]domain)\((\d+)\)")
+    seen: dict[int, list[str]] = {}
+    for path in sorted(Path(__file__).resolve().parents[1].rglob("*.py")):
+        for k in pattern.findall(path.read_text()):
+            seen.setdefault(int(k) % 50, []).append(f"{path.name}:{k}")
+    shared = {r: where for r, where in seen.items() if len(where) > 1 or r == 0}
+    assert not shared, shared

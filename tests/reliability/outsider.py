@@ -37,10 +37,8 @@ MATCH_TIMEOUT_S = 30.0
 def domain(k: int) -> int:
     """A ROS domain of one test's own, ``k`` steps from the run's (``support.ros.offset_domain``): an outsider's
     endpoints linger after it is gone when its goodbye is lost (until their lease expires), and a later test must
-    not see them (a publisher of ``avr/episode`` that lingers is a second planner). ``k`` 0, 29, 37, 49 and 99 are
-    other tests' (or the run's own) domains."""
-    if k % 100 in (0, 29, 37, 49, 99):
-        raise ValueError(f"domain offset {k} is taken by another test")
+    not see them (a publisher of ``avr/episode`` that lingers is a second planner). No two tests share an offset
+    within a worker's band (``tests/nodes/test_harness_ros.py`` checks every literal offset of the suite)."""
     return offset_domain(k)
 
 

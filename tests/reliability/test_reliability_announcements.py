@@ -121,7 +121,7 @@ def test_a_conflict_from_a_sender_that_leaves_is_waited_out_not_the_end_of_the_r
     """The run loop checks the graph after a failed episode (``wait_for_graph``); a second
     termination announced by a process that leaves a moment later must not end the run there (the
     hostile soak lost 147 of 200 episodes so: the check refused the conflict at once)."""
-    domain = outsider.domain(93)
+    domain = outsider.domain(94)
     ctx = ros_context_factory(domain)
     parts = synthetic_components()
     nodes = make_graph_nodes(parts, ctx, "random", simulator_factory=FakeSimulator)

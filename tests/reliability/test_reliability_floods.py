@@ -27,7 +27,7 @@ TRIES = 3
 
 @pytest.mark.ros
 def test_a_timeout_under_a_flood_names_the_flooded_topic_and_its_publishers(ros_context_factory):
-    domain = outsider.domain(87)
+    domain = outsider.domain(86)
     ctx = ros_context_factory(domain)
     parts = synthetic_components()
     nodes = make_graph_nodes(parts, ctx, "random", simulator_factory=FakeSimulator)

@@ -48,7 +48,7 @@ def _reset(stamp: int) -> dict:
 
 
 def test_an_episode_start_from_the_far_future_is_refused_and_locks_nobody_out(ros_context_factory):
-    domain = outsider.domain(53)
+    domain = outsider.domain(54)
     ros_context = ros_context_factory(domain)
     parts = synthetic_components()
     nodes = make_graph_nodes(parts, ros_context, "random", simulator_factory=FakeSimulator)
@@ -114,7 +114,7 @@ def test_the_margin_is_a_parameter_of_every_recognition_node(ros_context):
 
 @pytest.mark.sim
 def test_a_reset_from_the_far_future_does_not_lock_the_simulator(ros_context_factory, tmp_path):
-    domain = outsider.domain(59)
+    domain = outsider.domain(56)
     ros_context = ros_context_factory(domain)
     pytest.importorskip("pybullet")
     from avr_sim.sim_node import SimulatorNode

@@ -278,7 +278,7 @@ def test_forged_travel_is_refused_and_the_steps_own_report_kept(ros_context_fact
 
 # ---------------------------------------------------------------------------------------------- item 7: the boundary
 def test_bad_camera_frames_are_dropped_and_counted_and_the_capture_waits_for_a_good_one(ros_context_factory):
-    domain = outsider.domain(79)
+    domain = outsider.domain(80)
     ctx = ros_context_factory(domain)
     holder: list[ViewpointDriverNode] = []
     # the good camera's frames come only once the driver has dropped bad ones during the capture

@@ -10,7 +10,7 @@ from support.ros import offset_domain
 soak = pytest.importorskip("soak")
 
 #: the soak's own domain (outsider.domain's offsets are other tests')
-DOMAIN_ID = offset_domain(91)
+DOMAIN_ID = offset_domain(92)
 
 
 def test_a_refusal_of_several_lines_is_one_reason_with_its_continuation():
