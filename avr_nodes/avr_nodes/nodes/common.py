@@ -163,6 +163,14 @@ class ErrorReporter:
                                        throttle_duration_sec=LOG_THROTTLE_S)
 
 
+def _shutting_down(node: Node) -> bool:
+    """Whether ``node``'s context is shut down or shutting down (then its publishers and counts are invalid)."""
+    try:
+        return not node.context.ok()
+    except Exception:  # noqa: BLE001 - a context already torn down
+        return True
+
+
 class _Guarded:
     """A callback that catches its unexpected exceptions: reported (:func:`guard_callbacks`), never raised."""
 
@@ -173,6 +181,10 @@ class _Guarded:
         try:
             return self.inner(*args)
         except Exception as err:  # noqa: BLE001 - the one place no callback's exception can stop the executor
+            if _shutting_down(self.node):  # Ctrl-C: a callback that met the closing context is no defect
+                log.debug("%s: %s in the callback of %s while the context shuts down", self.node.get_name(),
+                          type(err).__name__, self.what)
+                return None
             self._report(args, err)
             return None
 
