@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from avr_nodes.core.policy import POLICY_NAMES, PolicyPluginError, needs_experience, policy_names, policy_spec
+from support.ros import offset_domain
 
 REPO = Path(__file__).resolve().parents[2]
 PAGE = REPO / "docs" / "plugins.md"
@@ -201,6 +202,8 @@ def test_the_planner_runs_a_plugin_policy_through_the_graph(turn_installed, tmp_
     from avr_nodes.nodes.planner import cli
 
     monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    # a domain of its own: another test's graph on the run's domain may still be announcing itself
+    monkeypatch.setenv("ROS_DOMAIN_ID", str(offset_domain(2)))
     monkeypatch.setattr(cli, "install_signal_handlers", lambda: None)
     scenario = Scenario.load("cups").replace(
         name="tiny", image_width=16, image_height=16, model_azimuth_step_deg=30.0, n_components=4,
