@@ -279,10 +279,11 @@ DEPARTURES: tuple[Departure, ...] = (
         "`figures_table3_nc20_shortfall/` against `figures_table3_nc20/`",
     ),
     (
-        "EKL distances scaled before Eq. 31",
+        "D in tenths of a nat (a unit of D)",
         "ekl_distance_scale",
-        "the extended KL distances times c, i.e. the kernel width D in other units",
-        "none (c = 1)",
+        "Eq. 31 sees the extended KL distances in units of 1/c nat (c = 10: the paper's D range 2..50 works; a "
+        "shipped D of 10 c means the kernel of D = 10 nats before)",
+        "D's unit not stated (c = 1: nats)",
         lambda s: s.ekl_distance_scale != 1.0,
         "`cups_table1_scale10/` against `cups_full_250/`",
     ),

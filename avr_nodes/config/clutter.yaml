@@ -38,7 +38,10 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    kernel_width_d: 10.0
+    # D in tenths of a nat of the EKL (ekl_distance_scale: 10, docs/policy.md): D = 100 is the D = 10 nats shipped
+    # before the unit changed (the same kernel; not re-tuned in the new unit)
+    ekl_distance_scale: 10.0
+    kernel_width_d: 100.0
     # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
     q_prior_weight: 0.01
     ekl: fast
@@ -46,6 +49,9 @@
     ekl_elevation_step_deg: 5.0
     parzen_bandwidth_deg: 0.0
     n_train_episodes: 50
+    # training episodes end at the class certainty (the paper's termination in training; with the entropy reward
+    # the same as "terminal", core.training). The stored clutter run (docs/results/clutter/) predates it (t_max)
+    train_returns: terminal_shortfall
     t_max: 6
     certainty_threshold: 0.9
     policy: rl

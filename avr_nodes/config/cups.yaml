@@ -34,10 +34,14 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    # D on this implementation's EKL scale (with the 30-degree window below: a move's nearest stored pair is at
-    # EKL ~ 0-2, unrelated states at ~ 20-30); D = 2..3 measured good for every gamma in {0, 0.5, 1}, D >= 5-10
-    # lets the many unrelated pairs wash Q-hat out (docs/policy.md)
-    kernel_width_d: 3.0
+    # D and its unit. The kernel of Eq. 31 sees the EKL distances in tenths of a nat (ekl_distance_scale: 10): a
+    # declared change of units, in which the paper's D range 2..50 works (Table 1 at 250 per class, seed 0:
+    # 93.9-96.8 % at t = 2 over the whole grid, docs/results/cups_table1_scale10_terminal/). D = 30 here is the
+    # D = 3 nats the scenario shipped with before the unit changed (the same kernel; with the 30-degree window
+    # below a move's nearest stored pair is at EKL ~ 0-2 nats, unrelated states at ~ 20-30; docs/policy.md).
+    # ekl_distance_scale: 1 and kernel_width_d: 3 give the old units back.
+    ekl_distance_scale: 10.0
+    kernel_width_d: 30.0
     # no pseudo-pair: the paper's Eq. 22 exactly (measured equal to 0.01 with the window below; the pseudo-pair
     # was needed only against the 1-degree window's extrapolation; see core/policy.py and docs/policy.md)
     q_prior_weight: 0.0
@@ -53,6 +57,11 @@
     # t = 2 for gamma 0 / 0.5 / 1 at D 3 (20 degrees: the same at gamma 0 and 0.5, worse at gamma 1; docs/policy.md)
     parzen_bandwidth_deg: 30.0
     n_train_episodes: 10
+    # training episodes end at the class certainty, as the paper's termination does in training (sections 2.1
+    # and 6.2); with the entropy reward the shortfall rule is the same as "terminal" (core.training). train_returns:
+    # t_max (every training episode to T_max) is the behaviour before, for comparison: at the grid's D it fails
+    # 10 of Table 1's 15 cells (docs/results/cups_full_250/).
+    train_returns: terminal_shortfall
     t_max: 8
     certainty_threshold: 0.9
     policy: rl

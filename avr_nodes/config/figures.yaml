@@ -39,7 +39,10 @@
     reward: class_certainty
     action_cost: 0.0
     gamma: 0.0
-    kernel_width_d: 2.0
+    # D in tenths of a nat of the EKL (ekl_distance_scale: 10, the unit in which the paper's D range 2..50 works;
+    # docs/policy.md): D = 20 is the D = 2 nats shipped before the unit changed (the same kernel)
+    ekl_distance_scale: 10.0
+    kernel_width_d: 20.0
     # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
     q_prior_weight: 0.01
     ekl: fast
@@ -47,6 +50,11 @@
     ekl_elevation_step_deg: 5.0
     parzen_bandwidth_deg: 0.0
     n_train_episodes: 25
+    # training episodes end at the class certainty (the paper's termination in training, 2.1 and 6.2), each reward
+    # counted by its shortfall from the goal (core.training): on the tuning seed 0 the gamma = 1 row went from 16-18
+    # undecided of 200 under "terminal" to 0-2 (docs/policy.md, "Counting by the shortfall"); with gamma = 0 the
+    # moves are those of "terminal". t_max: every training episode to T_max, the behaviour before
+    train_returns: terminal_shortfall
     t_max: 8
     certainty_threshold: 0.9
     policy: rl

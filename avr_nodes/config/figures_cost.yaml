@@ -49,7 +49,10 @@
     min_move_deg: 45.0
     # gamma > 0: the learned policy can trade a costly move now against fewer views later
     gamma: 0.5
-    kernel_width_d: 2.0
+    # D in tenths of a nat of the EKL (ekl_distance_scale: 10, docs/policy.md): D = 20 is the D = 2 nats shipped
+    # before the unit changed (the same kernel)
+    ekl_distance_scale: 10.0
+    kernel_width_d: 20.0
     # pessimistic pseudo-pair in Q-hat (0: Eq. 22 exactly; see core/policy.py)
     q_prior_weight: 0.01
     ekl: fast
@@ -59,6 +62,10 @@
     # N_R: 50 random training episodes per class (figures: 25); with 25 the priced policy travelled 0.75 x
     # info_gain's, with 50 0.69 x (docs/results/figures_cost/NOTES.md)
     n_train_episodes: 50
+    # training episodes end at the class certainty, rewards counted by their shortfall (core.training): on seed 0
+    # the learned policy travelled 3.89 rad (0.60 x info_gain's) at 96.5 % at T_max against 4.48 rad at 97.0 %
+    # under t_max (docs/results/figures_cost/shortfall/, a tuning seed); t_max: the behaviour before
+    train_returns: terminal_shortfall
     t_max: 8
     certainty_threshold: 0.9
     policy: rl

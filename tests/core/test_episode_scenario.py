@@ -20,7 +20,10 @@ def test_paper_scenarios_load_with_the_paper_values():
     assert figures.reward == "class_certainty" and figures.image_noise_sigma > 0
     assert (clutter.features, len(clutter.wavelet_shifts()), clutter.t_max, clutter.n_train_episodes) == (
         "wavelet", 25, 6, 50)
-    assert (clutter.n_particles, clutter.kernel_width_d, clutter.gamma) == (1200, 10.0, 0.0)
+    assert (clutter.n_particles, clutter.kernel_width_d, clutter.gamma) == (1200, 100.0, 0.0)
+    # D in tenths of a nat (the unit in which the paper's 2..50 works), training to the class certainty
+    for s in (Scenario.load("cups"), Scenario.load("figures"), clutter):
+        assert (s.ekl_distance_scale, s.train_returns) == (10.0, "terminal_shortfall")
     assert len(clutter.model_azimuths()) * len(clutter.model_elevations()) == 36 * 8
     assert cups.name == "cups" and figures.space.dims == 2
 
@@ -97,7 +100,8 @@ def test_pipeline_builds_caches_and_runs(tmp_path, caplog):
         model = first.model()
         base = first.experience()
     assert "building the object model" in caplog.text and "training the experience base" in caplog.text
-    assert model.features.shape[:2] == (4, 36) and base.size == 4 * 1 * 2
+    # one training episode per class, T_max - 1 moves at most (it ends at the class certainty)
+    assert model.features.shape[:2] == (4, 36) and 0 < base.size <= 4 * 1 * 2
     assert base.config["model_checksum"] == model.checksum
     # a second pipeline loads both from the cache
     caplog.clear()
@@ -163,7 +167,11 @@ def test_pipeline_2d_gibbs_with_estimated_mu(tmp_path, caplog):
     assert pipe.gibbs_mu() == mu  # estimated once, seeded
     assert Pipeline(scenario, cache_dir=tmp_path, progress=False).gibbs_mu(n_samples=24) == mu
     base = pipe.experience()
-    assert base.size == 4 * 2 and base.space.dims == 2 and np.all((base.q >= 0.25) & (base.q <= 1.0))
+    assert 0 < base.size <= 4 * 2 and base.space.dims == 2
+    # the scenario's rule counts each class-certainty reward by its shortfall from the goal 1: returns in (-1, 0]
+    # (gamma 0: one reward) instead of the rewards themselves in [1/k, 1]
+    assert base.config["train_returns"] == "terminal_shortfall"
+    assert np.all((base.q > -1.0) & (base.q <= 0.0))
     res = run_episode(pipe.make_environment("views", seed=1), pipe.observation_model(), pipe.make_filter(2),
                       pipe.make_policy("rl"), pipe.termination(), 1, np.array([100.0, 40.0]), np.random.default_rng(0))
     lo, hi = scenario.elevation_min_deg, scenario.elevation_max_deg

@@ -112,7 +112,9 @@ def test_train_experience_terminal_is_the_t_max_run_cut_at_the_certainty():
 
 def test_scenario_key_and_config_comparison():
     s = Scenario.load("cups")
-    assert s.train_returns == "t_max" == TRAIN_RETURNS[0]
+    # the shipped scenario ends training episodes at the class certainty; t_max (the rule before) stays a key
+    assert s.train_returns == "terminal_shortfall" and TRAIN_RETURNS[0] == "t_max"
+    assert s.replace(train_returns="t_max").train_returns == "t_max"
     assert s.replace(train_returns="terminal").train_returns == "terminal"
     with pytest.raises(ValueError, match="train_returns"):
         s.replace(train_returns="certainty")
@@ -152,8 +154,8 @@ def test_the_planner_compares_the_distance_scale():
     from avr_nodes.nodes.components import POLICY_SETTINGS
 
     s = Scenario.load("cups")
-    settings = [{k: getattr(x, k) for k in POLICY_SETTINGS} for x in (s, s.replace(ekl_distance_scale=10))]
-    assert settings[0]["ekl_distance_scale"] == 1.0 and settings[0] != settings[1]  # what from_pipeline sends
+    settings = [{k: getattr(x, k) for k in POLICY_SETTINGS} for x in (s, s.replace(ekl_distance_scale=1))]
+    assert settings[0]["ekl_distance_scale"] == 10.0 and settings[0] != settings[1]  # what from_pipeline sends
 
 
 def test_terminal_returns_give_the_remaining_steps_the_goal_reward():
@@ -176,7 +178,8 @@ def test_terminal_returns_give_the_remaining_steps_the_goal_reward():
     cups, figures = Scenario.load("cups"), Scenario.load("figures")
     assert "terminal_goal_reward" not in cups.replace(train_returns="terminal").experience_config("c")
     assert figures.replace(train_returns="terminal").experience_config("c")["terminal_goal_reward"] == 1.0
-    assert "terminal_goal_reward" not in figures.experience_config("c")
+    assert "terminal_goal_reward" not in figures.replace(train_returns="t_max").experience_config("c")
+    assert figures.experience_config("c")["terminal_goal_reward"] == 1.0  # shipped: terminal_shortfall
 
 
 def test_terminal_shortfall_counts_each_reward_by_what_it_falls_short_of_the_goal():

@@ -172,6 +172,19 @@ def test_figures_and_clutter_settings():
     t4 = [s for s in full if "table4" in s.groups and s.policy == "rl"]
     assert {(s.n_components, s.kernel_width) for s in t4} == {(5, 10.0), (5, 20.0), (20, 10.0), (20, 20.0)}
     assert {s.n_components for s in full if s.policy == "random"} == {5, 20}
+    # the N_c = 5 rows of --full use three between-class components, and say so in every row's name
+    assert {(s.n_components, s.between_class) for s in full} == {(5, 3), (20, None)}
+    assert all(("B=3" in s.name) == (s.n_components == 5) for s in full)
+    # explicit eigenspaces: N plain, N:B between-class (the --n-components parser gives (N, B) pairs)
+    plain = ex.default_settings("figures", full=True, n_components=[5, 20])
+    assert {(s.n_components, s.between_class) for s in plain} == {(5, None), (20, None)}
+    parse = ex.build_parser().parse_args
+    assert parse(["--n-components", "5:3,20"]).n_components == [(5, 3), (20, None)]
+    only5 = ex.default_settings("figures", full=True, n_components=parse(["--n-components", "5:3"]).n_components)
+    assert {(s.n_components, s.between_class) for s in only5} == {(5, 3)} and len(only5) == 15 + 2 + 2
+    for bad in ("5:5", "0", "5:x", ","):
+        with pytest.raises(SystemExit):
+            parse(["--n-components", bad])
     # --set reward=entropy: the swept rows take it (Table 4 at every gamma and D), they do not override it
     t4_grid = ex.default_settings("figures", policies=["rl"], gammas=[0.0, 1.0], kernel_widths=[2.0, 50.0],
                                   reward="entropy")

@@ -61,3 +61,25 @@ def test_config_records_the_calibrated_gibbs_mu_only_when_calibrated(tmp_path, m
     fixed = ex.PipelineEpisodeSource("cups", overrides={**SHRINK, "likelihood": "gibbs", "gibbs_mu": 0.5})
     assert "gibbs_mu_calibrated" not in fixed.config()
     assert "gibbs_mu_calibrated" not in ex.PipelineEpisodeSource("cups", overrides=SHRINK).config()
+
+
+def test_a_row_with_an_eigenspace_of_its_own_calibrates_its_own_gibbs_mu(tmp_path, monkeypatch):
+    """figures' mu (0.0264) belongs to its N_c = 20: an N_c = 5 row (--full) calibrates its own, unless --set fixes
+    one; the row's summary entry says which mu it used."""
+    monkeypatch.setenv("AVR_CACHE_DIR", str(tmp_path / "cache"))
+    figures = ex.PipelineEpisodeSource("figures")
+    assert figures.scenario.gibbs_mu > 0
+    assert figures.scenario_for(ex.Setting("rl", n_components=5, between_class=3)).gibbs_mu == 0.0
+    assert figures.scenario_for(ex.Setting("random", n_components=5)).gibbs_mu == 0.0
+    assert figures.scenario_for(ex.Setting("rl", gamma=0.5)).gibbs_mu == figures.scenario.gibbs_mu
+    assert figures.scenario_for(ex.Setting("rl", n_components=20)).gibbs_mu == figures.scenario.gibbs_mu  # its own
+    fixed = ex.PipelineEpisodeSource("figures", overrides={"gibbs_mu": 0.05})
+    assert fixed.scenario_for(ex.Setting("rl", n_components=5)).gibbs_mu == 0.05
+    # the calibrated mu of such a row (cups made Gibbs, shrunk: cheap to build)
+    src = ex.PipelineEpisodeSource("cups", overrides={**SHRINK, "likelihood": "gibbs", "gibbs_mu": 0.5})
+    assert src.setting_config(ex.Setting("random", n_components=5)) == {}  # --set gibbs_mu: kept, nothing resolved
+    auto = ex.PipelineEpisodeSource("cups", overrides={**SHRINK, "likelihood": "gibbs", "gibbs_mu": 0})
+    own = auto.setting_config(ex.Setting("random", n_components=4))
+    with auto.pipeline(ex.Setting("random", n_components=4)) as pipe:
+        assert own == {"gibbs_mu_calibrated": pipe.gibbs_mu()} and own["gibbs_mu_calibrated"] > 0
+    assert auto.setting_config(ex.Setting("random")) == {}  # the scenario's own eigenspace: config() says it

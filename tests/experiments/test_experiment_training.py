@@ -92,7 +92,8 @@ def test_the_experiment_trains_on_its_workers_the_base_the_pipeline_trains_alone
     alone = Pipeline(scenario.replace(gamma=1.0), cache_dir=tmp_path / "alone", progress=False)
     alone_base = alone.experience()  # trained in this process, episode after episode
     spread_base = gammas[1].experience()
-    assert spread_base.size == alone_base.size == 4 * CUPS["n_train_episodes"] * (CUPS["t_max"] - 1)
+    # the scenario's training episodes end at the class certainty: at most T_max - 1 pairs an episode
+    assert 0 < spread_base.size == alone_base.size <= 4 * CUPS["n_train_episodes"] * (CUPS["t_max"] - 1)
     same_base(spread_base, alone_base)
     for p in [*gammas, alone]:
         p.close()

@@ -155,7 +155,7 @@ def test_planner_executable_trains_then_recognizes_with_that_experience(cups, tm
     assert custom["mode"] == "train" and custom["policy"] == "random", custom
     assert f"experience base written: {experience}" in train.stdout
     base = ExperienceBase.load(experience)
-    assert base.size == 2 * (pipe.scenario.t_max - 1)  # training runs every episode to T_max
+    assert 0 < base.size <= 2 * (pipe.scenario.t_max - 1)  # each episode ends at the class certainty
     recognize = subprocess.run([str(exe), "--seed", "1", *common, "--no-record"], env=env, capture_output=True,
                                text=True, timeout=120)
     assert recognize.returncode == 0, recognize.stderr

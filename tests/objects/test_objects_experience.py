@@ -123,9 +123,11 @@ def test_a_train_run_leaves_the_demo_result_unchanged(cups, tmp_path):
     assert train.returncode == 0, train.stderr
     written = re.search(r"experience base written: (\S+\.train-\d{3}\.npz)", train.stdout)
     assert written is not None, train.stdout
-    triples = 2 * (cups.scenario.t_max - 1)
-    assert f"train summary: 2 episode(s) completed, {triples} (state, action, Q) triples -> {written.group(1)}" \
-        in train.stdout
+    summary = re.search(r"train summary: 2 episode\(s\) completed, (\d+) \(state, action, Q\) triples -> (\S+)",
+                        train.stdout)
+    assert summary is not None and summary.group(2) == written.group(1), train.stdout
+    # each training episode ends at the class certainty (the scenario's train_returns): T_max - 1 moves at most
+    assert 0 < int(summary.group(1)) <= 2 * (cups.scenario.t_max - 1)
     assert f"--experience-file {written.group(1)}" in train.stdout and "mean views" not in train.stdout
     assert _digest(default) == digest
     assert recognize() == before

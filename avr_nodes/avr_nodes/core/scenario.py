@@ -117,15 +117,15 @@ class Scenario:
     # reward units per radian of joint travel of a move (core.travel; needs an arm); 0: none
     travel_cost_per_rad: float = 0.0
     gamma: float = 0.0
-    kernel_width_d: float = 10.0
+    kernel_width_d: float = 20.0  # in the EKL unit below (tenths of a nat by default; the paper's 2..50)
     # pessimistic pseudo-pair of Q-hat; 0: Eq. 22 exactly. The one default is the policy's (KernelQConfig)
     q_prior_weight: float = KernelQConfig.prior_weight
     ekl: str = "fast"
     ekl_azimuth_step_deg: float = 1.0
     ekl_elevation_step_deg: float = 5.0
     parzen_bandwidth_deg: float = 0.0  # 0: the spacing of evenly spread particles
-    # the EKL distances are multiplied by this before the kernel of Eq. 31 (a normalisation of D; 1: none)
-    ekl_distance_scale: float = 1.0
+    # the unit of D: Eq. 31 sees the EKL distances in units of 1/this nat (10: D in tenths of a nat; 1: nats)
+    ekl_distance_scale: float = 10.0
     # the shortest move the learned policy considers, degrees (0: every move; for a priced policy)
     min_move_deg: float = 0.0
     # faithful EKL only (1-D): its Parzen densities tabulated at this step, degrees (0: exact sums; core.ekl.faithful)
@@ -137,8 +137,8 @@ class Scenario:
     lookahead_simulations: int = 128
     lookahead_depth: int = 2
     n_train_episodes: int = 10
-    # where a training episode ends: t_max (every view) or terminal (the class certainty, core.training)
-    train_returns: str = "t_max"
+    # where a training episode ends (core.training): at the class certainty, rewards by their shortfall; t_max: every view
+    train_returns: str = "terminal_shortfall"
     t_max: int = 8
     certainty_threshold: float = 0.9
     policy: str = "rl"
@@ -236,7 +236,7 @@ class Scenario:
         self._number("n_particles", 1, integer=True)
         self._number("kernel_width_d", 0, lo_open=True, text="a number > 0 (the kernel width D of Eq. 31)")
         self._choice("ekl", EKLS)
-        self._number("ekl_distance_scale", 0, lo_open=True, text="a number > 0 (1: no normalisation of D)")
+        self._number("ekl_distance_scale", 0, lo_open=True, text="a number > 0 (the unit of D: 1/this nat; 1: nats)")
         self._number("ekl_azimuth_step_deg", 0, 90, lo_open=True)
         self._divides("ekl_azimuth_step_deg", 360.0, "360")
         self._number("ekl_elevation_step_deg", 0, lo_open=True)

@@ -70,6 +70,25 @@ def _list_arg(convert: Callable[[str], N], what: str) -> Callable[[str], list[N]
     return parse
 
 
+def _eigenspaces_arg(text: str) -> list[tuple[int, int | None]]:
+    """``--n-components``: N_c entries, each ``N`` (the plain eigenspace) or ``N:B`` (B of the N rows between-class
+    directions, the scenario key between_class_components), e.g. ``5:3,20``."""
+    out: list[tuple[int, int | None]] = []
+    for entry in (x.strip() for x in text.split(",") if x.strip()):
+        nc, sep, bc = entry.partition(":")
+        try:
+            space = (int(nc), int(bc) if sep else None)
+        except ValueError:
+            space = (0, None)
+        if space[0] < 1 or (space[1] is not None and not 0 <= space[1] < space[0]):
+            raise argparse.ArgumentTypeError(f"expected comma-separated N_c entries N or N:B (0 <= B < N), e.g. "
+                                             f"5:3,20, got {text!r}")
+        out.append(space)
+    if not out:
+        raise argparse.ArgumentTypeError(f"expected comma-separated N_c entries N or N:B, got {text!r}")
+    return out
+
+
 def _names_arg(allowed: Sequence[str]) -> Callable[[str], list[str]]:
     def parse(text: str) -> list[str]:
         names = [x.strip() for x in text.split(",") if x.strip()]
@@ -126,7 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--kernel-widths", type=floats, default=None, help="rl: kernel width D grid, e.g. 2,5,10")
     p.add_argument("--n-train", type=ints, default=None,
                    help="rl: N_R grid (training episodes per class); cups: gives Fig. 5")
-    p.add_argument("--n-components", type=ints, default=None, help="figures: N_c grid, e.g. 5,20")
+    p.add_argument("--n-components", type=_eigenspaces_arg, default=None, metavar="N[:B],...",
+                   help="figures: N_c grid, e.g. 5,20 (plain eigenspaces); N:B gives B of the N rows to between-class "
+                        "directions (--full runs 5:3,20)")
     p.add_argument("--backgrounds", type=_names_arg(BACKGROUNDS), default=None,
                    help="clutter: backgrounds among uniform,mild,heavy (default all)")
     p.add_argument("--full", action="store_true", help="the paper's full grid for the scenario")

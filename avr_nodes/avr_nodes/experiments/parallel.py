@@ -318,6 +318,9 @@ def _policy_entries(source: EpisodeSource, settings: Sequence[Setting], records:
         entry["setting"] = s.params()
         entry["groups"] = list(s.groups)
         entry["prepare_seconds"] = prepare_times[s.name]
+        resolved = getattr(source, "setting_config", None)
+        if resolved is not None and (extra := resolved(s)):
+            entry["resolved"] = extra
         entry["evaluate_cpu_seconds"] = float(sum(r.seconds for r in records[s]))
         policies[s.name] = entry
     pooled: dict[str, list[Setting]] = {}

@@ -73,7 +73,9 @@ class EpisodeSource(Protocol):
     """Where episodes come from. Built once per worker process from a picklable spec.
 
     A source may also offer ``canonical(setting)``: a key under which settings that are the same run
-    (e.g. N_R given explicitly at the scenario's value) are run once and reported under every name.
+    (e.g. N_R given explicitly at the scenario's value) are run once and reported under every name, and
+    ``setting_config(setting)``: what the setting's run resolved beyond its parameters (e.g. a calibrated Gibbs mu),
+    stored in its summary entry as ``resolved``.
     """
 
     class_names: tuple[str, ...]

@@ -17,6 +17,7 @@ PAPER_POLICIES = ("rl", "random", "info_gain")
 __all__ = [
     "BACKGROUNDS",
     "CUPS_THEORETICAL_MIN_VIEWS",
+    "FULL_FIGURES_EIGENSPACES",
     "PAPER_EPISODES_PER_CLASS",
     "PAPER_EXTREME_KERNEL_WIDTHS",
     "PAPER_GAMMAS",
@@ -39,12 +40,14 @@ PAPER_KERNEL_WIDTHS = (2.0, 5.0, 10.0, 20.0, 50.0)
 PAPER_EXTREME_KERNEL_WIDTHS = (0.02, 0.05, 500.0, 1000.0)
 PAPER_N_TRAIN_SWEEP = (1, 2, 5, 10, 20)
 PAPER_EPISODES_PER_CLASS = 250
+#: figures' ``--full`` eigenspaces: (N_c, between-class components; None: the scenario's), the paper's N_c = 5 and 20
+FULL_FIGURES_EIGENSPACES: tuple[tuple[int | None, int | None], ...] = ((5, 3), (20, None))
 
 #: The values a setting parameter takes: numbers, the reward's name, the background's name.
 ParamValue = float | int | str
 #: What makes two settings the same run (``Setting.identity``).
 Identity = tuple[str, float | None, float | None, int | None, int | None, str | None, str | None,
-                 int | None]
+                 int | None, int | None]
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,8 @@ class Setting:
     ``None`` means "the scenario's value". ``groups`` names the tables/figures the row belongs to
     (it is not part of the identity: one run of a setting serves every table that shows it).
     ``train_seed`` (rl): the seed of the experience base's training episodes (``experiment
-    --train-seeds``; None: the scenario's).
+    --train-seeds``; None: the scenario's). ``between_class``: of the N_c eigenspace rows, how many follow what
+    tells the classes apart (the scenario key ``between_class_components``; figures' ``--full`` N_c = 5 rows).
     """
 
     policy: str
@@ -65,6 +69,7 @@ class Setting:
     reward: str | None = None
     background: str | None = None
     train_seed: int | None = None
+    between_class: int | None = None
     groups: tuple[str, ...] = field(default=(), compare=False, hash=False)
 
     def __post_init__(self) -> None:
@@ -82,28 +87,30 @@ class Setting:
             raise ValueError(f"background must be one of {BACKGROUNDS}, got {self.background!r}")
         if self.train_seed is not None and self.train_seed < 0:
             raise ValueError(f"the training seed must be >= 0, got {self.train_seed}")
+        if self.between_class is not None and self.between_class < 0:
+            raise ValueError(f"between-class components must be >= 0, got {self.between_class}")
 
     @property
     def identity(self) -> Identity:
         """What makes two settings the same run; baselines ignore the RL-only parameters."""
         if self.policy == "rl":
             return (self.policy, self.gamma, self.kernel_width, self.n_train, self.n_components, self.reward,
-                    self.background, self.train_seed)
-        return (self.policy, None, None, None, self.n_components, None, self.background, None)
+                    self.background, self.train_seed, self.between_class)
+        return (self.policy, None, None, None, self.n_components, None, self.background, None, self.between_class)
 
     def params(self) -> dict[str, ParamValue]:
         """The parameters that matter for this policy (None entries dropped)."""
-        keys: tuple[str, ...] = ("gamma", "kernel_width", "n_train", "n_components", "reward",
+        keys: tuple[str, ...] = ("gamma", "kernel_width", "n_train", "n_components", "between_class", "reward",
                                  "background", "train_seed")
         if self.policy != "rl":
-            keys = ("n_components", "background")
+            keys = ("n_components", "between_class", "background")
         return {k: getattr(self, k) for k in keys if getattr(self, k) is not None}
 
     @property
     def name(self) -> str:
         """``rl`` for the scenario's own setting; ``rl(gamma=0,D=10,...)`` when parameters are set."""
         short = {"gamma": "gamma", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c",
-                 "reward": "reward", "background": "bg", "train_seed": "base"}
+                 "between_class": "B", "reward": "reward", "background": "bg", "train_seed": "base"}
         parts = [f"{short[k]}={fmt_num(v)}" for k, v in self.params().items()]
         return self.policy + (f"({','.join(parts)})" if parts else "")
 
@@ -120,7 +127,8 @@ def fmt_num(v: object) -> str:
 
 def default_settings(scenario: str, *, full: bool = False, policies: Sequence[str] = PAPER_POLICIES,
                      gammas: Sequence[float] | None = None, kernel_widths: Sequence[float] | None = None,
-                     n_train: Sequence[int] | None = None, n_components: Sequence[int] | None = None,
+                     n_train: Sequence[int] | None = None,
+                     n_components: Sequence[int | tuple[int, int | None]] | None = None,
                      backgrounds: Sequence[str] | None = None, reward: str | None = None,
                      train_seeds: Sequence[int] | None = None) -> list[Setting]:
     """The rows to run. Without ``full`` and without grids: the scenario's own rl setting and the
@@ -179,30 +187,37 @@ def _cups_settings(rl: bool, baselines: Sequence[str], sweep: bool, full: bool, 
 
 
 def _figures_settings(rl: bool, baselines: Sequence[str], sweep: bool, full: bool, gammas: Sequence[float] | None,
-                      kernel_widths: Sequence[float] | None, n_components: Sequence[int] | None,
+                      kernel_widths: Sequence[float] | None,
+                      n_components: Sequence[int | tuple[int, int | None]] | None,
                       reward: str | None = None) -> list[Setting]:
     """Per N_c: Table 3 (class-certainty reward, gamma x D) and Table 4 (entropy reward, ``full``); ``reward``: the
-    gamma x D rows' reward instead of the class certainty (``--set reward=entropy``: Table 4 at every gamma and D)."""
+    gamma x D rows' reward instead of the class certainty (``--set reward=entropy``: Table 4 at every gamma and D).
+    ``full`` without ``n_components``: the paper's N_c = 5 and 20 (``FULL_FIGURES_EIGENSPACES``), the N_c = 5 rows with
+    three between-class components, named so in every row (``B=3``): five leading eigenvectors do not tell the
+    figures apart (one view at chance, docs/results/RESULTS.md); ``--n-components 5,20`` runs the plain rows,
+    ``--n-components 5:3`` the N_c = 5 rows of ``--full`` alone (entries ``N`` or ``(N, B)``)."""
     swept = reward or "class_certainty"
     group = "table4" if swept == "entropy" else "table3"
     out: list[Setting] = []
-    ncs = tuple(n_components) if n_components is not None else ((5, 20) if full else (None,))
-    for nc in ncs:
-        nc_ = None if nc is None else int(nc)
+    spaces: tuple[tuple[int | None, int | None], ...] = (
+        tuple((int(nc), None) if isinstance(nc, int) else (int(nc[0]), None if nc[1] is None else int(nc[1]))
+              for nc in n_components) if n_components is not None
+        else (FULL_FIGURES_EIGENSPACES if full else ((None, None),)))
+    for nc_, bc in spaces:
         if rl and sweep:
             gs = tuple(gammas) if gammas is not None else PAPER_GAMMAS
             ds = tuple(kernel_widths) if kernel_widths is not None else PAPER_KERNEL_WIDTHS
             for g in gs:
                 for d in ds:
-                    out.append(Setting("rl", gamma=g, kernel_width=d, n_components=nc_,
+                    out.append(Setting("rl", gamma=g, kernel_width=d, n_components=nc_, between_class=bc,
                                        reward=swept).with_groups(group))
             if full:
                 for d in (10.0, 20.0):
-                    out.append(Setting("rl", gamma=0.0, kernel_width=d, n_components=nc_,
+                    out.append(Setting("rl", gamma=0.0, kernel_width=d, n_components=nc_, between_class=bc,
                                        reward="entropy").with_groups("table4"))
         elif rl:
-            out.append(Setting("rl", n_components=nc_).with_groups("table3"))
-        out += [Setting(p, n_components=nc_).with_groups("table3", "table4") for p in baselines]
+            out.append(Setting("rl", n_components=nc_, between_class=bc).with_groups("table3"))
+        out += [Setting(p, n_components=nc_, between_class=bc).with_groups("table3", "table4") for p in baselines]
     return out
 
 

@@ -154,7 +154,9 @@ class CoreEpisodeSource:
 #: Setting fields -> scenario parameters (core.scenario.Scenario).
 SCENARIO_KEYS = {"gamma": "gamma", "kernel_width": "kernel_width_d", "n_train": "n_train_episodes",
                  "n_components": "n_components", "reward": "reward", "background": "background",
-                 "train_seed": "train_seed"}
+                 "train_seed": "train_seed", "between_class": "between_class_components"}
+#: the eigenspace keys: a setting that changes one calibrates its own Gibbs mu (Eq. 5) unless --set gives one
+EIGENSPACE_KEYS = ("n_components", "between_class_components")
 class PipelinePool:
     """The pipelines of one experiment, one per resolved scenario, sharing renderers, object models and
     observation models where their scenarios agree (``assembly.SharedParts``): the settings differ in learning
@@ -214,6 +216,15 @@ class PipelineEpisodeSource(CoreEpisodeSource):
                 out["gibbs_mu_calibrated"] = pipe.gibbs_mu()
         return out
 
+    def setting_config(self, setting: Setting) -> dict[str, Any]:
+        """What the setting resolved beyond its parameters: the Gibbs mu it calibrated for an eigenspace of its own."""
+        sc = self.scenario_for(setting)
+        own = any(getattr(sc, k) != getattr(self.scenario, k) for k in EIGENSPACE_KEYS)
+        if sc.likelihood != "gibbs" or sc.gibbs_mu != 0 or not own:
+            return {}
+        with self.pipeline(setting) as pipe:  # the shared likelihood of that eigenspace holds the mu it calibrated
+            return {"gibbs_mu_calibrated": float(getattr(pipe.observation_model(), "mu"))}
+
     def canonical(self, setting: Setting) -> Hashable:
         """Settings with the same policy and resolved scenario parameters are the same run."""
         scenario = self.scenario_for(setting)
@@ -231,7 +242,13 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         return self.scenario_for(setting).training_seed if needs_experience(setting.policy) else None
 
     def scenario_for(self, setting: Setting) -> Scenario:
-        changes = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
+        """The scenario of the setting. A setting with an eigenspace of its own (N_c, between-class components) and a
+        Gibbs likelihood calibrates its own mu (``gibbs_mu: 0``): the scenario's mu belongs to the scenario's N_c
+        (figures: 0.0264 for N_c = 20, near chance at N_c = 5), unless ``--set gibbs_mu=...`` fixed one."""
+        changes: dict[str, Any] = {SCENARIO_KEYS[k]: v for k, v in setting.params().items()}
+        if (self.scenario.likelihood == "gibbs" and "gibbs_mu" not in self.overrides
+                and any(k in changes and changes[k] != getattr(self.scenario, k) for k in EIGENSPACE_KEYS)):
+            changes["gibbs_mu"] = 0.0
         return self.scenario.replace(**changes) if changes else self.scenario
 
     def pipeline(self, setting: Setting) -> contextlib.AbstractContextManager[Pipeline]:

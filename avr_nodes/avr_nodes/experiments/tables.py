@@ -57,8 +57,8 @@ def row_label(entry: dict[str, Any], drop: Sequence[str] = ()) -> str:
         label = BASELINE_LABELS.get(entry["policy"], entry["policy"])
         extra = {k: v for k, v in entry["setting"].items() if k not in drop}
         return label + (" " + ", ".join(f"{k}={fmt_num(v)}" for k, v in extra.items()) if extra else "")
-    short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "reward": "reward",
-             "background": "background", "train_seed": "base"}
+    short = {"gamma": "γ", "kernel_width": "D", "n_train": "N_R", "n_components": "N_c", "between_class": "B",
+             "reward": "reward", "background": "background", "train_seed": "base"}
     parts = [f"{short[k]}={fmt_num(v)}" for k, v in entry["setting"].items() if k not in drop]
     return "planned (rl)" + (" " + ", ".join(parts) if parts else " (scenario defaults)")
 
@@ -281,7 +281,7 @@ def _comparable(pols: dict[str, Any], name: str) -> list[str]:
     """Baselines evaluated under the same conditions (N_c, background) as the setting ``name``."""
     ref = pols[name]["setting"]
     return [n for n, e in pols.items() if e["policy"] != "rl" and all(
-        e["setting"].get(k) == ref.get(k) for k in ("n_components", "background"))]
+        e["setting"].get(k) == ref.get(k) for k in ("n_components", "between_class", "background"))]
 
 
 def best_planned(summary: Summary) -> str | None:

@@ -34,10 +34,10 @@
     reward: entropy
     action_cost: 0.0
     gamma: 0.0
-    # D on this implementation's EKL scale (with the 30-degree window below: a move's nearest stored pair is at
-    # EKL ~ 0-2, unrelated states at ~ 20-30); D = 2..3 measured good for every gamma in {0, 0.5, 1}, D >= 5-10
-    # lets the many unrelated pairs wash Q-hat out (docs/policy.md)
-    kernel_width_d: 3.0
+    # D in tenths of a nat of the EKL (ekl_distance_scale: 10; cups.yaml, docs/policy.md): D = 30 is the D = 3
+    # nats shipped before the unit changed (the same kernel)
+    ekl_distance_scale: 10.0
+    kernel_width_d: 30.0
     # no pseudo-pair: the paper's Eq. 22 exactly (measured equal to 0.01 with the window below; the pseudo-pair
     # was needed only against the 1-degree window's extrapolation; see core/policy.py and docs/policy.md)
     q_prior_weight: 0.0
@@ -53,6 +53,9 @@
     # t = 2 for gamma 0 / 0.5 / 1 at D 3 (20 degrees: the same at gamma 0 and 0.5, worse at gamma 1; docs/policy.md)
     parzen_bandwidth_deg: 30.0
     n_train_episodes: 10
+    # training episodes end at the class certainty (the paper's termination in training; core.training). The
+    # stored view-set runs (docs/results/view_sets/) predate it (t_max)
+    train_returns: terminal_shortfall
     t_max: 8
     certainty_threshold: 0.9
     policy: rl
