@@ -23,6 +23,9 @@ The blocks:
   on the same episodes (runs of one scenario, seed and parameters are paired across folders), and
   what they say: "rl better", "no measured difference" or "rl worse" - where rl does not beat
   info_gain, the page says so.
+- ``status``: per paper table (``PAPER_TABLES``), the paper's numbers, the runs of the shipped
+  defaults on a held-out seed (no ``--set``, today's scenario file), the runs of other settings
+  (which keys differ), and whether the comparison is like for like (each departure named).
 - ``departures``: the departures from the paper, whether the shipped scenarios use them (read from
   their files and the code's defaults), and the measured effect: a paired difference from two stored
   runs with records that differ in that key alone, else "not measured with intervals yet"."""
@@ -356,11 +359,154 @@ def block_departures(runs: Sequence[Run]) -> list[str]:
     return out
 
 
+#: The paper's tables: (label, scenario, table group, which rl rows belong to it (their setting),
+#: the paper's numbers, transcribed from /work/shared/paper: the range of the planned rows' rate at
+#: t = 2 and the unplanned row).
+PaperTable = tuple[str, str, str, Callable[[dict[str, Any]], bool], str]
+PAPER_TABLES: tuple[PaperTable, ...] = (
+    ("Table 1: cups, γ × D", "cups", "table1", lambda st: True,
+     "planned 91.6-94.4 % at t = 2 (15 cells), μ_VP 2.20-2.27; unplanned 59.7 %"),
+    ("Table 2: cups, extreme D, γ = 0", "cups", "table2", lambda st: True,
+     "planned 56.2-82.2 % at t = 2 (D 0.02, 0.05, 500, 1000); unplanned 59.7 %"),
+    ("Table 3: figures, N_c = 5", "figures", "table3", lambda st: st.get("n_components") == 5,
+     "planned 64.3-78.3 % at t = 2 (15 cells); unplanned 64.8 %; one view 40.6-46.8 %"),
+    ("Table 3: figures, N_c = 20", "figures", "table3",
+     lambda st: st.get("n_components") in (None, 20),
+     "planned 64.9-78.5 % at t = 2 (15 cells); unplanned 66.2 %; one view 41.6-47.9 %"),
+    ("Table 4: figures, entropy reward, N_c = 5", "figures", "table4",
+     lambda st: st.get("n_components") == 5 and st.get("reward") == "entropy",
+     "planned 76.8-78.0 % at t = 2 (D 10, 20); unplanned 64.8 %"),
+)
+#: scenario parameters that do not make two runs' settings differ (the seeds have a column of their own)
+_SEED_KEYS = ("seed", "train_seed")
+
+
+def _table_rows(r: Run, group: str, selects: Callable[[dict[str, Any]], bool]) -> dict[str, list[EpisodeRecord]]:
+    """The rl rows of one paper table in a run, each with its records (a row of several training
+    bases: the records of all its bases), from ``episodes.jsonl`` alone."""
+    assert r.records is not None
+    rows: dict[str, list[EpisodeRecord]] = {}
+    for name, e in r.summary["policies"].items():
+        if e.get("policy") != "rl" or group not in e.get("groups", []) or not selects(e.get("setting", {})):
+            continue
+        if "pooled" in e.get("groups", []) or "base_of" in e:
+            continue
+        if "over_bases" in e:
+            recs = [x for n, b in r.summary["policies"].items() if b.get("base_of") == name
+                    for x in r.records.get(n, [])]
+        else:
+            recs = list(r.records.get(name, []))
+        if recs:
+            rows[name] = recs
+    return rows
+
+
+def _baseline(r: Run, policy: str, rows: dict[str, list[EpisodeRecord]]) -> str:
+    """The run's ``policy`` row under the conditions of the table's rows (N_c, between-class), or ''."""
+    assert r.records is not None
+    first = next(iter(rows))
+    ref = r.summary["policies"][first].get("setting", {})
+    for name, e in r.summary["policies"].items():
+        if e.get("policy") == policy and name in r.records and all(
+            e.get("setting", {}).get(k) == ref.get(k) for k in ("n_components", "between_class")
+        ):
+            recs = r.records[name]
+            ci = record_intervals(recs)[min(2, r.t_max) - 1]
+            return f"{policy} {_rate(summarize(recs, r.threshold, len(r.summary['class_names']))['rate_at_t'][min(2, r.t_max) - 1], ci)}"
+    return ""
+
+
+def _table_status(r: Run, rows: dict[str, list[EpisodeRecord]]) -> str:
+    """One run's rows of a paper table: the range of the rate at t = 2 over the rows, the lowest
+    lower interval bound, the undecided, the baselines; all from the records."""
+    k = len(r.summary["class_names"])
+    t2 = min(2, r.t_max) - 1
+    stats = [(summarize(recs, r.threshold, k), record_intervals(recs)[t2], len(recs)) for recs in rows.values()]
+    rates = [e["rate_at_t"][t2] for e, _, _ in stats]
+    low = min(ci[0] for _, ci, _ in stats if ci)
+    undecided = max(e["undecided"] / n for e, _, n in stats)
+    bases = len(r.summary.get("train_seeds") or []) or 1
+    where = (f"`{r.name}/` ({r.summary.get('seed_role', 'seed role not recorded')} seed {r.summary['seed']}, "
+             f"{r.summary['episodes_per_class']} per class, {bases} base{'s' if bases > 1 else ''}): ")
+    if len(stats) == 1:
+        rate = f"{_rate(rates[0], stats[0][1])} % at t = 2 (1 row)"
+    else:
+        rate = (f"{_pct(min(rates))}-{_pct(max(rates))} % at t = 2 over {len(rows)} rows (lowest 95 % bound "
+                f"{_pct(low)} %)")
+    text = where + rate + f", undecided ≤ {_pct(undecided)} %"
+    base = [b for b in (_baseline(r, p, rows) for p in ("random", "info_gain")) if b]
+    return text + ("; " + ", ".join(base) if base else "")
+
+
+def _differs(r: Run) -> dict[str, Any]:
+    """The scenario parameters in which a run differs from today's shipped scenario of its name
+    (the seeds aside); {"scenario": name} for a scenario that is not shipped."""
+    name = r.summary["scenario"]
+    if name not in SCENARIO_NAMES:
+        return {"scenario": name}
+    shipped = Scenario.load(name).to_params()
+    have = r.parameters()
+    return {k: have.get(k) for k in sorted(set(shipped) | set(have))
+            if k not in _SEED_KEYS and have.get(k) != shipped.get(k)}
+
+
+def _departures_of(r: Run, rows: dict[str, list[EpisodeRecord]]) -> list[str]:
+    """The departures from the paper a run's rows make: the DEPARTURES its scenario uses, the
+    between-class rows, fewer episodes than the paper's 250 per class."""
+    out: list[str] = []
+    try:
+        scenario: Scenario | None = Scenario.load(r.summary["scenario"]).replace(
+            **{k: v for k, v in r.parameters().items() if k != "name"})
+    except (TypeError, ValueError, FileNotFoundError):
+        scenario = None
+    if scenario is not None:
+        out += [name for name, _, _, _, uses, _ in DEPARTURES if uses(scenario)]
+    between = {r.summary["policies"][n].get("setting", {}).get("between_class") for n in rows} - {None}
+    if between:
+        out.append(f"{'/'.join(str(b) for b in sorted(between))} of the N_c rows between-class directions")
+    if int(r.summary["episodes_per_class"]) < 250:
+        out.append(f"{r.summary['episodes_per_class']} episodes per class, not 250")
+    return out
+
+
+def block_status(runs: Sequence[Run]) -> list[str]:
+    out = [
+        "| paper table | the paper | shipped defaults (no --set, held-out seed) | other settings "
+        "(with records) | like for like? |",
+        "|---|---|---|---|---|",
+    ]
+    for label, scenario, group, selects, paper in PAPER_TABLES:
+        shipped, other, like = [], [], []
+        for r in runs:
+            if r.records is None or r.summary["scenario"] != scenario:
+                continue
+            rows = _table_rows(r, group, selects)
+            if not rows:
+                continue
+            differs = _differs(r)
+            overrides = (r.summary.get("config") or {}).get("overrides") or {}
+            if not differs and not overrides and r.summary.get("seed_role") == "held-out":
+                shipped.append(_table_status(r, rows))
+                deps = _departures_of(r, rows)
+                like.append(f"`{r.name}/`: " + ("yes" if not deps else "no: " + "; ".join(deps)))
+            else:
+                why = ", ".join(f"{k}={v}" for k, v in {**differs, **overrides}.items()) or "today's defaults"
+                other.append(_table_status(r, rows) + f" [{why}]")
+        old = sum(1 for r in runs if r.records is None and r.summary["scenario"] == scenario and any(
+            group in e.get("groups", []) for e in r.summary["policies"].values()))
+        if old:
+            other.append(f"{old} older run folder(s) without records (`runs` above)")
+        out.append(f"| {label} | {paper} | {'<br>'.join(shipped) or 'not run yet'} | "
+                   f"{'<br>'.join(other) or '-'} | {'<br>'.join(like) or '-'} |")
+    return out
+
+
 BLOCKS: dict[str, Callable[[Sequence[Run]], list[str]]] = {
     "runs": block_runs,
     "rates": block_rates,
     "rl_against_baselines": block_rl_against_baselines,
     "departures": block_departures,
+    "status": block_status,
 }
 
 

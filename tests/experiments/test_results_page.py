@@ -68,7 +68,7 @@ def test_the_page_is_built_from_the_records_and_the_check_fails_when_they_disagr
     # a hand edit of a generated table is found
     (results / "RESULTS.md").write_text(text.replace("96.2 [93.9, 97.7]", "97.0 [93.9, 97.7]"))
     assert _main(results, "--check") == 1
-    assert "block(s) rates differ from the stored runs" in capsys.readouterr().err
+    assert "block(s) rates, status differ from the stored runs" in capsys.readouterr().err  # both show it
     # a record that no longer gives its summary's numbers is refused (exit 2, naming the run)
     lines = (results / "with_records" / "episodes.jsonl").read_text().splitlines()
     first = json.loads(lines[1])
@@ -84,3 +84,30 @@ def test_an_unknown_block_is_refused(results: Path):
     (results / "RESULTS.md").write_text("<!-- generated: tabel -->\n<!-- end -->\n")
     with pytest.raises(ValueError, match="generated block 'tabel' is none of runs, rates"):
         results_page.build((results / "RESULTS.md").read_text(), results_page.find_runs(results))
+
+
+def test_the_status_block_tells_shipped_defaults_from_other_settings(results: Path):
+    """A run of older settings (the stored cups_360: D in nats, t_max returns) is listed under "other
+    settings" with the keys that differ from today's cups.yaml; the same records stated as a held-out
+    run of today's file are listed as the shipped defaults, with the departures they make."""
+    runs = results_page.find_runs(results)
+    rows = results_page.block_status(runs)
+    table1 = next(r for r in rows if r.startswith("| Table 1"))
+    cells = table1.split(" | ")
+    assert cells[2] == "not run yet" and "`with_records/`" in cells[3]
+    assert "train_returns=t_max" in cells[3] and "ekl_distance_scale=1.0" in cells[3]
+    assert "1 older run folder(s) without records" in cells[3]
+    summary_path = results / "with_records" / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    summary["config"]["parameters"] = {
+        **results_page.Scenario.load("cups").to_params(), "seed": summary["seed"]}
+    summary["config"]["overrides"] = {}
+    summary["seed_role"] = "held-out"
+    summary_path.write_text(json.dumps(summary))
+    table1 = next(r for r in results_page.block_status(results_page.find_runs(results))
+                  if r.startswith("| Table 1"))
+    cells = table1.split(" | ")
+    assert cells[2].startswith("`with_records/` (held-out seed 1, 100 per class, 1 base): 96.2 [93.9, 97.7] %")
+    assert "random 75.0 [70.5, 79.0]" in cells[2] and cells[3] == "1 older run folder(s) without records (`runs` above)"
+    # like for like? names the shipped scenario's departures and the short run
+    assert "D in tenths of a nat" in cells[4] and "100 episodes per class, not 250" in cells[4]
