@@ -27,6 +27,7 @@ for sub in ("avr_interfaces", "avr_nodes", "sim"):
 
 from tqdm import tqdm  # noqa: E402
 
+from avr_nodes.experiments.intervals import wilson  # noqa: E402
 from avr_sim.views import ModelViewRenderer  # noqa: E402
 
 
@@ -79,8 +80,10 @@ def main() -> int:
         ap.error("--views must be >= 1 and --noise > 0")
     res = ceiling(a.views, a.width, a.fov, a.radius, a.noise, (a.band[0], a.band[1]), a.seed, a.visible_grey,
                   progress=not a.no_progress)
+    lo, hi = wilson(int(round(float(res["rate"]) * a.views)), a.views) or (float("nan"), float("nan"))
     print(f"figures one-view ceiling (pose known, {a.views} views, {a.width}px, fov {a.fov:g}, noise {a.noise:g}, "
-          f"seed {a.seed}): {100 * res['rate']:.1f} %")
+          f"seed {a.seed}): {100 * res['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] (Wilson 95 %; ties shared, "
+          "rounded to whole views)")
     print(f"  the quiver changes the image at {100 * res['quiver_changes']:.1f} % of the poses, the lamp at "
           f"{100 * res['lamp_changes']:.1f} %, neither at {100 * res['neither']:.1f} %")
     by_band = res["by_elevation"]
