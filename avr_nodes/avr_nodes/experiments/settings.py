@@ -11,7 +11,8 @@ from avr_nodes.core.policy import policy_names
 from avr_nodes.core.scenario import BACKGROUNDS
 from avr_nodes.core.scenario import SCENARIO_NAMES as SCENARIOS
 
-#: the paper's policies, run by default (``info_gain_cost`` needs a scenario with an arm: only with --policies)
+#: the policies run by default: the paper's planned (rl) and unplanned (random) rows, and the greedy information gain,
+#: which the paper does not run (a stronger baseline than random; ``info_gain_cost`` needs an arm: only with --policies)
 PAPER_POLICIES = ("rl", "random", "info_gain")
 
 __all__ = [
