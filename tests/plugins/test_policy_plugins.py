@@ -18,6 +18,7 @@ import numpy as np
 import pytest
 
 from avr_nodes.core.policy import POLICY_NAMES, PolicyPluginError, needs_experience, policy_names, policy_spec
+from avr_nodes.core.scenario import Scenario
 from support.ros import offset_domain
 
 REPO = Path(__file__).resolve().parents[2]
@@ -80,8 +81,14 @@ def test_the_package_is_found_listed_and_built(turn_installed, capsys):
     np.testing.assert_array_equal(policy.select(belief, np.random.default_rng(0)), [90.0])
 
 
+def test_a_scenario_file_may_name_an_installed_plugin_policy(turn_installed):
+    assert Scenario.load("cups").replace(policy="turn").policy == "turn"
+
+
 def test_without_the_package_on_the_path_its_name_is_unknown():
     assert "turn" not in policy_names()
+    with pytest.raises(ValueError, match="policy.*one of rl, random, info_gain"):
+        Scenario.load("cups").replace(policy="turn")
     with pytest.raises(ValueError, match=r"^unknown policy 'turn'; known: rl, random, info_gain, info_gain_cost, "
                                          r"lookahead$"):
         policy_spec("turn")

@@ -32,7 +32,7 @@ from .experience import FORMAT_VERSION
 from .locations import config_dir
 from .params import Param, did_you_mean
 from .policy.kernel_q import KernelQConfig
-from .policy.registry import POLICY_NAMES
+from .policy.registry import POLICY_NAMES, policy_names
 from .rewards import GOAL_REWARDS, REWARDS
 from .training import TRAIN_RETURNS
 from .types import PoseSpace
@@ -244,7 +244,7 @@ class Scenario:
             self._divides("ekl_elevation_step_deg", self.elevation_max_deg - self.elevation_min_deg,
                           "the elevation band")
         self._number("t_max", 1, integer=True, text="an integer >= 1 (T_max, views per episode)")
-        self._choice("policy", POLICY_NAMES)
+        self._choice("policy", POLICY_NAMES if self.policy in POLICY_NAMES else policy_names())  # or a plug-in's
         if self.travel_cost_per_rad > 0 and not self.arm:
             raise self._err("travel_cost_per_rad", "0 without an arm (set arm, e.g. panda_turntable, to count travel)")
         if self.dims == 2 and self.view_elevation_band:
