@@ -100,7 +100,8 @@ def test_a_scenario_takes_the_set_file_relative_to_itself(tmp_path):
 @pytest.mark.slow
 def test_experiment_on_an_object_set_file_plans_at_least_as_well_as_random_at_t2(tmp_path, monkeypatch):
     """The cups machinery (scenario cups, its model, training, filter and policy) on the blocks set: end to end
-    through ``experiment``, seed 7, 10 episodes per class (measured: rate at t=2 planned 80.0 %, random 62.5 %)."""
+    through ``experiment``, seed 7, 10 episodes per class (measured before 2026-12-25, D = 3 nats, training to T_max:
+    rate at t=2 planned 80.0 %, random 62.5 %; D = 30 below is that kernel in today's unit)."""
     import json
 
     from avr_nodes.experiments.cli import main
@@ -109,9 +110,9 @@ def test_experiment_on_an_object_set_file_plans_at_least_as_well_as_random_at_t2
     monkeypatch.setenv("MPLBACKEND", "Agg")
     assert main(["--scenario", "cups", "--set", f"object_set={SHAPES}", "--set", "model_azimuth_step_deg=3",
                  "--set", "n_train_episodes=3", "--episodes-per-class", "10", "--policies", "rl,random",
-                 "--gammas", "0", "--kernel-widths", "3", "--seed", "7", "--out", str(tmp_path / "out"), "--no-plots",
+                 "--gammas", "0", "--kernel-widths", "30", "--seed", "7", "--out", str(tmp_path / "out"), "--no-plots",
                  "--no-progress", "--workers", "0"]) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["class_names"] == ["plain", "front", "back", "both"]
-    planned, random = (summary["policies"][k]["rate_at_t"][1] for k in ("rl(gamma=0,D=3)", "random"))
+    planned, random = (summary["policies"][k]["rate_at_t"][1] for k in ("rl(gamma=0,D=30)", "random"))
     assert planned >= random and random < 1.0, (planned, random)  # a real comparison: random errs at t=2

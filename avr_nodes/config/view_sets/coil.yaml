@@ -50,7 +50,7 @@
     # pairs leave most moves without a near pair and Q-hat is the prior (measured: rl 3.4 views, random 3.2).
     # 30 degrees (the order of the spacing of the stored post-move poses of one ambiguity set, well below the
     # imprints' 150-degree windows) makes the EKL grow smoothly with the pose offset: rl 2.08 views, 95-98 % at
-    # t = 2 for gamma 0 / 0.5 / 1 at D 3 (20 degrees: the same at gamma 0 and 0.5, worse at gamma 1; docs/policy.md)
+    # t = 2 for gamma 0 / 0.5 / 1 at D 3 nats (20 degrees: the same at gamma 0 and 0.5, worse at gamma 1; docs/policy.md)
     parzen_bandwidth_deg: 30.0
     n_train_episodes: 10
     # training episodes end at the class certainty (the paper's termination in training; core.training). The
