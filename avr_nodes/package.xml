@@ -14,8 +14,8 @@
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>avr_interfaces</exec_depend>
-  <!-- avr_sim is used at run time (avr_nodes.assembly renders and simulates with it, the planner starts its
-       node) but not declared: avr_sim depends on avr_nodes' core, and colcon refuses a dependency cycle. -->
+  <!-- no dependency on the simulation package: it depends on avr_nodes and registers its renderer, simulator and
+       nodes by Python entry points (group avr.simulation, avr_nodes/simulation.py) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

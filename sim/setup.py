@@ -25,5 +25,15 @@ setup(
             'simulator = avr_sim.sim_node:main',
             'robot = avr_sim.robot_node:main',
         ],
+        # what avr_nodes runs of this package (avr_nodes.simulation), found by entry point: avr_nodes imports
+        # nothing of it, and this package.xml's dependency on avr_nodes is the only one between the two
+        "avr.simulation": [
+            'model_view_renderer = avr_sim.views:ModelViewRenderer',
+            'simulator = avr_sim.simulator:Simulator',
+            'simulator_arguments = avr_sim.simulator:simulator_arguments',
+            'object_set = avr_sim.objects:object_set',
+            'simulator_node = avr_sim.sim_node:SimulatorNode',
+            'robot_node = avr_sim.robot_node:RobotNode',
+        ],
     },
 )

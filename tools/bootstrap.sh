@@ -23,6 +23,23 @@ if [ "$(cat .venv/.avr-lock 2>/dev/null || true)" != "$lock_hash" ]; then
   echo "$lock_hash" > .venv/.avr-lock
 fi
 
+# The simulation package's metadata in the venv: avr_nodes finds sim/ by its entry points (group avr.simulation,
+# avr_nodes/avr_nodes/simulation.py), and the tests and scripts that import from the source folders see no colcon
+# egg-info. An editable install (the code stays in sim/, no copy, no data files) gives every .venv/bin/python
+# the entry points; rerun when sim/'s setup changes. A sourced workspace's egg-info comes first on PYTHONPATH.
+sim_hash=$(cat sim/setup.py sim/setup.cfg | sha256sum | cut -c1-16)
+if [ "$(cat .venv/.avr-sim 2>/dev/null || true)" != "$sim_hash" ] \
+    || ! compgen -G ".venv/lib/python*/site-packages/avr_sim-*.dist-info" >/dev/null; then
+  echo "bootstrap: installing sim/ into .venv (editable: the avr.simulation entry points)"
+  if ! out=$(.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-deps --no-build-isolation \
+      --no-index -e sim 2>&1); then  # setuptools' deprecation notes shown only when it fails
+    echo "$out" >&2
+    echo "bootstrap: pip could not install sim/ in editable mode (above)" >&2
+    exit 1
+  fi
+  echo "$sim_hash" > .venv/.avr-sim
+fi
+
 # The workspace is built with --symlink-install, so edits to Python modules need no rebuild;
 # package metadata, entry points and data files do.
 ws_hash=$( { echo "$lock_hash"; \

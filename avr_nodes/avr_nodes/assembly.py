@@ -1,11 +1,11 @@
 """The composition root: what a run of one scenario needs, built from the core and the simulator (cached).
 
-:class:`Pipeline` joins the ROS-free core (``avr_nodes.core``) and the simulator (``avr_sim``, imported only inside
-the functions that render or simulate; a clear error says how to build it when it is missing). It caches the
-expensive parts in ``core.cache.default_cache_dir`` (``$AVR_CACHE_DIR``, else ``$XDG_CACHE_HOME/avr``, else
-``~/.cache/avr``): ``model()``, the object model (``core.model``) rendered with ``avr_sim.views.ModelViewRenderer`` on
-a uniform background, or loaded from ``models/<scenario>_<key>.npz`` (a SHA-256 of every setting that changes the
-model, render settings included); ``experience()``, trained on first use (``core.training``, random moves on
+:class:`Pipeline` joins the ROS-free core (``avr_nodes.core``) and the simulation package (found by entry point,
+``avr_nodes.simulation``, when something is rendered or simulated; a clear error says how to build it when it is
+missing). It caches the expensive parts in ``core.cache.default_cache_dir`` (``$AVR_CACHE_DIR``, else
+``$XDG_CACHE_HOME/avr``, else ``~/.cache/avr``): ``model()``, the object model (``core.model``) rendered with the
+simulation package's model-view renderer on a uniform background, or loaded from ``models/<scenario>_<key>.npz``
+(a SHA-256 of every setting that changes the model, render settings included); ``experience()``, trained on first use (``core.training``, random moves on
 noise-added model views, uniform background: the paper trains on the plain images) and saved as
 ``experience/<scenario>_<key>.npz`` (the key covers the model checksum and every training setting; a mismatched file
 is refused on load). An explicit ``experience_file`` is only loaded (a missing one is an error naming how to create
@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Literal, overload
 
 import numpy as np
 
+from . import simulation
 from .core import view_sets
 from .core.cache import default_cache_dir
 from .core.episode import RenderEnvironment
@@ -44,11 +45,9 @@ from .core.scenario import Scenario
 from .core.termination import Termination
 from .core.training import TrainingParts, random_start_pose, train_experience
 from .core.travel import ArmTravel, ExpectedTravel
+from .simulation import ModelViews, SimulatorEnvironment
 
 if TYPE_CHECKING:
-    from avr_sim.simulator import Simulator
-    from avr_sim.views import ModelViewRenderer
-
     from .core.kinematics import ArmKinematics
 
 __all__ = ["ENVIRONMENTS", "Likelihood", "ModelFileMissingError", "Pipeline", "object_set_class_names",
@@ -64,23 +63,13 @@ ENVIRONMENTS = ("views", "sim")
 Likelihood = GaussianLikelihood | GibbsLikelihood
 
 
-def _simulator_missing(what: str, exc: ImportError) -> ImportError:
-    return ImportError(f"{what} needs the simulator package avr_sim, which cannot be imported ({exc}); build the "
-                       "workspace (cd ros2_ws && colcon build --symlink-install, then source install/setup.bash) "
-                       "or put sim/ on PYTHONPATH, and install pybullet (requirements/)")
-
-
 def object_set_class_names(name: str) -> tuple[str, ...]:
     """The class names of the simulator's object set ``name`` (ValueError naming the known sets)."""
-    try:
-        from avr_sim.objects import object_set
-    except ImportError as exc:
-        raise _simulator_missing(f"the object set {name!r}", exc) from exc
-    return tuple(object_set(name).class_names)
+    return tuple(simulation.object_set(name).class_names)
 
 
 def simulator_settings(s: Scenario) -> dict[str, Any]:
-    """The simulator node's parameters (``avr_sim.sim_node``) that make it render the scenario ``s``."""
+    """The simulator node's parameters (the simulation package's ``simulator``) that make it render ``s``."""
     return {"object_set": s.object_set, "dims": int(s.dims), "width": int(s.image_width),
             "height": int(s.image_height), "fov_deg": float(s.fov_deg), "radius": float(s.radius),
             "fixed_elevation_deg": float(s.fixed_elevation_deg), "elevation_min_deg": float(s.elevation_min_deg),
@@ -108,7 +97,7 @@ class SharedParts:
     """Renderers, object models and observation models shared by pipelines whose scenarios agree in the settings
     each depends on (the JSON of them is the key): e.g. one experiment's settings; without one, a pipeline's own."""
 
-    renderers: dict[str, ModelViewRenderer] = field(default_factory=dict)
+    renderers: dict[str, ModelViews] = field(default_factory=dict)
     models: dict[str, ObjectModel] = field(default_factory=dict)
     observation_models: dict[str, Likelihood] = field(default_factory=dict)
 
@@ -137,7 +126,7 @@ class Pipeline:
         self.experience_file = Path(experience_file) if experience_file is not None else None
         self.model_file = Path(model_file) if model_file is not None else None
         # A model_file of the scenario (taught from recorded views) is all the recognition nodes need: its class
-        # names, not the simulator's object set, so a node on a real arm never imports avr_sim or pybullet.
+        # names, not the simulator's object set, so a node on a real arm never imports a simulator or pybullet.
         self._file_model: ObjectModel | None = None
         if self._model_file_given and self.model_file is not None and self.model_file.is_file():
             self._file_model = ObjectModel.load(self.model_file)
@@ -154,20 +143,15 @@ class Pipeline:
 
     # ------------------------------------------------------------------------------ rendering
     def renderer(self, background: str = "uniform", object_shift_px: float = 0.0,
-                 use: str = "model") -> ModelViewRenderer | view_sets.NearestViews:
+                 use: str = "model") -> ModelViews | view_sets.NearestViews:
         """A model-view renderer (one pybullet client per distinct setting, reused); or the views the scenario's
         view set gives ``use`` (model, training, evaluation; ``core.view_sets.recorded``)."""
         if (views := view_sets.recorded(self.scenario, use)) is not None:
             return views
         key = _json_key([{k: getattr(self.scenario, k) for k in RENDER_KEYS}, background, float(object_shift_px)])
         if key not in self.shared.renderers:
-            try:
-                from avr_sim.views import ModelViewRenderer
-            except ImportError as exc:
-                raise _simulator_missing("rendering the model views", exc) from exc
-
             s = self.scenario
-            self.shared.renderers[key] = ModelViewRenderer(
+            self.shared.renderers[key] = simulation.model_view_renderer()(
                 s.object_set, width=s.image_width, height=s.image_height, fov_deg=s.fov_deg, radius=s.radius,
                 background=background, cache_dir=self.cache_dir, fixed_elevation=s.fixed_elevation_deg,
                 elevation_range=(s.elevation_min_deg, s.elevation_max_deg), object_shift_px=object_shift_px,
@@ -362,12 +346,12 @@ class Pipeline:
 
     @overload
     def make_environment(self, kind: Literal["sim"], seed: int | np.random.Generator | None = None,
-                         training: bool = False) -> Simulator: ...
+                         training: bool = False) -> SimulatorEnvironment: ...
 
     def make_environment(self, kind: str = "views", seed: int | np.random.Generator | None = None,
-                         training: bool = False) -> RenderEnvironment | Simulator:
+                         training: bool = False) -> RenderEnvironment | SimulatorEnvironment:
         """``views``: model views (uniform background for training, the scenario's otherwise) with motion
-        and image noise; ``sim``: the pybullet arm simulator (``avr_sim.simulator.Simulator``) with the
+        and image noise; ``sim``: the pybullet arm simulator (the simulation package's ``simulator``) with the
         simulator node's settings of this scenario (:func:`simulator_settings`)."""
         s = self.scenario
         rng, use = s.seed if seed is None else seed, "training" if training else "evaluation"
@@ -380,12 +364,8 @@ class Pipeline:
                                      motion_sigma=s.motion_sigma_deg, rng=rng, image_noise_sigma=s.image_noise_sigma,
                                      travel=self.travel_model(), limits=s.view_limits())
         if kind == "sim":
-            try:
-                from avr_sim.simulator import Simulator, simulator_arguments
-            except ImportError as exc:
-                raise _simulator_missing("the 'sim' environment", exc) from exc
-
-            return Simulator(**simulator_arguments(simulator_settings(s)), cache_dir=self.cache_dir, rng=rng)
+            return simulation.simulator()(**simulation.simulator_arguments(simulator_settings(s)),
+                                          cache_dir=self.cache_dir, rng=rng)
         raise ValueError(f"unknown environment kind {kind!r}; known: {', '.join(ENVIRONMENTS)}")
 
     # ------------------------------------------------------------------------------ experience

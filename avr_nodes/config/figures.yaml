@@ -1,6 +1,6 @@
 # Scenario 6.2 of the paper: four toy figures (with quiver, lamp, both, none), 2-D planning on the
 # hemisphere band, Gibbs likelihood, class-certainty reward (Eq. 37), noisy images. Figures geometry
-# version 3 (avr_sim.objects): the quiver shows from the back half only, the lamp from the front half only.
+# version 3 (the simulation package's object sets): the quiver shows from the back half only, the lamp from the front half only.
 /**:
   ros__parameters:
     object_set: figures

@@ -121,7 +121,7 @@ def test_a_model_file_must_have_the_view_sets_classes(tmp_path):
 
 def test_each_use_takes_its_images_from_the_view_set_or_the_renderer(tmp_path, monkeypatch):
     """With the simulator package blocked, a use the view set serves works and a use it leaves out
-    asks for the renderer (ImportError naming avr_sim); the experience base's key says where its
+    asks for the renderer (ImportError naming the simulation package avr_sim); the experience base's key says where its
     training images came from."""
     import avr_nodes.assembly as assembly
 
@@ -142,7 +142,7 @@ def test_each_use_takes_its_images_from_the_view_set_or_the_renderer(tmp_path, m
         assert isinstance(env, ViewSetEnvironment) and env.class_names == BLOCK_NAMES
     assert episodes.renderer("uniform", 0.0, "training").settings()["views"] == "test"
     with pytest.raises(
-        ImportError, match="rendering the model views needs the simulator package avr_sim"
+        ImportError, match="rendering the model views needs the simulation package avr_sim"
     ):
         episodes.renderer()  # the model: rendered from the object set's meshes
     modelled = assembly.Pipeline(
@@ -150,7 +150,7 @@ def test_each_use_takes_its_images_from_the_view_set_or_the_renderer(tmp_path, m
     )
     assert modelled.renderer().settings()["views"] == "model"
     assert isinstance(modelled.make_environment("views", 0, training=True), ViewSetEnvironment)
-    with pytest.raises(ImportError, match="needs the simulator package"):
+    with pytest.raises(ImportError, match="needs the simulation package"):
         modelled.make_environment("views", 0)  # the evaluation: rendered
     everything = assembly.Pipeline(s, cache_dir=tmp_path / "c", progress=False)
     untrained = assembly.Pipeline(

@@ -6,17 +6,26 @@ against the module's package, ``from pkg import name`` taken as the module ``pkg
 ``a.b.c`` runs ``a/__init__`` and ``a/b/__init__`` too, so an import depends on the packages above its module as
 well. Imports under ``if TYPE_CHECKING:`` are left out: they never run. A cycle fails the test, named module by
 module; ``KNOWN_CYCLES`` is the allow-list of cycles not fixed yet (each must still exist, so the list shrinks).
-Package level (avr_nodes <-> avr_sim, issue 28) is not checked here.
+Package level: the same imports between the three ROS packages, with their package.xml dependencies, form no cycle,
+and each import between them is declared; avr_nodes names the simulation package nowhere (it finds it by entry
+point, ``avr_nodes.simulation``): sim/package.xml's dependency on avr_nodes is the only edge between the two.
 """
 from __future__ import annotations
 
 import ast
+import xml.etree.ElementTree as ET
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {"avr_nodes": ROOT / "avr_nodes" / "avr_nodes", "avr_interfaces": ROOT / "avr_interfaces" / "avr_interfaces",
             "avr_sim": ROOT / "sim" / "avr_sim"}
+
+#: each package's package.xml
+PACKAGE_XML = {"avr_nodes": ROOT / "avr_nodes" / "package.xml",
+               "avr_interfaces": ROOT / "avr_interfaces" / "package.xml", "avr_sim": ROOT / "sim" / "package.xml"}
+#: the dependency tags of package.xml format 3 that put a package before another
+DEPEND_TAGS = ("depend", "build_depend", "exec_depend", "build_export_depend", "test_depend")
 
 #: module cycles known and not fixed yet: each the sorted modules of one strongly connected component, with why.
 #: Empty: every module cycle is fixed (the last, nodes.common -> nodes.consistency -> nodes.common, by moving
@@ -187,3 +196,67 @@ def test_the_graph_sees_imports_inside_functions_relative_imports_and_packages(t
     (pkg / "e.py").write_text("from . import d\nfrom .sub import b\n\ndef f():\n    from .sub import c\n")
     assert imports_again_inside_functions(package_modules({"pkg": pkg})) == [
         f"{pkg / 'e.py'}:5: from .sub import c"]
+
+
+def package_graph(graph: Mapping[str, set[str]]) -> dict[str, set[str]]:
+    """Top-level package -> the other top-level packages its modules import (imports inside functions too)."""
+    out: dict[str, set[str]] = {m.split(".")[0]: set() for m in graph}
+    for module, targets in graph.items():
+        top = module.split(".")[0]
+        out[top] |= {t.split(".")[0] for t in targets} - {top}
+    return out
+
+
+def declared_dependencies(xml_files: Mapping[str, Path] = PACKAGE_XML) -> dict[str, set[str]]:
+    """Package -> the packages among ``xml_files`` its package.xml depends on (any dependency tag)."""
+    out: dict[str, set[str]] = {}
+    for name, path in xml_files.items():
+        root = ET.parse(path).getroot()
+        out[name] = {(e.text or "").strip() for tag in DEPEND_TAGS for e in root.iter(tag)} & set(xml_files)
+    return out
+
+
+def test_no_package_cycle_and_every_package_import_declared():
+    imports = package_graph(import_graph(package_modules()))
+    declared = declared_dependencies()
+    assert "avr_nodes" in imports["avr_sim"], "the check sees no import between the packages"
+    hidden = [f"{a} imports {b}, which {PACKAGE_XML[a].relative_to(ROOT)} does not declare"
+              for a in sorted(imports) for b in sorted(imports[a] - declared[a])]
+    assert not hidden, "\n".join(hidden)
+    both = {p: imports[p] | declared[p] for p in PACKAGES}
+    found = [" -> ".join(one_cycle(both, c)) for c in cycles(both)]
+    assert not found, "package cycle(s), imports and package.xml dependencies:\n" + "\n".join(found)
+    assert "avr_sim" not in both["avr_nodes"] | both["avr_interfaces"], both
+
+
+def test_the_package_check_sees_an_import_inside_a_function(tmp_path):
+    """Two packages whose modules import each other, one of them only inside a function: a package cycle."""
+    for name, text in (("p", "def f():\n    from q import b\n"), ("q", "import p.c\n")):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "__init__.py").write_text("")
+        (tmp_path / name / ("a.py" if name == "p" else "b.py")).write_text(text)
+    (tmp_path / "p" / "c.py").write_text("")
+    graph = package_graph(import_graph(package_modules({"p": tmp_path / "p", "q": tmp_path / "q"})))
+    assert graph == {"p": {"q"}, "q": {"p"}} and cycles(graph) == [("p", "q")]
+    (tmp_path / "p.xml").write_text('<package format="3"><name>p</name><exec_depend>q</exec_depend>'
+                                    "<exec_depend>numpy</exec_depend></package>")
+    (tmp_path / "q.xml").write_text('<package format="3"><name>q</name></package>')
+    assert declared_dependencies({"p": tmp_path / "p.xml", "q": tmp_path / "q.xml"}) == {"p": {"q"}, "q": set()}
+
+
+def files_naming(folder: Path, name: str) -> list[str]:
+    """``file:line`` of every line naming ``name`` in the text files under ``folder`` (no docs, no caches)."""
+    return [f"{p.relative_to(ROOT) if p.is_relative_to(ROOT) else p}:{i}"
+            for p in sorted(folder.rglob("*")) if p.is_file() and "__pycache__" not in p.parts
+            and p.suffix not in (".md", ".pyc")
+            for i, line in enumerate(p.read_text(errors="replace").splitlines(), 1) if name in line]
+
+
+def test_avr_nodes_names_the_simulation_package_nowhere(tmp_path):
+    """Code, configuration and package files of avr_nodes say "the simulation package" (avr_nodes.simulation)."""
+    found = files_naming(ROOT / "avr_nodes", "avr_sim")
+    assert not found, "avr_nodes names avr_sim (find it by entry point, avr_nodes.simulation):\n" + "\n".join(found)
+    (tmp_path / "config").mkdir()
+    (tmp_path / "config" / "x.yaml").write_text("a: 1\n# see avr_sim.scene\n")
+    (tmp_path / "README.md").write_text("avr_sim\n")
+    assert files_naming(tmp_path, "avr_sim") == [f"{tmp_path / 'config' / 'x.yaml'}:2"]

@@ -27,7 +27,7 @@ from .locations import arms_dir
 from .planning_scene import MotionSettings, PlanningSceneConfig
 from .views import ViewLimits
 
-#: the shipped configuration: the Franka Panda and the turntable of avr_sim's scene
+#: the shipped configuration: the Franka Panda and the turntable of the simulation package's scene
 DEFAULT_ARM = "panda_turntable"
 #: the camera's elevation at an arm's home configuration (inside the reachability map's elevations)
 HOME_ELEVATION_DEG = 45.0

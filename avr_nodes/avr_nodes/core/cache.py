@@ -1,6 +1,6 @@
 """Where the project caches what it builds: the one rule for every package (docs/architecture.md).
 
-The simulator's generated assets (``avr_sim.assets``), the object models and the experience bases
+The simulator's generated assets (the simulation package's), the object models and the experience bases
 (``avr_nodes.assembly``) all live below :func:`default_cache_dir`, so a render and a model built from it
 share one cache. :func:`remove_leftovers` clears what writers killed while saving left there. ROS-free.
 """

@@ -413,7 +413,7 @@ def _params() -> dict[str, Param]:
     rules: dict[str, tuple[str, float | None, float | None, tuple[Any, ...] | None]] = {
         # name: (description, lo, hi, choices)
         "object_set": ("the simulator's object set: a built-in name (cups, figures, objects10) or an object set "
-                       "YAML file (avr_sim.objects; the composition root checks it)", None, None, None),
+                       "YAML file (the simulation package's object sets; the composition root checks it)", None, None, None),
         "model_file": ("object model file used instead of rendering one (build_model --from-bag); empty: render "
                        "and cache the model", None, None, None),
         "experience_file": ("experience base file to load (it must exist; planner --mode train writes one); empty: "

@@ -50,7 +50,7 @@ class PoseSpace:
 
         Reflection (not clipping) keeps a Gaussian motion model unbiased near the band edges. This is the one
         rule for moves that leave the space: an environment executes ``pose + move`` to ``wrap(pose + move)``
-        (``core.episode.RenderEnvironment``, ``avr_sim.simulator.Simulator``, the simulator node; the particle
+        (``core.episode.RenderEnvironment``, the simulation package's simulator and its node; the particle
         filter's Eq. 15 prediction alike), it never refuses such a move.
         """
         out = np.array(poses, dtype=np.float64, copy=True)

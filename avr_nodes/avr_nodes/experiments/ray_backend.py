@@ -36,6 +36,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any, Protocol, runtime_checkable
 
+from avr_nodes import simulation
 from avr_nodes.core.policy import needs_experience
 
 from .backends import BLOCK, Outcome, SourceSpec, Task, Work, limit_threads, run_task, single_thread_env
@@ -141,16 +142,18 @@ def _run_chunk(run_id: str, box: list[Any], chunk: list[Task], work: Work = "eva
     return [(t[0], run_task(source, t, work)) for t in chunk]
 
 
-#: The top-level packages of this project a worker imports (those this driver has imported come first on the path).
-PROJECT_PACKAGES = ("avr_nodes", "avr_interfaces", "avr_sim")
+#: The top-level packages of this project a worker imports (those this driver has imported come first on the path),
+#: besides the simulation package's (``simulation.modules``: found by entry point).
+PROJECT_PACKAGES = ("avr_nodes", "avr_interfaces")
 
 
 def worker_pythonpath() -> str:
-    """The job's ``PYTHONPATH``: the directories holding this project's packages as this driver imported them,
-    then the driver's ``sys.path``; so a node's workers import the project without the user's shell having
-    sourced anything (every node has the project at the same path, docs/cluster.md)."""
+    """The job's ``PYTHONPATH``: the directories holding this project's packages and the simulation package's as
+    this driver imported them, then the driver's ``sys.path`` (where the simulation package's entry points are
+    found); so a node's workers import the project without the user's shell having sourced anything (every node
+    has the project at the same path, docs/cluster.md)."""
     roots: list[str] = []
-    for name in PROJECT_PACKAGES:
+    for name in (*PROJECT_PACKAGES, *simulation.modules()):
         module = sys.modules.get(name)
         for location in getattr(module, "__path__", None) or []:
             roots.append(str(Path(location).resolve().parent))

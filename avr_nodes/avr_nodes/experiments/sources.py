@@ -15,6 +15,7 @@ from avr_nodes.assembly import Pipeline, SharedParts
 from avr_nodes.core.angles import wrap_azimuth
 from avr_nodes.core.episode import EpisodeResult, ObservationModel, run_episode
 from avr_nodes.core.fusion import ParticleFilter, pose_estimates
+from avr_nodes.core.likelihood import GibbsLikelihood
 from avr_nodes.core.policy import Policy, needs_experience
 from avr_nodes.core.protocols import Seeded, SeededEnvironment
 from avr_nodes.core.scenario import Scenario
@@ -223,7 +224,8 @@ class PipelineEpisodeSource(CoreEpisodeSource):
         if sc.likelihood != "gibbs" or sc.gibbs_mu != 0 or not own:
             return {}
         with self.pipeline(setting) as pipe:  # the shared likelihood of that eigenspace holds the mu it calibrated
-            return {"gibbs_mu_calibrated": float(getattr(pipe.observation_model(), "mu"))}
+            obs = pipe.observation_model()
+        return {"gibbs_mu_calibrated": float(obs.mu)} if isinstance(obs, GibbsLikelihood) else {}
 
     def canonical(self, setting: Setting) -> Hashable:
         """Settings with the same policy and resolved scenario parameters are the same run."""

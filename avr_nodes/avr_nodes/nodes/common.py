@@ -389,7 +389,7 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
             raise SystemExit(f"{name}: cannot start: {describe(err)}") from None
         if not rclpy.ok():  # a signal (SIGTERM, SIGINT) ended it while it started
             raise interrupted()
-        info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, avr_sim's SimulatorNode)
+        info = getattr(node, "node_info", None)  # what it runs with (RecognitionNode, the simulator node)
         if isinstance(info, cv.NodeInfo):
             node.get_logger().info(ready_line(info))
         if rclpy.ok():  # else a signal (SIGTERM, SIGINT) ended it while it started: a normal end

@@ -51,7 +51,7 @@ class Components:
     save_experience: Callable[..., Path] | None = None
     experience_config: dict[str, Any] = field(default_factory=dict)
     view_radius: float = 1.0
-    simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of avr_sim's simulator node
+    simulator_settings: dict[str, Any] = field(default_factory=dict)  # parameters of the simulator node
     settings: dict[str, Any] = field(default_factory=dict)  # "scenario": name; per node role: its scenario settings
     # the scenario's reachable views (core.views): the viewpoint_policy node then waits for each capture's
     # avr/allowed_moves; None: every view
@@ -61,7 +61,8 @@ class Components:
     scenario_params: dict[str, Any] = field(default_factory=dict)
 
     def simulator_ros_args(self) -> list[str]:
-        """``--ros-args -p name:=value ...`` that start avr_sim's ``simulator`` for this scenario elsewhere."""
+        """``--ros-args -p name:=value ...`` that start the simulation package's ``simulator`` for this scenario
+        elsewhere."""
         out = ["--ros-args"]
         for k, v in self.simulator_settings.items():
             out += ["-p", f"{k}:={json.dumps(v) if isinstance(v, (list, str)) else v}"]

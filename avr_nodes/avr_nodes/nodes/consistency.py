@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import topics
+from avr_nodes import simulation
 from avr_nodes.core.scenario import scenario_file
 
 from .announcements import Announcements
@@ -99,8 +100,11 @@ def _shorten(diffs: list[str]) -> list[str]:
 
 
 def _package(role: str) -> str:
-    """The package of the executable that runs ``role`` (the simulator is avr_sim's, the rest avr_nodes')."""
-    return "avr_sim" if role == SIMULATOR else "avr_nodes"
+    """The package of the executable that runs ``role``: the simulator the simulation package's (the distribution
+    that registers it, ``simulation.package``), the rest avr_nodes'."""
+    if role != SIMULATOR:
+        return "avr_nodes"
+    return simulation.package() or "<simulation package>"
 
 
 def planner_command(scenario: str, argv: Sequence[str] = ()) -> str:

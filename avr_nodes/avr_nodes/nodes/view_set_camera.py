@@ -5,7 +5,7 @@ It takes the simulator's part of the step protocol: ``avr/sim/reset`` (JSON ``{h
 and ``avr/move`` (Vector3Stamped, radians) are answered with ``avr/camera_pose`` (PoseStamped: the pose of the
 recorded view shown, the reached pose), ``avr/camera_info`` (CameraInfo of the image: the view's recorded
 intrinsics carried through its crop and resize, else ``PinholeCamera.from_fov`` of the scenario's size and
-``fov_deg``, as avr_sim describes its camera) and ``avr/image`` (Image, mono8), in that order, stamped with the
+``fov_deg``, as the simulator node describes its camera) and ``avr/image`` (Image, mono8), in that order, stamped with the
 request's stamp. An episode's first image (a reset's) waits, like the simulator's, until the image publisher has
 matched the ``avr/image`` readers the request counts (at most ``reader_wait_s``). The work
 is the core's ``core.view_sets.ViewSetEnvironment`` over the scenario's test views (the views the model did not
@@ -15,7 +15,7 @@ refused on the latched ``avr/sim/status``, state unchanged. It announces the sce
 (``assembly.simulator_settings``, what the planner compares) and the view set on ``avr/node_info`` under the
 simulator's role and name, so the planner's handshake takes it for the simulator.
 
-``planner --scenario S`` brings it up instead of avr_sim's simulator when S has a ``view_set`` (``planner.bringup``);
+``planner --scenario S`` brings it up instead of the simulation package's simulator when S has a ``view_set`` (``planner.bringup``);
 on its own: ``ros2 run avr_nodes view_set_camera --ros-args -p scenario:=S``.
 """
 from __future__ import annotations
@@ -62,8 +62,8 @@ class ViewSetCameraNode(Node):
                              "with view_set: FOLDER_OR_MANIFEST")
         if not view_sets.uses.serves(self.scenario, "evaluation"):
             raise ValueError(f"view_set_camera: scenario {self.scenario.name!r} has view_set_uses "
-                             f"{list(self.scenario.view_set_uses)}: its episodes render the object set (start avr_sim's "
-                             "simulator), or add evaluation to view_set_uses")
+                             f"{list(self.scenario.view_set_uses)}: its episodes render the object set (start the "
+                             "simulator node), or add evaluation to view_set_uses")
         self.env = view_sets.scenario_environment(self.scenario, self.scenario.seed)
         self.pub_image = topics.create_publisher(self, topics.IMAGE)
         self.pub_camera_info = topics.create_publisher(self, topics.IMAGE_INFO)

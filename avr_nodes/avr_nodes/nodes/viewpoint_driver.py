@@ -7,7 +7,7 @@ collision-free, plans the move from the measured joints (``core.viewpoint_motion
 within the limits x ``speed_scale``) and publishes it as a multi-point ``JointTrajectory`` (also on
 ``avr/trajectory_preview``, its camera path on ``avr/markers``). It waits until ``joint_states`` settle, takes the
 first ``camera/image_raw`` frame stamped at or after the settle time, converts it by the last plausible
-``camera/camera_info`` to the model's input (``core.camera_input``) and publishes the capture as avr_sim's simulator
+``camera/camera_info`` to the model's input (``core.camera_input``) and publishes the capture as the simulator node
 does (without a turntable ``avr/allowed_moves`` first, then ``avr/image``, ``avr/camera_pose`` from forward
 kinematics of the measured joints, ``avr/joint_states``, ``avr/travel``), all with the request's stamp. Joint states
 without the commanded joints, bad frames and bad CameraInfo are dropped and counted (``dropped``); a timeout, a
@@ -18,7 +18,7 @@ where the camera went). ``dry_run``: every move is planned and previewed, the ar
 answered with an error saying "dry run". Without a turntable the views are cell views (workcell frame); with
 ``place_objects`` (simulation) the reset is forwarded to ``avr/sim/place`` with ``object_yaw_deg`` = home azimuth
 minus the requested azimuth, on a real cell the yaw is 0. docs/your-arm.md has the whole contract. No pybullet, no
-avr_sim.
+simulation package.
 """
 from __future__ import annotations
 

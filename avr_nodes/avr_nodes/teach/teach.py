@@ -29,6 +29,7 @@ from sensor_msgs.msg import Image
 
 from avr_interfaces import conversions as cv
 from avr_interfaces import frames, topics
+from avr_nodes import simulation
 from avr_nodes.core import progress
 from avr_nodes.core.model_build import grid_poses
 from avr_nodes.core.params import CommandParser
@@ -187,10 +188,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         spinner.add(recorder)
         if not ns.external_driver:
-            from avr_sim.sim_node import SimulatorNode
-
             params = [Parameter(k, value=v) for k, v in simulator_settings(scenario).items()]
-            nodes.append(SimulatorNode(context=ctx, parameter_overrides=params))
+            nodes.append(simulation.simulator_node()(context=ctx, parameter_overrides=params))
         teacher = TeachNode(ctx, scenario.dims)
         nodes.append(teacher)
         for n in nodes:

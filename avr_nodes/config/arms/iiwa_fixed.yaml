@@ -13,7 +13,7 @@ camera_mount: {xyz: [0.0, 0.0, 0.07], rpy_deg: [0.0, 0.0, 0.0]}
 # the arm behind it, never in the image. Placed with an IK sweep (below): nearer, the views facing the base need
 # the elbow folded tighter than joint 4's limit allows; farther, the sides run out of reach.
 base: {xyz: [-0.95, 0.0, 0.0], yaw_deg: 0.0}
-# hemisphere centre above the table (the cups' centre height, avr_sim's object sets: cups 0.05, figures 0.075;
+# hemisphere centre above the table (the cups' centre height, the simulation package's object sets: cups 0.05, figures 0.075;
 # a driver parameter can override)
 centre_height: 0.05
 # reachability map without a turntable: the workcell azimuth sectors, the elevations and the radii the arm reaches

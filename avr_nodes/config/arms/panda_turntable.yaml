@@ -1,12 +1,12 @@
 # The shipped arm: a Franka Panda (pybullet_data's franka_panda/panda.urdf) carrying the camera in its hand,
-# beside a turntable under the object (avr_sim's scene; docs/your-arm.md explains every key).
+# beside a turntable under the object (the simulation package's scene; docs/your-arm.md explains every key).
 # Lengths in metres, angles in degrees unless the key says _rad.
 urdf: pybullet_data://franka_panda/panda.urdf   # a path (relative to this file) or <python package>://<path>
 arm_joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]
 locked_joints: {panda_finger_joint1: 0.04, panda_finger_joint2: 0.04}   # held still (m or rad)
 tool_link: panda_hand
 # the camera optical frame (z forward, x right, y down) in the tool link: 12 cm along the hand's z axis,
-# turned 270 degrees about it (avr_sim.scene.CAMERA_IN_HAND, CAMERA_ROLL_IN_HAND_DEG)
+# turned 270 degrees about it (the simulation package's scene: CAMERA_IN_HAND, CAMERA_ROLL_IN_HAND_DEG)
 camera_mount: {xyz: [0.0, 0.0, 0.12], rpy_deg: [0.0, 0.0, 270.0]}
 # the arm's base link in the workcell frame (origin on the turntable axis at the table top, z up)
 base: {xyz: [-0.60, 0.0, 0.0], yaw_deg: 0.0}
@@ -19,7 +19,7 @@ centre_height: 0.05
 reach: {elevation_deg: [10.0, 80.0], radius: [0.25, 0.45]}
 # joint velocity limits used to time trajectories (rad/s; the URDF's, scaled down for a gentle motion)
 velocity_scale: 0.5
-# what every move is checked against (core.planning_scene): the table top, the object body (avr_sim's object
+# what every move is checked against (core.planning_scene): the table top, the object body (the simulation package's object
 # sets: the cups 10 cm tall, 4 cm in radius; the figures about 15 cm), the camera housing in the hand
 planning_scene: {table_height: 0.0, table_margin: 0.01, object_radius: 0.08, object_height: 0.16, object_margin: 0.03,
                  camera_box: [0.06, 0.06, 0.05]}

@@ -5,7 +5,7 @@
 - ``training``: the experience base trained on episodes over the recorded test views (else: over
   rendered views of the object set, on the uniform background);
 - ``evaluation``: the experiments' episodes and the planner's graph (``nodes.view_set_camera`` in
-  place of the simulator) over the recorded test views (else: rendered, avr_sim's simulator).
+  place of the simulator) over the recorded test views (else: rendered, the simulation package's simulator).
 
 A use the view set does not serve renders the object set, so its classes must be the view set's,
 in the same order (a class index means one object everywhere); a model from ``model_file`` must

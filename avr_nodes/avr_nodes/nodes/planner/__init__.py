@@ -22,8 +22,8 @@ episode, the views' camera images included), :mod:`.outcome` (completed and fail
 :mod:`.report` (console table as the steps happen, and plot), :mod:`.handshake` (the start-up handshake: peers
 matched, no second planner), :mod:`.diagnosis` (what a timeout or refusal says about its cause: a flood, who
 publishes or subscribes now, a report that may be forged; exercised by ``tools/soak.py --hostile``),
-:mod:`.bringup` (the whole graph in one process), :mod:`.arm_layout` (the ``robot`` layout: avr_sim's stand-in
-robot behind the viewpoint_driver), :mod:`.cli` (command line, the run, training save).
+:mod:`.bringup` (the whole graph in one process), :mod:`.arm_layout` (the ``robot`` layout: the simulation
+package's stand-in robot behind the viewpoint_driver), :mod:`.cli` (command line, the run, training save).
 """
 from .bringup import SimulatorFactory, effective_policy, make_graph_nodes
 from .cli import experience_from_results, main, run, save_training

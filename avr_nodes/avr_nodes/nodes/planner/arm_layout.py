@@ -1,7 +1,7 @@
-"""The ``robot`` layout of the in-process graph: avr_sim's stand-in robot (standard interfaces only) and the
-``viewpoint_driver`` instead of the direct simulator node (docs/your-arm.md). The direct simulator stays the planner's
-default (faster: no trajectory timing, no camera stream) for experiments and tests; ``make demo`` passes
-``--layout robot``."""
+"""The ``robot`` layout of the in-process graph: the simulation package's stand-in robot (standard interfaces
+only) and the ``viewpoint_driver`` instead of the direct simulator node (docs/your-arm.md). The direct simulator stays
+the planner's default (faster: no trajectory timing, no camera stream) for experiments and tests; ``make demo``
+passes ``--layout robot``."""
 from __future__ import annotations
 
 from collections.abc import Mapping
@@ -13,6 +13,7 @@ from rclpy.parameter import Parameter
 
 from avr_interfaces import topics
 
+from ... import simulation
 from ...core.arm_config import ArmConfig, load_arm_config
 from ...core.scenario import Scenario
 from .. import components
@@ -20,7 +21,7 @@ from .. import components
 if TYPE_CHECKING:
     from .coordinator import PlannerNode
 
-#: the in-process layouts: 'simulator' (avr_sim's simulator node answers avr/move itself) or 'robot'
+#: the in-process layouts: 'simulator' (the simulation package's simulator node answers avr/move) or 'robot'
 LAYOUTS = ("simulator", "robot")
 #: who publishes the captures in the robot layout (the planner's per-step timeout names it)
 ROBOT_PRODUCERS = {topics.IMAGE.name: "viewpoint_driver", topics.CAMERA_POSE.name: "viewpoint_driver"}
@@ -95,16 +96,13 @@ def make_robot_nodes(parts: components.Components, context: Context, robot: dict
     """[the stand-in robot, the viewpoint driver] for ``parts`` on ``context``; ``robot`` / ``driver`` are
     parameter values of each (the driver places objects: evaluation on the simulator); ``arm_config`` (a shipped
     name or a YAML path; None: the driver's and the robot's default) is given to both."""
-    from avr_sim.objects import object_set
-    from avr_sim.robot_node import RobotNode
-
     from ..viewpoint_driver import ViewpointDriverNode
 
     sim = parts.simulator_settings
-    centre = float(object_set(str(sim.get("object_set", "cups"))).centre_height)
+    centre = float(simulation.object_set(str(sim.get("object_set", "cups"))).centre_height)
     arm = {} if arm_config is None else {"arm_config": str(arm_config)}
     drv = {"place_objects": True, "centre_height": centre, **arm, **(driver or {})}
-    nodes: list[Node] = [RobotNode(robot_settings(parts, **{**arm, **(robot or {})}), context=context)]
+    nodes: list[Node] = [simulation.robot_node()(robot_settings(parts, **{**arm, **(robot or {})}), context=context)]
     try:
         nodes.append(ViewpointDriverNode(dict(sim), context=context,
                                          parameter_overrides=[Parameter(k, value=v) for k, v in drv.items()]))

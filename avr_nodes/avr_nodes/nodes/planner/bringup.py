@@ -1,7 +1,7 @@
 """Bring-up of the whole graph in one process: every node but the planner, sharing one ``Components``,
 and the one executor that spins them.
 
-The simulator (avr_sim's node, or a stand-in from ``simulator_factory``), feature_extractor,
+The simulator (the simulation package's node, or a stand-in from ``simulator_factory``), feature_extractor,
 belief_fusion, viewpoint_policy and termination, each its own rclpy Node on the caller's context; the
 caller adds them (and the planner) to a :class:`GraphSpinner`, which spins them on a background thread
 while the planner's blocking episode loop runs in the caller's thread.
@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Protocol
 from rclpy.context import Context
 from rclpy.node import Node
 
+from avr_nodes import simulation
 from avr_nodes.core.view_sets.uses import serves_params
 
 from .. import components
@@ -46,7 +47,7 @@ SPIN_SLICE_S = 0.25
 
 
 class SimulatorFactory(Protocol):
-    """Makes a node that stands in for avr_sim's simulator (tests: a synthetic renderer)."""
+    """Makes a node that stands in for the simulation package's simulator (tests: a synthetic renderer)."""
 
     def __call__(self, *, context: Context) -> Node: ...
 
@@ -56,7 +57,8 @@ def make_graph_nodes(parts: components.Components, context: Context, policy: str
                      scenario: str | None = None, layout: str = "simulator") -> list[Node]:
     """Every node of the graph except the planner, on ``context`` (the simulator first).
 
-    ``layout`` 'robot' (``arm_layout``): avr_sim's stand-in robot and the viewpoint_driver instead of the simulator.
+    ``layout`` 'robot' (``arm_layout``): the simulation package's stand-in robot and the viewpoint_driver instead
+    of the simulator.
     ``policy`` None leaves the viewpoint_policy node's parameter to the parameter file (default rl);
     ``scenario`` sets every node's ``scenario`` parameter (they share ``parts``).
     """
@@ -80,11 +82,9 @@ def make_graph_nodes(parts: components.Components, context: Context, policy: str
             nodes.append(view_set_camera(parts, context))
         elif with_simulator:
             if simulator_factory is None:
-                from avr_sim.sim_node import SimulatorNode
-
                 # the scenario's settings win over a parameter file's (whose keys are the scenario's, not the node's)
                 sim_params = [Parameter(k, value=v) for k, v in parts.simulator_settings.items()]
-                nodes.append(SimulatorNode(context=context, parameter_overrides=sim_params))
+                nodes.append(simulation.simulator_node()(context=context, parameter_overrides=sim_params))
             else:
                 nodes.append(simulator_factory(context=context))
         nodes.append(FeatureExtractorNode(parts, context=context, parameter_overrides=list(common)))

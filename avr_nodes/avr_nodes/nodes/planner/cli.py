@@ -221,8 +221,8 @@ def _parse(argv: Sequence[str]) -> tuple[argparse.Namespace, list[str]]:
     p.add_argument("--coordinator-only", action="store_true",
                    help="run only the planner; the other nodes run in other processes (same ROS_DOMAIN_ID)")
     p.add_argument("--layout", choices=LAYOUTS, default=DEFAULT_LAYOUT,
-                   help=f"in-process graph: simulator (avr_sim's simulator node) or robot (avr_sim's stand-in robot "
-                   f"behind the viewpoint_driver: JointTrajectory / JointState / Image / CameraInfo, "
+                   help=f"in-process graph: simulator (the simulation package's simulator node) or robot (its stand-in "
+                   f"robot behind the viewpoint_driver: JointTrajectory / JointState / Image / CameraInfo, "
                    f"docs/your-arm.md); default {DEFAULT_LAYOUT}")
     p.add_argument("--arm-config", metavar="NAME|FILE",
                    help="robot layout: the arm configuration of the stand-in robot and the viewpoint_driver, a shipped "

@@ -444,14 +444,14 @@ class PlannerNode(Node):
         if not takers:
             raise StepError(f"mode evaluate needs a simulator that places the object, but nobody subscribes "
                             f"'{topics.SIM_PLACE.name}' (a real arm cannot be scored: use --mode recognize, or start "
-                            f"avr_sim's robot and the viewpoint_driver with place_objects:=true)")
+                            f"the simulation package's robot and the viewpoint_driver with place_objects:=true)")
 
     def confirm_placement(self, stamp: int, class_name: str) -> cv.Placement:
         """Wait (``step_timeout``) for the placer's acknowledgement on ``avr/sim/placed`` that it placed
         ``class_name`` for the reset of ``stamp``; StepError otherwise: an unplaced object is never scored."""
         timeout = self.params["step_timeout"]
-        how = (f"a real arm cannot be scored: use --mode recognize, or start avr_sim's robot and the viewpoint_driver "
-               f"with place_objects:=true, which acknowledges each placement of '{topics.SIM_PLACE.name}' on "
+        how = (f"a real arm cannot be scored: use --mode recognize, or start the simulation package's robot and the "
+               f"viewpoint_driver with place_objects:=true, which acknowledges each placement of '{topics.SIM_PLACE.name}' on "
                f"'{topics.SIM_PLACED.name}'")
         try:
             box = self.inbox.wait(stamp, (topics.SIM_PLACED.name,), timeout)
