@@ -213,6 +213,12 @@ def _verdict(d: dict[str, Any], base: str) -> str:
     return "rl better" if d["difference"] > 0 else f"**rl worse: {base} better**"
 
 
+def _pooled_records(r: Run, name: str) -> list[EpisodeRecord]:
+    """The records of every training base of the row ``name`` (its bases' entries say ``base_of``)."""
+    return [x for n, e in r.summary["policies"].items() if e.get("base_of") == name
+            for x in (r.records or {}).get(n, [])]
+
+
 def block_rl_against_baselines(runs: Sequence[Run]) -> list[str]:
     out = [
         "| runs | rl setting | against | pairs | rate t=2, points [95 % CI] | rate t=T_max, points "
@@ -222,6 +228,8 @@ def block_rl_against_baselines(runs: Sequence[Run]) -> list[str]:
     ]
     for group in _paired_groups(runs):
         named = [(r, n, recs) for r in group for n, recs in (r.records or {}).items()]
+        named += [(r, n, _pooled_records(r, n)) for r in group for n, e in r.summary["policies"].items()
+                  if "over_bases" in e]  # a row of several training bases: all its bases' episodes
         policy = {(r.name, n): r.summary["policies"].get(n, {}).get("policy") for r, n, _ in named}
         for r, n, recs in named:
             if policy[(r.name, n)] != "rl" or "base_of" in r.summary["policies"].get(n, {}):
@@ -392,8 +400,7 @@ def _table_rows(r: Run, group: str, selects: Callable[[dict[str, Any]], bool]) -
         if "pooled" in e.get("groups", []) or "base_of" in e:
             continue
         if "over_bases" in e:
-            recs = [x for n, b in r.summary["policies"].items() if b.get("base_of") == name
-                    for x in r.records.get(n, [])]
+            recs = _pooled_records(r, name)
         else:
             recs = list(r.records.get(name, []))
         if recs:
