@@ -14,10 +14,13 @@ import shutil
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+import rclpy
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 
 from avr_nodes.bags.layout import default_bag_path
 from avr_nodes.bags.recorder import Recorder, add_recording_arguments, install_signal_handlers, run_recorder
@@ -276,11 +279,24 @@ def plot_folder(ns: argparse.Namespace, recorder: Recorder) -> Path:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    import rclpy
-    from rclpy.parameter import Parameter
-
+    """``planner``: parse the options, prepare the run (its files, the scenario and its parts) without ROS, then
+    bring the graph up and run the episodes (``_run_graph``); the exit code: 0 every episode ran, 1 a failure, 2 a
+    bad option or scenario, 130 interrupted."""
     argv = list(sys.argv[1:] if argv is None else argv)
     ns, rest = _parse(argv)
+    prepared = _prepare(ns, rest)
+    if isinstance(prepared, int):
+        return prepared
+    given, parts = prepared
+    ros_args = list(rest)
+    if ns.params_file is not None:
+        ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
+    return _run_graph(ns, argv, ros_args, given, parts)
+
+
+def _prepare(ns: argparse.Namespace, rest: list[str]) -> tuple[dict[str, Any], components.Components] | int:
+    """Everything before ROS: the places the run writes, the scenario keys given as parameters, the arm's reach, the
+    scenario's parts (model, experience base); an exit code (one line on stderr) when one of them is refused."""
     try:  # the places the run writes, checked before any work (not after episode 1)
         if not ns.no_record:
             check_writable_dir(ns.runs_dir, "--runs-dir")
@@ -295,9 +311,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if ns.cache_dir is not None:  # the simulator node (assets) reads the cache directory from the environment
         os.environ["AVR_CACHE_DIR"] = str(ns.cache_dir)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
-    ros_args = list(rest)
-    if ns.params_file is not None:
-        ros_args = [*ros_args, "--ros-args", "--params-file", str(ns.params_file)]
     # scenario keys given as node parameters (-p t_max:=1, a --params-file's /** section): applied
     try:
         given = overrides.scenario_overrides(rest, ns.params_file)
@@ -337,6 +350,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         log.debug("loading scenario %s failed", ns.scenario, exc_info=True)
         print(f"planner: cannot load scenario {ns.scenario}: {describe(err)}", file=sys.stderr)
         return 2
+    return given, parts
+
+
+def _run_graph(ns: argparse.Namespace, argv: list[str], ros_args: list[str], given: dict[str, Any],
+               parts: components.Components) -> int:
+    """The graph in this process (the recorder, the planner, the layout's nodes) on one executor, the episodes, and
+    everything closed again whatever happens (the bag kept or removed, the nodes destroyed, the context shut down)."""
     install_signal_handlers()  # SIGTERM -> SystemExit: the finally below still closes the bag
     try:
         init_ros(["planner", *ros_args], "planner")
