@@ -319,10 +319,25 @@ DEPARTURES: tuple[Departure, ...] = (
 )
 
 
+def _rows_with_records(r: Run) -> dict[str, list[EpisodeRecord]]:
+    """A run's rl rows with their records: a row of several training bases pooled (its bases' entries
+    left out), else each row's own."""
+    out: dict[str, list[EpisodeRecord]] = {}
+    for n, e in r.summary["policies"].items():
+        if e.get("policy") != "rl" or "base_of" in e:
+            continue
+        recs = _pooled_records(r, n) if "over_bases" in e else (r.records or {}).get(n, [])
+        if recs:
+            out[n] = list(recs)
+    return out
+
+
 def _effect(runs: Sequence[Run], key: str) -> str:
-    """The paired difference at t=2 of two runs with records that differ in the scenario key ``key``
-    alone (the first such pair's first rl setting both ran), or NOT_MEASURED."""
+    """The paired differences at t=2 of every two runs with records that differ in the scenario key
+    ``key`` alone (with ``key: value``, the first of them at that value), one per rl row both ran
+    (a row of several bases with all their episodes), or NOT_MEASURED."""
     param = key.split(":")[0].strip()
+    found: list[str] = []
     for group_a in _paired_groups(runs):
         for group_b in _paired_groups(runs):
             a, b = group_a[0], group_b[0]
@@ -336,18 +351,17 @@ def _effect(runs: Sequence[Run], key: str) -> str:
             differ = {k for k in set(pa) | set(pb) if pa.get(k) != pb.get(k)}
             if differ != {param} or (":" in key and pa.get(param) != key.split(":")[1].strip()):
                 continue
-            for n, recs in (a.records or {}).items():
-                if a.summary["policies"].get(n, {}).get("policy") == "rl" and n in (
-                    b.records or {}
-                ):
-                    c = compare_settings(recs, (b.records or {})[n], a.threshold)
-                    d = c["rate_at_t"][min(2, a.t_max) - 1]
-                    return (
-                        f"{_diff(d)} points at t=2 ({n}, `{a.name}/` {param}={pa.get(param)} "
-                        "against "
-                        f"`{b.name}/` {pb.get(param)}, {c['pairs']} pairs)"
-                    )
-    return NOT_MEASURED
+            if ":" not in key and a.name > b.name:  # each pair of runs once (b - a is the negative of a - b)
+                continue
+            rows_a, rows_b = _rows_with_records(a), _rows_with_records(b)
+            for n in sorted(set(rows_a) & set(rows_b)):
+                c = compare_settings(rows_a[n], rows_b[n], a.threshold)
+                d = c["rate_at_t"][min(2, a.t_max) - 1]
+                found.append(
+                    f"{_diff(d)} points at t=2 ({n}, `{a.name}/` {param}={pa.get(param)} against "
+                    f"`{b.name}/` {pb.get(param)}, {c['pairs']} pairs)"
+                )
+    return "<br>".join(found) if found else NOT_MEASURED
 
 
 def block_departures(runs: Sequence[Run]) -> list[str]:

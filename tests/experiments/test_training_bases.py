@@ -179,6 +179,14 @@ def test_compare_settings_averages_the_bases_of_one_episode():
     )  # two of each episode's three bases right
     single = compare_settings(a[:6], b, 0.9)
     assert "bases" not in single and single["rate_at_t"][0]["p_value_mcnemar"] is not None
+    # both sides of several bases (two runs of rl rows): each side's mean per episode, and b - a is -(a - b)
+    b3 = [EpisodeRecord(0, e, right if (e + t) % 2 else wrong) for t in range(3) for e in range(6)]
+    ab, ba = compare_settings(a, b3, 0.9), compare_settings(b3, a, 0.9)
+    means_a = [np.mean([(e + t) % 3 != 0 for t in range(3)]) for e in range(6)]
+    means_b = [np.mean([(e + t) % 2 != 0 for t in range(3)]) for e in range(6)]
+    assert ab["pairs"] == 6 and ab["bases"] == 3
+    assert ab["rate_at_t"][0]["difference"] == pytest.approx(np.mean(means_a) - np.mean(means_b))
+    assert ba["rate_at_t"][0]["difference"] == pytest.approx(-ab["rate_at_t"][0]["difference"])
 
 
 def test_a_run_under_docs_results_must_say_what_its_seeds_were_for(tmp_path):

@@ -156,34 +156,45 @@ def _values(recs: Sequence[EpisodeRecord],
             None if any(v is None for v in travel) else np.array(travel, dtype=np.float64))
 
 
-def compare_settings(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord], threshold: float) -> dict[str, Any]:
-    """Paired differences a - b: the rate at every t (0/1 correct), the views to the decision (undecided counted as
-    T_max) and, when both report travel, the travel until the decision (rad).
-
-    ``a`` may hold several records of one ``(class_index, episode)`` (the same episode on several
-    training bases, ``bases``): their mean is paired with ``b``'s record, so an episode counts once
-    (``bases`` in the result; no McNemar p-value, the values are no longer 0/1)."""
-    index = {(r.class_index, r.episode): r for r in b}
+def _by_episode(recs: Sequence[EpisodeRecord]) -> dict[tuple[int, int], list[EpisodeRecord]]:
     groups: dict[tuple[int, int], list[EpisodeRecord]] = {}
-    for r in a:
-        if (r.class_index, r.episode) in index:
-            groups.setdefault((r.class_index, r.episode), []).append(r)
-    if not groups:
-        return {"pairs": 0}
-    keys = list(groups)
+    for r in recs:
+        groups.setdefault((r.class_index, r.episode), []).append(r)
+    return groups
+
+
+def _episode_means(groups: Mapping[tuple[int, int], Sequence[EpisodeRecord]], keys: Sequence[tuple[int, int]],
+                   threshold: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None, np.ndarray]:
+    """Per episode of ``keys``: the mean over its records (one per training base) of correct at every t, of the
+    views to the decision and of the travel (None unless every record has travel); and the record counts."""
     flat = [r for k in keys for r in groups[k]]
     owner = np.repeat(np.arange(len(keys)), [len(groups[k]) for k in keys])
-    counts = np.bincount(owner).astype(np.float64)
+    counts = np.bincount(owner, minlength=len(keys)).astype(np.float64)
 
-    def mean_per_episode(v: np.ndarray) -> np.ndarray:
+    def mean(v: np.ndarray) -> np.ndarray:
         out = np.zeros((len(keys),) + v.shape[1:])
         np.add.at(out, owner, v)
         return out / counts.reshape((-1,) + (1,) * (v.ndim - 1))
 
-    ca, va, ta = (None if v is None else mean_per_episode(v) for v in _values(flat, threshold))
-    cb, vb, tb = _values([index[k] for k in keys], threshold)
-    assert ca is not None and va is not None
-    binary = bool(np.all(counts == 1))
+    correct, views, travel = _values(flat, threshold)
+    return mean(correct), mean(views), None if travel is None else mean(travel), counts
+
+
+def compare_settings(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord], threshold: float) -> dict[str, Any]:
+    """Paired differences a - b: the rate at every t (0/1 correct), the views to the decision (undecided counted as
+    T_max) and, when both report travel, the travel until the decision (rad).
+
+    Either side may hold several records of one ``(class_index, episode)`` (the same episode on several training
+    bases): each side's mean over them is paired, so an episode counts once (``bases`` in the result, the most
+    records of one episode on a side; no McNemar p-value then, the values are no longer 0/1). The difference of
+    b - a is the negative of a - b."""
+    ga, gb = _by_episode(a), _by_episode(b)
+    keys = [k for k in ga if k in gb]
+    if not keys:
+        return {"pairs": 0}
+    ca, va, ta, na = _episode_means(ga, keys, threshold)
+    cb, vb, tb, nb = _episode_means(gb, keys, threshold)
+    binary = bool(np.all(na == 1) and np.all(nb == 1))
     out: dict[str, Any] = {
         "pairs": len(keys),
         "rate_at_t": [paired_difference(ca[:, t], cb[:, t], binary=binary).to_dict()
@@ -191,7 +202,7 @@ def compare_settings(a: Sequence[EpisodeRecord], b: Sequence[EpisodeRecord], thr
         "views_undecided_as_t_max": paired_difference(va, vb).to_dict(),
     }
     if not binary:
-        out["bases"] = int(counts.max())
+        out["bases"] = int(max(na.max(), nb.max()))
     if ta is not None and tb is not None:
         out["travel_rad"] = paired_difference(ta, tb).to_dict()
     return out
