@@ -219,6 +219,18 @@ def _pooled_records(r: Run, name: str) -> list[EpisodeRecord]:
             for x in (r.records or {}).get(n, [])]
 
 
+#: the setting keys under which a baseline row ran the same views as an rl row (its eigenspace, its background)
+CONDITIONS = ("n_components", "between_class", "background")
+
+
+def _same_conditions(r: Run, name: str, rb: Run, nb: str) -> bool:
+    """Whether row ``nb`` of ``rb`` ran under the conditions of row ``name`` of ``r`` (``CONDITIONS``): only such
+    rows are paired (an N_c = 20 rl row is not compared with an N_c = 5 baseline)."""
+    sa = r.summary["policies"].get(name, {}).get("setting", {})
+    sb = rb.summary["policies"].get(nb, {}).get("setting", {})
+    return all(sa.get(k) == sb.get(k) for k in CONDITIONS)
+
+
 def block_rl_against_baselines(runs: Sequence[Run]) -> list[str]:
     out = [
         "| runs | rl setting | against | pairs | rate t=2, points [95 % CI] | rate t=T_max, points "
@@ -236,7 +248,7 @@ def block_rl_against_baselines(runs: Sequence[Run]) -> list[str]:
                 continue
             for base in ("random", "info_gain"):
                 for rb, nb, recs_b in named:
-                    if policy[(rb.name, nb)] != base:
+                    if policy[(rb.name, nb)] != base or not _same_conditions(r, n, rb, nb):
                         continue
                     c = compare_settings(recs, recs_b, r.threshold)
                     if not c["pairs"]:
