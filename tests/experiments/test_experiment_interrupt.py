@@ -209,6 +209,10 @@ def _subprocess_run(tmp_path: Path, workers: int, sig: signal.Signals, group: bo
             time.sleep(0.05)
         assert proc.poll() is None, proc.communicate()
         assert len(list(gate.iterdir())) >= workers, "the workers never reached the gated episodes"
+        # the episodes before the gate are finished, but their results may still be on their way to the main
+        # process (its result thread): give it a moment, else a loaded machine signals a run that has collected
+        # none of them yet (seen in a fresh-clone CI run: "interrupted after 0")
+        time.sleep(1.0)
         if group:
             os.killpg(proc.pid, sig)
         else:
