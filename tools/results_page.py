@@ -400,6 +400,8 @@ PaperTable = tuple[str, str, str, Callable[[dict[str, Any]], bool], str]
 PAPER_TABLES: tuple[PaperTable, ...] = (
     ("Table 1: cups, γ × D", "cups", "table1", lambda st: True,
      "planned 91.6-94.4 % at t = 2 (15 cells), μ_VP 2.20-2.27; unplanned 59.7 %"),
+    ("Fig. 5: cups, μ_VP against N_R", "cups", "fig5", lambda st: True,
+     "μ_VP (the mean over D 2..50) falls with N_R = 1..20 towards the theoretical minimum 2.17 (a plot, no table)"),
     ("Table 2: cups, extreme D, γ = 0", "cups", "table2", lambda st: True,
      "planned 56.2-82.2 % at t = 2 (D 0.02, 0.05, 500, 1000); unplanned 59.7 %"),
     ("Table 3: figures, N_c = 5", "figures", "table3", lambda st: st.get("n_components") == 5,
@@ -466,7 +468,10 @@ def _table_status(r: Run, rows: dict[str, list[EpisodeRecord]]) -> str:
     else:
         rate = (f"{_pct(min(rates))}-{_pct(max(rates))} % at t = 2 over {len(rows)} rows (lowest 95 % bound "
                 f"{_pct(low)} %)")
-    text = where + rate + f", undecided ≤ {_pct(undecided)} %"
+    views = [e["mean_views"] for e, _, _ in stats if e["mean_views"] is not None]
+    mu = "" if not views else (f", μ_VP {min(views):.2f}" if len(views) == 1 else
+                               f", μ_VP {min(views):.2f}-{max(views):.2f}")
+    text = where + rate + mu + f", undecided ≤ {_pct(undecided)} %"
     base = [b for b in (_baseline(r, p, rows) for p in ("random", "info_gain")) if b]
     return text + ("; " + ", ".join(base) if base else "")
 
