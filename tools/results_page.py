@@ -418,33 +418,19 @@ _SEED_KEYS = ("seed", "train_seed")
 
 
 def _table_rows(r: Run, group: str, selects: Callable[[dict[str, Any]], bool]) -> dict[str, list[EpisodeRecord]]:
-    """The rl rows of one paper table in a run, each with its records (a row of several training
-    bases: the records of all its bases), from ``episodes.jsonl`` alone."""
-    assert r.records is not None
-    rows: dict[str, list[EpisodeRecord]] = {}
-    for name, e in r.summary["policies"].items():
-        if e.get("policy") != "rl" or group not in e.get("groups", []) or not selects(e.get("setting", {})):
-            continue
-        if "pooled" in e.get("groups", []) or "base_of" in e:
-            continue
-        if "over_bases" in e:
-            recs = _pooled_records(r, name)
-        else:
-            recs = list(r.records.get(name, []))
-        if recs:
-            rows[name] = recs
-    return rows
+    """The rl rows of one paper table in a run, each with its records (``_rows_with_records``: a row of
+    several training bases with the records of all its bases), from ``episodes.jsonl`` alone."""
+    pols = r.summary["policies"]
+    return {n: recs for n, recs in _rows_with_records(r).items()
+            if group in pols[n].get("groups", []) and selects(pols[n].get("setting", {}))}
 
 
 def _baseline(r: Run, policy: str, rows: dict[str, list[EpisodeRecord]]) -> str:
     """The run's ``policy`` row under the conditions of the table's rows (N_c, between-class), or ''."""
     assert r.records is not None
     first = next(iter(rows))
-    ref = r.summary["policies"][first].get("setting", {})
     for name, e in r.summary["policies"].items():
-        if e.get("policy") == policy and name in r.records and all(
-            e.get("setting", {}).get(k) == ref.get(k) for k in ("n_components", "between_class")
-        ):
+        if e.get("policy") == policy and name in r.records and _same_conditions(r, first, r, name):
             recs = r.records[name]
             ci = record_intervals(recs)[min(2, r.t_max) - 1]
             return f"{policy} {_rate(summarize(recs, r.threshold, len(r.summary['class_names']))['rate_at_t'][min(2, r.t_max) - 1], ci)}"
