@@ -410,4 +410,8 @@ def run_single(node_factory: Callable[[], Node], args: Sequence[str] | None = No
         if node is not None:
             node.destroy_node()
         if rclpy.ok():
-            rclpy.shutdown()
+            try:
+                rclpy.shutdown()
+            except RCLError:  # a signal shut the context down between the check and here (a fresh-clone CI run)
+                if rclpy.ok():
+                    raise
